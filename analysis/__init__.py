@@ -1,0 +1,1 @@
+"""Command-line analyses that reuse the scientific core in `app`."""

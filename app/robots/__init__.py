@@ -1,0 +1,1 @@
+"""Robots: their configuration, URDF models and kinematics."""

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Install the project with its test dependencies (and Debian's Chromium for the browser tests),
+# then run lint, type checks and the whole test suite. The README's test command runs this file.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! command -v chromium >/dev/null 2>&1; then
+  if [ "$(id -u)" = "0" ]; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  else
+    sudo apt-get update -qq && sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  fi
+fi
+
+python3 -m pip install -q -e '.[test]'
+python3 -m ruff check .
+python3 -m mypy
+# pytest exits 5 when it collected no test: that is a failure here, not a pass.
+python3 -m pytest "$@"
