@@ -1,0 +1,89 @@
+"""What the demonstrations tell the simulated human about each cell (SPEC §6, eq. S.2).
+
+The trajectories enter the model only through the per-cell unary energy
+
+    U(x) = sum_{i=1..t} eta^(t-i) h(x, xi_i),   h = -C if d(x, xi_i) <= tau_d else d / sigma_d
+
+`path_distances` computes d once per trajectory (it does not depend on the parameters), so a
+fit over the parameters (issue 6) only re-runs the cheap `unary_energy`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from app.belief.model import squared_distance_to_path
+from app.human.params import HumanParams
+from app.workspace.grid import Grid
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def check_grid(grid: Grid) -> None:
+    """Raise `ValueError` for a grid without cells."""
+    rows, cols = grid.shape
+    if rows < 1 or cols < 1:
+        raise ValueError(f"the grid must have at least one cell, got shape {grid.shape}")
+    if not grid.cell_size > 0:
+        raise ValueError(f"the grid's cell_size must be positive, got {grid.cell_size}")
+
+
+def path_distances(grid: Grid, paths: Sequence[FloatArray]) -> FloatArray:
+    """Distance (m) from every cell centre to each hand path, in the order watched.
+
+    Args:
+        grid: the study grid.
+        paths: t hand paths on the study plane (m), each shape (M_i, 2), M_i >= 1; each is a
+            polyline (the hand passes between its samples too).
+
+    Returns:
+        shape (t, rows, cols); (0, rows, cols) when no trajectory has been seen.
+    """
+    check_grid(grid)
+    out = np.empty((len(paths), *grid.shape))
+    for i, path in enumerate(paths):
+        p = np.asarray(path, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 2 or len(p) == 0 or not np.isfinite(p).all():
+            raise ValueError(f"path {i} must be a finite (M, 2) array with M >= 1, got {p.shape}")
+        # squared_distance_to_path works in cells; the model's tau_d and sigma_d are in metres
+        out[i] = np.sqrt(squared_distance_to_path(grid, p)) * grid.cell_size
+    return out
+
+
+def trajectory_weights(t: int, eta: float) -> FloatArray:
+    """eta^(t-i) for i = 1..t: the newest trajectory weighs 1. Shape (t,)."""
+    return np.asarray(eta, dtype=np.float64) ** np.arange(t - 1, -1, -1, dtype=np.float64)
+
+
+def distance_energy(distance: FloatArray, params: HumanParams) -> FloatArray:
+    """h(x, xi) of eq. S.2 for distances (m) of any shape.
+
+    The near-path term is -C (a reward): SPEC's sign choice, so that cells near a trajectory
+    are more likely believed reachable.
+    """
+    d = np.asarray(distance, dtype=np.float64)
+    if params.distance == "squared":
+        d = d**2
+    return np.where(d <= params.tau_d, -params.C, d / params.sigma_d)
+
+
+def unary_energy(distances: FloatArray, params: HumanParams) -> FloatArray:
+    """U(x) = sum_i eta^(t-i) h(x, xi_i): the energy of believing x reachable.
+
+    Args:
+        distances: shape (..., t, rows, cols), from `path_distances` (m); the trajectory axis
+            is third from last, oldest first. Leading axes (e.g. one per simulated user) pass
+            through.
+        params: the simulated human's parameters.
+
+    Returns:
+        shape (..., rows, cols); zeros when t = 0.
+    """
+    d = np.asarray(distances, dtype=np.float64)
+    if d.ndim < 3:
+        raise ValueError(f"distances must have shape (..., t, rows, cols), got {d.shape}")
+    w = trajectory_weights(d.shape[-3], params.eta)
+    return np.einsum("t,...trc->...rc", w, distance_energy(d, params))

@@ -1,0 +1,54 @@
+"""Distances to the hand's path and the unary energy of eq. S.2."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.human.evidence import path_distances, trajectory_weights, unary_energy
+from app.human.params import HumanParams
+from app.workspace.grid import Grid
+
+GRID = Grid(origin=(0.0, 0.0), shape=(3, 4), cell_size=0.02)
+
+
+def test_distances_are_metres_to_the_polyline() -> None:
+    # a segment along row 0 from x = 0 to x = 0.06 (the whole row); row r is 0.02 r away
+    d = path_distances(GRID, [np.array([[0.0, 0.0], [0.06, 0.0]])])
+    assert d.shape == (1, 3, 4)
+    np.testing.assert_allclose(d[0], np.repeat([[0.0], [0.02], [0.04]], 4, axis=1), atol=1e-12)
+    # one point: Euclidean distances
+    d = path_distances(GRID, [np.array([[0.0, 0.0]])])
+    assert d[0, 2, 3] == pytest.approx(np.hypot(0.06, 0.04))
+
+
+def test_unary_sums_forgetting_weighted_energies() -> None:
+    params = HumanParams(sigma_N=1.0, eta=0.5, sigma_d=0.01, tau_d=0.015, C=10.0)
+    paths = [np.array([[0.0, 0.0], [0.06, 0.0]]), np.array([[0.0, 0.04], [0.06, 0.04]])]
+    u = unary_energy(path_distances(GRID, paths), params)
+    # row 0: near the old path (-10 * 0.5), 0.04 m from the new one (4 * 1)
+    # row 1: 0.02 m from both (2 * 0.5 + 2); row 2: 0.04 m from the old, on the new one
+    np.testing.assert_allclose(u[:, 0], [-5.0 + 4.0, 1.0 + 2.0, 2.0 - 10.0])
+    np.testing.assert_allclose(trajectory_weights(3, 0.5), [0.25, 0.5, 1.0])
+
+
+def test_squared_distance_option() -> None:
+    params = HumanParams(sigma_d=1e-4, tau_d=1e-4, C=1.0, distance="squared")
+    u = unary_energy(path_distances(GRID, [np.array([[0.0, 0.0]])]), params)
+    assert u[0, 0] == -1.0
+    assert u[0, 2] == pytest.approx(0.04**2 / 1e-4)
+
+
+def test_no_trajectory_no_evidence() -> None:
+    d = path_distances(GRID, [])
+    assert d.shape == (0, 3, 4)
+    np.testing.assert_array_equal(unary_energy(d, HumanParams()), np.zeros((3, 4)))
+
+
+def test_bad_grid_and_paths_are_refused() -> None:
+    with pytest.raises(ValueError, match="at least one cell"):
+        path_distances(Grid(origin=(0.0, 0.0), shape=(0, 4), cell_size=0.02), [])
+    with pytest.raises(ValueError, match="path 0"):
+        path_distances(GRID, [np.zeros((0, 2))])
+    with pytest.raises(ValueError, match="path 1"):
+        path_distances(GRID, [np.zeros((2, 2)), np.full((2, 2), np.nan)])
