@@ -1,0 +1,514 @@
+"""Reproduce the paper's simulation study (supplementary S.III-S.IV, Fig. 4(b)).
+
+For each robot, condition (belief, static, random) and number of trajectories T = 1..max-T:
+simulated people (the Gibbs model of SPEC §6) watch the first T demonstrations and draw an
+estimate; its IoU with the truth and the team's mean reward in the table-clearing game
+(SPEC §7) are averaged over the people.
+
+python -m analysis.simulate [--quick] [--robots ...] [--max-T 10] [--users 100] [--games 5000]
+                            [--out DIR]
+
+Protocol (choices, see the module's functions):
+- belief and static: one planned sequence per robot (planner seed 0), watched by every
+  simulated person; the planner is greedy, so the first T of the max-T sequence is the
+  T-sequence.
+- random: every simulated person u has their own waypoints (planner seed u). They watch the
+  first T trajectories of their own max-T sequence: its first T waypoints are T uniform draws,
+  so this is distributed as a T-sequence, and it costs max-T motions per person instead of
+  1 + 2 + ... + max-T.
+- A person is one Gibbs chain (burn-in `--burn-in` sweeps); their estimate drives both the IoU
+  and their belief in the game (b(a) = 1 where they think the robot reaches, else 0).
+- `--games` games per (robot, condition, T), dealt round-robin to the people; the same random
+  layouts (half of the objects reachable) are used for every condition and T of a robot.
+- Standard errors are across people (a person's games share one estimate).
+
+Outputs in --out: `simulation.csv` (one row per robot, condition, T and person),
+`summary.json` (a list of {robot, condition, T, iou_mean, iou_se, reward_mean, reward_se}),
+`run.json` (settings and timings), `iou.png` and `reward.png`.
+"""
+
+from __future__ import annotations
+
+import os
+
+# One BLAS thread per process, set before numpy loads OpenBLAS: the planner's many tiny
+# L-BFGS-B / SLSQP steps ran about 5x slower when OpenBLAS spread them over the shared cores.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import argparse
+import csv
+import json
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import numpy.typing as npt
+from tqdm import tqdm
+
+from analysis._cli import run_cli
+from app.belief.model import iou
+from app.errors import ConfigError, PlanningError
+from app.game.batch import play_many
+from app.game.layout import random_layouts
+from app.game.params import GameParams
+from app.game.policies import BoltzmannHuman, UniformRobot
+from app.game.runner import expected_return
+from app.game.state import Layout
+from app.human.estimate import DEFAULT_BURN_IN, SimulatedHuman
+from app.human.evidence import path_distances, unary_energy
+from app.human.params import load_human_params
+from app.planning.cache import SequenceCache
+from app.planning.demonstration import CONDITIONS, Condition
+from app.planning.params import load_planner_params
+from app.planning.sequence import plan_sequence
+from app.robots.config import DEFAULT_CONFIG_DIR
+from app.robots.model import Robot, load_robot
+from app.settings import Settings as AppSettings
+from app.workspace.truth import reachability
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+DEFAULT_ROBOTS = ("robot_a", "robot_b", "pr2")
+QUICK_ROBOTS = ("robot_a", "robot_b")
+"""--quick leaves the PR2 out unless asked: its motions take seconds each to optimise."""
+QUICK_CANDIDATES = 3
+"""--quick lets the belief planner choose among this many (start, target) pairs."""
+STUDY_SEED = 0
+"""Planner seed of the belief and static sequences."""
+RANDOM_RETRY_STRIDE = 100_000
+"""A random-condition person whose waypoints cannot be planned gets seed + this, and so on."""
+MAX_RETRIES = 5
+
+
+@dataclass(frozen=True)
+class Settings:
+    """One run's settings (what `run.json` records)."""
+
+    robots: tuple[str, ...]
+    max_t: int
+    users: int
+    games: int
+    burn_in: int
+    seed: int
+    quick: bool
+    jobs: int = 1
+    cache_dir: Path | None = None
+    candidates: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("max_t", "users", "games", "jobs"):
+            if getattr(self, name) < 1:
+                flag = "max-T" if name == "max_t" else name
+                raise ConfigError(f"--{flag} must be at least 1")
+        if self.burn_in < 0:
+            raise ConfigError("--burn-in must be >= 0")
+        if not self.robots:
+            raise ConfigError("--robots names no robot")
+        if self.candidates is not None and self.candidates < self.max_t:
+            raise ConfigError(
+                f"--candidates {self.candidates} is fewer than --max-T {self.max_t}: greedy "
+                "selection needs a candidate pair per trajectory"
+            )
+
+
+@dataclass(frozen=True)
+class Row:
+    """One simulated person's outcome (a row of `simulation.csv`)."""
+
+    robot: str
+    condition: Condition
+    T: int
+    user: int
+    iou: float
+    reward_mean: float
+    n_games: int
+
+
+def _rng(seed: int, *keys: int) -> np.random.Generator:
+    # independent, order-free streams per (robot, condition, T, purpose)
+    return np.random.default_rng([seed, *keys])
+
+
+@dataclass(frozen=True)
+class PlanTask:
+    """One sequence to plan (or read from the cache)."""
+
+    robot_id: str
+    condition: Condition
+    T: int
+    seed: int
+    cache_dir: Path | None
+    candidates: int | None
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """The hand paths of a planned sequence; `seed` is the one that could be planned."""
+
+    task: PlanTask
+    seed: int
+    paths: tuple[FloatArray, ...]
+    seconds: float
+
+
+def plan_task(task: PlanTask) -> PlanResult:
+    """Plan one sequence; a random one whose waypoints cannot be planned is redrawn."""
+    t0 = time.perf_counter()
+    robot = load_robot(task.robot_id)
+    params = load_planner_params(robot.id)
+    if task.candidates is not None:
+        params = params.model_copy(update={"n_candidates": task.candidates})
+    seed = task.seed
+    for attempt in range(MAX_RETRIES + 1):
+        try:
+            if task.cache_dir is None:
+                seq = plan_sequence(robot, task.condition, task.T, seed=seed, params=params)
+            else:
+                seq = SequenceCache(task.cache_dir).get(robot, task.condition, task.T, seed, params)
+            break
+        except PlanningError:
+            if task.condition != "random" or attempt == MAX_RETRIES:
+                raise
+            seed += RANDOM_RETRY_STRIDE
+    if len(seq.demos) != task.T:
+        raise PlanningError(
+            f"{robot.id} {task.condition}: asked for {task.T} trajectories, got {len(seq.demos)}"
+        )
+    paths = tuple(d.ee_path for d in seq.demos)
+    return PlanResult(task=task, seed=seed, paths=paths, seconds=time.perf_counter() - t0)
+
+
+def plan_tasks(settings: Settings) -> list[PlanTask]:
+    """belief and static (planner seed 0) and one random sequence per person, per robot."""
+    tasks = []
+    for robot_id in settings.robots:
+        conditions: list[tuple[Condition, int]] = [("belief", STUDY_SEED), ("static", STUDY_SEED)]
+        conditions += [("random", u) for u in range(settings.users)]
+        tasks += [
+            PlanTask(robot_id, c, settings.max_t, seed, settings.cache_dir, settings.candidates)
+            for c, seed in conditions
+        ]
+    return tasks
+
+
+def plan_all(settings: Settings, progress: Any) -> list[PlanResult]:
+    """Every sequence of the run, in `plan_tasks` order, on `settings.jobs` processes."""
+    tasks = plan_tasks(settings)
+    if settings.jobs == 1:
+        results = []
+        for t in tasks:
+            progress.set_postfix_str(f"planning {t.robot_id} {t.condition} (seed {t.seed})")
+            results.append(plan_task(t))
+            progress.update(1)
+        return results
+    done: dict[int, PlanResult] = {}
+    progress.set_postfix_str(f"planning on {settings.jobs} processes")
+    with ProcessPoolExecutor(max_workers=settings.jobs) as pool:
+        futures = {pool.submit(plan_task, t): i for i, t in enumerate(tasks)}
+        for f in as_completed(futures):
+            done[futures[f]] = f.result()
+            progress.update(1)
+    return [done[i] for i in range(len(tasks))]
+
+
+def distances_by_condition(
+    robot: Robot, results: Sequence[PlanResult]
+) -> dict[Condition, FloatArray]:
+    """Distances (m) from the cells to each demonstration's hand path, per condition.
+
+    Returns:
+        belief and static: shape (max_T, rows, cols); random: (users, max_T, rows, cols).
+    """
+    mine = [r for r in results if r.task.robot_id == robot.id]
+    out: dict[Condition, FloatArray] = {}
+    for condition in CONDITIONS:
+        d = [path_distances(robot.grid, r.paths) for r in mine if r.task.condition == condition]
+        out[condition] = np.stack(d) if condition == "random" else d[0]
+    return out
+
+
+def evaluate(
+    truth: BoolArray,
+    human: SimulatedHuman,
+    distances: FloatArray,
+    T: int,
+    layouts: npt.NDArray[np.int_],
+    settings: Settings,
+    game: GameParams,
+    rng: np.random.Generator,
+) -> tuple[FloatArray, FloatArray, npt.NDArray[np.int_]]:
+    """IoU and mean reward of each simulated person after the first T demonstrations.
+
+    Args:
+        truth: the robot's reachable cells, (rows, cols).
+        human: the simulated-human model.
+        distances: (max_T, rows, cols) shared by everyone, or (users, max_T, rows, cols).
+        T: how many trajectories they watched.
+        layouts: object cells of every game as flat indices, (games, n_objects).
+        settings: users and burn-in.
+        game: game parameters.
+        rng: randomness of the estimates and the games.
+
+    Returns:
+        IoU (users,), mean reward (users,), games played (users,).
+    """
+    U = settings.users
+    unary = unary_energy(distances[..., :T, :, :], human.params)
+    est = human.estimates(
+        unary, rng=rng, n_users=U if unary.ndim == 2 else None, burn_in=settings.burn_in
+    )
+    ious = np.array([iou(e, truth) for e in est])
+    player = np.arange(len(layouts)) % U
+    flat_est = est.reshape(U, -1)
+    belief = flat_est[player[:, None], layouts].astype(np.float64)
+    returns = play_many(truth.ravel()[layouts], belief, game, rng)
+    n = np.bincount(player, minlength=U)
+    sums = np.bincount(player, weights=returns, minlength=U)
+    return ious, sums / np.maximum(n, 1), n
+
+
+def _se(x: FloatArray) -> float:
+    return float(np.std(x, ddof=1) / np.sqrt(len(x))) if len(x) > 1 else float("nan")
+
+
+def summarise(rows: Sequence[Row]) -> list[dict[str, Any]]:
+    """The `summary.json` records: means and standard errors across people."""
+    groups: dict[tuple[str, str, int], list[Row]] = {}
+    for r in rows:
+        groups.setdefault((r.robot, r.condition, r.T), []).append(r)
+    out = []
+    for (robot, condition, T), rs in groups.items():
+        ious = np.array([r.iou for r in rs])
+        rewards = np.array([r.reward_mean for r in rs])
+        weights = np.array([r.n_games for r in rs], dtype=np.float64)
+        out.append(
+            {
+                "robot": robot,
+                "condition": condition,
+                "T": T,
+                "iou_mean": float(ious.mean()),
+                "iou_se": _se(ious),
+                "reward_mean": float(np.average(rewards, weights=weights)),
+                "reward_se": _se(rewards),
+            }
+        )
+    return out
+
+
+def perfect_estimate_reward(game: GameParams) -> float:
+    """Expected return of the noisily rational human who knows the truth (the ceiling)."""
+    half = game.n_objects // 2
+    objects = [(0, c) for c in range(game.n_objects)]
+    reach = np.array([[c < half for c in range(game.n_objects)]])
+    layout = Layout.on_map(objects, reach)
+    human = BoltzmannHuman.from_map(reach, layout, game)
+    return expected_return(layout, human.probabilities, UniformRobot().probabilities, game)
+
+
+COLOURS = {"belief": "#1f77b4", "static": "#7f7f7f", "random": "#ff7f0e"}
+
+
+def plot(
+    summary: Sequence[dict[str, Any]],
+    key: str,
+    ylabel: str,
+    path: Path,
+    robot_names: dict[str, str],
+    reference: float | None = None,
+    reference_label: str = "",
+) -> None:
+    """One panel per robot, one line per condition (mean ± 1 standard error) against T."""
+    robots = list(dict.fromkeys(s["robot"] for s in summary))
+    fig, axes = plt.subplots(1, len(robots), figsize=(4.2 * len(robots), 3.6), squeeze=False)
+    for ax, robot in zip(axes[0], robots, strict=True):
+        for condition in CONDITIONS:
+            pts = sorted(
+                (s for s in summary if s["robot"] == robot and s["condition"] == condition),
+                key=lambda s: s["T"],
+            )
+            if not pts:
+                continue
+            T = np.array([s["T"] for s in pts])
+            m = np.array([s[f"{key}_mean"] for s in pts])
+            se = np.nan_to_num(np.array([s[f"{key}_se"] for s in pts]))
+            ax.plot(T, m, "-o", ms=3.5, color=COLOURS[condition], label=condition)
+            ax.fill_between(T, m - se, m + se, color=COLOURS[condition], alpha=0.2, lw=0)
+        if reference is not None:
+            ax.axhline(reference, color="k", ls="--", lw=0.8, label=reference_label)
+        ax.set_title(robot_names.get(robot, robot))
+        ax.set_xlabel("number of trajectories T")
+        ax.set_xticks(sorted({s["T"] for s in summary}))
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel(ylabel)
+    axes[0][-1].legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def write_csv(rows: Sequence[Row], path: Path) -> None:
+    """The tidy per-person table."""
+    fields = list(Row.__dataclass_fields__)
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        for r in rows:
+            w.writerow(asdict(r))
+
+
+def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
+    """Run the study and write every output; returns the summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    game = GameParams()
+    robots = [load_robot(r, DEFAULT_CONFIG_DIR) for r in settings.robots]
+    n_plans = len(robots) * (2 + settings.users)
+    steps = n_plans + len(robots) * len(CONDITIONS) * settings.max_t
+    rows: list[Row] = []
+    timings: dict[str, Any] = {}
+    started = time.perf_counter()
+    with tqdm(total=steps, desc="simulate", unit="step") as progress:
+        results = plan_all(settings, progress)
+        planned = time.perf_counter()
+        for ri, robot in enumerate(robots):
+            truth = reachability(robot).reachable
+            human = SimulatedHuman(robot.grid, load_human_params(robot.id))
+            distances = distances_by_condition(robot, results)
+            layouts = random_layouts(
+                truth, game.n_objects, settings.games, _rng(settings.seed, ri, 99)
+            )
+            t0 = time.perf_counter()
+            for ci, condition in enumerate(CONDITIONS):
+                for T in range(1, settings.max_t + 1):
+                    progress.set_postfix_str(f"{robot.id}: {condition}, T = {T}")
+                    ious, rewards, n = evaluate(
+                        truth,
+                        human,
+                        distances[condition],
+                        T,
+                        layouts,
+                        settings,
+                        game,
+                        _rng(settings.seed, ri, ci, T),
+                    )
+                    rows.extend(
+                        Row(robot.id, condition, T, u, float(ious[u]), float(rewards[u]), int(n[u]))
+                        for u in range(settings.users)
+                    )
+                    progress.update(1)
+            mine = [r for r in results if r.task.robot_id == robot.id]
+            timings[robot.id] = {
+                "planning_seconds": {
+                    c: sum(r.seconds for r in mine if r.task.condition == c) for c in CONDITIONS
+                },
+                "evaluation_seconds": time.perf_counter() - t0,
+                "retried_random_seeds": {
+                    str(r.task.seed): r.seed for r in mine if r.seed != r.task.seed
+                },
+            }
+    summary = summarise(rows)
+    write_csv(rows, out / "simulation.csv")
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    names = {r.id: r.config.name for r in robots}
+    plot(summary, "iou", "IoU of estimate and truth", out / "iou.png", names, 1.0, "perfect")
+    ceiling = perfect_estimate_reward(game)
+    plot(
+        summary,
+        "reward",
+        "mean team reward",
+        out / "reward.png",
+        names,
+        ceiling,
+        f"perfect estimate ({ceiling:.2f})",
+    )
+    run = {
+        "settings": {
+            k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(settings).items()
+        },
+        "game": game.model_dump(),
+        "human": {r.id: load_human_params(r.id).model_dump() for r in robots},
+        "seconds": {"total": time.perf_counter() - started, "planning": planned - started},
+        "robots": timings,
+    }
+    (out / "run.json").write_text(json.dumps(run, indent=1))
+    return summary
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a smoke run in under a minute: robot_a and robot_b, max-T 2, 5 users, 200 games, "
+        f"{QUICK_CANDIDATES} candidate pairs (any option given explicitly wins)",
+    )
+    parser.add_argument("--robots", nargs="+", help=f"default: {' '.join(DEFAULT_ROBOTS)}")
+    parser.add_argument("--max-T", dest="max_T", type=int, help="default 10")
+    parser.add_argument("--users", type=int, help="simulated people per condition, default 100")
+    parser.add_argument("--games", type=int, help="games per robot, condition and T, default 5000")
+    parser.add_argument(
+        "--burn-in", type=int, help=f"Gibbs sweeps per estimate, default {DEFAULT_BURN_IN}"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of estimates and games")
+    parser.add_argument("--out", type=Path, default=Path("simulation_out"))
+    parser.add_argument(
+        "--jobs", type=int, default=1, help="processes that plan sequences in parallel"
+    )
+    parser.add_argument(
+        "--cache-dir",
+        type=Path,
+        help="planned-sequence cache (default: the app's cache_dir setting)",
+    )
+    parser.add_argument("--no-cache", action="store_true", help="plan everything afresh")
+    parser.add_argument(
+        "--candidates",
+        type=int,
+        help="candidate (start, target) pairs of the belief planner (default: its config; "
+        f"--quick: {QUICK_CANDIDATES} or max-T if larger)",
+    )
+    args = parser.parse_args()
+    q = args.quick
+
+    def pick(value: Any, full: Any, quick: Any) -> Any:
+        return value if value is not None else (quick if q else full)
+
+    settings = Settings(
+        robots=tuple(pick(args.robots, DEFAULT_ROBOTS, QUICK_ROBOTS)),
+        max_t=pick(args.max_T, 10, 2),
+        users=pick(args.users, 100, 5),
+        games=pick(args.games, 5000, 200),
+        burn_in=pick(args.burn_in, DEFAULT_BURN_IN, DEFAULT_BURN_IN),
+        seed=args.seed,
+        quick=q,
+        jobs=args.jobs,
+        cache_dir=None if args.no_cache else (args.cache_dir or AppSettings().cache_dir),
+        candidates=args.candidates,
+    )
+    if q and settings.candidates is None:
+        settings = replace(settings, candidates=max(QUICK_CANDIDATES, settings.max_t))
+    summary = simulate(settings, args.out)
+    for T in sorted({min(4, settings.max_t), settings.max_t}):
+        print(f"T = {T}:")
+        for s in summary:
+            if s["T"] == T:
+                print(
+                    f"  {s['robot']:8s} {s['condition']:7s} "
+                    f"IoU {s['iou_mean']:.3f} ± {s['iou_se']:.3f}  "
+                    f"reward {s['reward_mean']:+.3f} ± {s['reward_se']:.3f}"
+                )
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_cli(main)

@@ -1,0 +1,68 @@
+"""`python -m analysis.simulate` as a user runs it (a tiny run on the cheapest robot)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+TINY = ["--robots", "robot_b", "--max-T", "2", "--users", "3", "--games", "90", "--candidates", "2"]
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "analysis.simulate", *args],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+
+
+def test_tiny_run_writes_every_output_and_is_reproducible(tmp_path: Path) -> None:
+    cache = str(tmp_path / "cache")
+    first = _run(*TINY, "--cache-dir", cache, "--out", str(tmp_path / "a"))
+    assert first.returncode == 0, first.stderr
+    assert "T = 2:" in first.stdout
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert {(s["condition"], s["T"]) for s in summary} == {
+        (c, t) for c in ("belief", "static", "random") for t in (1, 2)
+    }
+    for s in summary:
+        assert set(s) == {
+            "robot",
+            "condition",
+            "T",
+            "iou_mean",
+            "iou_se",
+            "reward_mean",
+            "reward_se",
+        }
+        assert s["robot"] == "robot_b"
+        assert 0.0 <= s["iou_mean"] <= 1.0
+        assert -2.0 * 4 <= s["reward_mean"] <= 2.0  # 4 objects: at worst 4 idle steps
+    with (tmp_path / "a" / "simulation.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3 * 2 * 3
+    assert (
+        sum(int(r["n_games"]) for r in rows if r["T"] == "1" and r["condition"] == "belief") == 90
+    )
+    for name in ("iou.png", "reward.png"):
+        img = np.asarray(Image.open(tmp_path / "a" / name).convert("RGB"))
+        assert img.shape[0] > 200 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
+    # a second run reads the planned sequences from the cache and gives the same numbers
+    second = _run(*TINY, "--cache-dir", cache, "--out", str(tmp_path / "b"))
+    assert second.returncode == 0, second.stderr
+    assert json.loads((tmp_path / "b" / "summary.json").read_text()) == summary
+
+
+def test_bad_options_are_clear_errors(tmp_path: Path) -> None:
+    proc = _run("--robots", "robot_b", "--users", "0", "--out", str(tmp_path))
+    assert proc.returncode == 2 and "--users must be at least 1" in proc.stderr
+    proc = _run("--robots", "r2d2", "--out", str(tmp_path))
+    assert proc.returncode == 2 and "unknown robot 'r2d2'" in proc.stderr
+    assert "Traceback" not in proc.stderr
