@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import secrets
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, SecretStr
+from pydantic import Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from app.robots.config import DEFAULT_CONFIG_DIR
 
+_PLACEHOLDERS = {"", "changethis", "change-me", "admin", "password", "secret"}
+
 
 class Settings(BaseSettings):
-    """Server and planner settings.
+    """Server, storage and planner settings.
 
     Every field can be set as `CALIBRATE_<NAME>` in the environment, e.g.
     `CALIBRATE_DATABASE_URL=sqlite:///study.db`.
@@ -23,9 +26,53 @@ class Settings(BaseSettings):
     environment: Literal["development", "production"] = "development"
     database_url: str = Field(default="sqlite:///calibrate.db")
     config_dir: Path = Field(default=DEFAULT_CONFIG_DIR, description="The study_config/ folder.")
-    cache_dir: Path = Field(
-        default=Path(".calibrate_cache"), description="Where planned demonstrations are cached."
+    study_config: Path | None = Field(
+        default=None,
+        description="The study file (TOML); default `<config_dir>/study.toml`.",
     )
-    admin_password: SecretStr | None = None
+    cache_dir: Path = Field(
+        default=Path(".calibrate_cache"),
+        description="Where planned demonstrations and their recordings are cached.",
+    )
+    admin_password: SecretStr | None = Field(
+        default=None,
+        description="Password of the (future) admin dashboard; generated and printed when unset.",
+    )
+    sqlite_busy_timeout_ms: int = Field(
+        default=15_000, ge=0, description="How long a SQLite writer waits for the lock."
+    )
+    max_request_bytes: int = Field(
+        default=1024 * 1024, gt=0, description="Largest accepted request body (bytes)."
+    )
+    show_progress: bool = Field(
+        default=True, description="Print progress bars while preparing the study on start."
+    )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=1, le=65535)
+
+    @model_validator(mode="after")
+    def _real_secrets_in_production(self) -> Settings:
+        if self.environment == "production":
+            pw = self.admin_password.get_secret_value() if self.admin_password else ""
+            if pw.lower() in _PLACEHOLDERS or len(pw) < 12:
+                raise ValueError(
+                    "CALIBRATE_ADMIN_PASSWORD must be set to a real password of at least 12 "
+                    "characters in production"
+                )
+        return self
+
+    @property
+    def study_config_path(self) -> Path:
+        """The study file that will be loaded."""
+        return self.study_config or self.config_dir / "study.toml"
+
+    def ensure_admin_password(self) -> tuple[SecretStr, bool]:
+        """The admin password, generating one (development only) when none is configured.
+
+        Returns:
+            the password and whether it was generated now (so the caller prints it once).
+        """
+        if self.admin_password is not None:
+            return self.admin_password, False
+        self.admin_password = SecretStr(secrets.token_urlsafe(12))
+        return self.admin_password, True

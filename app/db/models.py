@@ -1,0 +1,352 @@
+"""The study's tables.
+
+One row per thing a participant did, linked to the participant (directly or through an
+assignment), so that "is every answer of this participant stored?" is a query. The event log
+is append-only: the migration adds triggers that refuse UPDATE and DELETE on it.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Any, ClassVar
+
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    CheckConstraint,
+    DateTime,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+from sqlalchemy.types import TypeDecorator
+
+
+def utcnow() -> dt.datetime:
+    """The current time, timezone-aware UTC."""
+    return dt.datetime.now(dt.UTC)
+
+
+class UTCDateTime(TypeDecorator[dt.datetime]):
+    """A timezone-aware UTC datetime (SQLite stores naive values; they are read back as UTC)."""
+
+    impl = DateTime
+    cache_ok = True
+
+    def process_bind_param(self, value: dt.datetime | None, dialect: Any) -> dt.datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            raise ValueError("naive datetimes are not stored; use utcnow()")
+        return value.astimezone(dt.UTC).replace(tzinfo=None)
+
+    def process_result_value(self, value: dt.datetime | None, dialect: Any) -> dt.datetime | None:
+        return None if value is None else value.replace(tzinfo=dt.UTC)
+
+
+class Base(DeclarativeBase):
+    """Declarative base of every table."""
+
+    type_annotation_map: ClassVar[dict[Any, Any]] = {
+        dt.datetime: UTCDateTime(),
+        dict[str, Any]: JSON,
+        list[Any]: JSON,
+    }
+
+
+class Study(Base):
+    """A study, identified by the `id` of its config file; the config is snapshotted."""
+
+    __tablename__ = "studies"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    key: Mapped[str] = mapped_column(String(64), unique=True)
+    title: Mapped[str] = mapped_column(String(200))
+    config_sha256: Mapped[str] = mapped_column(String(64))
+    config: Mapped[dict[str, Any]]
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+    participants: Mapped[list[Participant]] = relationship(back_populates="study")
+
+
+class Participant(Base):
+    """One person (or bot) taking the study once.
+
+    `pool` is `live` for crowd-platform participants and `pilot` for anonymous pilots and bots;
+    balance is kept within a pool, so pilots never shift the live study's cells.
+    """
+
+    __tablename__ = "participants"
+    __table_args__ = (
+        UniqueConstraint("study_id", "platform", "external_id", name="uq_participant_external"),
+        CheckConstraint("pool IN ('live', 'pilot')", name="ck_participant_pool"),
+        CheckConstraint(
+            "status IN ('started', 'declined', 'refused_browser', 'completed')",
+            name="ck_participant_status",
+        ),
+        Index("ix_participants_balance", "study_id", "pool", "status", "started_at"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    public_id: Mapped[str] = mapped_column(String(32), unique=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id"))
+    token_sha256: Mapped[str] = mapped_column(String(64), unique=True)
+    pool: Mapped[str] = mapped_column(String(8))
+    platform: Mapped[str] = mapped_column(String(16))
+    external_id: Mapped[str | None] = mapped_column(String(128))
+    platform_study_id: Mapped[str | None] = mapped_column(String(128))
+    platform_session_id: Mapped[str | None] = mapped_column(String(128))
+    platform_assignment_id: Mapped[str | None] = mapped_column(String(128))
+    platform_hit_id: Mapped[str | None] = mapped_column(String(128))
+    turk_submit_to: Mapped[str | None] = mapped_column(String(256))
+    status: Mapped[str] = mapped_column(String(16), default="started")
+    config_sha256: Mapped[str] = mapped_column(String(64))
+    page_plan: Mapped[list[Any]] = mapped_column(default=list)
+    page_index: Mapped[int] = mapped_column(Integer, default=0)
+    user_agent: Mapped[str | None] = mapped_column(String(512))
+    browser: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    started_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    consented_at: Mapped[dt.datetime | None]
+    declined_at: Mapped[dt.datetime | None]
+    completed_at: Mapped[dt.datetime | None]
+    last_seen_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    completion_code: Mapped[str | None] = mapped_column(String(64))
+
+    study: Mapped[Study] = relationship(back_populates="participants")
+    assignments: Mapped[list[Assignment]] = relationship(
+        back_populates="participant", order_by="Assignment.position"
+    )
+
+
+class Assignment(Base):
+    """Which robot a participant meets at which position, under which condition.
+
+    `sequence_seed` names the pre-planned sequence shown: the pool index for `random`, 0 for the
+    deterministic conditions.
+    """
+
+    __tablename__ = "assignments"
+    __table_args__ = (
+        UniqueConstraint("participant_id", "position", name="uq_assignment_position"),
+        UniqueConstraint("participant_id", "robot_id", name="uq_assignment_robot"),
+        Index("ix_assignments_cell", "robot_id", "condition"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"))
+    position: Mapped[int]
+    robot_id: Mapped[str] = mapped_column(String(32))
+    condition: Mapped[str] = mapped_column(String(16))
+    sequence_seed: Mapped[int]
+    estimation_mode: Mapped[str] = mapped_column(String(16))
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+    participant: Mapped[Participant] = relationship(back_populates="assignments")
+    demonstrations: Mapped[list[DemonstrationShown]] = relationship(
+        back_populates="assignment", order_by="DemonstrationShown.index"
+    )
+
+
+class DemonstrationShown(Base):
+    """One demonstration of an assignment's sequence, as shown (recording and its length)."""
+
+    __tablename__ = "demonstrations_shown"
+    __table_args__ = (UniqueConstraint("assignment_id", "index", name="uq_demonstration_index"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id"))
+    index: Mapped[int]
+    recording: Mapped[str] = mapped_column(String(256))
+    duration_s: Mapped[float] = mapped_column(Float)
+    target_x: Mapped[float] = mapped_column(Float)
+    target_y: Mapped[float] = mapped_column(Float)
+    watched_at: Mapped[dt.datetime | None]
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+    assignment: Mapped[Assignment] = relationship(back_populates="demonstrations")
+    plays: Mapped[list[DemonstrationPlay]] = relationship(
+        back_populates="demonstration", order_by="DemonstrationPlay.number"
+    )
+
+
+class DemonstrationPlay(Base):
+    """One playback of a demonstration (the first or a replay), timed by the server."""
+
+    __tablename__ = "demonstration_plays"
+    __table_args__ = (UniqueConstraint("demonstration_id", "number", name="uq_play_number"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    demonstration_id: Mapped[int] = mapped_column(ForeignKey("demonstrations_shown.id"))
+    number: Mapped[int]
+    started_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    ended_at: Mapped[dt.datetime | None]
+    watched_to_end: Mapped[bool] = mapped_column(Boolean, default=False)
+
+    demonstration: Mapped[DemonstrationShown] = relationship(back_populates="plays")
+
+
+class Estimate(Base):
+    """A participant's estimate of one robot's reachable workspace, with its IoU to the truth.
+
+    Query-point mode stores `selected_points` (ids) and the IoU over query points; drawing
+    mode stores `mask` (one "0"/"1" string per grid row, row 0 first) and the raw `strokes`,
+    with the IoU over grid cells.
+    """
+
+    __tablename__ = "estimates"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id"), unique=True)
+    mode: Mapped[str] = mapped_column(String(16))
+    selected_points: Mapped[list[Any] | None] = mapped_column(JSON)
+    mask: Mapped[list[Any] | None] = mapped_column(JSON)
+    strokes: Mapped[list[Any] | None] = mapped_column(JSON)
+    iou: Mapped[float] = mapped_column(Float)
+    n_selected: Mapped[int]
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class Game(Base):
+    """One collaborative table-clearing game (SPEC §7) after a robot's estimation."""
+
+    __tablename__ = "games"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id"), unique=True)
+    layout: Mapped[list[Any]]
+    seed: Mapped[int]
+    total_reward: Mapped[float | None] = mapped_column(Float)
+    n_steps: Mapped[int] = mapped_column(Integer, default=0)
+    started_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    finished_at: Mapped[dt.datetime | None]
+
+    moves: Mapped[list[Move]] = relationship(back_populates="game", order_by="Move.id")
+
+
+class Move(Base):
+    """One move: the human's pick, or the robot's answer (`object_id` None: nothing in reach).
+
+    `step_reward` is on the robot's move, which closes a step (SPEC §7: lambda_r * removed - c).
+    """
+
+    __tablename__ = "moves"
+    __table_args__ = (
+        UniqueConstraint("game_id", "step", "actor", name="uq_move_step_actor"),
+        CheckConstraint("actor IN ('human', 'robot')", name="ck_move_actor"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    game_id: Mapped[int] = mapped_column(ForeignKey("games.id"))
+    step: Mapped[int]
+    actor: Mapped[str] = mapped_column(String(8))
+    object_id: Mapped[str | None] = mapped_column(String(16))
+    step_reward: Mapped[float | None] = mapped_column(Float)
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+    game: Mapped[Game] = relationship(back_populates="moves")
+
+
+class Rating(Base):
+    """One 7-point Likert answer (1 = strongly disagree .. 7 = strongly agree)."""
+
+    __tablename__ = "ratings"
+    __table_args__ = (
+        UniqueConstraint("assignment_id", "item", name="uq_rating_item"),
+        CheckConstraint("value BETWEEN 1 AND 7", name="ck_rating_value"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id"))
+    item: Mapped[str] = mapped_column(String(32))
+    statement: Mapped[str] = mapped_column(Text)
+    value: Mapped[int]
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class Demographics(Base):
+    """The short demographics form."""
+
+    __tablename__ = "demographics"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"), unique=True)
+    age: Mapped[int]
+    gender: Mapped[str] = mapped_column(String(32))
+    gender_self_described: Mapped[str | None] = mapped_column(String(100))
+    robotics_experience: Mapped[str] = mapped_column(String(32))
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class CheckAnswer(Base):
+    """An answer to the comprehension check or the attention check (every attempt is kept)."""
+
+    __tablename__ = "check_answers"
+    __table_args__ = (
+        UniqueConstraint("participant_id", "kind", "attempt", name="uq_check_attempt"),
+        CheckConstraint("kind IN ('comprehension', 'attention')", name="ck_check_kind"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"))
+    kind: Mapped[str] = mapped_column(String(16))
+    page_key: Mapped[str] = mapped_column(String(64))
+    attempt: Mapped[int]
+    answer: Mapped[str] = mapped_column(String(200))
+    correct: Mapped[bool] = mapped_column(Boolean)
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class PageVisit(Base):
+    """When a participant first reached a page and when they submitted it."""
+
+    __tablename__ = "page_visits"
+    __table_args__ = (UniqueConstraint("participant_id", "page_key", name="uq_page_visit"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"))
+    page_key: Mapped[str] = mapped_column(String(64))
+    page_kind: Mapped[str] = mapped_column(String(32))
+    entered_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    loads: Mapped[int] = mapped_column(Integer, default=0)
+    submitted_at: Mapped[dt.datetime | None]
+    seconds_on_page: Mapped[float | None] = mapped_column(Float)
+    client_visible_ms: Mapped[int | None]
+
+
+class Submission(Base):
+    """A client-generated submission id and the answer it got, so a retry is answered the same."""
+
+    __tablename__ = "submissions"
+    __table_args__ = (
+        UniqueConstraint("participant_id", "client_id", name="uq_submission_client_id"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"))
+    client_id: Mapped[str] = mapped_column(String(64))
+    endpoint: Mapped[str] = mapped_column(String(64))
+    request_sha256: Mapped[str] = mapped_column(String(64))
+    status_code: Mapped[int]
+    response: Mapped[dict[str, Any]]
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class Event(Base):
+    """Append-only log of everything that happened, for audit and analysis."""
+
+    __tablename__ = "events"
+    __table_args__ = (Index("ix_events_participant", "participant_id", "id"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int | None] = mapped_column(ForeignKey("studies.id"))
+    participant_id: Mapped[int | None] = mapped_column(ForeignKey("participants.id"))
+    kind: Mapped[str] = mapped_column(String(48))
+    page_key: Mapped[str | None] = mapped_column(String(64))
+    data: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)

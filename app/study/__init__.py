@@ -1,0 +1,1 @@
+"""The study: its config, page sequence, assignment, entry and the participant's state machine."""

@@ -1,0 +1,148 @@
+"""Balanced, atomic assignment of robots' order, conditions and random sequences.
+
+Each participant meets every robot of the study once, under one condition per robot. A
+condition is drawn from the least-filled (robot, condition) cells, ties broken at random. The
+count includes completed participants and those who consented within the cut-off, and only
+participants of the same pool: pilots and bots are balanced among themselves and never shift
+the live study. Runs inside the consent transaction, which holds the database's write lock
+(SQLite `BEGIN IMMEDIATE`; a row lock on the study elsewhere), so two arrivals at the same
+moment are counted one after the other.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import itertools
+import random
+from collections import Counter, defaultdict
+from collections.abc import Mapping, Sequence
+from typing import TypeVar
+
+from sqlalchemy import ColumnElement, and_, func, or_, select
+from sqlalchemy.orm import Session
+
+from app.db.models import Assignment, Participant, Study, utcnow
+from app.planning.demonstration import Condition
+from app.study.config import StudyConfig
+
+Cell = tuple[str, str]
+"""(robot_id, condition)."""
+T = TypeVar("T")
+
+
+def counting(
+    study_id: int, pool: str, cutoff: dt.timedelta, now: dt.datetime
+) -> ColumnElement[bool]:
+    """The participants that hold their cells: completed, or consented within the cut-off."""
+    return and_(
+        Participant.study_id == study_id,
+        Participant.pool == pool,
+        or_(
+            Participant.status == "completed",
+            and_(Participant.status == "started", Participant.consented_at >= now - cutoff),
+        ),
+    )
+
+
+def cell_counts(session: Session, holds: ColumnElement[bool]) -> Counter[Cell]:
+    """How many counted participants fill each (robot, condition) cell."""
+    rows = session.execute(
+        select(Assignment.robot_id, Assignment.condition, func.count())
+        .join(Participant, Assignment.participant_id == Participant.id)
+        .where(holds)
+        .group_by(Assignment.robot_id, Assignment.condition)
+    ).all()
+    return Counter({(r, c): int(n) for r, c, n in rows})
+
+
+def seed_counts(session: Session, holds: ColumnElement[bool], robot_id: str) -> Counter[int]:
+    """How often each random-pool sequence of `robot_id` is held."""
+    rows = session.execute(
+        select(Assignment.sequence_seed, func.count())
+        .join(Participant, Assignment.participant_id == Participant.id)
+        .where(holds, Assignment.robot_id == robot_id, Assignment.condition == "random")
+        .group_by(Assignment.sequence_seed)
+    ).all()
+    return Counter({int(s): int(n) for s, n in rows})
+
+
+def order_counts(session: Session, holds: ColumnElement[bool]) -> Counter[tuple[str, ...]]:
+    """How many counted participants met the robots in each order."""
+    rows = session.execute(
+        select(Assignment.participant_id, Assignment.position, Assignment.robot_id)
+        .join(Participant, Assignment.participant_id == Participant.id)
+        .where(holds)
+        .order_by(Assignment.participant_id, Assignment.position)
+    ).all()
+    orders: dict[int, list[str]] = defaultdict(list)
+    for pid, _, robot_id in rows:
+        orders[pid].append(robot_id)
+    return Counter(tuple(o) for o in orders.values())
+
+
+def least_filled(options: Sequence[T], count: Mapping[T, int], rng: random.Random) -> T:
+    """A least-counted option, ties broken by `rng`."""
+    low = min(count.get(o, 0) for o in options)
+    return rng.choice([o for o in options if count.get(o, 0) == low])
+
+
+def choose_order(
+    config: StudyConfig, orders: Counter[tuple[str, ...]], rng: random.Random
+) -> list[str]:
+    """The robots in the order this participant meets them."""
+    ids = [r.id for r in config.robots]
+    mode = config.design.robot_order
+    if mode == "fixed":
+        return ids
+    if mode == "random":
+        rng.shuffle(ids)
+        return ids
+    perms: list[tuple[str, ...]] = [tuple(p) for p in itertools.permutations(ids)]
+    counts: dict[tuple[str, ...], int] = {p: orders[p] for p in perms}
+    chosen: tuple[str, ...] = least_filled(perms, counts, rng)
+    return list(chosen)
+
+
+def assign(
+    session: Session,
+    config: StudyConfig,
+    participant: Participant,
+    *,
+    rng: random.Random | None = None,
+    now: dt.datetime | None = None,
+) -> list[Assignment]:
+    """Create the participant's assignments (call once, inside the consent transaction)."""
+    rng = rng or random.SystemRandom()
+    now = now or utcnow()
+    # Serialise concurrent consents on databases with row locks (SQLite holds the write lock).
+    session.execute(select(Study.id).where(Study.id == participant.study_id).with_for_update())
+    holds = counting(
+        participant.study_id,
+        participant.pool,
+        dt.timedelta(minutes=config.design.cutoff_minutes),
+        now,
+    )
+    cells = cell_counts(session, holds)
+    order = choose_order(config, order_counts(session, holds), rng)
+    conditions: list[Condition] = list(config.design.conditions)
+    out: list[Assignment] = []
+    for position, robot_id in enumerate(order):
+        per_cond = {c: cells.get((robot_id, c), 0) for c in conditions}
+        condition = least_filled(conditions, per_cond, rng)
+        seed = 0
+        if condition == "random":
+            pool = range(config.design.random_pool_size)
+            seed = least_filled(pool, seed_counts(session, holds, robot_id), rng)
+        a = Assignment(
+            participant_id=participant.id,
+            position=position + 1,
+            robot_id=robot_id,
+            condition=condition,
+            sequence_seed=seed,
+            estimation_mode=config.robot(robot_id).estimation,
+            created_at=now,
+        )
+        session.add(a)
+        out.append(a)
+    session.flush()
+    return out

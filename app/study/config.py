@@ -1,0 +1,307 @@
+"""The study as data: `study_config/study.toml`, validated by pydantic.
+
+A study file lists the robots (in order, with each one's estimation mode and collaboration
+layout), the demonstration conditions and how they are assigned, the page sequence, every text
+a participant reads, and the recruitment platform with its completion code or redirect. An
+invalid file raises `ConfigError` with one line per problem, each naming the field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from app.errors import ConfigError
+from app.planning.demonstration import CONDITIONS, Condition
+from app.robots.config import format_validation_error, read_toml
+
+EstimationMode = Literal["query_points", "drawing"]
+RobotOrder = Literal["random", "fixed", "balanced"]
+Platform = Literal["prolific", "mturk", "none"]
+BeforePage = Literal["consent", "demographics", "instructions"]
+RobotPage = Literal["calibration", "estimation", "collaboration", "ratings"]
+AfterPage = Literal["debrief"]
+Text = Annotated[str, Field(min_length=1, max_length=20_000)]
+ShortText = Annotated[str, Field(min_length=1, max_length=500)]
+
+DEFAULT_LIKERT_STATEMENTS = (
+    "It is easy to tell where the robot's hand can reach.",
+    "The robot behaves in a predictable manner.",
+    "I can rely on the robot to function properly despite its limited capability.",
+    "I trust the robot.",
+)
+DEFAULT_LIKERT_LABELS = (
+    "Strongly disagree",
+    "Disagree",
+    "Somewhat disagree",
+    "Neither agree nor disagree",
+    "Somewhat agree",
+    "Agree",
+    "Strongly agree",
+)
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ObjectConfig(_Strict):
+    """An object of the collaboration task, at a point of the study plane (m)."""
+
+    x: float
+    y: float
+
+
+class CollaborationConfig(_Strict):
+    """The table-clearing layout for one robot: exactly half of the objects reachable."""
+
+    objects: list[ObjectConfig] = Field(min_length=2, max_length=12)
+
+    @model_validator(mode="after")
+    def _even(self) -> CollaborationConfig:
+        if len(self.objects) % 2:
+            raise ValueError(f"needs an even number of objects, got {len(self.objects)}")
+        return self
+
+
+class StudyRobotConfig(_Strict):
+    """One robot of the study."""
+
+    id: str = Field(pattern=r"^[a-z][a-z0-9_]*$")
+    estimation: EstimationMode = "query_points"
+    collaboration: CollaborationConfig
+
+
+class DesignConfig(_Strict):
+    """Between/within design: conditions, their assignment, the robots' order."""
+
+    conditions: list[Condition] = Field(default=list(CONDITIONS), min_length=1)
+    demonstrations: int = Field(default=4, ge=1, le=10, description="T per robot.")
+    random_pool_size: int = Field(
+        default=100, ge=1, le=10_000, description="Pre-planned sequences of the random condition."
+    )
+    robot_order: RobotOrder = "random"
+    cutoff_minutes: float = Field(
+        default=60.0,
+        gt=0,
+        description="Unfinished participants count towards balance for this long after "
+        "they consented; after it their cell is free again.",
+    )
+
+    @model_validator(mode="after")
+    def _known_conditions(self) -> DesignConfig:
+        if len(set(self.conditions)) != len(self.conditions):
+            raise ValueError("conditions lists a condition twice")
+        if "designed" in self.conditions:
+            raise ValueError("'designed' is a pre-study condition, not a main-study one")
+        return self
+
+
+class CalibrationConfig(_Strict):
+    """How demonstrations are watched."""
+
+    min_watch_fraction: float = Field(
+        default=1.0,
+        ge=0.0,
+        le=1.0,
+        description="Fraction of a recording's length that must pass between the logged start "
+        "and end of a play for it to count as watched.",
+    )
+    clock_slack_seconds: float = Field(
+        default=0.5, ge=0.0, le=10.0, description="Allowance for network and timer jitter."
+    )
+
+
+class BrowserConfig(_Strict):
+    """Which browsers may take part."""
+
+    require_webgl: bool = True
+    allow_phones: bool = False
+
+
+class RecruitmentConfig(_Strict):
+    """The crowd platform and how a participant is sent back to it."""
+
+    platform: Platform = "prolific"
+    completion_code: str | None = Field(
+        default=None,
+        pattern=r"^[A-Za-z0-9_-]{4,64}$",
+        description="The platform's completion code; a per-participant code when unset.",
+    )
+    redirect_url: str | None = Field(
+        default=None,
+        pattern=r"^https://",
+        description="Where the completion page sends the participant; `{code}` is replaced.",
+    )
+    allow_anonymous: bool = Field(
+        default=True, description="Allow entry without platform parameters (pilots, bots)."
+    )
+    mturk_submit_hosts: list[str] = Field(
+        default=["www.mturk.com", "workersandbox.mturk.com"],
+        description="Hosts a turkSubmitTo URL may name (the rest are refused).",
+    )
+
+    @model_validator(mode="after")
+    def _platform_needs(self) -> RecruitmentConfig:
+        if self.platform == "prolific" and self.completion_code is None:
+            raise ValueError("Prolific studies need recruitment.completion_code")
+        if self.platform == "none" and not self.allow_anonymous:
+            raise ValueError("a study on no platform must allow anonymous entry")
+        return self
+
+
+class PagesConfig(_Strict):
+    """The page sequence: pages before the robots, for each robot, and after them."""
+
+    before: list[BeforePage] = Field(default=["consent", "demographics", "instructions"])
+    per_robot: list[RobotPage] = Field(
+        default=["calibration", "estimation", "collaboration", "ratings"], min_length=1
+    )
+    after: list[AfterPage] = Field(default=["debrief"])
+
+    @model_validator(mode="after")
+    def _order(self) -> PagesConfig:
+        if not self.before or self.before[0] != "consent":
+            raise ValueError("pages.before must start with 'consent'")
+        for name, pages in (("before", self.before), ("per_robot", self.per_robot)):
+            if len(set(pages)) != len(pages):
+                raise ValueError(f"pages.{name} lists a page twice")
+        pr = self.per_robot
+        if (
+            "estimation" in pr
+            and "calibration" in pr
+            and pr.index("estimation") < pr.index("calibration")
+        ):
+            raise ValueError("estimation must come after calibration")
+        return self
+
+
+class ComprehensionConfig(_Strict):
+    """One multiple-choice question on the instructions page; it must be answered correctly."""
+
+    question: ShortText
+    options: list[ShortText] = Field(min_length=2, max_length=6)
+    answer: int = Field(ge=0, description="Index of the correct option.")
+    hint: ShortText = "That is not right. Please read the instructions again."
+
+    @model_validator(mode="after")
+    def _answer_in_range(self) -> ComprehensionConfig:
+        if self.answer >= len(self.options):
+            raise ValueError(f"answer {self.answer} is not an index of options")
+        return self
+
+
+class AttentionCheckConfig(_Strict):
+    """An instructed-response statement among one robot's Likert statements."""
+
+    robot_position: int = Field(default=2, ge=1, description="Which robot's ratings (from 1).")
+    statement: ShortText = "To show that you read each statement, please select 'Disagree' here."
+    expected: int = Field(default=2, ge=1, le=7)
+    after_item: int = Field(default=2, ge=0, description="Shown after this many statements.")
+
+
+class LikertConfig(_Strict):
+    """The ratings after each robot (SPEC §8)."""
+
+    statements: list[ShortText] = Field(
+        default=list(DEFAULT_LIKERT_STATEMENTS), min_length=1, max_length=12
+    )
+    labels: list[ShortText] = Field(default=list(DEFAULT_LIKERT_LABELS))
+
+    @model_validator(mode="after")
+    def _seven_points(self) -> LikertConfig:
+        if len(self.labels) != 7:
+            raise ValueError(f"labels needs 7 entries (a 7-point scale), got {len(self.labels)}")
+        return self
+
+
+class TextsConfig(_Strict):
+    """What participants read. Paragraphs are separated by blank lines."""
+
+    welcome: Text
+    consent: Text
+    declined: Text
+    instructions: Text
+    calibration: Text
+    estimation_query_points: Text
+    estimation_drawing: Text
+    collaboration: Text
+    ratings: Text
+    debrief: Text
+    complete: Text
+    refused_browser_webgl: Text
+    refused_browser_phone: Text
+    already_taken: Text
+    preview: Text
+
+
+class StudyConfig(_Strict):
+    """A whole study."""
+
+    id: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,63}$")
+    title: ShortText
+    estimated_minutes: int = Field(default=20, ge=1, le=600)
+    robots: list[StudyRobotConfig] = Field(min_length=1)
+    design: DesignConfig = DesignConfig()
+    calibration: CalibrationConfig = CalibrationConfig()
+    browser: BrowserConfig = BrowserConfig()
+    recruitment: RecruitmentConfig
+    pages: PagesConfig = PagesConfig()
+    comprehension: ComprehensionConfig | None = None
+    attention_check: AttentionCheckConfig | None = None
+    likert: LikertConfig = LikertConfig()
+    texts: TextsConfig
+    source_path: Path | None = Field(default=None, exclude=True)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> StudyConfig:
+        ids = [r.id for r in self.robots]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"robots lists a robot twice: {ids}")
+        if self.design.robot_order == "balanced" and len(ids) > 6:
+            raise ValueError("design.robot_order 'balanced' supports at most 6 robots")
+        if "instructions" in self.pages.before and self.comprehension is None:
+            raise ValueError("the instructions page needs a [comprehension] question")
+        ac = self.attention_check
+        if ac is not None:
+            if "ratings" not in self.pages.per_robot:
+                raise ValueError("attention_check sits on a ratings page, but there is none")
+            if ac.robot_position > len(self.robots):
+                raise ValueError(
+                    f"attention_check.robot_position {ac.robot_position} is past the last "
+                    f"robot ({len(self.robots)})"
+                )
+            if ac.after_item > len(self.likert.statements):
+                raise ValueError("attention_check.after_item is past the last statement")
+        return self
+
+    @property
+    def sha256(self) -> str:
+        """A fingerprint of the study as configured (recorded with each participant)."""
+        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()
+
+    def robot(self, robot_id: str) -> StudyRobotConfig:
+        """The study's entry for `robot_id`."""
+        for r in self.robots:
+            if r.id == robot_id:
+                return r
+        raise KeyError(robot_id)
+
+
+def parse_study_config(data: dict[str, Any], source: str = "study config") -> StudyConfig:
+    """Validate a parsed study file."""
+    try:
+        return StudyConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(source, exc)) from exc
+
+
+def load_study_config(path: Path) -> StudyConfig:
+    """Read and validate a study file (TOML)."""
+    cfg = parse_study_config(read_toml(path), str(path))
+    return cfg.model_copy(update={"source_path": path})

@@ -1,0 +1,69 @@
+"""The page sequence as data: a participant's plan is a list of page keys.
+
+Keys are `browser_check`, the configured pages before the robots (`consent`, ...), then
+`robot<k>.<kind>` for the robot at position k (from 1) and each per-robot page, the pages
+after the robots (`debrief`), and finally `complete`. Robots are named by position, not id,
+so the plan is fixed at entry although the robot order is drawn at consent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, cast, get_args
+
+from app.study.config import StudyConfig
+
+PageKind = Literal[
+    "browser_check",
+    "consent",
+    "demographics",
+    "instructions",
+    "calibration",
+    "estimation",
+    "collaboration",
+    "ratings",
+    "debrief",
+    "complete",
+]
+TerminalKind = Literal["declined", "refused_browser"]
+
+
+@dataclass(frozen=True)
+class PageRef:
+    """One page of a plan.
+
+    Attributes:
+        key: unique within the plan, e.g. `robot2.estimation`.
+        kind: what the page is.
+        robot_position: the robot's position (from 1) for per-robot pages, else None.
+    """
+
+    key: str
+    kind: PageKind
+    robot_position: int | None = None
+
+
+def page_plan(config: StudyConfig) -> list[str]:
+    """Every page key a participant of this study will pass, in order."""
+    keys: list[str] = ["browser_check", *config.pages.before]
+    for k in range(1, len(config.robots) + 1):
+        keys += [f"robot{k}.{kind}" for kind in config.pages.per_robot]
+    keys += [*config.pages.after, "complete"]
+    return keys
+
+
+_KINDS: frozenset[str] = frozenset(get_args(PageKind))
+
+
+def parse_page_key(key: str) -> PageRef:
+    """The page a key names, or ValueError for a key no plan can contain."""
+    position: int | None = None
+    kind = key
+    if key.startswith("robot") and "." in key:
+        head, kind = key.split(".", 1)
+        if not head[len("robot") :].isdigit():
+            raise ValueError(f"not a page key: {key!r}")
+        position = int(head[len("robot") :])
+    if kind not in _KINDS:
+        raise ValueError(f"not a page key: {key!r}")
+    return PageRef(key=key, kind=cast(PageKind, kind), robot_position=position)

@@ -1,0 +1,138 @@
+"""Bringing a study up: migrate the database, load and prepare the study, record it in `studies`.
+
+`build_runtime` does all the slow work (planning, recording) before a server accepts anyone;
+the web layer only reads what it built.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import viser
+from sqlalchemy import Engine, select
+from sqlalchemy.orm import Session, sessionmaker
+
+import app.viewer as viewer_pkg
+from app.db.migrate import upgrade
+from app.db.models import Study, utcnow
+from app.db.session import make_engine, make_sessionmaker, transaction
+from app.errors import ConfigError
+from app.planning.cache import SequenceCache
+from app.planning.demonstration import Condition, Demonstration
+from app.planning.sequence import DemonstrationSequence
+from app.robots.model import Robot
+from app.settings import Settings
+from app.study.config import StudyConfig, load_study_config
+from app.study.flow import StudyContext, log
+from app.study.prepare import PreparedStudy, prepare_study
+from app.viewer import recording_duration, render_demonstration, viewer_style
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class StudyRuntime:
+    """A running study: storage and everything prepared for requests.
+
+    Attributes:
+        settings: the server's settings.
+        engine: the database engine.
+        sessions: session factory (each request runs in one transaction).
+        context: the study as requests see it.
+        cache_dir: where sequences and recordings are cached.
+    """
+
+    settings: Settings
+    engine: Engine
+    sessions: sessionmaker[Session]
+    context: StudyContext
+    cache_dir: Path
+
+    @property
+    def prepared(self) -> PreparedStudy:
+        """The prepared study."""
+        return self.context.prepared
+
+
+def renderer_version(config_dir: Path) -> str:
+    """Names the recordings' renderer: viser's version, the viewer's code and its style file."""
+    h = hashlib.sha256(viser.__version__.encode())
+    for path in sorted(Path(viewer_pkg.__file__).parent.glob("*.py")):
+        h.update(path.read_bytes())
+    style = config_dir / "params" / "viewer.toml"
+    if style.is_file():
+        h.update(style.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _record(robot: Robot, demo: Demonstration) -> tuple[bytes, float]:
+    return render_demonstration(robot, demo), recording_duration(demo, viewer_style(robot))
+
+
+def _study_row(sessions: sessionmaker[Session], config: StudyConfig) -> int:
+    """The `studies` row for this config (created, or its snapshot updated and logged)."""
+    with transaction(sessions) as s:
+        row = s.scalar(select(Study).where(Study.key == config.id))
+        snapshot = config.model_dump(mode="json")
+        if row is None:
+            row = Study(
+                key=config.id, title=config.title, config_sha256=config.sha256, config=snapshot
+            )
+            s.add(row)
+            s.flush()
+            log(s, "study_created", study_id=row.id, config_sha256=config.sha256)
+        elif row.config_sha256 != config.sha256:
+            log(
+                s,
+                "study_config_changed",
+                study_id=row.id,
+                old=row.config_sha256,
+                new=config.sha256,
+            )
+            row.config_sha256 = config.sha256
+            row.config = snapshot
+            row.title = config.title
+            row.updated_at = utcnow()
+        return row.id
+
+
+def build_runtime(settings: Settings) -> StudyRuntime:
+    """Migrate, load and prepare the configured study (slow the first time: it plans).
+
+    Raises:
+        ConfigError: the study file (or a robot it names) is invalid.
+    """
+    config = load_study_config(settings.study_config_path)
+    if settings.environment == "production":
+        code = config.recruitment.completion_code or ""
+        if "CHANGE-ME" in code.upper():
+            raise ConfigError(
+                f"{settings.study_config_path}: field 'recruitment.completion_code': "
+                "set your platform's real completion code before going live"
+            )
+    cache_dir = settings.cache_dir
+    cache = SequenceCache(cache_dir)
+
+    def plan(robot: Robot, condition: Condition, T: int, seed: int) -> DemonstrationSequence:
+        return cache.get(robot, condition, T, seed)
+
+    prepared = prepare_study(
+        config,
+        config_dir=settings.config_dir,
+        recordings_dir=cache_dir / "recordings",
+        plan=plan,
+        record=_record,
+        renderer_version=renderer_version(settings.config_dir),
+        show_progress=settings.show_progress,
+    )
+    upgrade(settings.database_url)
+    engine = make_engine(settings.database_url, busy_timeout_ms=settings.sqlite_busy_timeout_ms)
+    sessions = make_sessionmaker(engine)
+    study_id = _study_row(sessions, config)
+    context = StudyContext(config=config, prepared=prepared, study_id=study_id)
+    return StudyRuntime(
+        settings=settings, engine=engine, sessions=sessions, context=context, cache_dir=cache_dir
+    )

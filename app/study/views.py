@@ -1,0 +1,234 @@
+"""What the server sends a participant's browser: pydantic response models.
+
+Nothing here reveals the assigned condition or the true workspace; the estimation page gets
+the grid and the query points without their reachability.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict
+
+
+class _Out(BaseModel):
+    model_config = ConfigDict(frozen=True)
+
+
+class BrowserRequirements(_Out):
+    """What the browser check tests."""
+
+    require_webgl: bool
+    allow_phones: bool
+
+
+class StudyInfo(_Out):
+    """Public facts about the study, shown before entry (and on the MTurk preview)."""
+
+    id: str
+    title: str
+    estimated_minutes: int
+    platform: str
+    welcome: list[str]
+    preview: list[str]
+    already_taken: list[str]
+    browser: BrowserRequirements
+
+
+class EntryOut(_Out):
+    """The participant a valid entry link created (or the same one, for a retried entry)."""
+
+    participant_id: str
+    resumed: bool
+
+
+class RobotInfo(_Out):
+    """Which robot a per-robot page is about."""
+
+    position: int
+    count: int
+    name: str
+
+
+class TextContent(_Out):
+    """A page that is text and a button (consent, debrief, declined, refused)."""
+
+    paragraphs: list[str]
+
+
+class BrowserCheckContent(_Out):
+    """The browser check page."""
+
+    paragraphs: list[str]
+    requirements: BrowserRequirements
+
+
+class DemographicsContent(_Out):
+    """The demographics form (its options are fixed by the answer model)."""
+
+    min_age: int = 18
+
+
+class InstructionsContent(_Out):
+    """Instructions and the comprehension question."""
+
+    paragraphs: list[str]
+    question: str
+    options: list[str]
+    attempts: int
+
+
+class DemonstrationOut(_Out):
+    """One demonstration on the calibration page."""
+
+    index: int
+    recording_url: str
+    duration_s: float
+    plays: int
+    watched: bool
+
+
+class CalibrationContent(_Out):
+    """The calibration page: the viewer and the demonstrations in order."""
+
+    paragraphs: list[str]
+    viewer_url: str
+    demonstrations: list[DemonstrationOut]
+    min_watch_fraction: float
+
+
+class GridOut(_Out):
+    """The study plane's grid: cell [r][c] has its centre at origin + (c, r) * cell_size."""
+
+    origin: tuple[float, float]
+    shape: tuple[int, int]
+    cell_size: float
+    extent: tuple[float, float, float, float]
+
+
+class QueryPointOut(_Out):
+    """A clickable point (plane coordinates, m)."""
+
+    id: str
+    x: float
+    y: float
+
+
+class EstimationContent(_Out):
+    """The estimation page: a top-down view in plane coordinates (x right, y up)."""
+
+    paragraphs: list[str]
+    mode: Literal["query_points", "drawing"]
+    grid: GridOut
+    arm: list[tuple[float, float]]
+    query_points: list[QueryPointOut]
+    brush_radius: float
+
+
+class ObjectOut(_Out):
+    """An object of the collaboration game."""
+
+    id: str
+    x: float
+    y: float
+    taken_by: Literal["human", "robot"] | None
+    taken_at_step: int | None
+
+
+class MoveOut(_Out):
+    """One step of the game as the browser shows it."""
+
+    step: int
+    human_object: str
+    robot_object: str | None
+    step_reward: float
+    total_reward: float
+    done: bool
+
+
+class CollaborationContent(_Out):
+    """The collaboration page."""
+
+    paragraphs: list[str]
+    grid: GridOut
+    arm: list[tuple[float, float]]
+    objects: list[ObjectOut]
+    moves: list[MoveOut]
+    total_reward: float
+    done: bool
+    reward_per_object: float
+    cost_per_step: float
+
+
+class LikertItemOut(_Out):
+    """One statement to rate."""
+
+    key: str
+    text: str
+
+
+class RatingsContent(_Out):
+    """The ratings page."""
+
+    paragraphs: list[str]
+    items: list[LikertItemOut]
+    labels: list[str]
+
+
+class CompleteContent(_Out):
+    """The completion page, sent only after every answer is confirmed stored."""
+
+    paragraphs: list[str]
+    completion_code: str
+    redirect_url: str | None
+    mturk_submit_url: str | None
+    mturk_assignment_id: str | None
+
+
+PageContent = (
+    TextContent
+    | BrowserCheckContent
+    | DemographicsContent
+    | InstructionsContent
+    | CalibrationContent
+    | EstimationContent
+    | CollaborationContent
+    | RatingsContent
+    | CompleteContent
+)
+
+
+class PageOut(_Out):
+    """The participant's current page, decided by the server."""
+
+    key: str
+    kind: str
+    step: int
+    steps: int
+    robot: RobotInfo | None
+    content: PageContent
+
+
+class SubmitOut(_Out):
+    """The answer to a page submission."""
+
+    accepted: bool
+    advanced: bool
+    next_page: str
+    message: str | None = None
+
+
+class PlayOut(_Out):
+    """A demonstration play that started or ended."""
+
+    index: int
+    number: int
+    duration_s: float
+    watched: bool
+
+
+class ErrorOut(_Out):
+    """Every 4xx answer: a message for the person, and where they are when it matters."""
+
+    detail: str
+    current_page: str | None = None

@@ -1,0 +1,129 @@
+// The study page: enter from the link, then always show the page the server says we are on.
+
+import { ApiError, get, newSubmissionId, newToken, post, resendPending, setToken, showError } from "./api.js";
+import { h, paragraphs } from "./ui.js";
+import { renderers } from "./pages/index.js";
+
+const app = document.getElementById("app");
+let info = null;
+let visibleMs = 0;
+let visibleSince = null;
+let currentKey = null;
+
+function resetVisibleTime() {
+  visibleMs = 0;
+  visibleSince = document.visibilityState === "visible" ? performance.now() : null;
+}
+
+function visibleTime() {
+  return Math.round(visibleMs + (visibleSince === null ? 0 : performance.now() - visibleSince));
+}
+
+document.addEventListener("visibilitychange", () => {
+  if (document.visibilityState === "visible") visibleSince = performance.now();
+  else if (visibleSince !== null) { visibleMs += performance.now() - visibleSince; visibleSince = null; }
+});
+
+function setHeader(page) {
+  document.getElementById("progress-bar").style.width = page ? `${Math.round((100 * page.step) / page.steps)}%` : "0";
+  const badge = document.getElementById("robot-badge");
+  if (page && page.robot) {
+    badge.textContent = `Robot ${page.robot.position} of ${page.robot.count}: ${page.robot.name}`;
+    badge.hidden = false;
+  } else {
+    badge.hidden = true;
+  }
+}
+
+function show(...nodes) {
+  app.replaceChildren(...nodes);
+  window.scrollTo(0, 0);
+}
+
+function messagePage(title, texts) {
+  setHeader(null);
+  show(h("div", { class: "card" }, h("h1", {}, title), ...paragraphs(texts)));
+}
+
+// Submit the current page; resolves with the server's answer (or throws ApiError for 4xx).
+async function submit(page, data) {
+  const body = { submission_id: newSubmissionId(), data, visible_ms: visibleTime() };
+  const answer = await post(`/api/participant/pages/${encodeURIComponent(page.key)}`, body, { saving: true });
+  if (answer.advanced) await load();
+  return answer;
+}
+
+async function load() {
+  let page;
+  try {
+    page = await get("/api/participant/page");
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 401) {
+      messagePage("Your session has ended", ["Please open the study link from the recruitment platform again."]);
+      return;
+    }
+    throw err;
+  }
+  app.classList.toggle("wide", ["calibration", "estimation", "collaboration"].includes(page.kind));
+  setHeader(page);
+  if (page.key !== currentKey) {
+    resetVisibleTime();
+    // One history entry per page, so the back button stays here and shows the current page.
+    if (currentKey === null) history.replaceState({ key: page.key }, "");
+    else history.pushState({ key: page.key }, "");
+    currentKey = page.key;
+  }
+  document.body.dataset.page = page.kind;
+  const render = renderers[page.kind];
+  const ctx = {
+    info,
+    submit: (data) => submit(page, data),
+    reload: load,
+    show,
+    onWrongPage: async (err) => {
+      if (err instanceof ApiError && err.status === 409 && err.currentPage && err.currentPage !== page.key) {
+        await load();
+        return true;
+      }
+      return false;
+    },
+  };
+  show(render(page, ctx));
+}
+
+window.addEventListener("popstate", () => { load().catch(fail); });
+
+function fail(err) {
+  showError(`Something went wrong: ${err.message || err}. Please reload the page; your answers so far are saved.`);
+}
+
+async function boot() {
+  const params = Object.fromEntries(new URLSearchParams(window.location.search));
+  info = await get("/api/study");
+  document.title = info.title;
+  document.getElementById("study-title").textContent = info.title;
+  if (params.assignmentId === "ASSIGNMENT_ID_NOT_AVAILABLE") {
+    messagePage(info.title, info.preview);
+    return;
+  }
+  const who = params.PROLIFIC_PID || params.workerId || "anonymous";
+  const storageKey = `calibrate:${info.id}:${who}`;
+  let token = localStorage.getItem(`${storageKey}:token`);
+  if (!token) {
+    token = newToken();
+    // Kept before the first request: a retried entry must carry the same token.
+    localStorage.setItem(`${storageKey}:token`, token);
+  }
+  setToken(token, storageKey);
+  try {
+    await post("/api/participants", { token, params });
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 409) { messagePage("Thank you for your interest", info.already_taken); return; }
+    if (err instanceof ApiError && err.status === 403) { messagePage("This link cannot start the study", [err.message]); return; }
+    throw err;
+  }
+  await resendPending();
+  await load();
+}
+
+boot().catch(fail);

@@ -1,0 +1,64 @@
+// Can this browser show the 3-D viewer, and is it a phone? The server decides and records.
+import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
+import { send } from "./common.js";
+
+function probe() {
+  const canvas = document.createElement("canvas");
+  let gl = null;
+  let webgl2 = false;
+  try {
+    gl = canvas.getContext("webgl2");
+    webgl2 = !!gl;
+    if (!gl) gl = canvas.getContext("webgl") || canvas.getContext("experimental-webgl");
+  } catch (err) {
+    gl = null;
+  }
+  let renderer = null;
+  if (gl) {
+    const ext = gl.getExtension("WEBGL_debug_renderer_info");
+    renderer = String(ext ? gl.getParameter(ext.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER)).slice(0, 250);
+  }
+  const ua = navigator.userAgent || "";
+  const uaMobile = navigator.userAgentData ? navigator.userAgentData.mobile : /Mobi|Android|iPhone|iPod|Windows Phone/.test(ua);
+  const coarse = window.matchMedia && window.matchMedia("(pointer: coarse)").matches;
+  const small = Math.max(screen.width, screen.height) < 900;
+  return {
+    webgl: !!gl,
+    webgl2,
+    renderer,
+    is_phone: !!uaMobile || (coarse && small),
+    touch: navigator.maxTouchPoints > 0,
+    screen_width: screen.width,
+    screen_height: screen.height,
+    viewport_width: window.innerWidth,
+    viewport_height: window.innerHeight,
+    device_pixel_ratio: window.devicePixelRatio || 1,
+    timezone: Intl.DateTimeFormat().resolvedOptions().timeZone || null,
+    language: navigator.language || null,
+  };
+}
+
+export function browserCheck(page, ctx) {
+  const result = probe();
+  const req = page.content.requirements;
+  const row = (ok, text) => h("li", {}, h("span", { class: `mark ${ok ? "ok" : "bad"}` }, ok ? "✓" : "✗"), text);
+  const list = h(
+    "ul",
+    { class: "checklist" },
+    row(result.webgl || !req.require_webgl, result.webgl ? "3-D graphics (WebGL) are available." : "3-D graphics (WebGL) are not available."),
+    req.allow_phones ? null : row(!result.is_phone, result.is_phone ? "This looks like a phone." : "This is a desktop or laptop browser."),
+  );
+  const error = errorLine();
+  const go = h("button", { class: "primary", type: "button" }, "Continue");
+  go.addEventListener("click", busy(go, () => send(ctx, result, error)));
+  return h(
+    "div",
+    { class: "card" },
+    h("h1", {}, ctx.info.title),
+    ...paragraphs(page.content.paragraphs),
+    h("h2", {}, "Browser check"),
+    list,
+    error.el,
+    actions(h("span", { class: "hint" }, `About ${ctx.info.estimated_minutes} minutes`), go),
+  );
+}

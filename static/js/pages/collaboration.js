@@ -1,0 +1,132 @@
+// Clear the table with the robot: you take one object, then the robot takes one it can reach.
+import { ApiError, newSubmissionId, post } from "../api.js";
+import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
+import { makeView, viewBounds, drawTable, drawArm, drawScale } from "../plane.js";
+import { send } from "./common.js";
+
+const LOOKS = [
+  ["red", "#d9534f"], ["blue", "#3c78d8"], ["green", "#3f9e5a"], ["yellow", "#e0b021"],
+  ["purple", "#8e5cc9"], ["orange", "#e07b24"], ["teal", "#2a9d9a"], ["pink", "#d86aa0"],
+  ["brown", "#8d6748"], ["grey", "#7b8494"], ["navy", "#2c3e73"], ["lime", "#8bbf2f"],
+];
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+const fmt = (v) => (v >= 0 ? `+${v.toFixed(1)}` : v.toFixed(1));
+
+export function collaboration(page, ctx) {
+  const c = page.content;
+  const objects = c.objects.map((o, i) => ({ ...o, name: LOOKS[i % LOOKS.length][0], colour: LOOKS[i % LOOKS.length][1] }));
+  const byId = Object.fromEntries(objects.map((o) => [o.id, o]));
+  let total = c.total_reward;
+  let done = c.done;
+  let busyMove = false;
+  let hover = null;
+  let reach = null;
+  const canvas = h("canvas", { class: "plane-canvas", id: "table" });
+  const view = makeView(canvas, viewBounds(c.grid, c.arm), 720, 520);
+  const message = h("p", { class: "notice", id: "game-message", role: "status" });
+  const score = h("p", { class: "score", id: "score" });
+  const log = h("ol", { class: "log", id: "game-log" });
+  const error = errorLine();
+  const go = h("button", { class: "primary", type: "button", id: "continue" }, "Continue");
+  const size = 0.9 * Math.max(c.grid.cell_size * 2.2, 14 / view.scale);
+
+  function draw() {
+    drawTable(view, c.grid);
+    drawArm(view, c.arm);
+    const ctx2 = view.ctx;
+    if (reach) {
+      const [bx, by] = view.toPx(...c.arm[0]);
+      const [tx, ty] = view.toPx(reach.x, reach.y);
+      ctx2.strokeStyle = "rgba(90, 97, 110, 0.75)"; ctx2.lineWidth = 6; ctx2.lineCap = "round";
+      ctx2.beginPath(); ctx2.moveTo(bx, by); ctx2.lineTo(tx, ty); ctx2.stroke();
+    }
+    for (const o of objects) {
+      if (o.taken_by) continue;
+      const [px, py] = view.toPx(o.x, o.y);
+      const half = Math.max(10, (size * view.scale) / 2) + (hover === o.id ? 2 : 0);
+      ctx2.fillStyle = o.colour;
+      ctx2.strokeStyle = reach && reach.id === o.id ? "#1f2430" : "rgba(0,0,0,0.35)";
+      ctx2.lineWidth = reach && reach.id === o.id ? 3 : 1.5;
+      ctx2.beginPath(); ctx2.roundRect(px - half, py - half, 2 * half, 2 * half, 4); ctx2.fill(); ctx2.stroke();
+    }
+    drawScale(view);
+    score.textContent = `Team score: ${total.toFixed(1)}`;
+  }
+
+  function logStep(m) {
+    const robot = m.robot_object ? `the robot took the ${byId[m.robot_object].name} block` : "the robot could not reach any block left and waited";
+    const removed = m.robot_object ? 2 : 1;
+    log.append(h("li", {}, `Round ${m.step}: you took the ${byId[m.human_object].name} block, ${robot}. ` +
+      `${removed} × ${c.reward_per_object} − ${c.cost_per_step} = ${fmt(m.step_reward)}`));
+  }
+
+  function finish() {
+    message.className = "notice ok";
+    message.textContent = `The table is clear! Your team scored ${total.toFixed(1)} points.`;
+    go.disabled = false;
+  }
+
+  const pick = (event) => {
+    const [x, y] = view.eventToPlane(event);
+    const half = Math.max(10 / view.scale, size / 2) * 1.2;
+    return objects.find((o) => !o.taken_by && Math.abs(o.x - x) <= half && Math.abs(o.y - y) <= half) || null;
+  };
+
+  async function take(o) {
+    if (busyMove || done) return;
+    busyMove = true;
+    error.hide();
+    try {
+      const m = await post("/api/participant/game/moves", { submission_id: newSubmissionId(), object_id: o.id }, { saving: true });
+      o.taken_by = "human";
+      message.className = "notice";
+      message.textContent = `You took the ${o.name} block. The robot is choosing…`;
+      draw();
+      await sleep(700);
+      if (m.robot_object) {
+        reach = byId[m.robot_object];
+        draw();
+        await sleep(900);
+        reach.taken_by = "robot";
+        reach = null;
+        message.textContent = `You took the ${o.name} block; the robot took the ${byId[m.robot_object].name} block.`;
+      } else {
+        message.textContent = `You took the ${o.name} block; the robot could not reach any block left, so it waited.`;
+      }
+      total = m.total_reward;
+      logStep(m);
+      draw();
+      if (m.done) { done = true; finish(); }
+    } catch (err) {
+      if (await ctx.onWrongPage(err)) return;
+      if (err instanceof ApiError && err.status === 409) { await ctx.reload(); return; }
+      error.show(err instanceof ApiError ? err.message : String(err));
+    } finally {
+      busyMove = false;
+    }
+  }
+
+  canvas.addEventListener("mousemove", (e) => {
+    const o = pick(e);
+    canvas.style.cursor = o && !done && !busyMove ? "pointer" : "default";
+    const id = o ? o.id : null;
+    if (id !== hover) { hover = id; draw(); }
+  });
+  canvas.addEventListener("click", (e) => { const o = pick(e); if (o) take(o); });
+
+  for (const m of c.moves) logStep(m);
+  go.disabled = !done;
+  if (done) finish();
+  else message.textContent = c.moves.length ? "Your turn: click a block to take it." : "Your turn: click a block to take it.";
+  go.addEventListener("click", busy(go, () => send(ctx, {}, error)));
+  draw();
+  return h(
+    "div",
+    { class: "card" },
+    h("h1", {}, `Clear the table with ${page.robot.name}`),
+    ...paragraphs(c.paragraphs),
+    h("div", { class: "plane-wrap" }, canvas, h("div", { class: "plane-side" }, score, message, h("h2", {}, "Rounds"), log)),
+    error.el,
+    actions(go),
+  );
+}

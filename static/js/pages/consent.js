@@ -1,0 +1,19 @@
+// Informed consent: agreeing starts the study; declining ends it and stores only the decline.
+import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
+import { send } from "./common.js";
+
+export function consent(page, ctx) {
+  const error = errorLine();
+  const agree = h("button", { class: "primary", type: "button" }, "I agree");
+  const decline = h("button", { type: "button" }, "I do not agree");
+  agree.addEventListener("click", busy(agree, () => send(ctx, { agree: true }, error)));
+  decline.addEventListener("click", busy(decline, () => send(ctx, { agree: false }, error)));
+  return h(
+    "div",
+    { class: "card" },
+    h("h1", {}, "Information and consent"),
+    h("div", { class: "scroll-box" }, ...paragraphs(page.content.paragraphs)),
+    error.el,
+    actions(decline, agree),
+  );
+}

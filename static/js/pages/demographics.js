@@ -1,0 +1,68 @@
+// Age, gender and prior experience with robots.
+import { h, actions, errorLine, busy } from "../ui.js";
+import { send } from "./common.js";
+
+const GENDERS = [
+  ["woman", "Woman"],
+  ["man", "Man"],
+  ["non_binary", "Non-binary"],
+  ["self_describe", "Prefer to self-describe"],
+  ["prefer_not_to_say", "Prefer not to say"],
+];
+const EXPERIENCE = [
+  ["none", "None"],
+  ["a_little", "A little (I have seen or read about robots)"],
+  ["some", "Some (I have used or programmed a robot a few times)"],
+  ["a_lot", "A lot (I regularly work with robots)"],
+  ["professional", "Professional (robotics is my job or field of study)"],
+];
+
+function radios(name, options) {
+  return h("div", { class: "choices", role: "radiogroup" }, options.map(([value, label]) =>
+    h("label", { class: "choice" }, h("input", { type: "radio", name, value }), h("span", {}, label))));
+}
+
+export function demographics(page, ctx) {
+  const age = h("input", { type: "number", id: "age", name: "age", min: page.content.min_age, max: 120, inputmode: "numeric", required: true });
+  const genders = radios("gender", GENDERS);
+  const selfText = h("input", { type: "text", id: "gender-self", maxlength: 100, "aria-label": "Your gender" });
+  selfText.hidden = true;
+  genders.addEventListener("change", () => {
+    const v = genders.querySelector("input:checked")?.value;
+    selfText.hidden = v !== "self_describe";
+  });
+  const experience = radios("robotics_experience", EXPERIENCE);
+  const error = errorLine();
+  const go = h("button", { class: "primary", type: "submit" }, "Continue");
+  const form = h(
+    "form",
+    { class: "card", novalidate: true },
+    h("h1", {}, "About you"),
+    h("label", { for: "age" }, "Your age ", h("span", { class: "field-note" }, "(in years)")),
+    age,
+    h("label", {}, "Your gender"),
+    genders,
+    selfText,
+    h("label", {}, "Your experience with robots"),
+    experience,
+    error.el,
+    actions(go),
+  );
+  form.addEventListener("submit", (e) => e.preventDefault());
+  go.addEventListener("click", busy(go, async () => {
+    const a = Number(age.value);
+    const g = genders.querySelector("input:checked")?.value;
+    const x = experience.querySelector("input:checked")?.value;
+    if (!Number.isInteger(a) || a < page.content.min_age || a > 120) return error.show(`Please enter your age in years (${page.content.min_age} or older).`);
+    if (!g) return error.show("Please choose an answer about your gender.");
+    if (g === "self_describe" && !selfText.value.trim()) return error.show("Please describe your gender, or choose another answer.");
+    if (!x) return error.show("Please choose how much experience you have with robots.");
+    await send(ctx, {
+      age: a,
+      gender: g,
+      gender_self_described: g === "self_describe" ? selfText.value.trim() : null,
+      robotics_experience: x,
+    }, error);
+  }));
+  return form;
+}

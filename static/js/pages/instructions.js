@@ -1,0 +1,35 @@
+// Instructions and one comprehension question, to be answered correctly before going on.
+import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
+import { send } from "./common.js";
+
+export function instructions(page, ctx) {
+  const c = page.content;
+  const options = h("div", { class: "choices", role: "radiogroup" }, c.options.map((text, i) =>
+    h("label", { class: "choice" }, h("input", { type: "radio", name: "choice", value: i }), h("span", {}, text))));
+  const error = errorLine();
+  const hint = h("p", { class: "notice", role: "alert" });
+  hint.hidden = true;
+  const go = h("button", { class: "primary", type: "button" }, "Continue");
+  go.addEventListener("click", busy(go, async () => {
+    const picked = options.querySelector("input:checked");
+    if (!picked) return error.show("Please choose an answer.");
+    const answer = await send(ctx, { choice: Number(picked.value) }, error);
+    if (answer && !answer.advanced) {
+      hint.textContent = answer.message;
+      hint.hidden = false;
+      picked.checked = false;
+    }
+  }));
+  return h(
+    "div",
+    { class: "card" },
+    h("h1", {}, "How the study works"),
+    ...paragraphs(c.paragraphs),
+    h("h2", {}, "A quick check"),
+    h("p", {}, c.question),
+    options,
+    hint,
+    error.el,
+    actions(go),
+  );
+}

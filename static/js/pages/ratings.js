@@ -1,0 +1,33 @@
+// Seven-point agreement with each statement about the robot just met.
+import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
+import { send } from "./common.js";
+
+export function ratings(page, ctx) {
+  const c = page.content;
+  const rows = c.items.map((item) => h(
+    "tr",
+    { "data-item": item.key },
+    h("td", { class: "statement" }, item.text),
+    c.labels.map((label, i) => h("td", {}, h("input", { type: "radio", name: item.key, value: i + 1, "aria-label": `${item.text}: ${label}` }))),
+  ));
+  const table = h(
+    "table",
+    { class: "likert" },
+    h("thead", {}, h("tr", {}, h("th", {}), c.labels.map((label) => h("th", { scope: "col" }, label)))),
+    h("tbody", {}, rows),
+  );
+  const error = errorLine();
+  const go = h("button", { class: "primary", type: "button" }, "Continue");
+  go.addEventListener("click", busy(go, async () => {
+    const answers = {};
+    let missing = 0;
+    for (const row of rows) {
+      const picked = row.querySelector("input:checked");
+      row.classList.toggle("missing", !picked);
+      if (picked) answers[row.dataset.item] = Number(picked.value); else missing += 1;
+    }
+    if (missing) return error.show(`Please answer every statement (${missing} left).`);
+    await send(ctx, { ratings: answers }, error);
+  }));
+  return h("div", { class: "card" }, h("h1", {}, `Your view of ${page.robot.name}`), ...paragraphs(c.paragraphs), table, error.el, actions(go));
+}

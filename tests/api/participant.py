@@ -1,0 +1,147 @@
+"""A test participant over HTTP: enter, read the page, answer it well, or answer it badly."""
+
+from __future__ import annotations
+
+import base64
+import secrets
+import time
+import uuid
+from typing import Any
+
+import httpx
+
+GOOD_BROWSER = {
+    "webgl": True,
+    "is_phone": False,
+    "screen_width": 1920,
+    "screen_height": 1080,
+    "viewport_width": 1400,
+    "viewport_height": 900,
+}
+
+
+def sid() -> str:
+    """A fresh submission id."""
+    return uuid.uuid4().hex
+
+
+class Participant:
+    """One participant of the live test server."""
+
+    def __init__(self, client: httpx.Client, params: dict[str, str] | None = None) -> None:
+        self.client = client
+        self.params = params or {}
+        self.token = base64.urlsafe_b64encode(secrets.token_bytes(32)).rstrip(b"=").decode()
+
+    @property
+    def headers(self) -> dict[str, str]:
+        """The participant's credentials."""
+        return {"Authorization": f"Bearer {self.token}"}
+
+    def enter(self, **extra: Any) -> httpx.Response:
+        """POST the entry."""
+        body = {"token": self.token, "params": self.params, **extra}
+        return self.client.post("/api/participants", json=body)
+
+    def page(self) -> dict[str, Any]:
+        """The current page (must be served)."""
+        r = self.client.get("/api/participant/page", headers=self.headers)
+        assert r.status_code == 200, r.text
+        data: dict[str, Any] = r.json()
+        return data
+
+    def post(self, path: str, body: dict[str, Any]) -> httpx.Response:
+        """An authenticated POST."""
+        return self.client.post(path, json=body, headers=self.headers)
+
+    def submit(
+        self, data: dict[str, Any], *, key: str | None = None, submission_id: str | None = None
+    ) -> httpx.Response:
+        """Submit `data` for the current page (or for `key`)."""
+        key = key or self.page()["key"]
+        body = {"submission_id": submission_id or sid(), "data": data}
+        return self.post(f"/api/participant/pages/{key}", body)
+
+    def good_answer(self, page: dict[str, Any]) -> dict[str, Any]:
+        """A valid answer for `page` (plays the demonstrations and the game as needed)."""
+        kind, c = page["kind"], page["content"]
+        if kind == "browser_check":
+            return GOOD_BROWSER
+        if kind == "consent":
+            return {"agree": True}
+        if kind == "demographics":
+            return {"age": 34, "gender": "woman", "robotics_experience": "some"}
+        if kind == "instructions":
+            return {"choice": 0}
+        if kind == "calibration":
+            for d in c["demonstrations"]:
+                self.watch(d["index"], d["duration_s"] * c["min_watch_fraction"])
+            return {}
+        if kind == "estimation":
+            if c["mode"] == "query_points":
+                return {"points": [q["id"] for q in c["query_points"]][:5]}
+            rows, cols = c["grid"]["shape"]
+            mask = ["1" * cols if r == rows // 2 else "0" * cols for r in range(rows)]
+            x0, x1, y0, y1 = c["grid"]["extent"]
+            y = (y0 + y1) / 2
+            stroke = {"tool": "paint", "radius": 0.004, "points": [[x0, y], [x1, y]]}
+            return {"mask": mask, "strokes": [stroke]}
+        if kind == "collaboration":
+            self.play_game()
+            return {}
+        if kind == "ratings":
+            out = {i["key"]: 4 for i in c["items"]}
+            if "attention" in out:
+                out["attention"] = 2
+            return {"ratings": out}
+        if kind == "debrief":
+            return {"comments": None}
+        raise AssertionError(f"no answer for {kind}")
+
+    def watch(self, index: int, seconds: float) -> None:
+        """Play demonstration `index` and end it once `seconds` have passed."""
+        base = f"/api/participant/demonstrations/{index}/plays"
+        r = self.post(base, {"submission_id": sid()})
+        assert r.status_code == 200, r.text
+        number = r.json()["number"]
+        time.sleep(seconds)
+        for _ in range(30):
+            r = self.post(f"{base}/{number}/end", {"submission_id": sid()})
+            if r.status_code == 200:
+                return
+            assert r.status_code == 409 and "not finished" in r.text, r.text
+            time.sleep(0.1)
+        raise AssertionError("the play never counted as watched")
+
+    def play_game(self) -> list[dict[str, Any]]:
+        """Take the first object left until the table is clear; the moves' answers."""
+        moves = []
+        while True:
+            c = self.page()["content"]
+            if c["done"]:
+                return moves
+            left = [o["id"] for o in c["objects"] if o["taken_by"] is None]
+            r = self.post(
+                "/api/participant/game/moves", {"submission_id": sid(), "object_id": left[0]}
+            )
+            assert r.status_code == 200, r.text
+            moves.append(r.json())
+
+    def advance(self) -> dict[str, Any]:
+        """Answer the current page well; the next page."""
+        page = self.page()
+        r = self.submit(self.good_answer(page), key=page["key"])
+        assert r.status_code == 200, r.text
+        assert r.json()["advanced"], r.json()
+        return self.page()
+
+    def go_to(self, kind: str, *, robot_position: int | None = None) -> dict[str, Any]:
+        """Answer pages well until the current one is of `kind` (at that robot position)."""
+        page = self.page()
+        for _ in range(100):
+            pos = page["robot"]["position"] if page["robot"] else None
+            if page["kind"] == kind and (robot_position is None or pos == robot_position):
+                return page
+            assert page["kind"] != "complete", f"reached the end before {kind}"
+            page = self.advance()
+        raise AssertionError(f"never reached {kind}")
