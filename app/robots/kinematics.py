@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -25,10 +26,14 @@ _CONTINUOUS_LIMIT = np.pi
 """Continuous joints get the limits [-pi, pi]: one full turn covers every orientation."""
 
 
+def _skew(axis: FloatArray) -> FloatArray:
+    x, y, z = axis
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
 def _axis_angle(axis: FloatArray, angle: FloatArray) -> FloatArray:
     """Rotation matrices about a unit `axis` (3,) by `angle` (B,), shape (B, 3, 3)."""
-    x, y, z = axis
-    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    K = _skew(axis)
     s = np.sin(angle)[:, None, None]
     c = np.cos(angle)[:, None, None]
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
@@ -73,6 +78,14 @@ class Chain:
         """Number of moving joints."""
         return len(self.joint_names)
 
+    @cached_property
+    def _skews(self) -> FloatArray:
+        return np.array([_skew(a) for a in self.axes]).reshape(-1, 3, 3)
+
+    @cached_property
+    def _skews2(self) -> FloatArray:
+        return self._skews @ self._skews
+
     def _check(self, q: FloatArray) -> FloatArray:
         q = np.asarray(q, dtype=np.float64)
         if q.ndim != 2 or q.shape[1] != self.n:
@@ -98,24 +111,60 @@ class Chain:
             T = T @ _joint_motion(int(self.kinds[k]), self.axes[k], q[:, k])
         return joints, T @ self.tip
 
+    def _rotations_and_origins(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """World axes (B, n, 3) and origins (B, n, 3) of the moving joints, and the hand (B, 3).
+
+        The hot path of optimisation and IK: rotation matrices and vectors instead of 4x4
+        products, since only positions and axes are needed.
+        """
+        q = self._check(q)
+        B = q.shape[0]
+        R = np.broadcast_to(np.eye(3), (B, 3, 3))
+        p = np.zeros((B, 3))
+        axes = np.empty((B, self.n, 3))
+        origins = np.empty((B, self.n, 3))
+        for k in range(self.n):
+            pre = self.pre[k]
+            p = p + R @ pre[:3, 3]
+            R = R @ pre[:3, :3]
+            axes[:, k] = R @ self.axes[k]
+            origins[:, k] = p
+            if self.kinds[k] == REVOLUTE:
+                # Rodrigues, R (I + s K + (1 - c) K^2), with K and K^2 precomputed
+                s = np.sin(q[:, k])[:, None, None]
+                c = np.cos(q[:, k])[:, None, None]
+                R = R + s * (R @ self._skews[k]) + (1.0 - c) * (R @ self._skews2[k])
+            else:
+                p = p + axes[:, k] * q[:, k, None]
+        p = p + R @ self.tip[:3, 3]
+        return axes, origins, p
+
     def fk(self, q: FloatArray) -> FloatArray:
         """End-effector poses in the root frame, shape (B, 4, 4), for `q` of shape (B, n)."""
         return self.joint_frames(q)[1]
 
     def positions(self, q: FloatArray) -> FloatArray:
         """End-effector positions in the root frame, shape (B, 3)."""
-        return self.fk(q)[:, :3, 3]
+        return self._rotations_and_origins(q)[2]
 
     def position_jacobian(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """End-effector positions (B, 3) and their Jacobian d p / d q, shape (B, 3, n)."""
-        joints, ee = self.joint_frames(q)
-        p = ee[:, :3, 3]
-        # world-frame axis of each joint: R_k @ axis_k
-        z = np.einsum("bkij,kj->bki", joints[:, :, :3, :3], self.axes)
-        lever = p[:, None, :] - joints[:, :, :3, 3]
-        rev = np.cross(z, lever)
-        J = np.where((self.kinds == REVOLUTE)[None, :, None], rev, z)
-        return p, np.transpose(J, (0, 2, 1))
+        z, origins, p = self._rotations_and_origins(q)
+        r = p[:, None, :] - origins
+        # z x r, written out: np.cross spends most of its time on axis bookkeeping
+        rev = np.stack(
+            [
+                z[..., 1] * r[..., 2] - z[..., 2] * r[..., 1],
+                z[..., 2] * r[..., 0] - z[..., 0] * r[..., 2],
+                z[..., 0] * r[..., 1] - z[..., 1] * r[..., 0],
+            ],
+            axis=1,
+        )  # (B, 3, n)
+        if np.all(self.kinds == REVOLUTE):
+            return p, rev
+        prismatic = self.kinds == PRISMATIC
+        rev[:, :, prismatic] = np.transpose(z, (0, 2, 1))[:, :, prismatic]
+        return p, rev
 
     def within_limits(self, q: FloatArray, tol: float = 1e-9) -> npt.NDArray[np.bool_]:
         """Whether each configuration respects every limit, shape (B,)."""

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 from pathlib import Path
 
 import numpy as np
@@ -56,10 +56,15 @@ class Robot:
         """2 (plane x, y), or 3 when the hand must also stay on the plane (height)."""
         return 3 if self.config.plane.constrain_to_plane else 2
 
-    def _plane_basis(self) -> tuple[FloatArray, FloatArray]:
+    @cached_property
+    def _plane_frame(self) -> tuple[FloatArray, FloatArray]:
         p = self.config.plane
         basis = np.array([p.u_axis, p.v_axis, np.cross(p.u_axis, p.v_axis)])
         return np.asarray(p.origin, dtype=np.float64), basis
+
+    def _plane_basis(self) -> tuple[FloatArray, FloatArray]:
+        """Plane origin (3,) and rows u, v, normal (3, 3), in the root frame."""
+        return self._plane_frame
 
     def to_plane(self, points: FloatArray) -> FloatArray:
         """Root-frame points (M, 3) as plane coordinates and height above the plane, (M, 3)."""
@@ -84,11 +89,10 @@ class Robot:
         robot must hold the plane (PR2 hover).
         """
         p, J = self.chain.position_jacobian(q)
-        _, basis = self._plane_basis()
-        local = self.to_plane(p)
-        J_local = np.einsum("ij,bjn->bin", basis, J)
+        origin, basis = self._plane_frame
         m = self.task_dim
-        return local[:, :m], J_local[:, :m]
+        rows = basis[:m]
+        return (p - origin) @ rows.T, rows @ J
 
 
 def build_robot(config: RobotConfig) -> Robot:

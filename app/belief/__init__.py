@@ -1,0 +1,1 @@
+"""The person's belief about the robot's reachable workspace (SPEC §3)."""

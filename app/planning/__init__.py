@@ -1,0 +1,1 @@
+"""Demonstration planning: REMP (belief), static and random trajectories, and sequences."""

@@ -1,0 +1,92 @@
+"""Planned sequences, computed once and kept on disk.
+
+A sequence is keyed by everything that determines it: the robot's configuration and URDF, the
+planner parameters, the condition, T, the seed and the planner version. Nothing is re-planned
+when a participant asks for a demonstration; the server fills the cache before they arrive.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import tempfile
+from pathlib import Path
+
+from app.planning.demonstration import Condition
+from app.planning.params import PlannerParams, load_planner_params
+from app.planning.remp import PLANNER_VERSION
+from app.planning.sequence import DemonstrationSequence, plan_sequence
+from app.robots.model import Robot
+
+log = logging.getLogger(__name__)
+
+
+def sequence_key(
+    robot: Robot, condition: Condition, T: int, seed: int, params: PlannerParams
+) -> str:
+    """A hex digest of every input that determines the planned sequence."""
+    identity = {
+        "robot": robot.config.model_dump(mode="json", exclude={"source_path"}),
+        "urdf_sha256": hashlib.sha256(robot.urdf_path.read_bytes()).hexdigest(),
+        "params": params.model_dump(mode="json"),
+        "condition": condition,
+        "T": T,
+        "seed": seed,
+        "planner": PLANNER_VERSION,
+    }
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
+
+
+class SequenceCache:
+    """Planned sequences under `cache_dir/sequences/<robot>/`."""
+
+    def __init__(self, cache_dir: Path) -> None:
+        self.root = Path(cache_dir) / "sequences"
+
+    def path(
+        self, robot: Robot, condition: Condition, T: int, seed: int, params: PlannerParams
+    ) -> Path:
+        """Where that sequence is (or would be) stored."""
+        key = sequence_key(robot, condition, T, seed, params)
+        return self.root / robot.id / f"{condition}-T{T}-seed{seed}-{key[:20]}.json"
+
+    def contains(
+        self,
+        robot: Robot,
+        condition: Condition,
+        T: int,
+        seed: int = 0,
+        params: PlannerParams | None = None,
+    ) -> bool:
+        """Whether the sequence is already planned."""
+        params = params or load_planner_params(robot.id)
+        return self.path(robot, condition, T, seed, params).is_file()
+
+    def get(
+        self,
+        robot: Robot,
+        condition: Condition,
+        T: int,
+        seed: int = 0,
+        params: PlannerParams | None = None,
+    ) -> DemonstrationSequence:
+        """The stored sequence, planning and storing it first if needed."""
+        params = params or load_planner_params(robot.id)
+        path = self.path(robot, condition, T, seed, params)
+        if path.is_file():
+            try:
+                return DemonstrationSequence.from_dict(json.loads(path.read_text()))
+            except (ValueError, KeyError, TypeError) as exc:
+                log.warning("re-planning %s: cached file unreadable (%s)", path, exc)
+        belief = self.get(robot, "belief", T, seed, params) if condition == "static" else None
+        seq = plan_sequence(robot, condition, T, seed=seed, params=params, belief_sequence=belief)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # Write then rename, so a reader never sees half a file and concurrent planners of the
+        # same key (which produce identical content) cannot corrupt it.
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(fd, "w") as fh:
+            json.dump(seq.to_dict(), fh)
+        os.replace(tmp, path)
+        return seq
