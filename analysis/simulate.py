@@ -15,7 +15,8 @@ Protocol (choices, see the module's functions):
 - random: every simulated person u has their own waypoints (planner seed u). They watch the
   first T trajectories of their own max-T sequence: its first T waypoints are T uniform draws,
   so this is distributed as a T-sequence, and it costs max-T motions per person instead of
-  1 + 2 + ... + max-T.
+  1 + 2 + ... + max-T. A person whose waypoints the planner cannot reach (a PlanningError)
+  is redrawn with seed u + 100000 (then + 200000, ...); `run.json` lists every redraw.
 - A person is one Gibbs chain (burn-in `--burn-in` sweeps); their estimate drives both the IoU
   and their belief in the game (b(a) = 1 where they think the robot reaches, else 0).
 - `--games` games per (robot, condition, T), dealt round-robin to the people; the same random
