@@ -11,6 +11,13 @@ violations; at T = 4, belief's IoU >= 1.2x static's.
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread: the optimiser's many tiny dense steps only lose when OpenBLAS spreads them
+# over cores that other work needs (set before numpy loads).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 import argparse
 import json
 import time

@@ -30,7 +30,7 @@ from app.robots.model import Robot
 from app.workspace.truth import reach_points, reachability
 
 FloatArray = npt.NDArray[np.float64]
-PLANNER_VERSION = f"{__version__}+remp.1"
+PLANNER_VERSION = f"{__version__}+remp.2"
 """Part of every cache key: bump when planning output changes for the same inputs."""
 
 
@@ -346,9 +346,14 @@ def goal_configuration(robot: Robot, start: FloatArray, target: FloatArray) -> F
     goal_task = np.zeros((len(seeds), robot.task_dim))
     goal_task[:, :2] = target
     q, err = solve_ik(robot.task, goal_task, seeds, lo, hi, iterations=300, converged=1e-9)
-    good = err < 1e-6
+    # The truth map accepts a cell whose centre is reached within its IK tolerance, so a goal
+    # is accepted at that tolerance too; `plan_trajectory` then aims at the point it reaches.
+    good = err < robot.config.truth.tolerance
     if not good.any():
         raise TargetUnreachableError(f"no IK solution found for target {target.tolist()}")
+    exact = err < 1e-9
+    if exact.any():
+        good = exact
     dist = np.where(good, np.abs(q - start).sum(axis=1), np.inf)
     return q[int(np.argmin(dist))]
 
@@ -380,13 +385,16 @@ def plan_trajectory(
         StartOutsideLimitsError, TargetUnreachableError, InfeasibleProblemError.
     """
     start = validate_start(robot, start)
+    target = np.asarray(target, dtype=np.float64)
     goal = goal_configuration(robot, start, target)
+    # Within the truth tolerance of `target` (exactly it, unless it lies on the boundary).
+    reachable_target = robot.hand_plane(goal[None])[0, :2]
     truth = reachability(robot).reachable.astype(np.float64)
     problem = RempProblem(
         robot=robot,
         params=params,
         start=start,
-        target=np.asarray(target, dtype=np.float64),
+        target=reachable_target,
         goal=goal,
         gap=SmoothField.from_map(
             robot.grid,
@@ -416,6 +424,7 @@ def plan_trajectory(
                 f"{report.max_limit_violation:.2e} ({report.message})"
             )
     _, dense = dense_path(robot, report.q, params.path_upsampling)
+    endpoint_error = float(np.linalg.norm(dense[-1, :2] - target))
     return Demonstration(
         robot_id=robot.id,
         condition=condition,
@@ -425,13 +434,13 @@ def plan_trajectory(
         duration=params.duration,
         ee_path=dense[:, :2],
         start=start,
-        target=np.asarray(target, dtype=np.float64),
+        target=target,
         cost=report.cost,
         solve_seconds=report.seconds,
-        endpoint_error=report.endpoint_error,
+        endpoint_error=endpoint_error,
         max_limit_violation=report.max_limit_violation,
         max_plane_error=report.max_plane_error,
-        constraints_ok=report.ok,
+        constraints_ok=report.ok and endpoint_error <= params.endpoint_tolerance,
         params={**params.model_dump(), "alpha_used": problem.alpha},
         code_version=PLANNER_VERSION,
     )
