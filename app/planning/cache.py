@@ -61,8 +61,12 @@ class SequenceCache:
         params: PlannerParams | None = None,
     ) -> bool:
         """Whether the sequence is already planned."""
-        params = params or load_planner_params(robot.id)
-        return self.path(robot, condition, T, seed, params).is_file()
+        return self._path_for(robot, condition, T, seed, params).is_file()
+
+    def _path_for(
+        self, robot: Robot, condition: Condition, T: int, seed: int, params: PlannerParams | None
+    ) -> Path:
+        return self.path(robot, condition, T, seed, params or load_planner_params(robot.id))
 
     def get(
         self,
@@ -74,7 +78,7 @@ class SequenceCache:
     ) -> DemonstrationSequence:
         """The stored sequence, planning and storing it first if needed."""
         params = params or load_planner_params(robot.id)
-        path = self.path(robot, condition, T, seed, params)
+        path = self._path_for(robot, condition, T, seed, params)
         if path.is_file():
             try:
                 return DemonstrationSequence.from_dict(json.loads(path.read_text()))

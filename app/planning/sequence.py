@@ -87,14 +87,25 @@ def belief_model(params: PlannerParams) -> BeliefModel:
     return BeliefModel(gamma=params.gamma, prior=params.prior, rule=params.belief_rule)
 
 
-def _scores(
-    robot: Robot, params: PlannerParams, demos: list[Demonstration]
-) -> tuple[list[float], list[float]]:
+def scored_sequence(
+    robot: Robot,
+    condition: Condition,
+    seed: int,
+    params: PlannerParams,
+    demos: list[Demonstration],
+) -> DemonstrationSequence:
+    """Wrap planned demonstrations with the planner belief model's mismatch and IoU per step."""
     truth = reachability(robot).reachable
     beliefs = belief_model(params).trajectory(robot.grid, [d.ee_path for d in demos])
-    return (
-        [mismatch(b, truth) for b in beliefs],
-        [iou(estimate(b), truth) for b in beliefs],
+    return DemonstrationSequence(
+        robot_id=robot.id,
+        condition=condition,
+        seed=seed,
+        demos=tuple(demos),
+        mismatch=tuple(mismatch(b, truth) for b in beliefs),
+        iou=tuple(iou(estimate(b), truth) for b in beliefs),
+        params=params.model_dump(),
+        code_version=PLANNER_VERSION,
     )
 
 
@@ -287,17 +298,7 @@ def plan_sequence(
             demos = plan_given_pairs(robot, params, pairs, "static")
     else:
         raise PlanningError(f"unknown condition {condition!r}; choose belief, static or random")
-    mis, ious = _scores(robot, params, demos)
-    return DemonstrationSequence(
-        robot_id=robot.id,
-        condition=condition,
-        seed=seed,
-        demos=tuple(demos),
-        mismatch=tuple(mis),
-        iou=tuple(ious),
-        params=params.model_dump(),
-        code_version=PLANNER_VERSION,
-    )
+    return scored_sequence(robot, condition, seed, params, demos)
 
 
 def plan_until_converged(
@@ -306,14 +307,4 @@ def plan_until_converged(
     """Algorithm 3: belief trajectories until the mismatch stops improving by epsilon."""
     params = params or load_planner_params(robot.id)
     demos = plan_greedy(robot, params, candidate_pairs(robot, params, seed), None)
-    mis, ious = _scores(robot, params, demos)
-    return DemonstrationSequence(
-        robot_id=robot.id,
-        condition="belief",
-        seed=seed,
-        demos=tuple(demos),
-        mismatch=tuple(mis),
-        iou=tuple(ious),
-        params=params.model_dump(),
-        code_version=PLANNER_VERSION,
-    )
+    return scored_sequence(robot, "belief", seed, params, demos)
