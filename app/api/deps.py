@@ -39,7 +39,9 @@ def get_session(runtime: RuntimeDep) -> Iterator[Session]:
         yield session
 
 
-SessionDep = Annotated[Session, Depends(get_session)]
+# scope="function": the transaction commits (or rolls back) before the response is sent, so a
+# browser is told "stored" only once it is, and an error handler never waits on its lock.
+SessionDep = Annotated[Session, Depends(get_session, scope="function")]
 
 
 def get_current_participant(

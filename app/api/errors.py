@@ -7,6 +7,7 @@ import logging
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
 from sqlalchemy.exc import IntegrityError, OperationalError
 
 from app.db.models import Event
@@ -16,8 +17,16 @@ from app.study.errors import StudyError
 logger = logging.getLogger(__name__)
 
 
-def _record_rejection(request: Request, status: int, message: str) -> None:
-    """Log a refused request in its own transaction (the request's own was rolled back)."""
+async def _record_rejection(request: Request, status: int, message: str) -> None:
+    """Log a refused request in its own transaction (the request's own was rolled back).
+
+    In a worker thread: waiting for SQLite's lock on the event loop would stall every request,
+    including the one holding the lock.
+    """
+    await run_in_threadpool(_write_rejection, request, status, message)
+
+
+def _write_rejection(request: Request, status: int, message: str) -> None:
     runtime = getattr(request.app.state, "runtime", None)
     if runtime is None:
         return
@@ -51,7 +60,7 @@ def _validation_message(exc: RequestValidationError) -> str:
 async def study_error_handler(request: Request, exc: Exception) -> JSONResponse:
     """A refusal the study raised on purpose."""
     assert isinstance(exc, StudyError)
-    _record_rejection(request, exc.status_code, exc.message)
+    await _record_rejection(request, exc.status_code, exc.message)
     body: dict[str, object] = {"detail": exc.message}
     if "current_page" in exc.detail:
         body["current_page"] = exc.detail["current_page"]
@@ -62,13 +71,13 @@ async def validation_error_handler(request: Request, exc: Exception) -> JSONResp
     """A request that does not fit its model (unknown fields, wrong types, out of range)."""
     assert isinstance(exc, RequestValidationError)
     message = _validation_message(exc)
-    _record_rejection(request, 422, message)
+    await _record_rejection(request, 422, message)
     return JSONResponse(status_code=422, content={"detail": message})
 
 
 async def integrity_error_handler(request: Request, exc: Exception) -> JSONResponse:
     """Two requests raced to store the same thing; the first won."""
-    _record_rejection(request, 409, "conflict")
+    await _record_rejection(request, 409, "conflict")
     return JSONResponse(
         status_code=409,
         content={"detail": "this answer was stored by another request; please reload the page"},

@@ -13,17 +13,64 @@ function onLoad(iframe) {
   return new Promise((resolve) => iframe.addEventListener("load", resolve, { once: true }));
 }
 
-// The player's own pause, scrub and speed controls would let the timer and the motion drift
-// apart; the recording plays once through at normal speed instead.
-function hidePlayerControls(iframe) {
-  try {
-    const doc = iframe.contentDocument;
-    if (!doc) return;
-    const style = doc.createElement("style");
-    style.textContent = ".playback-controls, [class*='playbackBar'], [class*='PlaybackBar'] { display: none !important; }";
-    doc.head.append(style);
-  } catch (err) {
-    // A cross-origin player cannot be styled; the server-side timing check still holds.
+// The player's own pause, scrub and speed controls would let what is shown and what is timed
+// drift apart, and its notices distract: both are hidden, so each recording plays once through
+// at normal speed. The player page is served by this server, so it can be styled and read.
+const PLAYER_STYLE = `
+  .mantine-Paper-root:has(.mantine-Slider-root), .mantine-Notifications-root { display: none !important; }
+`;
+
+function playerDocument(iframe) {
+  try { return iframe.contentDocument; } catch (err) { return null; }
+}
+
+function stylePlayer(iframe) {
+  const doc = playerDocument(iframe);
+  if (!doc || !doc.head) return;
+  const style = doc.createElement("style");
+  style.textContent = PLAYER_STYLE;
+  doc.head.append(style);
+}
+
+// The player's clock (s), from its time field; null until the recording has loaded.
+function playerTime(iframe) {
+  const doc = playerDocument(iframe);
+  const input = doc && doc.querySelector(".mantine-NumberInput-input");
+  if (!input) return null;
+  const t = parseFloat(input.value);
+  return Number.isFinite(t) ? t : null;
+}
+
+function pausePlayer(iframe) {
+  const doc = playerDocument(iframe);
+  const bar = doc && doc.querySelector(".mantine-Paper-root:has(.mantine-Slider-root)");
+  const button = bar && bar.querySelector("button");
+  if (button) button.click();
+}
+
+// Resolves once the recording has played through once (by the player's own clock, so a slow
+// load or a pause is not counted), or, should the clock be unreadable, once its length has
+// passed since the player loaded.
+async function playedThrough(iframe, duration, onProgress) {
+  const loaded = performance.now();
+  let last = 0;
+  let furthest = 0;
+  for (;;) {
+    const t = playerTime(iframe);
+    if (t === null) {
+      const waited = (performance.now() - loaded) / 1000;
+      if (waited > 10) {
+        onProgress(Math.min(1, (waited - 10) / duration));
+        if (waited - 10 >= duration + 0.25) return false;
+      }
+    } else {
+      const wrapped = t + 0.2 < last && furthest > 0.5 * duration;
+      furthest = Math.max(furthest, t);
+      last = t;
+      onProgress(Math.min(1, t / duration));
+      if (wrapped || t >= duration - 0.12) return true;
+    }
+    await sleep(50);
   }
 }
 
@@ -47,24 +94,26 @@ export function calibration(page, ctx) {
       const btn = h("button", { type: "button", class: "toggle", disabled: playing || !unlocked, "data-index": i }, d.watched ? "Replay" : "Play");
       btn.addEventListener("click", () => play(i));
       return h("li", { class: `motion${d.watched ? " watched" : ""}${i === current ? " current" : ""}` },
-        h("span", { class: "name" }, `Motion ${i + 1}`), btn, h("span", { class: "state" }, state));
+        h("div", {}, h("div", { class: "name" }, `Motion ${i + 1}`), h("div", { class: "state" }, state)), btn);
     }));
     const left = demos.filter((d) => !d.watched).length;
     go.disabled = playing || left > 0;
     hint.textContent = left ? `Watch ${left} more motion${left > 1 ? "s" : ""} to continue.` : "You have watched every motion. You may replay any of them, or continue.";
   }
 
-  function overlay(text, buttonLabel, index) {
+  // Over the stopped player (its last frame stays visible) or an empty frame.
+  function overlay(text, buttonLabel, index, iframe) {
     const btn = h("button", { class: "primary", type: "button", id: "play-next" }, buttonLabel);
     btn.addEventListener("click", () => (index === null ? go.click() : play(index)));
-    frame.replaceChildren(h("div", { class: "viewer-overlay" }, h("p", {}, text), btn));
+    const panel = h("div", { class: iframe ? "viewer-overlay bottom" : "viewer-overlay" }, h("p", {}, text), btn);
+    frame.replaceChildren(...(iframe ? [iframe, panel] : [panel]));
   }
 
-  function idle(afterIndex) {
+  function idle(afterIndex, iframe = null) {
     const next = firstUnwatched();
-    if (next === -1) overlay(afterIndex === null ? "You have watched every motion." : `Motion ${afterIndex + 1} finished. You have watched every motion.`, "Continue", null);
-    else if (afterIndex === null) overlay(`Press play to watch motion ${next + 1} of ${n}.`, `Play motion ${next + 1}`, next);
-    else overlay(`Motion ${afterIndex + 1} finished.`, `Play motion ${next + 1}`, next);
+    if (next === -1) overlay(afterIndex === null ? "You have watched every motion." : `Motion ${afterIndex + 1} finished. You have watched every motion.`, "Continue", null, iframe);
+    else if (afterIndex === null) overlay(`Press play to watch motion ${next + 1} of ${n}.`, `Play motion ${next + 1}`, next, iframe);
+    else overlay(`Motion ${afterIndex + 1} finished.`, `Play motion ${next + 1}`, next, iframe);
   }
 
   async function endPlay(index, number) {
@@ -95,19 +144,15 @@ export function calibration(page, ctx) {
       const progress = h("div", { class: "play-progress", style: "position:absolute;left:0;right:0;bottom:0;margin:0;border-radius:0" }, bar);
       frame.replaceChildren(iframe, progress);
       await onLoad(iframe);
-      hidePlayerControls(iframe);
-      const t0 = performance.now();
-      const total = d.duration_s * 1000;
-      while (performance.now() - t0 < total + 250) {
-        bar.style.width = `${Math.min(100, (100 * (performance.now() - t0)) / total)}%`;
-        await sleep(100);
-      }
+      stylePlayer(iframe);
+      const byClock = await playedThrough(iframe, d.duration_s, (f) => { bar.style.width = `${100 * f}%`; });
+      if (byClock) pausePlayer(iframe);
       await endPlay(index, start.number);
       d.watched = true;
       d.plays += 1;
       playing = false;
       renderList(null);
-      idle(index);
+      idle(index, iframe);
     } catch (err) {
       playing = false;
       if (await ctx.onWrongPage(err)) return;

@@ -26,6 +26,7 @@ export function collaboration(page, ctx) {
   const message = h("p", { class: "notice", id: "game-message", role: "status" });
   const score = h("p", { class: "score", id: "score" });
   const log = h("ol", { class: "log", id: "game-log" });
+  const trays = h("ul", { class: "legend", id: "trays" });
   const error = errorLine();
   const go = h("button", { class: "primary", type: "button", id: "continue" }, "Continue");
   const size = 0.9 * Math.max(c.grid.cell_size * 2.2, 14 / view.scale);
@@ -51,13 +52,18 @@ export function collaboration(page, ctx) {
     }
     drawScale(view);
     score.textContent = `Team score: ${total.toFixed(1)}`;
+    const tray = (who, label) => {
+      const mine = objects.filter((o) => o.taken_by === who);
+      return h("li", {}, `${label}: `, mine.length ? mine.map((o) => h("span", { class: "swatch", title: o.name, style: `background:${o.colour}` })) : "nothing yet");
+    };
+    trays.replaceChildren(tray("human", "You took"), tray("robot", "The robot took"));
   }
 
   function logStep(m) {
     const robot = m.robot_object ? `the robot took the ${byId[m.robot_object].name} block` : "the robot could not reach any block left and waited";
     const removed = m.robot_object ? 2 : 1;
     log.append(h("li", {}, `Round ${m.step}: you took the ${byId[m.human_object].name} block, ${robot}. ` +
-      `${removed} × ${c.reward_per_object} − ${c.cost_per_step} = ${fmt(m.step_reward)}`));
+      `${removed} block${removed > 1 ? "s" : ""} × ${c.reward_per_object} − ${c.cost_per_step} for the round = ${fmt(m.step_reward)}`));
   }
 
   function finish() {
@@ -96,7 +102,7 @@ export function collaboration(page, ctx) {
       total = m.total_reward;
       logStep(m);
       draw();
-      if (m.done) { done = true; finish(); }
+      if (m.done) { done = true; finish(); } else message.textContent += " Your turn: click a block.";
     } catch (err) {
       if (await ctx.onWrongPage(err)) return;
       if (err instanceof ApiError && err.status === 409) { await ctx.reload(); return; }
@@ -117,7 +123,7 @@ export function collaboration(page, ctx) {
   for (const m of c.moves) logStep(m);
   go.disabled = !done;
   if (done) finish();
-  else message.textContent = c.moves.length ? "Your turn: click a block to take it." : "Your turn: click a block to take it.";
+  else message.textContent = "Your turn: click a block to take it.";
   go.addEventListener("click", busy(go, () => send(ctx, {}, error)));
   draw();
   return h(
@@ -125,7 +131,7 @@ export function collaboration(page, ctx) {
     { class: "card" },
     h("h1", {}, `Clear the table with ${page.robot.name}`),
     ...paragraphs(c.paragraphs),
-    h("div", { class: "plane-wrap" }, canvas, h("div", { class: "plane-side" }, score, message, h("h2", {}, "Rounds"), log)),
+    h("div", { class: "plane-wrap" }, canvas, h("div", { class: "plane-side" }, score, message, trays, h("h2", {}, "Rounds"), log)),
     error.el,
     actions(go),
   );

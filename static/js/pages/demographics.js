@@ -49,6 +49,7 @@ export function demographics(page, ctx) {
     actions(go),
   );
   form.addEventListener("submit", (e) => e.preventDefault());
+  form.addEventListener("input", () => error.hide());
   go.addEventListener("click", busy(go, async () => {
     const a = Number(age.value);
     const g = genders.querySelector("input:checked")?.value;
