@@ -115,7 +115,7 @@ class Participant:
 
     def play_game(self) -> list[dict[str, Any]]:
         """Take the first object left until the table is clear; the moves' answers."""
-        moves = []
+        moves: list[dict[str, Any]] = []
         while True:
             c = self.page()["content"]
             if c["done"]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import os
 import subprocess
 import sys
@@ -10,7 +11,7 @@ from pathlib import Path
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from sqlalchemy import create_engine, inspect, text
+from sqlalchemy import create_engine, inspect, select, text
 from sqlalchemy.exc import IntegrityError, OperationalError
 
 from app.db.migrate import REPO_ROOT, current_revision, head_revision, upgrade
@@ -106,10 +107,6 @@ def test_datetimes_come_back_in_utc(tmp_path: Path) -> None:
     with transaction(sessions) as s:
         s.add(Study(key="k", title="t", config_sha256="0" * 64, config={}))
     with sessions() as s:
-        row = s.query(Study).one()
-        assert row.created_at.tzinfo is not None
-        assert (
-            row.created_at.utcoffset() is not None
-            and row.created_at.utcoffset().total_seconds() == 0
-        )
+        row = s.scalars(select(Study)).one()
+        assert row.created_at.utcoffset() == dt.timedelta(0)
     engine.dispose()

@@ -167,8 +167,10 @@ def do_estimation(page: Page, base: str, position: int) -> str:
     if content["mode"] == "query_points":
         for q in content["query_points"][::3]:
             click_plane(page, "#plane", *to_canvas(content, q["x"], q["y"], 720, 540))
-        assert page.locator("#counter").inner_text().startswith(
-            f"{len(content['query_points'][::3])} of"
+        assert (
+            page.locator("#counter")
+            .inner_text()
+            .startswith(f"{len(content['query_points'][::3])} of")
         )
     else:
         x0, x1, y0, y1 = content["grid"]["extent"]
@@ -289,4 +291,3 @@ def test_declining_consent_ends_the_study_politely(page: Page, live_server: str)
     wait_kind(page, "declined")
     assert "chosen not to take part" in page.locator("main").inner_text()
     shot(page, "61_declined")
-

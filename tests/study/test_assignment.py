@@ -136,7 +136,7 @@ def test_declined_participants_do_not_count(db: sessionmaker[Session]) -> None:
 def test_the_random_pool_is_used_evenly(db: sessionmaker[Session]) -> None:
     cfg = _config(conditions=["random"], random_pool_size=3)
     rng = random.Random(2)
-    seeds = Counter()
+    seeds: Counter[int] = Counter()
     for _ in range(9):
         for robot, _, seed in _arrive(db, cfg, rng):
             if robot == "robot_a":

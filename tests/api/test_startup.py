@@ -1,0 +1,114 @@
+"""Starting the server: an invalid study stops it with the field's name; MTurk links work."""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from app.__main__ import main
+from app.errors import ConfigError
+from app.main import create_app
+from app.study.runtime import StudyRuntime
+from tests.api.participant import Participant
+from tests.conftest import dump_toml, small_study_data
+
+
+def test_an_invalid_study_file_stops_the_server_naming_the_field(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = small_study_data()
+    data["design"]["demonstrations"] = "four"
+    path = tmp_path / "bad.toml"
+    path.write_text(dump_toml(data))
+    code = main(["--study-config", str(path), "--database-url", f"sqlite:///{tmp_path / 'x.db'}"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "field 'design.demonstrations'" in err and str(path) in err
+
+
+def test_a_layout_that_is_not_half_reachable_is_refused(
+    make_runtime: Callable[..., StudyRuntime],
+) -> None:
+    data = copy.deepcopy(small_study_data())
+    objects = data["robots"][0]["collaboration"]["objects"]
+    objects[2] = dict(objects[0])
+    objects[2]["x"] += 0.02
+    with pytest.raises(ConfigError, match=r"robots\.0\.collaboration'.*exactly half"):
+        make_runtime(data)
+
+
+def test_production_refuses_placeholder_secrets_and_codes(
+    make_runtime: Callable[..., StudyRuntime],
+) -> None:
+    from pydantic import ValidationError
+
+    from app.settings import Settings
+
+    with pytest.raises(ValidationError, match="ADMIN_PASSWORD"):
+        Settings(environment="production", admin_password="admin")
+    data = copy.deepcopy(small_study_data())
+    data["recruitment"]["completion_code"] = "CHANGE-ME-CODE"
+    with pytest.raises(ConfigError, match="completion_code"):
+        make_runtime(data, environment="production", admin_password="a-long-real-password")
+
+
+def _mturk_data() -> dict[str, Any]:
+    data = copy.deepcopy(small_study_data())
+    data["id"] = "mturk-study"
+    data["recruitment"] = {"platform": "mturk", "allow_anonymous": False}
+    data["robots"] = data["robots"][:1]
+    data["attention_check"]["robot_position"] = 1
+    return data
+
+
+def test_an_mturk_worker_is_sent_back_to_mturk(
+    make_runtime: Callable[..., StudyRuntime], tmp_path: Path
+) -> None:
+    import threading
+    import time
+
+    import uvicorn
+
+    from tests.conftest import _free_port
+
+    rt = make_runtime(_mturk_data(), name="mturk")
+    port = _free_port()
+    server = uvicorn.Server(uvicorn.Config(create_app(runtime=rt), port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    while not server.started:
+        time.sleep(0.05)
+    try:
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as client:
+            preview = Participant(
+                client, {"assignmentId": "ASSIGNMENT_ID_NOT_AVAILABLE", "hitId": "H"}
+            )
+            r = preview.enter()
+            assert r.status_code == 403 and "preview" in r.json()["detail"]
+            anon = Participant(client)
+            assert anon.enter().status_code == 403
+            worker = Participant(
+                client,
+                {
+                    "workerId": "W42",
+                    "assignmentId": "A42",
+                    "hitId": "H1",
+                    "turkSubmitTo": "https://workersandbox.mturk.com",
+                },
+            )
+            assert worker.enter().status_code == 200
+            done = worker.go_to("complete")["content"]
+            assert (
+                done["mturk_submit_url"] == "https://workersandbox.mturk.com/mturk/externalSubmit"
+            )
+            assert done["mturk_assignment_id"] == "A42"
+            assert len(done["completion_code"]) == 10  # a per-participant code
+            assert done["redirect_url"] is None
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)
