@@ -350,3 +350,37 @@ class Event(Base):
     page_key: Mapped[str | None] = mapped_column(String(64))
     data: Mapped[dict[str, Any]] = mapped_column(default=dict)
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class Exclusion(Base):
+    """An experimenter's decision to leave a participant out of the results, with the reason.
+
+    Nothing of the participant is deleted. Re-including them sets `revoked_at` on the row, so
+    every decision stays on record; the participant is excluded while a row without
+    `revoked_at` exists.
+    """
+
+    __tablename__ = "exclusions"
+    __table_args__ = (Index("ix_exclusions_participant", "participant_id", "id"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"))
+    reason: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    revoked_at: Mapped[dt.datetime | None]
+
+
+class StudyControl(Base):
+    """The experimenter's switches for a study (a study without a row has the defaults).
+
+    `recruitment_open` False: new participants are turned away, those already in may finish.
+    `pilot_mode` True: every new participant is recorded in the pilot pool, whatever link they
+    used, so they never count towards balance or results.
+    """
+
+    __tablename__ = "study_controls"
+
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id"), primary_key=True)
+    recruitment_open: Mapped[bool] = mapped_column(Boolean, default=True)
+    pilot_mode: Mapped[bool] = mapped_column(Boolean, default=False)
+    updated_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
