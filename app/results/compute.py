@@ -1,0 +1,455 @@
+"""From participants' records to what the dashboard and the report show.
+
+- `compute_results`: per robot and over all robots, every measure (estimate IoU, team reward,
+  each Likert item) by condition with mean, SE and n; Kruskal-Wallis across conditions,
+  pairwise Mann-Whitney U with Holm's correction; Pearson r between IoU and reward.
+- `compute_overview`: participants by state, how full each robot x condition cell is, the
+  completion rate and median times.
+- `compute_heatmaps`: per robot x condition x demonstration step, the share of participants
+  who marked each cell (drawing) or point (query points) as reachable.
+
+Choice: "all robots" pools every participant x robot observation of a condition. Each person
+contributes up to one observation per robot, possibly under different conditions, so the
+pooled tests treat observations as independent; the per-robot tests have no such caveat.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections import Counter, defaultdict
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from app.results.data import STATES, Inclusion, ParticipantRecord, RobotRecord, State, StudyData
+from app.results.stats import (
+    Correlation,
+    KruskalResult,
+    PairResult,
+    Summary,
+    kruskal_wallis,
+    pairwise_mann_whitney,
+    pearson,
+    summarise,
+)
+from app.results.study import RobotMap, StudyDesign
+
+FloatArray = npt.NDArray[np.float64]
+ALL = "all"
+"""The scope that pools every robot."""
+
+
+@dataclass(frozen=True)
+class Measure:
+    """A number measured once per participant x robot.
+
+    Attributes:
+        key: `iou`, `reward`, or a Likert item's key (`s1`...).
+        label: a short axis label.
+        description: what it is, in a sentence (the Likert statement for an item).
+        limits: the range its values can take, for the charts' axes (None: from the data).
+    """
+
+    key: str
+    label: str
+    description: str
+    limits: tuple[float, float] | None
+
+
+def study_measures(design: StudyDesign) -> tuple[Measure, ...]:
+    """The study's measures: IoU, reward, then the Likert items in config order."""
+    out = [
+        Measure("iou", "Estimate IoU", "IoU of the estimate with the true workspace", (0, 1)),
+        Measure("reward", "Team reward", "Total reward of the collaboration game", None),
+    ]
+    out += [
+        Measure(item.key, f"Likert {item.key[1:]}", item.text, (1, 7)) for item in design.likert
+    ]
+    return tuple(out)
+
+
+def measure_value(robot: RobotRecord, key: str) -> float | None:
+    """The value of measure `key` for one participant x robot (None when not recorded)."""
+    if key == "iou":
+        return robot.estimate.iou if robot.estimate is not None else None
+    if key == "reward":
+        return robot.game.total_reward if robot.game is not None else None
+    value = robot.ratings.get(key)
+    return float(value) if value is not None else None
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One participant x robot of the results."""
+
+    participant: str
+    robot_id: str
+    position: int
+    condition: str
+    values: Mapping[str, float | None]
+
+
+@dataclass(frozen=True)
+class MeasureResult:
+    """One measure in one scope: per condition summaries and the tests across conditions."""
+
+    measure: Measure
+    by_condition: Mapping[str, Summary]
+    kruskal: KruskalResult
+    pairs: tuple[PairResult, ...]
+
+
+@dataclass(frozen=True)
+class ScopeResult:
+    """The results of one robot, or of all robots pooled (`scope` == "all").
+
+    Attributes:
+        scope: robot id or "all".
+        label: what the charts call it.
+        n_by_condition: participant x robot observations per condition.
+        measures: every measure's result, in `study_measures` order.
+        correlation: Pearson r between estimate IoU and team reward over the scope.
+        pairs_iou_reward: the (IoU, reward, condition) points behind `correlation`.
+    """
+
+    scope: str
+    label: str
+    n_by_condition: Mapping[str, int]
+    measures: tuple[MeasureResult, ...]
+    correlation: Correlation
+    pairs_iou_reward: tuple[tuple[float, float, str], ...]
+
+    def measure(self, key: str) -> MeasureResult:
+        """The result of measure `key`."""
+        for m in self.measures:
+            if m.measure.key == key:
+                return m
+        raise KeyError(key)
+
+
+@dataclass(frozen=True)
+class Results:
+    """Every scope's results for the participants admitted by `inclusion`."""
+
+    design: StudyDesign
+    inclusion: Inclusion
+    n_participants: int
+    conditions: tuple[str, ...]
+    measures: tuple[Measure, ...]
+    scopes: tuple[ScopeResult, ...]
+
+    def scope(self, key: str) -> ScopeResult:
+        """The result of one robot, or of "all"."""
+        for s in self.scopes:
+            if s.scope == key:
+                return s
+        raise KeyError(key)
+
+
+def observations(data: StudyData, inclusion: Inclusion) -> list[Observation]:
+    """Every participant x robot of the participants `inclusion` admits."""
+    measures = study_measures(data.design)
+    out: list[Observation] = []
+    for p in data.included(inclusion):
+        for r in p.robots:
+            out.append(
+                Observation(
+                    participant=p.public_id,
+                    robot_id=r.robot_id,
+                    position=r.position,
+                    condition=r.condition,
+                    values={m.key: measure_value(r, m.key) for m in measures},
+                )
+            )
+    return out
+
+
+def _conditions(design: StudyDesign, obs: Sequence[Observation]) -> tuple[str, ...]:
+    extra = sorted({o.condition for o in obs} - set(design.conditions))
+    return (*design.conditions, *extra)
+
+
+def _scope(
+    scope: str,
+    label: str,
+    obs: Sequence[Observation],
+    conditions: tuple[str, ...],
+    measures: tuple[Measure, ...],
+) -> ScopeResult:
+    results: list[MeasureResult] = []
+    for m in measures:
+        groups: dict[str, list[float]] = {c: [] for c in conditions}
+        for o in obs:
+            v = o.values.get(m.key)
+            if v is not None:
+                groups[o.condition].append(v)
+        results.append(
+            MeasureResult(
+                measure=m,
+                by_condition={c: summarise(v) for c, v in groups.items()},
+                kruskal=kruskal_wallis(groups),
+                pairs=tuple(pairwise_mann_whitney(groups)),
+            )
+        )
+    paired = [
+        (float(iou), float(reward), o.condition)
+        for o in obs
+        if (iou := o.values.get("iou")) is not None
+        and (reward := o.values.get("reward")) is not None
+    ]
+    n_by = Counter(o.condition for o in obs)
+    return ScopeResult(
+        scope=scope,
+        label=label,
+        n_by_condition={c: n_by.get(c, 0) for c in conditions},
+        measures=tuple(results),
+        correlation=pearson([p[0] for p in paired], [p[1] for p in paired]),
+        pairs_iou_reward=tuple(paired),
+    )
+
+
+def compute_results(
+    data: StudyData,
+    inclusion: Inclusion,
+    robot_names: Mapping[str, str] | None = None,
+) -> Results:
+    """Per robot (in config order) and over all robots."""
+    names = robot_names or {}
+    obs = observations(data, inclusion)
+    conditions = _conditions(data.design, obs)
+    measures = study_measures(data.design)
+    robots = [*data.design.robots, *sorted({o.robot_id for o in obs} - set(data.design.robots))]
+    scopes = [
+        _scope(
+            rid, names.get(rid, rid), [o for o in obs if o.robot_id == rid], conditions, measures
+        )
+        for rid in robots
+    ]
+    scopes.append(_scope(ALL, "All robots", obs, conditions, measures))
+    return Results(
+        design=data.design,
+        inclusion=inclusion,
+        n_participants=len({o.participant for o in obs}),
+        conditions=conditions,
+        measures=measures,
+        scopes=tuple(scopes),
+    )
+
+
+# ----------------------------------------------------------------------------- overview
+
+
+@dataclass(frozen=True)
+class CellFill:
+    """One robot x condition cell.
+
+    Attributes:
+        completed: completed participants who count (not excluded).
+        in_progress: consented, not finished, not dropped: they will likely fill it.
+        excluded: completed but excluded by an experimenter.
+        target: participants wanted per cell, when configured.
+    """
+
+    robot_id: str
+    condition: str
+    completed: int
+    in_progress: int
+    excluded: int
+    target: int | None
+
+
+@dataclass(frozen=True)
+class PageTime:
+    """Median seconds on one page of the plan, over `n` submissions."""
+
+    page_key: str
+    page_kind: str
+    median_seconds: float | None
+    n: int
+
+
+@dataclass(frozen=True)
+class Overview:
+    """The study at a glance.
+
+    Attributes:
+        states: participants per state, for the pool(s) shown.
+        by_pool: the same per pool (live, pilot).
+        cells: every robot x condition cell, robots in config order.
+        consented: participants who consented (denominator of the completion rate).
+        completed: of those, how many completed.
+        completion_rate: completed / consented, None before anyone consented.
+        page_times: median time per page, in plan order.
+        median_total_seconds: median entry-to-completion time of completed participants.
+    """
+
+    states: Mapping[State, int]
+    by_pool: Mapping[str, Mapping[State, int]]
+    cells: tuple[CellFill, ...]
+    consented: int
+    completed: int
+    completion_rate: float | None
+    page_times: tuple[PageTime, ...]
+    median_total_seconds: float | None
+
+
+def _median(values: Sequence[float]) -> float | None:
+    return float(statistics.median(values)) if values else None
+
+
+def compute_overview(
+    data: StudyData, inclusion: Inclusion, target_per_cell: int | None = None
+) -> Overview:
+    """Counts, cells, completion and times for the pools `inclusion` admits.
+
+    Exclusion does not hide anyone here: excluded participants have their own state.
+    """
+    pools = ("live", "pilot") if inclusion.include_pilots else ("live",)
+    people = [p for p in data.participants if p.pool in pools]
+    by_pool = {
+        pool: {
+            s: sum(1 for p in data.participants if p.pool == pool and p.state == s) for s in STATES
+        }
+        for pool in ("live", "pilot")
+    }
+    states = {s: sum(1 for p in people if p.state == s) for s in STATES}
+    fill: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
+    for p in people:
+        kind = {"completed": "completed", "started": "in_progress"}.get(p.state)
+        if p.state == "excluded" and p.status == "completed":
+            kind = "excluded"
+        if kind is None or (kind == "in_progress" and p.consented_at is None):
+            continue
+        for r in p.robots:
+            fill[(r.robot_id, r.condition)][kind] += 1
+    cells = tuple(
+        CellFill(
+            robot_id=rid,
+            condition=c,
+            completed=fill[(rid, c)]["completed"],
+            in_progress=fill[(rid, c)]["in_progress"],
+            excluded=fill[(rid, c)]["excluded"],
+            target=target_per_cell,
+        )
+        for rid in data.design.robots
+        for c in data.design.conditions
+    )
+    consented = [p for p in people if p.consented_at is not None]
+    completed = [p for p in consented if p.status == "completed"]
+    timed = [p for p in people if p.exclusion is None]
+    plan: list[tuple[str, str]] = []
+    seconds: dict[str, list[float]] = defaultdict(list)
+    for p in timed:
+        for v in p.visits:
+            if (v.page_key, v.page_kind) not in plan:
+                plan.append((v.page_key, v.page_kind))
+            if v.seconds is not None and v.page_kind != "complete":
+                seconds[v.page_key].append(v.seconds)
+    longest = max((p.page_plan for p in timed), key=len, default=())
+    rank = {k: i for i, k in enumerate(longest)}
+    plan.sort(key=lambda kk: rank.get(kk[0], len(rank)))
+    totals = [t for p in completed if p.exclusion is None and (t := p.seconds_total) is not None]
+    return Overview(
+        states=states,
+        by_pool=by_pool,
+        cells=cells,
+        consented=len(consented),
+        completed=len(completed),
+        completion_rate=len(completed) / len(consented) if consented else None,
+        page_times=tuple(
+            PageTime(k, kind, _median(seconds[k]), len(seconds[k]))
+            for k, kind in plan
+            if kind != "complete"
+        ),
+        median_total_seconds=_median(totals),
+    )
+
+
+# ----------------------------------------------------------------------------- heatmaps
+
+
+@dataclass(frozen=True)
+class Heatmap:
+    """How often each cell (drawing) or point (query points) was marked reachable.
+
+    Attributes:
+        robot_id: the robot.
+        condition: the demonstration condition.
+        step: how many demonstrations the participants had seen when they estimated.
+        mode: drawing or query_points.
+        n: estimates averaged.
+        cells: share of drawings that include each cell, shape of the robot's grid (drawing).
+        points: share of estimates selecting each query point, by id (query points).
+        mean_iou: mean IoU of those estimates with the truth.
+    """
+
+    robot_id: str
+    condition: str
+    step: int
+    mode: str
+    n: int
+    cells: FloatArray | None
+    points: Mapping[str, float] | None
+    mean_iou: float | None
+
+
+def mask_array(mask: Sequence[str]) -> npt.NDArray[np.bool_]:
+    """A stored mask ("0"/"1" strings, row 0 first) as a boolean array."""
+    return np.array([[ch == "1" for ch in row] for row in mask], dtype=bool)
+
+
+def compute_heatmaps(
+    data: StudyData, inclusion: Inclusion, maps: Mapping[str, RobotMap]
+) -> list[Heatmap]:
+    """Every robot x condition x step that has estimates (and every empty robot x condition)."""
+    groups: dict[tuple[str, str, int, str], list[RobotRecord]] = defaultdict(list)
+    participants: list[ParticipantRecord] = data.included(inclusion)
+    for p in participants:
+        for r in p.robots:
+            if r.estimate is not None:
+                step = len(r.demonstrations) or data.design.demonstrations
+                groups[(r.robot_id, r.condition, step, r.estimate.mode)].append(r)
+    for rid in data.design.robots:
+        for c in data.design.conditions:
+            if not any(k[0] == rid and k[1] == c for k in groups):
+                mode = data.design.estimation.get(rid, "query_points")
+                groups[(rid, c, data.design.demonstrations, mode)] = []
+    out: list[Heatmap] = []
+    robot_rank = {r: i for i, r in enumerate(data.design.robots)}
+    cond_rank = {c: i for i, c in enumerate(data.design.conditions)}
+    for (rid, cond, step, mode), recs in sorted(
+        groups.items(),
+        key=lambda kv: (robot_rank.get(kv[0][0], 99), cond_rank.get(kv[0][1], 99), kv[0][2]),
+    ):
+        rmap = maps.get(rid)
+        cells = None
+        points = None
+        estimates = [r.estimate for r in recs if r.estimate is not None]
+        if mode == "drawing" and rmap is not None:
+            masks = [mask_array(e.mask) for e in estimates if e.mask is not None]
+            masks = [m for m in masks if m.shape == rmap.grid.shape]
+            cells = (
+                np.mean(np.stack(masks), axis=0)
+                if masks
+                else np.zeros(rmap.grid.shape, dtype=np.float64)
+            )
+        elif rmap is not None:
+            n = max(1, len(estimates))
+            counts = Counter(q for e in estimates for q in (e.selected_points or ()))
+            points = {q.id: counts.get(q.id, 0) / n for q in rmap.query_points}
+        ious = [e.iou for e in estimates]
+        out.append(
+            Heatmap(
+                robot_id=rid,
+                condition=cond,
+                step=step,
+                mode=mode,
+                n=len(estimates),
+                cells=cells,
+                points=points,
+                mean_iou=float(np.mean(ious)) if ious else None,
+            )
+        )
+    return out

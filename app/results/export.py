@@ -1,0 +1,574 @@
+"""The downloads: one tidy CSV per table, a long CSV of every drawn cell, a full JSON dump.
+
+Every CSV has one header row and one observation per row, so `pandas.read_csv` and R's
+`read.csv` read it as is: times are ISO 8601 in UTC, booleans are 0/1, a missing value is an
+empty field. Participants are named by their public id (`participant_id`); crowd-platform ids
+appear only in `participants.csv`. Exports hold everyone, pilots, bots and excluded participants
+included, with the columns to filter them (`pool`, `is_bot`, `excluded`, `included`).
+The columns are documented in `COLUMNS` below and in the README (a test keeps them equal).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import datetime as dt
+import io
+import json
+import zipfile
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from app.results.compute import mask_array, measure_value, study_measures
+from app.results.data import (
+    DEFAULT_INCLUSION,
+    EventRecord,
+    Inclusion,
+    ParticipantRecord,
+    RobotRecord,
+    StudyData,
+)
+from app.results.study import RobotMap
+
+Row = Sequence[Any]
+
+_ROBOT = {
+    "participant_id": "the participant's public id (join with participants.csv)",
+    "robot_id": "the robot (robot_a, robot_b, pr2)",
+    "robot_position": "when the participant met this robot: 1 = first",
+    "condition": "the demonstration condition shown for this robot (belief, static, random)",
+}
+
+COLUMNS: dict[str, dict[str, str]] = {
+    "participants": {
+        "participant_id": "the participant's public id",
+        "pool": "live (crowd platform) or pilot (anonymous pilots and bots)",
+        "platform": "prolific, mturk, anonymous or bot",
+        "is_bot": "1 for automated participants (python -m app.bots)",
+        "external_id": "the crowd platform's participant id (Prolific PID, MTurk worker id)",
+        "state": "started, completed, dropped, excluded, declined or refused_browser",
+        "status": "what the study stored: started, completed, declined or refused_browser",
+        "excluded": "1 while an experimenter's exclusion is in force",
+        "exclusion_reason": "the experimenter's reason for the exclusion",
+        "included": "1 when the participant counts in the dashboard's default results "
+        "(completed, live, not excluded)",
+        "current_page": "the page the participant is on (or was on when they stopped)",
+        "started_at": "entry (UTC)",
+        "consented_at": "consent (UTC)",
+        "declined_at": "declined consent (UTC)",
+        "completed_at": "completion (UTC)",
+        "last_seen_at": "the participant's last request (UTC)",
+        "seconds_total": "entry to completion (s)",
+        "robot_order": "robot ids in the order met, separated by ';'",
+        "age": "age in years",
+        "gender": "gender as answered",
+        "gender_self_described": "the self-description, when given",
+        "robotics_experience": "prior robotics experience as answered",
+        "comprehension_attempts": "answers to the comprehension question until the right one",
+        "attention_passed": "1 when the attention check was answered as instructed",
+        "completion_code": "the completion code shown to the participant",
+    },
+    "measures": {
+        "participant_id": _ROBOT["participant_id"],
+        "pool": "live or pilot",
+        "is_bot": "1 for automated participants",
+        "state": "the participant's state (see participants.csv)",
+        "excluded": "1 while an experimenter's exclusion is in force",
+        "included": "1 when the row counts in the dashboard's default results",
+        "robot_id": _ROBOT["robot_id"],
+        "robot_position": _ROBOT["robot_position"],
+        "robot_order": "robot ids in the order met, separated by ';'",
+        "condition": _ROBOT["condition"],
+        "estimation_mode": "query_points or drawing",
+        "measure": "iou (estimate vs truth), n_selected (points or cells marked), reward "
+        "(team reward), n_steps (game steps), replays (demonstration plays beyond the "
+        "first), s1..sN (Likert items, 1-7)",
+        "value": "the measure's value",
+        "seconds_calibration": "seconds on this robot's calibration page",
+        "seconds_estimation": "seconds on this robot's estimation page",
+        "seconds_collaboration": "seconds on this robot's collaboration page",
+        "seconds_ratings": "seconds on this robot's ratings page",
+        "seconds_total": "the participant's entry to completion (s)",
+    },
+    "assignments": {
+        **_ROBOT,
+        "sequence_seed": "which pre-planned sequence was shown (random: pool index; else 0)",
+        "estimation_mode": "query_points or drawing",
+        "assigned_at": "when the robot was assigned: the participant's consent (UTC)",
+    },
+    "demonstrations": {
+        **_ROBOT,
+        "demo_index": "the demonstration's place in the sequence, from 0",
+        "recording": "the .viser recording shown (file under /recordings/)",
+        "duration_s": "the recording's length (s)",
+        "target_x": "the demonstration's target on the study plane (m)",
+        "target_y": "the demonstration's target on the study plane (m)",
+        "plays": "how often it was played (first play and replays)",
+        "watched_at": "when it was first watched to the end (UTC)",
+    },
+    "plays": {
+        **_ROBOT,
+        "demo_index": "the demonstration, from 0",
+        "play_number": "1 = first play, 2.. = replays",
+        "started_at": "play started (UTC)",
+        "ended_at": "play reached its end (UTC)",
+        "seconds": "ended_at - started_at (s)",
+        "watched_to_end": "1 when the server accepted the play as watched to the end",
+    },
+    "estimates": {
+        **_ROBOT,
+        "mode": "query_points or drawing",
+        "iou": "intersection over union with the true workspace (points or grid cells)",
+        "n_selected": "points selected or cells painted",
+        "n_strokes": "paint and erase strokes (drawing mode)",
+        "selected_points": "selected query point ids, separated by ';' (query-point mode)",
+        "created_at": "submitted (UTC)",
+    },
+    "query_points": {
+        **_ROBOT,
+        "point_id": "the query point (q01..)",
+        "x": "the point on the study plane (m)",
+        "y": "the point on the study plane (m)",
+        "reachable": "1 when the robot can truly reach it",
+        "selected": "1 when the participant selected it",
+    },
+    "mask_cells": {
+        **_ROBOT,
+        "row": "grid row, 0 at the smallest y",
+        "col": "grid column, 0 at the smallest x",
+        "x": "the cell's centre on the study plane (m)",
+        "y": "the cell's centre on the study plane (m)",
+        "reachable": "1 when the robot can truly reach the cell",
+        "drawn": "1 when the participant painted the cell as reachable",
+    },
+    "games": {
+        **_ROBOT,
+        "total_reward": "the team's reward (lambda_r * objects removed - c per step)",
+        "n_steps": "steps until the table was clear",
+        "started_at": "game set up (UTC)",
+        "finished_at": "table clear (UTC)",
+        "seconds": "finished_at - started_at (s)",
+    },
+    "moves": {
+        **_ROBOT,
+        "step": "the step, from 1 (the human moves, then the robot)",
+        "actor": "human or robot",
+        "object_id": "the object taken (empty: the robot had nothing in reach)",
+        "object_reachable": "1 when the robot could reach the object taken",
+        "step_reward": "the step's reward, on the robot's move that closes it",
+        "created_at": "when the move was stored (UTC)",
+    },
+    "ratings": {
+        **_ROBOT,
+        "item": "the statement's key (s1..)",
+        "statement": "the statement as shown",
+        "value": "1 = strongly disagree .. 7 = strongly agree",
+    },
+    "page_visits": {
+        "participant_id": _ROBOT["participant_id"],
+        "page_key": "the page (robot<k>.<kind> for robot pages)",
+        "page_kind": "consent, calibration, estimation, ...",
+        "robot_position": "for robot pages, the robot's position",
+        "robot_id": "for robot pages, the robot",
+        "entered_at": "first reached (UTC)",
+        "submitted_at": "submitted (UTC)",
+        "seconds": "submitted_at - entered_at (s)",
+        "loads": "how often the page was loaded (reloads count)",
+        "client_visible_ms": "time the tab was visible, as the browser measured it (ms)",
+    },
+    "checks": {
+        "participant_id": _ROBOT["participant_id"],
+        "kind": "comprehension or attention",
+        "page_key": "the page it was on",
+        "attempt": "1, 2, ... (every answer is kept)",
+        "answer": "the answer given",
+        "correct": "1 when right",
+        "created_at": "answered (UTC)",
+    },
+    "exclusions": {
+        "participant_id": _ROBOT["participant_id"],
+        "reason": "the experimenter's reason",
+        "created_at": "excluded (UTC)",
+        "revoked_at": "re-included (UTC); empty while the exclusion is in force",
+    },
+}
+"""Every CSV export: file stem -> column -> what it holds."""
+
+TABLE_DESCRIPTIONS = {
+    "participants": "one row per participant",
+    "measures": "one row per participant x robot x measure (the analysis table)",
+    "assignments": "one row per participant x robot",
+    "demonstrations": "one row per demonstration shown",
+    "plays": "one row per play of a demonstration",
+    "estimates": "one row per estimate (participant x robot)",
+    "query_points": "one row per participant x robot x query point (query-point mode)",
+    "mask_cells": "one row per cell of every drawn mask (drawing mode)",
+    "games": "one row per collaboration game",
+    "moves": "one row per move of a game",
+    "ratings": "one row per Likert answer",
+    "page_visits": "one row per page a participant reached",
+    "checks": "one row per comprehension or attention-check answer",
+    "exclusions": "one row per exclusion decision",
+}
+
+
+def _cell(v: Any) -> Any:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, dt.datetime):
+        return v.astimezone(dt.UTC).isoformat().replace("+00:00", "Z")
+    if isinstance(v, float):
+        return repr(v)
+    return v
+
+
+def _seconds(a: dt.datetime | None, b: dt.datetime | None) -> float | None:
+    return None if a is None or b is None else (b - a).total_seconds()
+
+
+@dataclass(frozen=True)
+class Exporter:
+    """The exports of one study's data.
+
+    Attributes:
+        data: the study's participants.
+        maps: every robot's map (truth and query points), for the long tables.
+        inclusion: who counts in the dashboard's default results (the `included` column).
+    """
+
+    data: StudyData
+    maps: Mapping[str, RobotMap]
+    inclusion: Inclusion = DEFAULT_INCLUSION
+
+    def rows(self, table: str) -> Iterator[Row]:
+        """The rows of one CSV, without the header.
+
+        Raises:
+            KeyError: no such table (the message lists the tables).
+        """
+        make: Callable[[], Iterator[Row]] | None = getattr(self, f"_{table}", None)
+        if table not in COLUMNS or make is None:
+            raise KeyError(f"no export {table!r}; exports: {', '.join(COLUMNS)}")
+        return make()
+
+    def write_csv(self, table: str, out: io.TextIOBase | Any) -> int:
+        """Write one CSV (header and rows) to a text stream; returns the number of rows."""
+        w = csv.writer(out, lineterminator="\n")
+        w.writerow(COLUMNS[table])
+        n = 0
+        for row in self.rows(table):
+            w.writerow([_cell(v) for v in row])
+            n += 1
+        return n
+
+    def iter_csv(self, table: str, chunk_rows: int = 2000) -> Iterator[str]:
+        """One CSV as text chunks, for streaming a large table."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(COLUMNS[table])
+        for k, row in enumerate(self.rows(table), start=1):
+            w.writerow([_cell(v) for v in row])
+            if k % chunk_rows == 0:
+                yield buf.getvalue()
+                buf.seek(0)
+                buf.truncate()
+        yield buf.getvalue()
+
+    def zip_bytes(self) -> bytes:
+        """Every CSV in one zip archive."""
+        out = io.BytesIO()
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+            for table in COLUMNS:
+                z.writestr(f"{table}.csv", "".join(self.iter_csv(table)))
+        return out.getvalue()
+
+    # -- one generator per table, columns in COLUMNS order ---------------------------------
+
+    def _people(self) -> Iterable[ParticipantRecord]:
+        return self.data.participants
+
+    def _robot_rows(self) -> Iterator[tuple[ParticipantRecord, RobotRecord]]:
+        for p in self._people():
+            for r in p.robots:
+                yield p, r
+
+    @staticmethod
+    def _ctx(p: ParticipantRecord, r: RobotRecord) -> list[Any]:
+        return [p.public_id, r.robot_id, r.position, r.condition]
+
+    def _participants(self) -> Iterator[Row]:
+        for p in self._people():
+            d = p.demographics
+            comp = [c for c in p.checks if c.kind == "comprehension"]
+            att = [c for c in p.checks if c.kind == "attention"]
+            yield [
+                p.public_id,
+                p.pool,
+                p.platform,
+                p.is_bot,
+                p.external_id,
+                p.state,
+                p.status,
+                p.exclusion is not None,
+                p.exclusion.reason if p.exclusion else None,
+                self.inclusion.admits(p),
+                p.current_page,
+                p.started_at,
+                p.consented_at,
+                p.declined_at,
+                p.completed_at,
+                p.last_seen_at,
+                p.seconds_total,
+                ";".join(p.robot_order),
+                d.age if d else None,
+                d.gender if d else None,
+                d.gender_self_described if d else None,
+                d.robotics_experience if d else None,
+                len(comp) if comp else None,
+                all(c.correct for c in att) if att else None,
+                p.completion_code,
+            ]
+
+    def _measures(self) -> Iterator[Row]:
+        keys = [m.key for m in study_measures(self.data.design)]
+        keys = [keys[0], "n_selected", keys[1], "n_steps", "replays", *keys[2:]]
+        for p, r in self._robot_rows():
+            timing = [p.seconds_on(f"robot{r.position}.{k}") for k in _ROBOT_PAGES]
+            for key in keys:
+                value: float | None
+                if key == "n_selected":
+                    value = r.estimate.n_selected if r.estimate else None
+                elif key == "n_steps":
+                    value = r.game.n_steps if r.game and r.game.finished_at else None
+                elif key == "replays":
+                    value = r.replays if r.demonstrations else None
+                else:
+                    value = measure_value(r, key)
+                if value is None:
+                    continue
+                yield [
+                    p.public_id,
+                    p.pool,
+                    p.is_bot,
+                    p.state,
+                    p.exclusion is not None,
+                    self.inclusion.admits(p),
+                    r.robot_id,
+                    r.position,
+                    ";".join(p.robot_order),
+                    r.condition,
+                    r.estimation_mode,
+                    key,
+                    value,
+                    *timing,
+                    p.seconds_total,
+                ]
+
+    def _assignments(self) -> Iterator[Row]:
+        for p, r in self._robot_rows():
+            yield [*self._ctx(p, r), r.sequence_seed, r.estimation_mode, p.consented_at]
+
+    def _demonstrations(self) -> Iterator[Row]:
+        for p, r in self._robot_rows():
+            for d in r.demonstrations:
+                yield [
+                    *self._ctx(p, r),
+                    d.index,
+                    d.recording,
+                    d.duration_s,
+                    d.target[0],
+                    d.target[1],
+                    len(d.plays),
+                    d.watched_at,
+                ]
+
+    def _plays(self) -> Iterator[Row]:
+        for p, r in self._robot_rows():
+            for d in r.demonstrations:
+                for pl in d.plays:
+                    yield [
+                        *self._ctx(p, r),
+                        d.index,
+                        pl.number,
+                        pl.started_at,
+                        pl.ended_at,
+                        _seconds(pl.started_at, pl.ended_at),
+                        pl.watched_to_end,
+                    ]
+
+    def _estimates(self) -> Iterator[Row]:
+        for p, r in self._robot_rows():
+            e = r.estimate
+            if e is None:
+                continue
+            pts = ";".join(e.selected_points) if e.selected_points is not None else None
+            yield [*self._ctx(p, r), e.mode, e.iou, e.n_selected, e.n_strokes, pts, e.created_at]
+
+    def _query_points(self) -> Iterator[Row]:
+        for p, r in self._robot_rows():
+            e = r.estimate
+            rmap = self.maps.get(r.robot_id)
+            if e is None or e.selected_points is None or rmap is None:
+                continue
+            chosen = set(e.selected_points)
+            for q in rmap.query_points:
+                yield [*self._ctx(p, r), q.id, q.x, q.y, q.reachable, q.id in chosen]
+
+    def _mask_cells(self) -> Iterator[Row]:
+        for p, r in self._robot_rows():
+            e = r.estimate
+            rmap = self.maps.get(r.robot_id)
+            if e is None or e.mask is None or rmap is None:
+                continue
+            drawn = mask_array(e.mask)
+            if drawn.shape != rmap.grid.shape:
+                continue
+            centres = rmap.grid.centres()
+            ctx = self._ctx(p, r)
+            rows, cols = drawn.shape
+            for i in range(rows):
+                for j in range(cols):
+                    yield [
+                        *ctx,
+                        i,
+                        j,
+                        round(float(centres[i, j, 0]), 6),
+                        round(float(centres[i, j, 1]), 6),
+                        bool(rmap.truth[i, j]),
+                        bool(drawn[i, j]),
+                    ]
+
+    def _games(self) -> Iterator[Row]:
+        for p, r in self._robot_rows():
+            g = r.game
+            if g is None:
+                continue
+            yield [
+                *self._ctx(p, r),
+                g.total_reward,
+                g.n_steps,
+                g.started_at,
+                g.finished_at,
+                _seconds(g.started_at, g.finished_at),
+            ]
+
+    def _moves(self) -> Iterator[Row]:
+        for p, r in self._robot_rows():
+            g = r.game
+            if g is None:
+                continue
+            reach = {str(o.get("id")): bool(o.get("reachable")) for o in g.layout}
+            for m in g.moves:
+                yield [
+                    *self._ctx(p, r),
+                    m.step,
+                    m.actor,
+                    m.object_id,
+                    reach.get(m.object_id) if m.object_id else None,
+                    m.step_reward,
+                    m.created_at,
+                ]
+
+    def _ratings(self) -> Iterator[Row]:
+        texts = {i.key: i.text for i in self.data.design.likert}
+        for p, r in self._robot_rows():
+            for item, value in sorted(r.ratings.items()):
+                yield [*self._ctx(p, r), item, texts.get(item), value]
+
+    def _page_visits(self) -> Iterator[Row]:
+        for p in self._people():
+            by_pos = {r.position: r.robot_id for r in p.robots}
+            for v in p.visits:
+                pos = _position(v.page_key)
+                yield [
+                    p.public_id,
+                    v.page_key,
+                    v.page_kind,
+                    pos,
+                    by_pos.get(pos) if pos is not None else None,
+                    v.entered_at,
+                    v.submitted_at,
+                    v.seconds,
+                    v.loads,
+                    v.client_visible_ms,
+                ]
+
+    def _checks(self) -> Iterator[Row]:
+        for p in self._people():
+            for c in p.checks:
+                yield [
+                    p.public_id,
+                    c.kind,
+                    c.page_key,
+                    c.attempt,
+                    c.answer,
+                    c.correct,
+                    c.created_at,
+                ]
+
+    def _exclusions(self) -> Iterator[Row]:
+        for p in self._people():
+            for x in p.exclusions:
+                yield [p.public_id, x.reason, x.created_at, x.revoked_at]
+
+
+_ROBOT_PAGES = ("calibration", "estimation", "collaboration", "ratings")
+
+
+def _position(page_key: str) -> int | None:
+    head = page_key.split(".", 1)[0]
+    if page_key.startswith("robot") and "." in page_key and head[5:].isdigit():
+        return int(head[5:])
+    return None
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dt.datetime):
+        return v.astimezone(dt.UTC).isoformat().replace("+00:00", "Z")
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return {f.name: _jsonable(getattr(v, f.name)) for f in dataclasses.fields(v)}
+    if isinstance(v, Mapping):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+def dump(
+    data: StudyData,
+    events: Sequence[EventRecord],
+    *,
+    key: str,
+    title: str,
+    exported_at: dt.datetime,
+    inclusion: Inclusion = DEFAULT_INCLUSION,
+) -> dict[str, Any]:
+    """Everything of a study as one JSON-ready object.
+
+    Each participant carries their state, exclusions, visits, checks, demographics, and per
+    robot the demonstrations with their plays, the estimate (mask and strokes included), the
+    game with its moves, and the ratings; the event log follows in full.
+    """
+    people = []
+    for p in data.participants:
+        entry = _jsonable(p)
+        entry["state"] = p.state
+        entry["included"] = inclusion.admits(p)
+        entry["is_bot"] = p.is_bot
+        entry["seconds_total"] = p.seconds_total
+        people.append(entry)
+    return {
+        "format": "calibrate-dump/1",
+        "exported_at": _jsonable(exported_at),
+        "study": {"id": data.study_id, "key": key, "title": title, "config": data.config},
+        "participants": people,
+        "events": [_jsonable(e) for e in events],
+    }
+
+
+def dump_bytes(payload: Mapping[str, Any]) -> bytes:
+    """The dump as UTF-8 JSON."""
+    return json.dumps(payload, ensure_ascii=False, indent=1).encode()

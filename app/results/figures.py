@@ -1,0 +1,416 @@
+"""The results as matplotlib figures: bar charts like the paper's Fig. 6, IoU against reward,
+drawing heatmaps like the supplementary's Fig. 2, and one participant's estimate map.
+
+Figures are built with the object-oriented API (`matplotlib.figure.Figure`, no pyplot), so the
+web server can draw them in several request threads at once. `figure_bytes` renders PNG or SVG.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
+
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from app.results.compute import Heatmap, Results, ScopeResult, mask_array
+from app.results.data import RobotRecord
+from app.results.study import RobotMap
+
+ImageFormat = Literal["png", "svg"]
+CONDITION_COLOURS = {"belief": "#2f6fde", "static": "#e08a2e", "random": "#3f9e5a"}
+_OTHER = ("#8e6bbf", "#c0504d", "#6b7a8f")
+TRUTH = "#9fd4a3"
+TRUTH_EDGE = "#1b7f2a"
+ESTIMATE = "#2f6fde"
+
+
+def condition_colour(condition: str, conditions: Sequence[str]) -> str:
+    """A condition's colour, the same in every figure."""
+    if condition in CONDITION_COLOURS:
+        return CONDITION_COLOURS[condition]
+    others = [c for c in conditions if c not in CONDITION_COLOURS]
+    return _OTHER[others.index(condition) % len(_OTHER)] if condition in others else "#888888"
+
+
+def figure_bytes(fig: Figure, fmt: ImageFormat, dpi: int = 110) -> bytes:
+    """The figure as a PNG or SVG file."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight", metadata=_metadata(fmt))
+    return buf.getvalue()
+
+
+def _metadata(fmt: ImageFormat) -> dict[str, Any]:
+    # A fixed date keeps the SVG identical for identical data.
+    return {"Date": None} if fmt == "svg" else {}
+
+
+def _p(p: float | None) -> str:
+    if p is None:
+        return "–"
+    return "p<.001" if p < 0.001 else f"p={p:.3f}".replace("0.", ".", 1)
+
+
+def _stars(p: float | None) -> str:
+    if p is None or p >= 0.05:
+        return ""
+    return "***" if p < 0.001 else "**" if p < 0.01 else "*"
+
+
+def results_figure(results: Results, scopes: Sequence[str] | None = None) -> Figure:
+    """Every measure as bars per condition (mean ± SE, n above each bar), grouped by robot.
+
+    Under each group: the Kruskal-Wallis p across conditions (stars when < .05). Brackets join
+    the pairs whose Holm-corrected Mann-Whitney p is below .05.
+    """
+    shown = [s for s in results.scopes if scopes is None or s.scope in scopes]
+    measures = results.measures
+    cols = 2 if len(measures) > 1 else 1
+    rows = -(-len(measures) // cols)
+    width = max(4.5, 0.42 * len(shown) * max(1, len(results.conditions)) + 1.2)
+    fig = Figure(figsize=(cols * width, rows * 3.3 + 0.6), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    conds = results.conditions
+    bar_w = 0.8 / max(1, len(conds))
+    for k, m in enumerate(measures):
+        ax: Axes = axes[k // cols][k % cols]
+        tops: list[float] = []
+        for g, scope in enumerate(shown):
+            mr = scope.measure(m.key)
+            for j, c in enumerate(conds):
+                s = mr.by_condition.get(c)
+                x = g - 0.4 + bar_w * (j + 0.5)
+                if s is None or s.mean is None:
+                    ax.text(x, 0, "n=0", ha="center", va="bottom", fontsize=7, color="#777")
+                    continue
+                ax.bar(
+                    x,
+                    s.mean,
+                    bar_w * 0.92,
+                    color=condition_colour(c, conds),
+                    yerr=s.se if s.se is not None else None,
+                    capsize=3,
+                    error_kw={"elinewidth": 1, "ecolor": "#333"},
+                    label=c if g == 0 else None,
+                )
+                top = s.mean + (s.se or 0.0)
+                tops.append(top)
+                ax.text(x, top, f"n={s.n}", ha="center", va="bottom", fontsize=7, color="#333")
+        _limits(ax, m.limits, tops)
+        _brackets(ax, shown, m.key, conds, bar_w)
+        ax.set_xticks(
+            range(len(shown)),
+            [_group_label(s, m.key) for s in shown],
+            fontsize=8,
+        )
+        ax.set_title(_wrap(m.label if m.key in ("iou", "reward") else m.description), fontsize=9)
+        ax.set_ylabel(m.label, fontsize=8)
+        ax.tick_params(axis="y", labelsize=8)
+        ax.grid(axis="y", color="#e5e5e5", lw=0.6)
+        ax.set_axisbelow(True)
+        ax.axhline(0, color="#999", lw=0.6)
+    for k in range(len(measures), rows * cols):
+        axes[k // cols][k % cols].set_visible(False)
+    handles = [matplotlib.patches.Patch(color=condition_colour(c, conds), label=c) for c in conds]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(conds), fontsize=9)
+    n = results.n_participants
+    who = "pilots and bots included" if results.inclusion.include_pilots else "live"
+    if results.inclusion.include_excluded:
+        who += ", excluded included"
+    fig.suptitle(
+        f"{results.design.title or results.design.key} — mean ± SE by condition "
+        f"({n} completed participant{'s' if n != 1 else ''}, {who})",
+        fontsize=10,
+    )
+    return fig
+
+
+def _group_label(scope: ScopeResult, key: str) -> str:
+    p = scope.measure(key).kruskal.p
+    return f"{scope.label}\nKW {_p(p)}{_stars(p)}"
+
+
+def _wrap(text: str, width: int = 48) -> str:
+    words, lines, line = text.split(), [], ""
+    for w in words:
+        if len(line) + len(w) + 1 > width and line:
+            lines.append(line)
+            line = w
+        else:
+            line = f"{line} {w}".strip()
+    lines.append(line)
+    return "\n".join(lines[:3])
+
+
+def _limits(ax: Axes, limits: tuple[float, float] | None, tops: list[float]) -> None:
+    # Head room above the largest bar for the n labels and up to three significance brackets.
+    lo = min([0.0, *(t for t in tops if t < 0)])
+    hi = max([*tops, 0.5 if limits is None else limits[1] * 0.6])
+    if limits is not None:
+        hi = max(hi, limits[1] * 0.75)
+    ax.set_ylim(lo, hi * 1.45)
+
+
+def _brackets(
+    ax: Axes, shown: Sequence[ScopeResult], key: str, conds: Sequence[str], w: float
+) -> None:
+    lo, hi = ax.get_ylim()
+    step = 0.085 * (hi - lo)
+    for g, scope in enumerate(shown):
+        mr = scope.measure(key)
+        level = 0
+        base = (
+            max(
+                (s.mean + (s.se or 0.0) for s in mr.by_condition.values() if s.mean is not None),
+                default=0.0,
+            )
+            + 1.6 * step
+        )
+        for pair in mr.pairs:
+            if pair.p_holm is None or pair.p_holm >= 0.05:
+                continue
+            xa = g - 0.4 + w * (conds.index(pair.a) + 0.5)
+            xb = g - 0.4 + w * (conds.index(pair.b) + 0.5)
+            y = base + level * step
+            ax.plot([xa, xa, xb, xb], [y - step * 0.3, y, y, y - step * 0.3], color="#333", lw=0.8)
+            ax.text((xa + xb) / 2, y, _stars(pair.p_holm), ha="center", va="bottom", fontsize=8)
+            level += 1
+
+
+def correlation_figure(results: Results) -> Figure:
+    """Estimate IoU against team reward, one panel per robot and one for all, with Pearson r."""
+    shown = list(results.scopes)
+    fig = Figure(figsize=(3.3 * len(shown), 3.3), layout="constrained")
+    axes = fig.subplots(1, len(shown), squeeze=False)[0]
+    conds = results.conditions
+    rng = np.random.default_rng(0)
+    for ax, scope in zip(axes, shown, strict=True):
+        for c in conds:
+            pts = [(i, r) for i, r, cc in scope.pairs_iou_reward if cc == c]
+            if pts:
+                x = np.array([p[0] for p in pts])
+                # Rewards take few values; a little vertical jitter shows how many share one.
+                y = np.array([p[1] for p in pts]) + rng.uniform(-0.06, 0.06, len(pts))
+                ax.scatter(x, y, s=14, alpha=0.75, color=condition_colour(c, conds), label=c)
+        cor = scope.correlation
+        r = "–" if cor.r is None else f"{cor.r:.2f}"
+        ax.set_title(f"{scope.label}\nr={r}, {_p(cor.p)}, n={cor.n}", fontsize=9)
+        ax.set_xlim(-0.02, 1.02)
+        ax.set_xlabel("estimate IoU", fontsize=8)
+        ax.set_ylabel("team reward", fontsize=8)
+        ax.tick_params(labelsize=8)
+        ax.grid(color="#eee", lw=0.6)
+    handles = [matplotlib.patches.Patch(color=condition_colour(c, conds), label=c) for c in conds]
+    fig.legend(handles=handles, loc="outside upper center", ncol=len(conds), fontsize=9)
+    return fig
+
+
+def _truth_background(ax: Axes, rmap: RobotMap) -> None:
+    g = rmap.grid
+    ax.imshow(
+        rmap.truth.astype(float),
+        origin="lower",
+        extent=g.extent,
+        cmap=ListedColormap(["#f4f4f4", TRUTH]),
+        vmin=0,
+        vmax=1,
+        interpolation="nearest",
+    )
+
+
+def _truth_outline(ax: Axes, rmap: RobotMap, colour: str = TRUTH_EDGE) -> None:
+    c = rmap.grid.centres()
+    padded = np.pad(rmap.truth.astype(float), 1)
+    step = rmap.grid.cell_size
+    xs = np.concatenate([[c[0, 0, 0] - step], c[0, :, 0], [c[0, -1, 0] + step]])
+    ys = np.concatenate([[c[0, 0, 1] - step], c[:, 0, 1], [c[-1, 0, 1] + step]])
+    ax.contour(xs, ys, padded, levels=[0.5], colors=[colour], linewidths=1.4)
+
+
+def _arm(ax: Axes, rmap: RobotMap) -> None:
+    xy = np.array(rmap.arm)
+    ax.plot(xy[:, 0], xy[:, 1], "-o", color="#2c3e50", lw=2.5, ms=4, zorder=4)
+
+
+def _point_legend() -> list[Line2D]:
+    return [
+        Line2D(
+            [],
+            [],
+            marker="o",
+            linestyle="none",
+            markersize=8,
+            markerfacecolor="white",
+            markeredgecolor=colour,
+            label=label,
+        )
+        for colour, label in (
+            (TRUTH_EDGE, "green ring: truly reachable"),
+            ("#c0392b", "red ring: not reachable"),
+        )
+    ]
+
+
+def _frame(ax: Axes, rmap: RobotMap) -> None:
+    x0, x1, y0, y1 = rmap.grid.extent
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.tick_params(labelsize=7)
+    ax.set_xlabel("x (m)", fontsize=7)
+    ax.set_ylabel("y (m)", fontsize=7)
+
+
+def heatmap_figure(
+    heatmaps: Sequence[Heatmap], rmap: RobotMap, conditions: Sequence[str]
+) -> Figure:
+    """One robot's estimates: a panel per condition (a row per demonstration step).
+
+    Drawing: the share of participants who painted each cell. Query points: each point coloured
+    by the share who selected it. The true workspace's boundary is drawn in green.
+    """
+    steps = sorted({h.step for h in heatmaps}) or [0]
+    conds = [c for c in conditions if any(h.condition == c for h in heatmaps)] or list(conditions)
+    rows_, cols_ = rmap.grid.shape
+    panel_w = 3.4
+    panel_h = float(np.clip(panel_w * rows_ / cols_, 2.2, 5.0))
+    fig = Figure(
+        figsize=(panel_w * len(conds) + 1.2, panel_h * len(steps) + 0.9), layout="constrained"
+    )
+    axes = fig.subplots(len(steps), len(conds), squeeze=False)
+    image: Any = None
+    for i, step in enumerate(steps):
+        for j, c in enumerate(conds):
+            ax: Axes = axes[i][j]
+            h = next((x for x in heatmaps if x.condition == c and x.step == step), None)
+            if h is not None and h.cells is not None:
+                image = ax.imshow(
+                    h.cells,
+                    origin="lower",
+                    extent=rmap.grid.extent,
+                    cmap="magma_r",
+                    vmin=0,
+                    vmax=1,
+                    interpolation="nearest",
+                )
+            else:
+                _truth_background(ax, rmap)
+                if h is not None and h.points is not None:
+                    qs = rmap.query_points
+                    share = [h.points.get(q.id, 0.0) for q in qs]
+                    image = ax.scatter(
+                        [q.x for q in qs],
+                        [q.y for q in qs],
+                        c=share,
+                        cmap="magma_r",
+                        vmin=0,
+                        vmax=1,
+                        s=70,
+                        edgecolors=["#1b7f2a" if q.reachable else "#c0392b" for q in qs],
+                        linewidths=1.4,
+                        zorder=3,
+                    )
+            _truth_outline(ax, rmap)
+            _arm(ax, rmap)
+            _frame(ax, rmap)
+            iou = "" if h is None or h.mean_iou is None else f", mean IoU {h.mean_iou:.2f}"
+            n = 0 if h is None else h.n
+            head = f"{c} (n={n}{iou})"
+            if len(steps) > 1:
+                head = f"after {step} demonstration{'s' if step != 1 else ''}: " + head
+            ax.set_title(head, fontsize=9)
+    if any(h.points is not None for h in heatmaps):
+        fig.legend(handles=_point_legend(), loc="outside lower center", ncol=2, fontsize=8)
+    if image is not None:
+        cb = fig.colorbar(
+            image, ax=axes, shrink=0.8, label="share of participants marking it reachable"
+        )
+        cb.ax.tick_params(labelsize=7)
+    fig.suptitle(
+        f"{rmap.name}: estimates by condition (green line: the true reachable workspace)",
+        fontsize=10,
+    )
+    return fig
+
+
+def estimate_figure(rmap: RobotMap, robot: RobotRecord) -> Figure:
+    """One participant's estimate of one robot over its true workspace, with the IoU."""
+    rows_, cols_ = rmap.grid.shape
+    w = 4.6
+    fig = Figure(
+        figsize=(w, float(np.clip(w * rows_ / cols_, 2.8, 6.4)) + 0.6), layout="constrained"
+    )
+    ax = fig.subplots()
+    _truth_background(ax, rmap)
+    e = robot.estimate
+    if e is not None and e.mask is not None:
+        m = mask_array(e.mask)
+        if m.shape == rmap.grid.shape:
+            overlay = np.ma.masked_where(~m, m.astype(float))
+            ax.imshow(
+                overlay,
+                origin="lower",
+                extent=rmap.grid.extent,
+                cmap=ListedColormap([ESTIMATE]),
+                alpha=0.55,
+                interpolation="nearest",
+            )
+    qs = rmap.query_points
+    if robot.estimation_mode == "query_points" or (e is not None and e.selected_points is not None):
+        chosen = set(e.selected_points or ()) if e is not None else set()
+        ax.scatter(
+            [q.x for q in qs if q.id in chosen],
+            [q.y for q in qs if q.id in chosen],
+            s=60,
+            c=ESTIMATE,
+            edgecolors=[("#1b7f2a" if q.reachable else "#c0392b") for q in qs if q.id in chosen],
+            linewidths=1.5,
+            zorder=3,
+            label="selected",
+        )
+        ax.scatter(
+            [q.x for q in qs if q.id not in chosen],
+            [q.y for q in qs if q.id not in chosen],
+            s=60,
+            facecolors="white",
+            edgecolors=[
+                ("#1b7f2a" if q.reachable else "#c0392b") for q in qs if q.id not in chosen
+            ],
+            linewidths=1.5,
+            zorder=3,
+            label="not selected",
+        )
+    _truth_outline(ax, rmap)
+    _arm(ax, rmap)
+    _frame(ax, rmap)
+    what = (
+        "no estimate yet"
+        if e is None
+        else f"IoU {e.iou:.2f}, {e.n_selected} "
+        + ("cells painted" if e.mode == "drawing" else "points selected")
+    )
+    ax.set_title(f"{rmap.name} · {robot.condition} · {what}", fontsize=9)
+    handles: list[Any] = [matplotlib.patches.Patch(color=TRUTH, label="truly reachable")]
+    if robot.estimation_mode == "drawing":
+        handles.append(matplotlib.patches.Patch(color=ESTIMATE, alpha=0.55, label="painted"))
+    else:
+        handles += [
+            Line2D(
+                [], [], marker="o", linestyle="none", markersize=7, color=ESTIMATE, label="selected"
+            ),
+            *_point_legend(),
+        ]
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=7)
+    return fig
+
+
+def result_figures(results: Results) -> Mapping[str, Figure]:
+    """The report's result figures by file stem."""
+    return {"results": results_figure(results), "iou_vs_reward": correlation_figure(results)}

@@ -1,0 +1,152 @@
+"""What the results need of a study: its design (from the stored config) and its robots' maps.
+
+A study's config is snapshotted in `studies.config` when the server starts it, so results can
+be computed from the database alone, also for a study the server no longer runs. Only the
+fields the results use are read, leniently, so an older snapshot still loads.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from app.errors import ConfigError
+from app.robots.config import DEFAULT_CONFIG_DIR
+from app.robots.model import load_robot
+from app.study.config import DEFAULT_LIKERT_STATEMENTS
+from app.study.prepare import arm_outline
+from app.workspace.grid import Grid
+from app.workspace.truth import QueryPoint, query_points, reachability
+
+BoolArray = npt.NDArray[np.bool_]
+
+
+class _Lenient(BaseModel):
+    model_config = ConfigDict(extra="ignore", frozen=True)
+
+
+class _RobotSnapshot(_Lenient):
+    id: str
+    estimation: str = "query_points"
+
+
+class _DesignSnapshot(_Lenient):
+    conditions: list[str] = Field(default_factory=lambda: ["belief", "static", "random"])
+    demonstrations: int = 4
+    cutoff_minutes: float = 60.0
+
+
+class _LikertSnapshot(_Lenient):
+    statements: list[str] = Field(default_factory=lambda: list(DEFAULT_LIKERT_STATEMENTS))
+
+
+class _StudySnapshot(_Lenient):
+    id: str
+    title: str = ""
+    robots: list[_RobotSnapshot] = Field(min_length=1)
+    design: _DesignSnapshot = _DesignSnapshot()
+    likert: _LikertSnapshot = _LikertSnapshot()
+
+
+@dataclass(frozen=True)
+class LikertItem:
+    """One rating statement: `key` as stored in `ratings.item` (s1, s2, ...)."""
+
+    key: str
+    text: str
+
+
+@dataclass(frozen=True)
+class StudyDesign:
+    """The parts of a study's config that the results depend on.
+
+    Attributes:
+        key: the study's id in its config file.
+        title: its title.
+        robots: robot ids in config order.
+        estimation: each robot's estimation mode (query_points or drawing).
+        conditions: the demonstration conditions, in config order.
+        demonstrations: T, demonstrations per robot.
+        cutoff_minutes: an unfinished participant unseen this long has dropped out.
+        likert: the rating statements.
+    """
+
+    key: str
+    title: str
+    robots: tuple[str, ...]
+    estimation: Mapping[str, str]
+    conditions: tuple[str, ...]
+    demonstrations: int
+    cutoff_minutes: float
+    likert: tuple[LikertItem, ...]
+
+
+def design_from_snapshot(snapshot: Mapping[str, Any], source: str = "study") -> StudyDesign:
+    """The design of a stored study config.
+
+    Raises:
+        ConfigError: the snapshot lacks what the results need (an id and its robots).
+    """
+    try:
+        s = _StudySnapshot.model_validate(dict(snapshot))
+    except ValidationError as exc:
+        raise ConfigError(f"{source}: the stored config cannot be read: {exc}") from exc
+    return StudyDesign(
+        key=s.id,
+        title=s.title,
+        robots=tuple(r.id for r in s.robots),
+        estimation={r.id: r.estimation for r in s.robots},
+        conditions=tuple(s.design.conditions),
+        demonstrations=s.design.demonstrations,
+        cutoff_minutes=s.design.cutoff_minutes,
+        likert=tuple(
+            LikertItem(key=f"s{i + 1}", text=t) for i, t in enumerate(s.likert.statements)
+        ),
+    )
+
+
+@dataclass(frozen=True)
+class RobotMap:
+    """A robot's study plane as the results draw it.
+
+    Attributes:
+        id: robot id.
+        name: the name participants read ("Robot A").
+        grid: the study plane's grid.
+        truth: the true reachable cells, shape `grid.shape`, row 0 at the smallest y.
+        query_points: the query points with their true reachability.
+        arm: the arm at its neutral pose seen from above: joints then the hand (plane, m).
+    """
+
+    id: str
+    name: str
+    grid: Grid
+    truth: BoolArray
+    query_points: tuple[QueryPoint, ...]
+    arm: tuple[tuple[float, float], ...]
+
+
+@cache
+def robot_map(robot_id: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> RobotMap:
+    """The map of `robot_id` from `config_dir` (computed once per process)."""
+    robot = load_robot(robot_id, config_dir)
+    return RobotMap(
+        id=robot.id,
+        name=robot.config.name,
+        grid=robot.grid,
+        truth=reachability(robot).reachable,
+        query_points=query_points(robot),
+        arm=arm_outline(robot),
+    )
+
+
+def robot_maps(design: StudyDesign, config_dir: Path = DEFAULT_CONFIG_DIR) -> dict[str, RobotMap]:
+    """The maps of every robot of the study, in config order."""
+    return {rid: robot_map(rid, config_dir) for rid in design.robots}

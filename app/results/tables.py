@@ -1,0 +1,185 @@
+"""The results as a statistics table: tidy rows (for CSV) and Markdown (for reading).
+
+One row per number the paper reports: a condition's summary of a measure (`summary`), the
+Kruskal-Wallis test across conditions (`kruskal`), a post-hoc pair (`mannwhitney`, with the
+Holm-adjusted p), and the IoU-reward correlation (`pearson`). Every row carries its n.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Sequence
+from typing import Any
+
+from app.results.compute import Results
+
+STAT_COLUMNS: dict[str, str] = {
+    "scope": "a robot id, or 'all' (every participant x robot pooled)",
+    "measure": "iou, reward, s1..sN (Likert items), or iou~reward for the correlation",
+    "kind": "summary, kruskal, mannwhitney or pearson",
+    "condition": "summary: the condition",
+    "group_a": "mannwhitney: the first condition of the pair",
+    "group_b": "mannwhitney: the second condition of the pair",
+    "n": "observations (participant x robot) behind the row",
+    "n_a": "mannwhitney: observations in group_a",
+    "n_b": "mannwhitney: observations in group_b",
+    "mean": "summary: the mean",
+    "sd": "summary: the sample standard deviation",
+    "se": "summary: the standard error of the mean",
+    "statistic": "kruskal: H; mannwhitney: U of group_a; pearson: r",
+    "df": "kruskal: degrees of freedom",
+    "p": "the test's p-value (two-sided)",
+    "p_holm": "mannwhitney: Holm-adjusted over the pairs of the same scope and measure",
+    "note": "why a test was not computed (too few observations, constant values)",
+}
+"""The columns of `statistics.csv`."""
+
+
+def statistics_rows(results: Results) -> list[dict[str, Any]]:
+    """Every reported number, one dict per row with the keys of `STAT_COLUMNS`."""
+    out: list[dict[str, Any]] = []
+
+    def row(**values: Any) -> None:
+        out.append({k: values.get(k) for k in STAT_COLUMNS})
+
+    for scope in results.scopes:
+        for mr in scope.measures:
+            key = mr.measure.key
+            for c, s in mr.by_condition.items():
+                row(
+                    scope=scope.scope,
+                    measure=key,
+                    kind="summary",
+                    condition=c,
+                    n=s.n,
+                    mean=s.mean,
+                    sd=s.sd,
+                    se=s.se,
+                )
+            kw = mr.kruskal
+            row(
+                scope=scope.scope,
+                measure=key,
+                kind="kruskal",
+                n=sum(kw.n.values()),
+                statistic=kw.statistic,
+                df=kw.df,
+                p=kw.p,
+                note=kw.note,
+            )
+            for pr in mr.pairs:
+                row(
+                    scope=scope.scope,
+                    measure=key,
+                    kind="mannwhitney",
+                    group_a=pr.a,
+                    group_b=pr.b,
+                    n=pr.n_a + pr.n_b,
+                    n_a=pr.n_a,
+                    n_b=pr.n_b,
+                    statistic=pr.statistic,
+                    p=pr.p,
+                    p_holm=pr.p_holm,
+                    note=pr.note,
+                )
+        cor = scope.correlation
+        row(
+            scope=scope.scope,
+            measure="iou~reward",
+            kind="pearson",
+            n=cor.n,
+            statistic=cor.r,
+            p=cor.p,
+            note=cor.note,
+        )
+    return out
+
+
+def statistics_csv(results: Results) -> str:
+    """`statistics.csv`: empty fields for values a row does not have."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(STAT_COLUMNS), lineterminator="\n")
+    w.writeheader()
+    for r in statistics_rows(results):
+        w.writerow({k: "" if v is None else v for k, v in r.items()})
+    return buf.getvalue()
+
+
+def _num(v: float | None, digits: int = 2) -> str:
+    return "–" if v is None else f"{v:.{digits}f}"
+
+
+def _pv(p: float | None) -> str:
+    if p is None:
+        return "–"
+    return "< .001" if p < 0.001 else f"{p:.3f}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return lines
+
+
+def statistics_markdown(results: Results) -> str:
+    """The statistics as Markdown: per scope, a table of measures by condition, the post-hoc
+    pairs, and the correlation; n next to every number."""
+    conds = results.conditions
+    inc = results.inclusion
+    who = ["completed participants"]
+    who.append("pilots and bots included" if inc.include_pilots else "live participants only")
+    who.append("excluded included" if inc.include_excluded else "excluded left out")
+    lines = [
+        f"# Results: {results.design.title or results.design.key}",
+        "",
+        f"{results.n_participants} participants ({', '.join(who)}). Mean ± SE (n) per "
+        "condition; Kruskal-Wallis H across conditions; post-hoc two-sided Mann-Whitney U with "
+        "Holm's correction over the pairs of each measure; Pearson r between estimate IoU and "
+        "team reward. 'All robots' pools every participant x robot observation.",
+    ]
+    for scope in results.scopes:
+        lines += ["", f"## {scope.label}", ""]
+        header = ["measure", *conds, "H", "df", "p", "n"]
+        rows = []
+        for mr in scope.measures:
+            cells = []
+            for c in conds:
+                s = mr.by_condition[c]
+                se = f" ± {_num(s.se)}" if s.se is not None else ""
+                cells.append(f"{_num(s.mean)}{se} (n={s.n})")
+            kw = mr.kruskal
+            rows.append(
+                [
+                    mr.measure.label,
+                    *cells,
+                    _num(kw.statistic),
+                    str(kw.df),
+                    _pv(kw.p) + (f" ({kw.note})" if kw.note else ""),
+                    str(sum(kw.n.values())),
+                ]
+            )
+        lines += _table(header, rows)
+        lines += ["", "Post-hoc Mann-Whitney U (Holm-corrected):", ""]
+        pair_rows = [
+            [
+                mr.measure.label,
+                f"{pr.a} vs {pr.b}",
+                f"{pr.n_a} / {pr.n_b}",
+                _num(pr.statistic, 1),
+                _pv(pr.p),
+                _pv(pr.p_holm) + (f" ({pr.note})" if pr.note else ""),
+            ]
+            for mr in scope.measures
+            for pr in mr.pairs
+        ]
+        lines += _table(["measure", "pair", "n", "U", "p", "p (Holm)"], pair_rows)
+        cor = scope.correlation
+        note = f" ({cor.note})" if cor.note else ""
+        lines += [
+            "",
+            f"Pearson r (IoU, reward) = {_num(cor.r)}, p = {_pv(cor.p)}, n = {cor.n}{note}",
+        ]
+    lines += ["", "Likert items:", ""]
+    lines += [f"- {m.label}: {m.description}" for m in results.measures if m.key.startswith("s")]
+    return "\n".join(lines) + "\n"

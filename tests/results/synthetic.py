@@ -1,0 +1,338 @@
+"""Synthetic participants written straight into a study database, for the results' tests.
+
+Each participant meets every robot of the study under a condition balanced by robot, sees
+"demonstrations" that reveal a few random reachable cells (more for belief than for random,
+fewest for static), estimates the cells near them as reachable, plays the table-clearing game
+with a noisily rational policy on that estimate, and rates the robot higher the better the
+condition. The data are plausible, not a simulation of the paper: they give the statistics
+and figures something with a visible effect to show.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import secrets
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from app.belief.model import iou
+from app.db.models import (
+    Assignment,
+    CheckAnswer,
+    Demographics,
+    DemonstrationPlay,
+    DemonstrationShown,
+    Estimate,
+    Event,
+    Exclusion,
+    Game,
+    Move,
+    PageVisit,
+    Participant,
+    Rating,
+    Study,
+    utcnow,
+)
+from app.results.study import RobotMap, StudyDesign
+from app.robots.config import DEFAULT_CONFIG_DIR
+from app.study.config import StudyConfig, load_study_config
+
+SEEN = {"belief": 10, "random": 6, "static": 2}
+"""How many reachable cells a condition's demonstrations reveal."""
+LIKERT_MEAN = {"belief": 5.3, "random": 4.4, "static": 3.6}
+PAGES = ("calibration", "estimation", "collaboration", "ratings")
+
+
+def default_config(drawing: tuple[str, ...] = ("robot_b",)) -> dict[str, Any]:
+    """The default study's config as the server snapshots it, with `drawing` robots drawn."""
+    cfg: StudyConfig = load_study_config(DEFAULT_CONFIG_DIR / "study.toml")
+    data = cfg.model_dump(mode="json")
+    for r in data["robots"]:
+        if r["id"] in drawing:
+            r["estimation"] = "drawing"
+    return data
+
+
+def add_study(session: Any, config: Mapping[str, Any], key: str | None = None) -> Study:
+    """A `studies` row for `config`."""
+    study = Study(
+        key=key or str(config["id"]),
+        title=str(config.get("title", "")),
+        config_sha256="0" * 64,
+        config=dict(config),
+    )
+    session.add(study)
+    session.flush()
+    return study
+
+
+@dataclass(frozen=True)
+class Made:
+    """What `populate` wrote: public ids by kind."""
+
+    completed: list[str]
+    pilots: list[str]
+    dropped: list[str]
+    declined: list[str]
+    excluded: list[str]
+
+
+def _estimate(rmap: RobotMap, condition: str, rng: np.random.Generator) -> np.ndarray:
+    rows, cols = np.nonzero(rmap.truth)
+    k = min(len(rows), SEEN.get(condition, 4))
+    pick = rng.choice(len(rows), size=k, replace=False)
+    rr, cc = np.mgrid[0 : rmap.grid.shape[0], 0 : rmap.grid.shape[1]]
+    radius = 0.22 * max(rmap.grid.shape) / 3
+    near = np.zeros(rmap.grid.shape, dtype=bool)
+    for i in pick:
+        near |= (rr - rows[i]) ** 2 + (cc - cols[i]) ** 2 <= radius**2
+    return near
+
+
+def _game(
+    rmap: RobotMap, objects: list[dict[str, float]], believed: np.ndarray, rng: np.random.Generator
+) -> tuple[list[dict[str, Any]], list[tuple[int, str, str | None, float | None]], float]:
+    xy = np.array([(o["x"], o["y"]) for o in objects], dtype=np.float64)
+    cells, _ = rmap.grid.cell_index(xy)
+    layout: list[dict[str, Any]] = [
+        {
+            "id": f"o{k + 1}",
+            "x": float(xy[k, 0]),
+            "y": float(xy[k, 1]),
+            "cell": [int(c[0]), int(c[1])],
+            "reachable": bool(rmap.truth[c[0], c[1]]),
+        }
+        for k, c in enumerate(cells)
+    ]
+    left: list[str] = [str(o["id"]) for o in layout]
+    reach = {o["id"]: o["reachable"] for o in layout}
+    belief = {o["id"]: 0.9 if believed[o["cell"][0], o["cell"][1]] else 0.1 for o in layout}
+    moves: list[tuple[int, str, str | None, float | None]] = []
+    total, step = 0.0, 0
+    while left:
+        step += 1
+        # Boltzmann over E[Q] = b * Q_1 + (1 - b) * Q_0 with Q_1 = -1, Q_0 = 1, k = 2.
+        w = np.exp([2.0 * (belief[o] * -1 + (1 - belief[o]) * 1) for o in left])
+        human: str = left[int(rng.choice(len(left), p=w / w.sum()))]
+        left.remove(human)
+        can = [o for o in left if reach[o]]
+        robot = str(rng.choice(can)) if can else None
+        if robot:
+            left.remove(robot)
+        reward = 1.5 * (1 + (robot is not None)) - 2.0
+        total += reward
+        moves += [(step, "human", human, None), (step, "robot", robot, reward)]
+    return layout, moves, total
+
+
+def populate(
+    session: Any,
+    study: Study,
+    design: StudyDesign,
+    maps: Mapping[str, RobotMap],
+    *,
+    n_completed: int,
+    n_pilots: int = 0,
+    n_dropped: int = 0,
+    n_declined: int = 0,
+    n_excluded: int = 0,
+    seed: int = 0,
+    now: dt.datetime | None = None,
+) -> Made:
+    """Write synthetic participants; the excluded ones are taken from the completed."""
+    rng = np.random.default_rng(seed)
+    now = now or utcnow()
+    config = study.config
+    objects = {r["id"]: r["collaboration"]["objects"] for r in config["robots"]}
+    plan = ["browser_check", "consent", "demographics", "instructions"]
+    for k in range(1, len(design.robots) + 1):
+        plan += [f"robot{k}.{p}" for p in PAGES]
+    plan += ["debrief", "complete"]
+    made = Made([], [], [], [], [])
+    counter = {(r, c): 0 for r in design.robots for c in design.conditions}
+    kinds = (
+        ["completed"] * n_completed
+        + ["pilot"] * n_pilots
+        + ["dropped"] * n_dropped
+        + ["declined"] * n_declined
+    )
+    for idx, kind in enumerate(kinds):
+        started = now - dt.timedelta(hours=6) + dt.timedelta(minutes=3 * idx)
+        if kind == "dropped":
+            started = now - dt.timedelta(hours=5)
+        p = Participant(
+            public_id=secrets.token_hex(16),
+            study_id=study.id,
+            token_sha256=hashlib.sha256(secrets.token_bytes(16)).hexdigest(),
+            pool="pilot" if kind == "pilot" else "live",
+            platform="anonymous" if kind == "pilot" else "prolific",
+            external_id=None if kind == "pilot" else f"PID{seed:03d}{idx:05d}",
+            status={"declined": "declined", "dropped": "started"}.get(kind, "completed"),
+            config_sha256="0" * 64,
+            page_plan=plan,
+            page_index=len(plan) - 1,
+            started_at=started,
+            last_seen_at=started,
+        )
+        session.add(p)
+        session.flush()
+        getattr(made, "pilots" if kind == "pilot" else kind).append(p.public_id)
+        t = started
+        if kind == "declined":
+            p.page_index = 1
+            p.declined_at = t + dt.timedelta(seconds=20)
+            p.last_seen_at = p.declined_at
+            continue
+        p.consented_at = t + dt.timedelta(seconds=30)
+        session.add(
+            Demographics(
+                participant_id=p.id,
+                age=int(rng.integers(19, 70)),
+                gender=str(rng.choice(["woman", "man", "non_binary"])),
+                robotics_experience=str(rng.choice(["none", "a_little", "some"])),
+            )
+        )
+        session.add(
+            CheckAnswer(
+                participant_id=p.id,
+                kind="comprehension",
+                page_key="instructions",
+                attempt=1,
+                answer="Mark the places",
+                correct=True,
+            )
+        )
+        for key in plan[:4]:
+            dur = float(rng.uniform(5, 60))
+            session.add(
+                PageVisit(
+                    participant_id=p.id,
+                    page_key=key,
+                    page_kind=key,
+                    entered_at=t,
+                    submitted_at=t + dt.timedelta(seconds=dur),
+                    seconds_on_page=dur,
+                    loads=1,
+                )
+            )
+            t += dt.timedelta(seconds=dur)
+        order = list(design.robots)
+        rng.shuffle(order)
+        stop_after = int(rng.integers(1, len(order))) if kind == "dropped" else len(order)
+        for pos, rid in enumerate(order[:stop_after], start=1):
+            ties = rng.random(len(design.conditions))
+            cond = min(
+                design.conditions,
+                key=lambda c: (counter[(rid, c)], ties[design.conditions.index(c)]),
+            )
+            counter[(rid, cond)] += 1
+            a = Assignment(
+                participant_id=p.id,
+                position=pos,
+                robot_id=rid,
+                condition=cond,
+                sequence_seed=int(rng.integers(0, 100)) if cond == "random" else 0,
+                estimation_mode=design.estimation.get(rid, "query_points"),
+                created_at=p.consented_at,
+            )
+            session.add(a)
+            session.flush()
+            for i in range(design.demonstrations):
+                d = DemonstrationShown(
+                    assignment_id=a.id,
+                    index=i,
+                    recording=f"{secrets.token_hex(16)}.viser",
+                    duration_s=6.0,
+                    target_x=0.1,
+                    target_y=0.1,
+                    watched_at=t + dt.timedelta(seconds=7 * (i + 1)),
+                )
+                session.add(d)
+                session.flush()
+                session.add(
+                    DemonstrationPlay(
+                        demonstration_id=d.id,
+                        number=1,
+                        started_at=t + dt.timedelta(seconds=7 * i),
+                        ended_at=t + dt.timedelta(seconds=7 * i + 6),
+                        watched_to_end=True,
+                    )
+                )
+            rmap = maps[rid]
+            believed = _estimate(rmap, cond, rng)
+            if a.estimation_mode == "drawing":
+                mask = ["".join("1" if v else "0" for v in row) for row in believed]
+                session.add(
+                    Estimate(
+                        assignment_id=a.id,
+                        mode="drawing",
+                        mask=mask,
+                        strokes=[{"tool": "paint", "radius": 0.015, "points": [[0.0, 0.0]]}],
+                        iou=iou(believed, rmap.truth),
+                        n_selected=int(believed.sum()),
+                    )
+                )
+            else:
+                qs = rmap.query_points
+                cells, _ = rmap.grid.cell_index(np.array([(q.x, q.y) for q in qs]))
+                picked = [bool(believed[c[0], c[1]]) != bool(rng.random() < 0.08) for c in cells]
+                session.add(
+                    Estimate(
+                        assignment_id=a.id,
+                        mode="query_points",
+                        selected_points=[q.id for q, s in zip(qs, picked, strict=True) if s],
+                        iou=iou(np.array(picked), np.array([q.reachable for q in qs])),
+                        n_selected=int(sum(picked)),
+                    )
+                )
+            layout, moves, total = _game(rmap, objects[rid], believed, rng)
+            g = Game(
+                assignment_id=a.id,
+                layout=layout,
+                seed=int(rng.integers(0, 2**31)),
+                total_reward=total,
+                n_steps=max(m[0] for m in moves),
+                started_at=t,
+                finished_at=t + dt.timedelta(seconds=20),
+            )
+            session.add(g)
+            session.flush()
+            for step_no, actor, obj, reward in moves:
+                session.add(
+                    Move(game_id=g.id, step=step_no, actor=actor, object_id=obj, step_reward=reward)
+                )
+            for item in design.likert:
+                v = int(np.clip(round(rng.normal(LIKERT_MEAN.get(cond, 4.5), 1.2)), 1, 7))
+                session.add(Rating(assignment_id=a.id, item=item.key, statement=item.text, value=v))
+            for page in PAGES:
+                dur = float(rng.uniform(15, 90))
+                session.add(
+                    PageVisit(
+                        participant_id=p.id,
+                        page_key=f"robot{pos}.{page}",
+                        page_kind=page,
+                        entered_at=t,
+                        submitted_at=t + dt.timedelta(seconds=dur),
+                        seconds_on_page=dur,
+                        loads=1,
+                    )
+                )
+                t += dt.timedelta(seconds=dur)
+        p.last_seen_at = t
+        if kind == "dropped":
+            p.page_index = 4 + 4 * stop_after
+            continue
+        p.completed_at = t + dt.timedelta(seconds=15)
+        p.last_seen_at = p.completed_at
+        p.completion_code = "SYNTH"
+        session.add(Event(study_id=study.id, participant_id=p.id, kind="completed", data={}))
+    for public_id in made.completed[:n_excluded]:
+        p = session.query(Participant).filter_by(public_id=public_id).one()
+        session.add(Exclusion(participant_id=p.id, reason="synthetic: failed attention check"))
+        made.excluded.append(public_id)
+    session.flush()
+    return made
