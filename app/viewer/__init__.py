@@ -8,6 +8,7 @@ serve), serves `client_index_html()` as a static page, and opens it as
 
 from app.viewer.client import client_index_html
 from app.viewer.config import RobotViewerConfig, load_viewer_config, viewer_style
+from app.viewer.orientation import screen_up
 from app.viewer.recording import Recording, RecordingFormatError, read_recording
 from app.viewer.render import recording_duration, render_demonstration
 
@@ -20,5 +21,6 @@ __all__ = [
     "read_recording",
     "recording_duration",
     "render_demonstration",
+    "screen_up",
     "viewer_style",
 ]

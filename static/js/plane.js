@@ -1,10 +1,18 @@
-// A top-down view of the study plane on a canvas: plane metres (x right, y up) to pixels.
+// A top-down view of the study plane on a canvas, plane metres to pixels. `up` is the plane
+// axis drawn up the screen (the server sends the demonstration camera's), so this view is
+// turned like the videos: [0, 1] draws x right and y up; [-1, 0] draws -x up and +y right.
 
-export function makeView(canvas, bounds, maxWidth = 720, maxHeight = 560) {
+export function makeView(canvas, bounds, maxWidth = 720, maxHeight = 560, up = [0, 1]) {
+  const [ux, uy] = up;
+  const [rx, ry] = [uy, -ux]; // right of the screen: up turned a quarter clockwise
+  const toScreen = (x, y) => [x * rx + y * ry, x * ux + y * uy];
   const [x0, x1, y0, y1] = bounds;
-  const scale = Math.min(maxWidth / (x1 - x0), maxHeight / (y1 - y0));
-  const width = Math.round((x1 - x0) * scale);
-  const height = Math.round((y1 - y0) * scale);
+  const corners = [[x0, y0], [x0, y1], [x1, y0], [x1, y1]].map(([x, y]) => toScreen(x, y));
+  const sx0 = Math.min(...corners.map((p) => p[0])); const sx1 = Math.max(...corners.map((p) => p[0]));
+  const sy0 = Math.min(...corners.map((p) => p[1])); const sy1 = Math.max(...corners.map((p) => p[1]));
+  const scale = Math.min(maxWidth / (sx1 - sx0), maxHeight / (sy1 - sy0));
+  const width = Math.round((sx1 - sx0) * scale);
+  const height = Math.round((sy1 - sy0) * scale);
   const dpr = window.devicePixelRatio || 1;
   canvas.width = Math.round(width * dpr);
   canvas.height = Math.round(height * dpr);
@@ -12,13 +20,25 @@ export function makeView(canvas, bounds, maxWidth = 720, maxHeight = 560) {
   canvas.style.height = `${height}px`;
   const ctx = canvas.getContext("2d");
   ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  const toPx = (x, y) => {
+    const [sx, sy] = toScreen(x, y);
+    return [(sx - sx0) * scale, (sy1 - sy) * scale];
+  };
   return {
     ctx,
     scale,
     width,
     height,
-    toPx: (x, y) => [(x - x0) * scale, (y1 - y) * scale],
-    toPlane: (px, py) => [x0 + px / scale, y1 - py / scale],
+    toPx,
+    toPlane: (px, py) => {
+      const sx = sx0 + px / scale; const sy = sy1 - py / scale;
+      return [sx * rx + sy * ux, sx * ry + sy * uy];
+    },
+    // The pixel rectangle [left, top, width, height] of the plane rectangle with corners a, b.
+    rectPx(xa, ya, xb, yb) {
+      const [ax, ay] = toPx(xa, ya); const [bx, by] = toPx(xb, yb);
+      return [Math.min(ax, bx), Math.min(ay, by), Math.abs(bx - ax), Math.abs(by - ay)];
+    },
     eventToPlane(event) {
       const r = canvas.getBoundingClientRect();
       return this.toPlane((event.clientX - r.left) * (width / r.width), (event.clientY - r.top) * (height / r.height));
@@ -41,13 +61,12 @@ export function drawTable(view, grid) {
   ctx.fillStyle = "#f7f4ee";
   ctx.fillRect(0, 0, view.width, view.height);
   const [x0, x1, y0, y1] = grid.extent;
-  const [ax, ay] = view.toPx(x0, y1);
-  const [bx, by] = view.toPx(x1, y0);
+  const [left, top, w, hgt] = view.rectPx(x0, y0, x1, y1);
   ctx.fillStyle = "#fdfcf9";
-  ctx.fillRect(ax, ay, bx - ax, by - ay);
+  ctx.fillRect(left, top, w, hgt);
   ctx.strokeStyle = "#d8d2c4";
   ctx.lineWidth = 1;
-  ctx.strokeRect(ax + 0.5, ay + 0.5, bx - ax - 1, by - ay - 1);
+  ctx.strokeRect(left + 0.5, top + 0.5, w - 1, hgt - 1);
 }
 
 export function drawGridLines(view, grid, every = 1) {
@@ -55,19 +74,18 @@ export function drawGridLines(view, grid, every = 1) {
   const [rows, cols] = grid.shape;
   const s = grid.cell_size;
   const [gx, gy] = grid.origin;
+  const [xa, xb] = [gx - 0.5 * s, gx + (cols - 0.5) * s];
+  const [ya, yb] = [gy - 0.5 * s, gy + (rows - 0.5) * s];
+  const line = (x0, y0, x1, y1) => {
+    const [p0, q0] = view.toPx(x0, y0); const [p1, q1] = view.toPx(x1, y1);
+    // snap to the pixel grid so hairlines stay crisp
+    ctx.moveTo(Math.round(p0) + 0.5, Math.round(q0) + 0.5); ctx.lineTo(Math.round(p1) + 0.5, Math.round(q1) + 0.5);
+  };
   ctx.strokeStyle = "rgba(120, 110, 90, 0.12)";
   ctx.lineWidth = 1;
   ctx.beginPath();
-  for (let c = 0; c <= cols; c += every) {
-    const [px, top] = view.toPx(gx + (c - 0.5) * s, gy + (rows - 0.5) * s);
-    const [, bottom] = view.toPx(0, gy - 0.5 * s);
-    ctx.moveTo(Math.round(px) + 0.5, top); ctx.lineTo(Math.round(px) + 0.5, bottom);
-  }
-  for (let r = 0; r <= rows; r += every) {
-    const [left, py] = view.toPx(gx - 0.5 * s, gy + (r - 0.5) * s);
-    const [right] = view.toPx(gx + (cols - 0.5) * s, 0);
-    ctx.moveTo(left, Math.round(py) + 0.5); ctx.lineTo(right, Math.round(py) + 0.5);
-  }
+  for (let c = 0; c <= cols; c += every) line(xa + c * s, ya, xa + c * s, yb);
+  for (let r = 0; r <= rows; r += every) line(xa, ya + r * s, xb, ya + r * s);
   ctx.stroke();
 }
 

@@ -7,53 +7,16 @@ both estimation modes. Screenshots of every page go to `test-output/e2e/`.
 from __future__ import annotations
 
 import json
-import shutil
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
-import pytest
-from playwright.sync_api import Browser, Page, sync_playwright
+from playwright.sync_api import Page
 
 from app.study.runtime import StudyRuntime
 from tests.conftest import REPO
 
-CHROMIUM = "/usr/bin/chromium"
 SHOTS = REPO / "test-output" / "e2e"
-
-pytestmark = pytest.mark.skipif(
-    shutil.which(CHROMIUM) is None, reason="Debian's Chromium is not installed"
-)
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        b = p.chromium.launch(
-            executable_path=CHROMIUM,
-            args=[
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-            ],
-        )
-        yield b
-        b.close()
-
-
-@pytest.fixture
-def page(browser: Browser) -> Iterator[Page]:
-    context = browser.new_context(viewport={"width": 1280, "height": 900})
-    pg = context.new_page()
-    errors: list[str] = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
-    yield pg
-    context.close()
-    assert errors == [], errors
 
 
 def shot(page: Page, name: str) -> Path:
@@ -89,8 +52,18 @@ def to_canvas(
         x0, x1, y0, y1 = min(x0, ax), max(x1, ax), min(y0, ay), max(y1, ay)
     m = 0.06 * max(x1 - x0, y1 - y0)
     x0, x1, y0, y1 = x0 - m, x1 + m, y0 - m, y1 + m
-    scale = min(max_w / (x1 - x0), max_h / (y1 - y0))
-    return (x - x0) * scale, (y1 - y) * scale
+    ux, uy = content["view_up"]
+    rx, ry = uy, -ux
+
+    def screen(px: float, py: float) -> tuple[float, float]:
+        return px * rx + py * ry, px * ux + py * uy
+
+    corners = [screen(cx, cy) for cx in (x0, x1) for cy in (y0, y1)]
+    sx0, sx1 = min(c[0] for c in corners), max(c[0] for c in corners)
+    sy0, sy1 = min(c[1] for c in corners), max(c[1] for c in corners)
+    scale = min(max_w / (sx1 - sx0), max_h / (sy1 - sy0))
+    sx, sy = screen(x, y)
+    return (sx - sx0) * scale, (sy1 - sy) * scale
 
 
 def click_plane(page: Page, selector: str, px: float, py: float) -> None:

@@ -22,7 +22,7 @@ export function collaboration(page, ctx) {
   let hover = null;
   let reach = null;
   const canvas = h("canvas", { class: "plane-canvas", id: "table" });
-  const view = makeView(canvas, viewBounds(c.grid, c.arm), 720, 520);
+  const view = makeView(canvas, viewBounds(c.grid, c.arm), 720, 520, c.view_up);
   const message = h("p", { class: "notice", id: "game-message", role: "status" });
   const score = h("p", { class: "score", id: "score" });
   const log = h("ol", { class: "log", id: "game-log" });

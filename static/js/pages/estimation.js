@@ -18,7 +18,7 @@ export function estimation(page, ctx) {
   const c = page.content;
   const grid = c.grid;
   const canvas = h("canvas", { class: "plane-canvas", id: "plane" });
-  const view = makeView(canvas, viewBounds(grid, c.arm), 720, 540);
+  const view = makeView(canvas, viewBounds(grid, c.arm), 720, 540, c.view_up);
   const error = errorLine();
   const counter = h("p", { class: "muted", id: "counter" });
   const side = h("div", { class: "plane-side" });
@@ -102,8 +102,8 @@ export function estimation(page, ctx) {
       for (let r = 0; r < rows; r += 1) {
         for (let cc = 0; cc < cols; cc += 1) {
           if (!mask[r * cols + cc]) continue;
-          const [px, py] = view.toPx(gx + (cc - 0.5) * s, gy + (r + 0.5) * s);
-          view.ctx.fillRect(px, py, s * view.scale + 0.5, s * view.scale + 0.5);
+          const [px, py, w, hgt] = view.rectPx(gx + (cc - 0.5) * s, gy + (r - 0.5) * s, gx + (cc + 0.5) * s, gy + (r + 0.5) * s);
+          view.ctx.fillRect(px, py, w + 0.5, hgt + 0.5);
         }
       }
       drawArm(view, c.arm);

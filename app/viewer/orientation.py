@@ -1,0 +1,23 @@
+"""Which way the viewer's screen is turned relative to the study plane.
+
+The estimation and collaboration pages draw the plane top-down; they turn it the way the
+demonstration camera looks, so that "up the screen" is the same direction in both.
+"""
+
+from __future__ import annotations
+
+import math
+
+from app.viewer.config import RobotViewerConfig
+
+
+def screen_up(style: RobotViewerConfig) -> tuple[int, int]:
+    """The plane axis (x, y) pointing up the viewer's screen, snapped to the nearest axis.
+
+    The camera looks from the side `camera.azimuth_deg` names, so the far side of the scene,
+    -(cos a, sin a), is up the screen: azimuth -90 deg gives +y up (x to the right); 0 deg
+    (across the PR2's table) gives -x up (+y to the right).
+    """
+    a = math.radians(style.camera.azimuth_deg)
+    quarter = round(math.atan2(-math.sin(a), -math.cos(a)) / (math.pi / 2)) % 4
+    return ((1, 0), (0, 1), (-1, 0), (0, -1))[quarter]

@@ -1,0 +1,99 @@
+"""The PR2's pages in Chromium: the top-down views are turned like the demonstration camera.
+
+The PR2 is filmed from across the table (the robot at the top of the video), so its estimation
+canvas must show the robot at the top too, with the table's +y running to the right; a stroke
+painted at a point on that canvas must land in the cell under it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+from playwright.sync_api import Page
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.db.models import Estimate
+from app.robots.model import load_robot
+from app.study.runtime import StudyRuntime
+from tests.conftest import StudyData
+from tests.e2e.test_participant import (
+    api_page,
+    do_browser_check,
+    do_calibration,
+    do_consent,
+    do_demographics,
+    do_instructions,
+    shot,
+    to_canvas,
+    wait_kind,
+)
+
+
+@pytest.fixture
+def runtime(make_runtime: Callable[..., StudyRuntime], study_data: StudyData) -> StudyRuntime:
+    """A one-robot study: the PR2 in drawing mode, one demonstration."""
+    data = study_data
+    pr2 = next(r for r in _default_robots() if r["id"] == "pr2")
+    data["robots"] = [{**pr2, "estimation": "drawing"}]
+    data["design"].update(demonstrations=1, random_pool_size=1)
+    data["attention_check"].update(robot_position=1)
+    data["id"] = "test-pr2"
+    return make_runtime(data, name="pr2")
+
+
+def _default_robots() -> list[dict[str, Any]]:
+    import tomllib
+
+    from tests.conftest import DEFAULT_STUDY
+
+    with DEFAULT_STUDY.open("rb") as fh:
+        robots: list[dict[str, Any]] = tomllib.load(fh)["robots"]
+    return robots
+
+
+def test_pr2_estimation_canvas_is_turned_like_the_video(
+    page: Page, live_server: str, runtime: StudyRuntime
+) -> None:
+    page.goto(f"{live_server}/?PROLIFIC_PID=e2e-pr2")
+    do_browser_check(page)
+    do_consent(page)
+    do_demographics(page)
+    do_instructions(page)
+    do_calibration(page, 7)
+    wait_kind(page, "estimation")
+    content = api_page(page, live_server)["content"]
+    assert content["view_up"] == [-1, 0]  # -x (towards the robot) up the screen
+    box = page.locator("#plane").bounding_box()
+    assert box is not None
+    # The table is 0.8 m deep (x) and 1.9 m wide (y): turned, the canvas is landscape.
+    assert box["width"] > 1.3 * box["height"]
+    base = content["arm"][0]
+    _, base_y = to_canvas(content, base[0], base[1], 720, 540)
+    assert base_y < 0.25 * box["height"]  # the robot sits at the top, as in the video
+    # Paint a short stroke around a known plane point; that cell and only nearby ones fill.
+    robot = load_robot("pr2")
+    target = np.array([0.62, 0.10])
+    px, py = to_canvas(content, float(target[0]), float(target[1]), 720, 540)
+    page.get_by_role("button", name="Small").click()
+    page.mouse.move(box["x"] + px, box["y"] + py)
+    page.mouse.down()
+    page.mouse.move(box["x"] + px + 2, box["y"] + py + 1)
+    page.mouse.up()
+    shot(page, "27_estimation_pr2_turned")
+    page.click("#continue")
+    wait_kind(page, "collaboration")
+    rc, inside = robot.grid.cell_index(target[None])
+    assert inside[0]
+    with Session(runtime.engine) as session:
+        stored = session.scalars(select(Estimate)).one().mask
+    assert stored is not None
+    mask = np.array([[ch == "1" for ch in row] for row in stored])
+    assert mask.shape == robot.grid.shape
+    painted = np.argwhere(mask)
+    assert len(painted) > 0
+    assert mask[rc[0, 0], rc[0, 1]]
+    assert np.abs(painted - rc[0]).max() <= 2  # a small brush: only cells around the point
