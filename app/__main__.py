@@ -9,6 +9,13 @@ with a progress bar), then serves. Settings not given here come from the environ
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread, set before numpy loads: start-up planning runs many tiny dense optimiser
+# steps, which OpenBLAS's threads slow down about five-fold on a small shared machine.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 import argparse
 import sys
 from pathlib import Path
