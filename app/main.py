@@ -8,7 +8,16 @@ from fastapi.staticfiles import StaticFiles
 from app import __version__
 from app.api.errors import install_error_handlers
 from app.api.limits import BodySizeLimit
-from app.api.routes import demonstrations, games, health, pages, participants, study, viewer
+from app.api.routes import (
+    admin,
+    demonstrations,
+    games,
+    health,
+    pages,
+    participants,
+    study,
+    viewer,
+)
 from app.api.routes.pages import STATIC_DIR
 from app.settings import Settings
 from app.study.runtime import StudyRuntime, build_runtime
@@ -29,7 +38,7 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
     app.state.runtime = runtime
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
     install_error_handlers(app)
-    for module in (health, study, participants, demonstrations, games, viewer, pages):
+    for module in (health, study, participants, demonstrations, games, viewer, pages, admin):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     return app

@@ -36,7 +36,23 @@ class Settings(BaseSettings):
     )
     admin_password: SecretStr | None = Field(
         default=None,
-        description="Password of the (future) admin dashboard; generated and printed when unset.",
+        description="Password of the admin dashboard; generated and printed when unset.",
+    )
+    admin_session_hours: float = Field(
+        default=12.0, gt=0, le=24 * 30, description="How long a dashboard login lasts (h)."
+    )
+    admin_max_failures: int = Field(
+        default=5, ge=1, description="Wrong passwords in a row before logins are held back."
+    )
+    admin_lockout_seconds: float = Field(
+        default=60.0,
+        ge=0,
+        description="How long logins from a client are refused after too many wrong passwords.",
+    )
+    admin_target_per_cell: int | None = Field(
+        default=None,
+        ge=1,
+        description="Participants wanted per robot x condition cell (the overview's 'full').",
     )
     sqlite_busy_timeout_ms: int = Field(
         default=15_000, ge=0, description="How long a SQLite writer waits for the lock."

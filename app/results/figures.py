@@ -203,6 +203,9 @@ def correlation_figure(results: Results) -> Figure:
         r = "–" if cor.r is None else f"{cor.r:.2f}"
         ax.set_title(f"{scope.label}\nr={r}, {_p(cor.p)}, n={cor.n}", fontsize=9)
         ax.set_xlim(-0.02, 1.02)
+        rewards = [p[1] for p in scope.pairs_iou_reward]
+        lo, hi = min([0.0, *rewards]), max([2.0, *rewards])
+        ax.set_ylim(lo - 0.25, hi + 0.25)
         ax.set_xlabel("estimate IoU", fontsize=8)
         ax.set_ylabel("team reward", fontsize=8)
         ax.tick_params(labelsize=8)
@@ -320,6 +323,18 @@ def heatmap_figure(
             _truth_outline(ax, rmap)
             _arm(ax, rmap)
             _frame(ax, rmap)
+            if h is None or h.n == 0:
+                ax.text(
+                    0.5,
+                    0.5,
+                    "no estimates yet",
+                    transform=ax.transAxes,
+                    ha="center",
+                    va="center",
+                    fontsize=9,
+                    color="#555",
+                    bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "#ccc"},
+                )
             iou = "" if h is None or h.mean_iou is None else f", mean IoU {h.mean_iou:.2f}"
             n = 0 if h is None else h.n
             head = f"{c} (n={n}{iou})"

@@ -1,0 +1,149 @@
+"""The dashboard's injected dependencies: the admin session (401 for the API, a redirect to
+the login page for pages), a read-only database session, the study viewed, who is included."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from typing import Annotated
+from urllib.parse import quote
+
+from fastapi import Depends, HTTPException, Query, Request
+from sqlalchemy import Engine
+from sqlalchemy.orm import Session
+
+from app.admin.auth import COOKIE_NAME, AdminAuth, AdminSession
+from app.admin.present import study_out
+from app.admin.views import StudyOut
+from app.api.deps import RuntimeDep
+from app.db.models import Study
+from app.results.data import Inclusion, StudyData, load_study
+from app.results.db import make_read_engine
+from app.results.study import RobotMap, robot_maps
+from app.settings import Settings
+
+_STATE_LOCK = threading.Lock()
+NO_STORE = {"Cache-Control": "no-store"}
+
+
+def get_admin_auth(request: Request) -> AdminAuth:
+    """The app's dashboard auth, made from its settings on first use."""
+    state = request.app.state
+    auth: AdminAuth | None = getattr(state, "admin_auth", None)
+    if auth is None:
+        with _STATE_LOCK:
+            auth = getattr(state, "admin_auth", None)
+            if auth is None:
+                s: Settings = state.settings
+                auth = AdminAuth(
+                    s.admin_password,
+                    session_seconds=s.admin_session_hours * 3600,
+                    max_failures=s.admin_max_failures,
+                    lockout_seconds=s.admin_lockout_seconds,
+                )
+                state.admin_auth = auth
+    return auth
+
+
+AdminAuthDep = Annotated[AdminAuth, Depends(get_admin_auth)]
+
+
+def require_admin(request: Request, auth: AdminAuthDep) -> AdminSession:
+    """The dashboard session of the request's cookie, or 401."""
+    session = auth.session(request.cookies.get(COOKIE_NAME))
+    if session is None:
+        raise HTTPException(
+            status_code=401, detail="log in to the dashboard first", headers=NO_STORE
+        )
+    return session
+
+
+AdminDep = Annotated[AdminSession, Depends(require_admin)]
+
+
+def require_admin_page(request: Request, auth: AdminAuthDep) -> AdminSession:
+    """The dashboard session of the request's cookie, or a redirect to the login page."""
+    session = auth.session(request.cookies.get(COOKIE_NAME))
+    if session is None:
+        target = request.url.path + (f"?{request.url.query}" if request.url.query else "")
+        raise HTTPException(
+            status_code=303,
+            detail="log in to the dashboard first",
+            headers={"Location": f"/admin/login?next={quote(target, safe='')}", **NO_STORE},
+        )
+    return session
+
+
+def _read_engine(request: Request, runtime: RuntimeDep) -> Engine:
+    state = request.app.state
+    engine: Engine | None = getattr(state, "admin_read_engine", None)
+    if engine is None:
+        with _STATE_LOCK:
+            engine = getattr(state, "admin_read_engine", None)
+            if engine is None:
+                s = runtime.settings
+                engine = make_read_engine(s.database_url, busy_timeout_ms=s.sqlite_busy_timeout_ms)
+                state.admin_read_engine = engine
+    return engine
+
+
+def get_read_session(request: Request, runtime: RuntimeDep) -> Iterator[Session]:
+    """A read-only session over one snapshot of the database."""
+    with Session(_read_engine(request, runtime)) as session, session.begin():
+        yield session
+
+
+ReadSessionDep = Annotated[Session, Depends(get_read_session)]
+
+
+def get_study_id(
+    runtime: RuntimeDep,
+    session: ReadSessionDep,
+    study: Annotated[int | None, Query(ge=1, description="Study row id; default: served.")] = None,
+) -> int:
+    """The study the request looks at: `?study=ID`, or the one this server runs."""
+    if study is None:
+        return runtime.context.study_id
+    if session.get(Study, study) is None:
+        raise HTTPException(status_code=404, detail=f"no study with id {study}")
+    return study
+
+
+StudyIdDep = Annotated[int, Depends(get_study_id)]
+
+
+def get_inclusion(
+    include_pilots: Annotated[bool, Query(description="Count pilots and bots too.")] = False,
+    include_excluded: Annotated[bool, Query(description="Count excluded participants.")] = False,
+) -> Inclusion:
+    """Who the results count (default: completed, live, not excluded)."""
+    return Inclusion(include_pilots=include_pilots, include_excluded=include_excluded)
+
+
+InclusionDep = Annotated[Inclusion, Depends(get_inclusion)]
+
+
+def get_study_data(session: ReadSessionDep, study_id: StudyIdDep) -> StudyData:
+    """Every participant of the study viewed, as one snapshot."""
+    return load_study(session, study_id)
+
+
+StudyDataDep = Annotated[StudyData, Depends(get_study_data)]
+
+
+def get_maps(data: StudyDataDep, runtime: RuntimeDep) -> dict[str, RobotMap]:
+    """The maps (truth, query points, arm) of the study's robots."""
+    return robot_maps(data.design, runtime.settings.config_dir)
+
+
+MapsDep = Annotated[dict[str, RobotMap], Depends(get_maps)]
+
+
+def get_study_out(session: ReadSessionDep, study_id: StudyIdDep, runtime: RuntimeDep) -> StudyOut:
+    """The study viewed, as the API names it."""
+    study = session.get(Study, study_id)
+    assert study is not None  # get_study_id checked it
+    return study_out(session, study, runtime.context.study_id)
+
+
+StudyOutDep = Annotated[StudyOut, Depends(get_study_out)]

@@ -1,0 +1,70 @@
+"""Study control: recruitment open or closed, pilot mode, and which study is live."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, Request
+from sqlalchemy.orm import Session
+
+import app.study.flow as flow
+from app.admin.control import Controls, entry_pool, read_controls, set_controls
+from app.admin.deps import ReadSessionDep, require_admin
+from app.admin.present import all_studies
+from app.admin.views import ControlsIn, ControlsOut, StudyOut
+from app.api.deps import RuntimeDep, SessionDep
+from app.study.runtime import StudyRuntime
+
+router = APIRouter(prefix="/api/admin", tags=["admin"], dependencies=[Depends(require_admin)])
+# Prolific fills these placeholders in with each participant's ids.
+_PROLIFIC_QUERY = (
+    "?PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}"
+)
+
+
+def entry_applies_controls() -> bool:
+    """Whether the participant entry consults the switches (`app.study.flow` uses them)."""
+    return getattr(flow, "entry_pool", None) is entry_pool
+
+
+def _entry_link(base: str, runtime: StudyRuntime) -> str:
+    platform = runtime.context.config.recruitment.platform
+    if platform == "prolific":
+        return base + _PROLIFIC_QUERY
+    return base
+
+
+def _out(
+    session: Session, runtime: StudyRuntime, controls: Controls, request: Request
+) -> ControlsOut:
+    studies = all_studies(session, runtime.context.study_id)
+    served: StudyOut = next(s for s in studies if s.served)
+    base = str(request.base_url).rstrip("/") + "/"
+    return ControlsOut(
+        study=served,
+        recruitment_open=controls.recruitment_open,
+        pilot_mode=controls.pilot_mode,
+        updated_at=controls.updated_at,
+        entry_enforced=entry_applies_controls(),
+        studies=studies,
+        entry_link=_entry_link(base, runtime),
+        bots_command=f"python -m app.bots --url {base.rstrip('/')} --n 5",
+    )
+
+
+@router.get("/control")
+def read_control(*, request: Request, session: ReadSessionDep, runtime: RuntimeDep) -> ControlsOut:
+    """The live study's switches and every study in the database."""
+    return _out(session, runtime, read_controls(session, runtime.context.study_id), request)
+
+
+@router.put("/control")
+def update_control(
+    *, request: Request, session: SessionDep, runtime: RuntimeDep, body: ControlsIn
+) -> ControlsOut:
+    """Open or close recruitment, turn pilot mode on or off (each change is logged)."""
+    controls = set_controls(
+        session,
+        runtime.context.study_id,
+        recruitment_open=body.recruitment_open,
+        pilot_mode=body.pilot_mode,
+    )
+    return _out(session, runtime, controls, request)

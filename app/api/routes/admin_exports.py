@@ -1,0 +1,124 @@
+"""The downloads: tidy CSV per table, every drawn cell, everything as JSON, the statistics."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, Path, Response
+from fastapi.responses import StreamingResponse
+
+from app.admin.deps import (
+    InclusionDep,
+    MapsDep,
+    ReadSessionDep,
+    StudyDataDep,
+    StudyOutDep,
+    require_admin,
+)
+from app.admin.views import ExportOut, ExportsOut
+from app.db.models import utcnow
+from app.results.compute import compute_results
+from app.results.data import load_events
+from app.results.export import COLUMNS, TABLE_DESCRIPTIONS, Exporter, dump, dump_bytes
+from app.results.tables import statistics_csv
+
+router = APIRouter(
+    prefix="/api/admin/exports", tags=["admin"], dependencies=[Depends(require_admin)]
+)
+Table = Annotated[str, Path(pattern=r"^[a-z_]{1,32}$", description="A table's name.")]
+
+
+def _name(study_key: str, stem: str, ext: str) -> dict[str, str]:
+    stamp = utcnow().strftime("%Y%m%d-%H%M")
+    return {
+        "Content-Disposition": f'attachment; filename="{study_key}_{stem}_{stamp}.{ext}"',
+        "Cache-Control": "no-store",
+    }
+
+
+@router.get("")
+def read_exports(*, study: StudyOutDep) -> ExportsOut:
+    """Every download, with what it holds."""
+    q = f"?study={study.id}"
+    exports = [
+        ExportOut(name=f"{t}.csv", url=f"/api/admin/exports/{t}.csv{q}", description=d, kind="csv")
+        for t, d in TABLE_DESCRIPTIONS.items()
+    ]
+    exports += [
+        ExportOut(
+            name="statistics.csv",
+            url=f"/api/admin/exports/statistics.csv{q}",
+            description="the results page's statistics, one row per reported number",
+            kind="csv",
+        ),
+        ExportOut(
+            name="tables.zip",
+            url=f"/api/admin/exports/tables.zip{q}",
+            description="every table's CSV in one archive",
+            kind="zip",
+        ),
+        ExportOut(
+            name="dump.json",
+            url=f"/api/admin/exports/dump.json{q}",
+            description="everything: the study's config, every participant with all they did, "
+            "and the event log",
+            kind="json",
+        ),
+    ]
+    return ExportsOut(study=study, exports=exports)
+
+
+@router.get("/statistics.csv")
+def read_statistics_csv(
+    *, data: StudyDataDep, maps: MapsDep, study: StudyOutDep, inclusion: InclusionDep
+) -> Response:
+    """The statistics table the report writes, for the participants the results count."""
+    results = compute_results(data, inclusion, {k: m.name for k, m in maps.items()})
+    return Response(
+        statistics_csv(results),
+        media_type="text/csv; charset=utf-8",
+        headers=_name(study.key, "statistics", "csv"),
+    )
+
+
+@router.get("/tables.zip")
+def read_tables_zip(*, data: StudyDataDep, maps: MapsDep, study: StudyOutDep) -> Response:
+    """Every CSV in one zip archive."""
+    return Response(
+        Exporter(data, maps).zip_bytes(),
+        media_type="application/zip",
+        headers=_name(study.key, "tables", "zip"),
+    )
+
+
+@router.get("/dump.json")
+def read_dump(*, session: ReadSessionDep, data: StudyDataDep, study: StudyOutDep) -> Response:
+    """Everything of the study as one JSON document."""
+    payload = dump(
+        data,
+        load_events(session, data.study_id),
+        key=study.key,
+        title=study.title,
+        exported_at=utcnow(),
+    )
+    return Response(
+        dump_bytes(payload),
+        media_type="application/json",
+        headers=_name(study.key, "dump", "json"),
+    )
+
+
+@router.get("/{table}.csv", responses={404: {}})
+def read_table_csv(
+    *, data: StudyDataDep, maps: MapsDep, study: StudyOutDep, table: Table
+) -> StreamingResponse:
+    """One table as CSV (streamed: the drawn cells can run to millions of rows)."""
+    if table not in COLUMNS:
+        raise HTTPException(
+            status_code=404, detail=f"no export {table!r}; exports: {', '.join(COLUMNS)}"
+        )
+    return StreamingResponse(
+        Exporter(data, maps).iter_csv(table),
+        media_type="text/csv; charset=utf-8",
+        headers=_name(study.key, table, "csv"),
+    )

@@ -1,0 +1,124 @@
+"""The participants table, a participant's page, exclusions, and estimate maps."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, Path, Response
+from sqlalchemy import select
+
+from app.admin.control import ExclusionError, exclude, reinclude
+from app.admin.deps import (
+    NO_STORE,
+    ReadSessionDep,
+    StudyDataDep,
+    StudyIdDep,
+    require_admin,
+)
+from app.admin.present import participant_detail, participant_row
+from app.admin.views import ExclusionIn, ParticipantDetailOut, ParticipantRowOut
+from app.api.deps import RuntimeDep, SessionDep
+from app.db.models import Participant
+from app.results.data import ParticipantRecord, load_events, load_study
+from app.results.figures import estimate_figure, figure_bytes
+from app.results.study import robot_maps
+
+router = APIRouter(
+    prefix="/api/admin/participants", tags=["admin"], dependencies=[Depends(require_admin)]
+)
+PublicId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="The public id.")]
+Position = Annotated[int, Path(ge=1, le=100)]
+_ERRORS: dict[int | str, dict[str, object]] = {401: {}, 404: {}, 409: {}, 422: {}}
+
+
+def _find(data_participant: ParticipantRecord | None, public_id: str) -> ParticipantRecord:
+    if data_participant is None:
+        raise HTTPException(status_code=404, detail=f"no participant {public_id} in this study")
+    return data_participant
+
+
+@router.get("")
+def read_participants(*, data: StudyDataDep) -> list[ParticipantRowOut]:
+    """Every participant of the study, newest first."""
+    rows = [participant_row(p) for p in data.participants]
+    return sorted(rows, key=lambda r: r.started_at, reverse=True)
+
+
+@router.get("/{public_id}", responses=_ERRORS)
+def read_participant(
+    *,
+    session: ReadSessionDep,
+    study_id: StudyIdDep,
+    runtime: RuntimeDep,
+    public_id: PublicId,
+) -> ParticipantDetailOut:
+    """Everything one participant did, with their timeline and the event log."""
+    data = load_study(session, study_id, public_id=public_id)
+    p = _find(data.participant(public_id), public_id)
+    maps = robot_maps(data.design, runtime.settings.config_dir)
+    events = load_events(session, study_id, participant_id=p.id)
+    likert = {i.key: i.text for i in data.design.likert}
+    return participant_detail(p, events, maps, likert, study_id)
+
+
+def _participant_row(session: SessionDep, study_id: int, public_id: str) -> Participant:
+    p = session.scalar(
+        select(Participant).where(
+            Participant.study_id == study_id, Participant.public_id == public_id
+        )
+    )
+    if p is None:
+        raise HTTPException(status_code=404, detail=f"no participant {public_id} in this study")
+    return p
+
+
+@router.put("/{public_id}/exclusion", responses=_ERRORS)
+def create_exclusion(
+    *,
+    session: SessionDep,
+    study_id: StudyIdDep,
+    public_id: PublicId,
+    body: ExclusionIn,
+) -> ParticipantRowOut:
+    """Exclude a participant from the results, with a reason (nothing is deleted)."""
+    p = _participant_row(session, study_id, public_id)
+    try:
+        exclude(session, p, body.reason)
+    except ExclusionError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from exc
+    record = load_study(session, study_id, public_id=public_id).participant(public_id)
+    return participant_row(_find(record, public_id))
+
+
+@router.delete("/{public_id}/exclusion", responses=_ERRORS)
+def delete_exclusion(
+    *, session: SessionDep, study_id: StudyIdDep, public_id: PublicId
+) -> ParticipantRowOut:
+    """Include an excluded participant again (the exclusion stays on record, revoked)."""
+    p = _participant_row(session, study_id, public_id)
+    try:
+        reinclude(session, p)
+    except ExclusionError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from exc
+    record = load_study(session, study_id, public_id=public_id).participant(public_id)
+    return participant_row(_find(record, public_id))
+
+
+@router.get("/{public_id}/robots/{position}/estimate.svg", responses=_ERRORS)
+def read_estimate_map(
+    *,
+    session: ReadSessionDep,
+    study_id: StudyIdDep,
+    runtime: RuntimeDep,
+    public_id: PublicId,
+    position: Position,
+) -> Response:
+    """A participant's estimate of the robot at `position`, over its true workspace."""
+    data = load_study(session, study_id, public_id=public_id)
+    p = _find(data.participant(public_id), public_id)
+    maps = robot_maps(data.design, runtime.settings.config_dir)
+    robot = next((r for r in p.robots if r.position == position), None)
+    if robot is None or robot.robot_id not in maps:
+        raise HTTPException(status_code=404, detail=f"no robot at position {position}")
+    svg = figure_bytes(estimate_figure(maps[robot.robot_id], robot), "svg")
+    return Response(svg, media_type="image/svg+xml", headers=NO_STORE)

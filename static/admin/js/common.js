@@ -1,0 +1,192 @@
+// Shared by every dashboard page: DOM helper, API calls, the navigation bar, formatting.
+
+export function h(tag, attrs = {}, ...children) {
+  const el = document.createElement(tag);
+  for (const [key, value] of Object.entries(attrs || {})) {
+    if (value === null || value === undefined || value === false) continue;
+    if (key === "class") el.className = value;
+    else if (key.startsWith("on") && typeof value === "function") el.addEventListener(key.slice(2), value);
+    else if (value === true) el.setAttribute(key, "");
+    else el.setAttribute(key, String(value));
+  }
+  for (const child of children.flat()) {
+    if (child === null || child === undefined || child === false) continue;
+    el.append(child instanceof Node ? child : document.createTextNode(String(child)));
+  }
+  return el;
+}
+
+export class ApiError extends Error {
+  constructor(status, message) {
+    super(message);
+    this.status = status;
+  }
+}
+
+export function toLogin() {
+  const next = location.pathname + location.search;
+  location.assign(`/admin/login?next=${encodeURIComponent(next)}`);
+}
+
+export async function api(path, { method = "GET", body } = {}) {
+  const init = { method, credentials: "same-origin", headers: { Accept: "application/json" } };
+  if (body !== undefined) {
+    init.headers["Content-Type"] = "application/json";
+    init.body = JSON.stringify(body);
+  }
+  const r = await fetch(path, init);
+  if (r.status === 401) {
+    toLogin();
+    throw new ApiError(401, "logged out");
+  }
+  let data = null;
+  try { data = await r.json(); } catch (err) { data = null; }
+  if (!r.ok) throw new ApiError(r.status, (data && data.detail) || `${r.status} ${r.statusText}`);
+  return data;
+}
+
+// The view's query (study, include_pilots, include_excluded) travels with every link and call.
+export const params = new URLSearchParams(location.search);
+const KEPT = ["study", "include_pilots", "include_excluded"];
+
+export function query(extra = {}) {
+  const q = new URLSearchParams();
+  for (const k of KEPT) if (params.get(k)) q.set(k, params.get(k));
+  for (const [k, v] of Object.entries(extra)) {
+    if (v === null || v === undefined || v === false) q.delete(k);
+    else q.set(k, String(v));
+  }
+  const s = q.toString();
+  return s ? `?${s}` : "";
+}
+
+export function withQuery(path, extra = {}) {
+  const q = query(extra);
+  if (!q) return path;
+  return path + (path.includes("?") ? `&${q.slice(1)}` : q);
+}
+
+const PAGES = [
+  ["overview", "/admin", "Overview"],
+  ["participants", "/admin/participants", "Participants"],
+  ["drawings", "/admin/drawings", "Drawings"],
+  ["results", "/admin/results", "Results"],
+  ["control", "/admin/control", "Study control"],
+  ["exports", "/admin/exports", "Exports"],
+];
+
+function toggle(name, label, title) {
+  const box = h("input", { type: "checkbox", id: `toggle-${name}`, checked: params.get(name) === "true" });
+  box.addEventListener("change", () => {
+    location.assign(location.pathname + query({ [name]: box.checked ? "true" : null }));
+  });
+  return h("label", { title }, box, label);
+}
+
+export async function renderNav(active) {
+  const nav = document.getElementById("nav");
+  const logout = h("button", { type: "button", id: "logout" }, "Log out");
+  logout.addEventListener("click", async () => {
+    try { await api("/api/admin/session", { method: "DELETE" }); } catch (err) { /* logged out either way */ }
+    location.assign("/admin/login");
+  });
+  const study = h("span", { id: "study-picker" });
+  nav.replaceChildren(h("div", { class: "nav-inner" },
+    h("span", { class: "brand" }, "Calibrate"),
+    ...PAGES.map(([key, href, label]) => h("a", { href: href + query(), class: key === active ? "active" : null }, label)),
+    h("span", { class: "spacer" }),
+    study,
+    toggle("include_pilots", "pilots & bots", "Count pilot and bot participants too (left out by default)"),
+    toggle("include_excluded", "excluded", "Count participants an experimenter excluded (left out by default)"),
+    logout,
+  ));
+  try {
+    const control = await api("/api/admin/control");
+    if (control.studies.length > 1) {
+      const current = params.get("study") || String(control.study.id);
+      const select = h("select", { id: "study-select", "aria-label": "Study" },
+        ...control.studies.map((s) => h("option", { value: s.id, selected: String(s.id) === current }, `${s.key}${s.served ? " (live)" : ""}`)));
+      select.addEventListener("change", () => location.assign(location.pathname + query({ study: select.value })));
+      study.replaceChildren(select);
+    }
+  } catch (err) { /* the page shows its own errors */ }
+}
+
+export function main() { return document.getElementById("main"); }
+
+// Replace the page's content; null and false children (a section not shown) are skipped.
+export function fill(...children) {
+  main().replaceChildren(...children.flat().filter((c) => c !== null && c !== undefined && c !== false));
+}
+
+export function showError(err) {
+  main().replaceChildren(h("div", { class: "notice bad", role: "alert" }, `Could not load this page: ${err.message}`));
+}
+
+// -- formatting -------------------------------------------------------------------------
+
+export function num(x, digits = 2) {
+  return x === null || x === undefined || Number.isNaN(x) ? "–" : Number(x).toFixed(digits);
+}
+
+export function pval(p) {
+  if (p === null || p === undefined) return "–";
+  return p < 0.001 ? "< .001" : p.toFixed(3);
+}
+
+export function pct(x) {
+  return x === null || x === undefined ? "–" : `${Math.round(100 * x)}%`;
+}
+
+export function duration(s) {
+  if (s === null || s === undefined) return "–";
+  if (s < 60) return `${s.toFixed(s < 10 ? 1 : 0)} s`;
+  const m = Math.floor(s / 60);
+  if (m < 60) return `${m} min ${Math.round(s - 60 * m)} s`;
+  return `${Math.floor(m / 60)} h ${m % 60} min`;
+}
+
+export function when(iso) {
+  if (!iso) return "–";
+  const d = new Date(iso);
+  const pad = (n) => String(n).padStart(2, "0");
+  return `${d.getFullYear()}-${pad(d.getMonth() + 1)}-${pad(d.getDate())} ${pad(d.getHours())}:${pad(d.getMinutes())}:${pad(d.getSeconds())}`;
+}
+
+export function ago(iso) {
+  if (!iso) return "–";
+  const s = (Date.now() - new Date(iso).getTime()) / 1000;
+  if (s < 60) return "just now";
+  if (s < 3600) return `${Math.floor(s / 60)} min ago`;
+  if (s < 86400) return `${Math.floor(s / 3600)} h ago`;
+  return `${Math.floor(s / 86400)} d ago`;
+}
+
+export const STATE_LABELS = {
+  started: "in progress",
+  completed: "completed",
+  dropped: "dropped",
+  excluded: "excluded",
+  declined: "declined",
+  refused_browser: "browser refused",
+};
+
+export function stateBadge(state) {
+  return h("span", { class: `badge ${state}` }, STATE_LABELS[state] || state);
+}
+
+export function poolBadges(p) {
+  const out = [];
+  if (p.is_bot) out.push(h("span", { class: "badge bot", title: "automated participant (app.bots)" }, "bot"));
+  else if (p.pool === "pilot") out.push(h("span", { class: "badge pilot", title: "pilot: left out of balance and results" }, "pilot"));
+  else out.push(h("span", { class: "badge live" }, p.platform));
+  return out;
+}
+
+export function condBadge(cond) {
+  return h("span", { class: `cond ${cond}` }, cond);
+}
+
+export function shortId(id) {
+  return id.slice(0, 8);
+}

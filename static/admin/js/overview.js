@@ -1,0 +1,97 @@
+// The study at a glance, refreshed every few seconds without a reload.
+import { api, h, fill, renderNav, showError, withQuery, query, stateBadge, poolBadges, condBadge, duration, pct, ago, shortId, STATE_LABELS } from "./common.js";
+
+const REFRESH_MS = 5000;
+let timer = null;
+
+function statCards(o) {
+  const order = ["started", "completed", "dropped", "excluded", "declined", "refused_browser"];
+  return h("div", { class: "stats", id: "state-counts" },
+    ...order.map((s) => h("div", { class: `stat ${s}`, "data-state": s },
+      h("div", { class: "value" }, String(o.states[s] ?? 0)),
+      h("div", { class: "label" }, STATE_LABELS[s]),
+      o.include_pilots ? h("div", { class: "sub" }, `live ${o.by_pool.live[s] ?? 0} · pilot ${o.by_pool.pilot[s] ?? 0}`) : null)),
+    h("div", { class: "stat" },
+      h("div", { class: "value", id: "completion-rate" }, pct(o.completion_rate)),
+      h("div", { class: "label" }, "completion rate"),
+      h("div", { class: "sub" }, `${o.completed} of ${o.consented} who consented`)),
+    h("div", { class: "stat" },
+      h("div", { class: "value" }, duration(o.median_total_seconds)),
+      h("div", { class: "label" }, "median total time"),
+      h("div", { class: "sub" }, `over ${o.completed} completed`)));
+}
+
+function cellTable(o) {
+  const robots = [...new Map(o.cells.map((c) => [c.robot_id, c.robot_name])).entries()];
+  const conds = [...new Set(o.cells.map((c) => c.condition))];
+  const most = Math.max(1, ...o.cells.map((c) => c.target || c.completed + c.in_progress));
+  const cell = (c) => {
+    const full = c.target || most;
+    const done = Math.min(100, (100 * c.completed) / full);
+    const going = Math.min(100 - done, (100 * c.in_progress) / full);
+    return h("td", { "data-cell": `${c.robot_id}:${c.condition}` },
+      h("div", {}, h("strong", {}, String(c.completed)), c.target ? ` / ${c.target}` : "", " completed",
+        c.in_progress ? h("span", { class: "muted" }, ` · ${c.in_progress} in progress`) : null,
+        c.excluded ? h("span", { class: "muted" }, ` · ${c.excluded} excluded`) : null),
+      h("div", { class: "cellbar", title: `${c.completed} completed, ${c.in_progress} in progress` },
+        h("div", { class: "done", style: `width:${done}%` }), h("div", { class: "going", style: `width:${going}%` })));
+  };
+  return h("table", { id: "cells" },
+    h("thead", {}, h("tr", {}, h("th", {}, "robot"), ...conds.map((c) => h("th", {}, condBadge(c))))),
+    h("tbody", {}, ...robots.map(([rid, name]) => h("tr", {}, h("th", {}, name),
+      ...conds.map((cond) => cell(o.cells.find((c) => c.robot_id === rid && c.condition === cond)))))));
+}
+
+function pageTimes(o) {
+  if (!o.page_times.length) return h("p", { class: "muted" }, "No page submitted yet.");
+  return h("table", { id: "page-times" },
+    h("thead", {}, h("tr", {}, h("th", {}, "page"), h("th", { class: "num" }, "median"), h("th", { class: "num" }, "n"))),
+    h("tbody", {}, ...o.page_times.map((t) => h("tr", {}, h("td", { class: "mono" }, t.page_key),
+      h("td", { class: "num" }, duration(t.median_seconds)), h("td", { class: "num" }, String(t.n))))));
+}
+
+function recent(o) {
+  if (!o.recent.length) return h("p", { class: "muted" }, "Nobody has entered the study yet.");
+  return h("table", { id: "recent" },
+    h("thead", {}, h("tr", {}, h("th", {}, "participant"), h("th", {}, "state"), h("th", {}, "page"), h("th", {}, "last seen"))),
+    h("tbody", {}, ...o.recent.map((p) => h("tr", {},
+      h("td", {}, h("a", { href: withQuery(`/admin/participants/${p.public_id}`) }, shortId(p.public_id)), " ", ...poolBadges(p)),
+      h("td", {}, stateBadge(p.state)),
+      h("td", { class: "mono" }, `${p.current_page} (${p.page_number}/${p.pages})`),
+      h("td", {}, ago(p.last_seen_at))))));
+}
+
+function render(o) {
+  const notices = [];
+  if (!o.recruitment_open) notices.push(h("div", { class: "notice bad" }, "Recruitment is closed: new participants are turned away. ", h("a", { href: "/admin/control" + query() }, "Study control")));
+  if (o.pilot_mode) notices.push(h("div", { class: "notice warn" }, "Pilot mode is on: every new participant is recorded as a pilot."));
+  const who = o.include_pilots ? "live and pilot participants" : "live participants (pilots and bots left out)";
+  fill(
+    h("h1", {}, `${o.study.title} `, h("span", { class: "muted small mono" }, o.study.key)),
+    h("p", { class: "refresh", id: "refreshed" }, `Counting ${who}. Updated ${new Date(o.generated_at).toLocaleTimeString()}, refreshing every ${REFRESH_MS / 1000} s.`),
+    ...notices,
+    statCards(o),
+    h("div", { class: "grid cols-2" },
+      h("section", { class: "card" }, h("h2", {}, "Robot × condition cells"), cellTable(o),
+        h("p", { class: "muted small" }, "Completed participants who count (not excluded), and those in progress who will likely fill the cell.")),
+      h("section", { class: "card" }, h("h2", {}, "Recently active"), recent(o))),
+    h("section", { class: "card" }, h("h2", {}, "Median time per page"), pageTimes(o)));
+}
+
+async function refresh() {
+  try {
+    render(await api(`/api/admin/overview${query()}`));
+  } catch (err) {
+    if (err.status !== 401) showError(err);
+  }
+}
+
+function schedule() {
+  clearInterval(timer);
+  // A hidden tab does not poll; it catches up as soon as it is shown again.
+  if (!document.hidden) timer = setInterval(refresh, REFRESH_MS);
+}
+
+document.addEventListener("visibilitychange", () => { if (!document.hidden) refresh(); schedule(); });
+renderNav("overview");
+refresh().then(schedule);

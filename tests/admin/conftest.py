@@ -1,0 +1,145 @@
+"""Fixtures of the dashboard's tests: a study with a known admin password, a database that bots
+have taken the study on (made once per session, copied for each test), clients logged in."""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+import uvicorn
+from fastapi import FastAPI
+
+from app.bots import run_bots
+from app.main import create_app
+from app.settings import Settings
+from app.study.runtime import StudyRuntime, build_runtime
+from tests.conftest import dump_toml, small_study_data
+
+PASSWORD = "correct horse battery staple 42"
+N_BOTS = 4
+"""Bots run once per session (sequentially: about 4 s each); every case of `app.bots` runs."""
+
+
+def settings_for(folder: Path, cache: Path, **extra: Any) -> Settings:
+    """Settings of the test study on `folder/study.db`, with the admin password."""
+    study = folder / "study.toml"
+    if not study.exists():
+        study.write_text(dump_toml(small_study_data()))
+    return Settings(
+        database_url=f"sqlite:///{folder / 'study.db'}",
+        study_config=study,
+        cache_dir=cache,
+        show_progress=False,
+        admin_password=PASSWORD,
+        **extra,
+    )
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def serve(app: FastAPI) -> tuple[str, Callable[[], None]]:
+    """Run `app` on a free port; returns its URL and a function that stops it."""
+    port = _free_port()
+    server = uvicorn.Server(
+        uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", access_log=False)
+    )
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    for _ in range(200):
+        if server.started:
+            break
+        time.sleep(0.05)
+    else:
+        raise RuntimeError("the test server did not start")
+
+    def stop() -> None:
+        server.should_exit = True
+        thread.join(timeout=10)
+
+    return f"http://127.0.0.1:{port}", stop
+
+
+@pytest.fixture(scope="session")
+def bots_folder(tmp_path_factory: pytest.TempPathFactory, planner_cache: Path) -> Path:
+    """A folder with the test study and a database on which N_BOTS bots completed it."""
+    folder = tmp_path_factory.mktemp("bots")
+    runtime = build_runtime(settings_for(folder, planner_cache))
+    url, stop = serve(create_app(runtime=runtime))
+    try:
+        results = run_bots(url, N_BOTS, concurrency=1)
+    finally:
+        stop()
+        runtime.engine.dispose()
+    failed = [r.error for r in results if not r.completed]
+    assert not failed, failed
+    return folder
+
+
+@pytest.fixture
+def bot_runtime(bots_folder: Path, tmp_path: Path, planner_cache: Path) -> Iterator[StudyRuntime]:
+    """A runtime over a fresh copy of the bots' database (tests may change it)."""
+    for f in bots_folder.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    rt = build_runtime(settings_for(tmp_path, planner_cache))
+    yield rt
+    rt.engine.dispose()
+
+
+@pytest.fixture
+def admin_runtime(tmp_path: Path, planner_cache: Path) -> Iterator[StudyRuntime]:
+    """The test study on an empty database, with the admin password."""
+    rt = build_runtime(settings_for(tmp_path, planner_cache))
+    yield rt
+    rt.engine.dispose()
+
+
+def login(client: httpx.Client, password: str = PASSWORD) -> None:
+    """Log `client` in (its cookie jar keeps the session)."""
+    r = client.post("/api/admin/session", json={"password": password})
+    assert r.status_code == 200, r.text
+
+
+@pytest.fixture
+def serve_app() -> Iterator[Callable[[StudyRuntime], str]]:
+    """Serve the app of a runtime on a free port; returns its URL (stopped after the test)."""
+    stops: list[Callable[[], None]] = []
+
+    def start(runtime: StudyRuntime) -> str:
+        url, stop = serve(create_app(runtime=runtime))
+        stops.append(stop)
+        return url
+
+    yield start
+    for stop in stops:
+        stop()
+
+
+def client_for(url: str) -> httpx.Client:
+    """An HTTP client of the test server that does not follow redirects."""
+    return httpx.Client(base_url=url, timeout=60, follow_redirects=False)
+
+
+@pytest.fixture
+def admin_url(bot_runtime: StudyRuntime, serve_app: Callable[[StudyRuntime], str]) -> str:
+    """The URL of a server over the bots' database."""
+    return serve_app(bot_runtime)
+
+
+@pytest.fixture
+def admin_client(admin_url: str) -> Iterator[httpx.Client]:
+    """A logged-in client of the server over the bots' database."""
+    with client_for(admin_url) as c:
+        login(c)
+        yield c
