@@ -1,0 +1,107 @@
+"""Write the study's results offline: the dashboard's figures and statistics, from its code.
+
+python -m analysis.report --db DATABASE_URL [--study ID] --out DIR [--include-pilots]
+                          [--include-excluded]
+
+Reads the database only (never changes it) and writes to DIR:
+  results.png / .svg           every measure by condition, per robot and all robots (mean ± SE, n)
+  iou_vs_reward.png / .svg     estimate IoU against team reward, with Pearson r
+  drawings_<robot>.png / .svg  the share of participants marking each cell or point reachable
+  statistics.csv               one row per reported number (README: "statistics.csv")
+  statistics.md                the same as tables to read
+
+`--study` takes a study's row id or its config id (default: the study started most recently).
+Like the dashboard, the results count completed live participants who are not excluded.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sqlalchemy.orm import Session
+
+from analysis._cli import run_cli
+from app.results.compute import compute_heatmaps, compute_results
+from app.results.data import Inclusion, find_study, load_study
+from app.results.db import open_results_database
+from app.results.figures import figure_bytes, heatmap_figure, result_figures
+from app.results.study import robot_maps
+from app.results.tables import statistics_csv, statistics_markdown
+from app.robots.config import DEFAULT_CONFIG_DIR
+
+
+def write_report(
+    url: str,
+    out: Path,
+    *,
+    study: str | None = None,
+    inclusion: Inclusion | None = None,
+    config_dir: Path = DEFAULT_CONFIG_DIR,
+) -> list[Path]:
+    """Write every figure and table of one study to `out`; returns the files written.
+
+    Raises:
+        DatabaseError: the database is missing or not migrated.
+        StudyNotFoundError: no such study.
+    """
+    inclusion = inclusion or Inclusion()
+    engine = open_results_database(url)
+    try:
+        with Session(engine) as s, s.begin():
+            row = find_study(s, study)
+            data = load_study(s, row.id)
+    finally:
+        engine.dispose()
+    maps = robot_maps(data.design, config_dir)
+    results = compute_results(data, inclusion, {k: m.name for k, m in maps.items()})
+    figures = dict(result_figures(results))
+    heat = compute_heatmaps(data, inclusion, maps)
+    for rid, rmap in maps.items():
+        mine = [h for h in heat if h.robot_id == rid]
+        figures[f"drawings_{rid}"] = heatmap_figure(mine, rmap, data.design.conditions)
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    for stem, fig in figures.items():
+        for fmt in ("png", "svg"):
+            path = out / f"{stem}.{fmt}"
+            path.write_bytes(figure_bytes(fig, fmt))
+            written.append(path)
+    for name, text in (
+        ("statistics.csv", statistics_csv(results)),
+        ("statistics.md", statistics_markdown(results)),
+    ):
+        path = out / name
+        path.write_text(text, encoding="utf-8")
+        written.append(path)
+    return written
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m analysis.report", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("--db", required=True, help="database URL, e.g. sqlite:///calibrate.db")
+    parser.add_argument("--study", help="study row id or config id (default: the newest)")
+    parser.add_argument("--out", required=True, type=Path, help="folder to write to")
+    parser.add_argument(
+        "--include-pilots", action="store_true", help="count pilot and bot participants too"
+    )
+    parser.add_argument(
+        "--include-excluded", action="store_true", help="count excluded participants too"
+    )
+    parser.add_argument("--config-dir", type=Path, default=DEFAULT_CONFIG_DIR)
+    args = parser.parse_args()
+    inclusion = Inclusion(
+        include_pilots=args.include_pilots, include_excluded=args.include_excluded
+    )
+    written = write_report(
+        args.db, args.out, study=args.study, inclusion=inclusion, config_dir=args.config_dir
+    )
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_cli(main)

@@ -1,0 +1,104 @@
+"""`python -m analysis.report` as an experimenter runs it, on a synthetic study database: the
+figures and the statistics the dashboard shows, written from the same code."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from app.results.compute import compute_results
+from app.results.data import Inclusion
+from app.results.tables import STAT_COLUMNS, statistics_csv
+from tests.results.conftest import SyntheticStudy, make_synthetic
+
+OUT = Path(__file__).resolve().parents[2] / "test-output" / "report"
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "analysis.report", *args],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory: pytest.TempPathFactory) -> SyntheticStudy:
+    """A synthetic study with enough participants for visible effects."""
+    return make_synthetic(tmp_path_factory.mktemp("report") / "study.db", n_completed=60)
+
+
+@pytest.fixture(scope="module")
+def report(study: SyntheticStudy, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The folder the report wrote, run as an experimenter would (once per module)."""
+    out = tmp_path_factory.mktemp("out")
+    proc = _run("--db", study.url, "--study", study.data.design.key, "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    (out / "stdout.txt").write_text(proc.stdout)
+    return out
+
+
+def test_writes_the_figures_and_the_statistics(study: SyntheticStudy, report: Path) -> None:
+    tmp_path = report
+    stdout = (report / "stdout.txt").read_text()
+    stems = ["results", "iou_vs_reward", *(f"drawings_{r}" for r in study.data.design.robots)]
+    for stem in stems:
+        img = np.asarray(Image.open(tmp_path / f"{stem}.png").convert("RGB"))
+        assert img.shape[0] > 200 and img.shape[1] > 400
+        assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50  # a drawing, not a blank
+        assert (tmp_path / f"{stem}.svg").read_text().lstrip().startswith("<?xml")
+    assert stdout.count("wrote ") == 2 * len(stems) + 2
+    # Kept for a person to look at.
+    OUT.mkdir(parents=True, exist_ok=True)
+    for f in tmp_path.iterdir():
+        if f.name != "stdout.txt":
+            shutil.copy(f, OUT / f.name)
+
+
+def test_the_statistics_are_the_dashboards(study: SyntheticStudy, report: Path) -> None:
+    text = (report / "statistics.csv").read_text()
+    expected = statistics_csv(compute_results(study.data, Inclusion()))
+    assert text == expected
+    rows = list(csv.DictReader(text.splitlines()))
+    assert list(rows[0]) == list(STAT_COLUMNS)
+    n_people = len(study.made.completed) - len(study.made.excluded)
+    kw = [
+        r for r in rows if r["kind"] == "kruskal" and r["scope"] == "all" and r["measure"] == "iou"
+    ]
+    assert int(kw[0]["n"]) == n_people * len(study.data.design.robots)
+    assert float(kw[0]["p"]) < 0.05
+    kinds = {r["kind"] for r in rows}
+    assert kinds == {"summary", "kruskal", "mannwhitney", "pearson"}
+    assert all(r["n"] for r in rows)  # n next to every number
+    md = (report / "statistics.md").read_text()
+    assert "## All robots" in md and "(n=" in md and "Pearson r" in md
+
+
+def test_pilots_count_only_when_asked(study: SyntheticStudy, report: Path, tmp_path: Path) -> None:
+    proc = _run("--db", study.url, "--out", str(tmp_path), "--include-pilots")
+    assert proc.returncode == 0, proc.stderr
+
+    def n_all(folder: Path) -> int:
+        rows = list(csv.DictReader((folder / "statistics.csv").read_text().splitlines()))
+        return next(int(r["n"]) for r in rows if r["kind"] == "pearson" and r["scope"] == "all")
+
+    robots = len(study.data.design.robots)
+    assert n_all(tmp_path) - n_all(report) == len(study.made.pilots) * robots
+
+
+def test_bad_arguments_get_one_clear_line(study: SyntheticStudy, tmp_path: Path) -> None:
+    missing = _run("--db", f"sqlite:///{tmp_path / 'none.db'}", "--out", str(tmp_path))
+    assert missing.returncode == 2
+    assert "no SQLite database" in missing.stderr
+    assert not (tmp_path / "none.db").exists()  # the report never creates a database
+    unknown = _run("--db", study.url, "--study", "nope", "--out", str(tmp_path))
+    assert unknown.returncode == 2
+    assert "no study 'nope'" in unknown.stderr and study.data.design.key in unknown.stderr
