@@ -17,10 +17,12 @@ from app.admin.present import study_out
 from app.admin.views import StudyOut
 from app.api.deps import RuntimeDep
 from app.db.models import Study
+from app.errors import CalibrateError
 from app.results.data import Inclusion, StudyData, load_study
 from app.results.db import make_read_engine
-from app.results.study import RobotMap, robot_maps
+from app.results.study import RobotMap, StudyDesign, robot_maps
 from app.settings import Settings
+from app.study.runtime import StudyRuntime
 
 _STATE_LOCK = threading.Lock()
 NO_STORE = {"Cache-Control": "no-store"}
@@ -123,9 +125,25 @@ def get_inclusion(
 InclusionDep = Annotated[Inclusion, Depends(get_inclusion)]
 
 
+def read_study_data(session: Session, study_id: int, public_id: str | None = None) -> StudyData:
+    """The study's participants (or one), or 409 when its stored config cannot be read."""
+    try:
+        return load_study(session, study_id, public_id=public_id)
+    except CalibrateError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from exc
+
+
+def read_maps(design: StudyDesign, runtime: StudyRuntime) -> dict[str, RobotMap]:
+    """The study's robot maps, or 409 when a robot file it names is gone or invalid."""
+    try:
+        return robot_maps(design, runtime.settings.config_dir)
+    except CalibrateError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from exc
+
+
 def get_study_data(session: ReadSessionDep, study_id: StudyIdDep) -> StudyData:
     """Every participant of the study viewed, as one snapshot."""
-    return load_study(session, study_id)
+    return read_study_data(session, study_id)
 
 
 StudyDataDep = Annotated[StudyData, Depends(get_study_data)]
@@ -133,7 +151,7 @@ StudyDataDep = Annotated[StudyData, Depends(get_study_data)]
 
 def get_maps(data: StudyDataDep, runtime: RuntimeDep) -> dict[str, RobotMap]:
     """The maps (truth, query points, arm) of the study's robots."""
-    return robot_maps(data.design, runtime.settings.config_dir)
+    return read_maps(data.design, runtime)
 
 
 MapsDep = Annotated[dict[str, RobotMap], Depends(get_maps)]

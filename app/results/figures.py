@@ -19,6 +19,7 @@ from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from app.results.compute import Heatmap, Results, ScopeResult, mask_array
 from app.results.data import RobotRecord
@@ -103,8 +104,11 @@ def results_figure(results: Results, scopes: Sequence[str] | None = None) -> Fig
                 top = s.mean + (s.se or 0.0)
                 tops.append(top)
                 ax.text(x, top, f"n={s.n}", ha="center", va="bottom", fontsize=7, color="#333")
-        _limits(ax, m.limits, tops)
-        _brackets(ax, shown, m.key, conds, bar_w)
+        step = _limits(ax, m.limits, tops)
+        _brackets(ax, shown, m.key, conds, bar_w, step)
+        if m.limits is not None:  # no tick above the scale's end (a Likert 8)
+            ticks = MaxNLocator(nbins=7, steps=[1, 2, 5, 10]).tick_values(0.0, m.limits[1])
+            ax.set_yticks([t for t in ticks if 0.0 <= t <= m.limits[1]])
         ax.set_xticks(
             range(len(shown)),
             [_group_label(s, m.key) for s in shown],
@@ -149,23 +153,27 @@ def _wrap(text: str, width: int = 48) -> str:
     return "\n".join(lines[:3])
 
 
-def _limits(ax: Axes, limits: tuple[float, float] | None, tops: list[float]) -> None:
-    # Head room above the largest bar for the n labels and up to three significance brackets.
+def _limits(ax: Axes, limits: tuple[float, float] | None, tops: list[float]) -> float:
+    """Set the y range to the measure's scale; returns the brackets' spacing on that scale."""
     lo = min([0.0, *(t for t in tops if t < 0)])
-    hi = max([*tops, 0.5 if limits is None else limits[1] * 0.6])
-    if limits is not None:
-        hi = max(hi, limits[1] * 0.75)
-    ax.set_ylim(lo, hi * 1.45)
+    scale = max([*tops, 0.5, *([limits[1]] if limits else [])])
+    ax.set_ylim(lo, scale * 1.2)
+    return 0.075 * (scale - lo)
 
 
 def _brackets(
-    ax: Axes, shown: Sequence[ScopeResult], key: str, conds: Sequence[str], w: float
+    ax: Axes,
+    shown: Sequence[ScopeResult],
+    key: str,
+    conds: Sequence[str],
+    w: float,
+    step: float,
 ) -> None:
-    lo, hi = ax.get_ylim()
-    step = 0.085 * (hi - lo)
+    highest = -np.inf
     for g, scope in enumerate(shown):
         mr = scope.measure(key)
         level = 0
+        # Above the tallest bar of the group and its n label.
         base = (
             max(
                 (s.mean + (s.se or 0.0) for s in mr.by_condition.values() if s.mean is not None),
@@ -181,7 +189,10 @@ def _brackets(
             y = base + level * step
             ax.plot([xa, xa, xb, xb], [y - step * 0.3, y, y, y - step * 0.3], color="#333", lw=0.8)
             ax.text((xa + xb) / 2, y, _stars(pair.p_holm), ha="center", va="bottom", fontsize=8)
+            highest = max(highest, y)
             level += 1
+    lo, top = ax.get_ylim()
+    ax.set_ylim(lo, max(top, highest + 1.5 * step))
 
 
 def correlation_figure(results: Results) -> Figure:

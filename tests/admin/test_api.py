@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import httpx
 
+from app.db.models import Study
+from app.db.session import transaction
+from app.study.runtime import StudyRuntime
 from tests.admin.conftest import N_BOTS
 
 
@@ -160,3 +163,26 @@ def test_pages_are_served_to_a_logged_in_experimenter(admin_client: httpx.Client
         assert r.headers["content-type"].startswith("text/html")
         assert "/static/admin/js/" in r.text
     assert admin_client.get("/static/admin/js/common.js").status_code == 200
+
+
+def test_another_study_in_the_database_is_readable_or_refused_with_a_reason(
+    bot_runtime: StudyRuntime, admin_client: httpx.Client
+) -> None:
+    with transaction(bot_runtime.sessions) as s:
+        gone = Study(
+            key="old-study",
+            title="An older study",
+            config_sha256="0" * 64,
+            config={"id": "old-study", "robots": [{"id": "robot_z"}]},
+        )
+        s.add(gone)
+        s.flush()
+        old_id = gone.id
+    c = admin_client.get("/api/admin/control").json()
+    assert [s["key"] for s in c["studies"]] == ["test-study", "old-study"]
+    assert [s["served"] for s in c["studies"]] == [True, False]
+    assert admin_client.get("/api/admin/participants", params={"study": old_id}).json() == []
+    r = admin_client.get("/api/admin/results", params={"study": old_id})
+    assert r.status_code == 409
+    assert "robot_z" in r.json()["detail"]
+    assert admin_client.get("/api/admin/overview", params={"study": "x"}).status_code == 422

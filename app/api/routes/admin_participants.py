@@ -13,15 +13,16 @@ from app.admin.deps import (
     ReadSessionDep,
     StudyDataDep,
     StudyIdDep,
+    read_maps,
+    read_study_data,
     require_admin,
 )
 from app.admin.present import participant_detail, participant_row
 from app.admin.views import ExclusionIn, ParticipantDetailOut, ParticipantRowOut
 from app.api.deps import RuntimeDep, SessionDep
 from app.db.models import Participant
-from app.results.data import ParticipantRecord, load_events, load_study
+from app.results.data import ParticipantRecord, load_events
 from app.results.figures import estimate_figure, figure_bytes
-from app.results.study import robot_maps
 
 router = APIRouter(
     prefix="/api/admin/participants", tags=["admin"], dependencies=[Depends(require_admin)]
@@ -53,9 +54,9 @@ def read_participant(
     public_id: PublicId,
 ) -> ParticipantDetailOut:
     """Everything one participant did, with their timeline and the event log."""
-    data = load_study(session, study_id, public_id=public_id)
+    data = read_study_data(session, study_id, public_id)
     p = _find(data.participant(public_id), public_id)
-    maps = robot_maps(data.design, runtime.settings.config_dir)
+    maps = read_maps(data.design, runtime)
     events = load_events(session, study_id, participant_id=p.id)
     likert = {i.key: i.text for i in data.design.likert}
     return participant_detail(p, events, maps, likert, study_id)
@@ -86,7 +87,7 @@ def create_exclusion(
         exclude(session, p, body.reason)
     except ExclusionError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from exc
-    record = load_study(session, study_id, public_id=public_id).participant(public_id)
+    record = read_study_data(session, study_id, public_id).participant(public_id)
     return participant_row(_find(record, public_id))
 
 
@@ -100,7 +101,7 @@ def delete_exclusion(
         reinclude(session, p)
     except ExclusionError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from exc
-    record = load_study(session, study_id, public_id=public_id).participant(public_id)
+    record = read_study_data(session, study_id, public_id).participant(public_id)
     return participant_row(_find(record, public_id))
 
 
@@ -114,9 +115,9 @@ def read_estimate_map(
     position: Position,
 ) -> Response:
     """A participant's estimate of the robot at `position`, over its true workspace."""
-    data = load_study(session, study_id, public_id=public_id)
+    data = read_study_data(session, study_id, public_id)
     p = _find(data.participant(public_id), public_id)
-    maps = robot_maps(data.design, runtime.settings.config_dir)
+    maps = read_maps(data.design, runtime)
     robot = next((r for r in p.robots if r.position == position), None)
     if robot is None or robot.robot_id not in maps:
         raise HTTPException(status_code=404, detail=f"no robot at position {position}")
