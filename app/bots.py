@@ -187,6 +187,7 @@ class Bot:
             "estimation": self.on_estimation,
             "collaboration": self.on_collaboration,
             "ratings": self.on_ratings,
+            "trial": self.on_trial,
             "debrief": self.on_debrief,
         }
         while page["kind"] != "complete":
@@ -267,25 +268,54 @@ class Bot:
             self.refused("POST", f"{base}/1/plays", {"submission_id": _sid()}, 409)
         fraction = float(content["min_watch_fraction"])
         for d in demos:
-            i = d["index"]
-            plays = 2 if i == 0 else 1
-            for _ in range(plays):
-                started = self.ok("POST", f"{base}/{i}/plays", {"submission_id": _sid()})
-                end = f"{base}/{i}/plays/{started['number']}/end"
-                need = d["duration_s"] * fraction
-                if need > 1.5:  # ending at once must be refused when watching takes a while
-                    self.refused("POST", end, {"submission_id": _sid()}, 409)
-                time.sleep(need * self.watch_fraction)
-                for _ in range(20):
-                    r = self._call("POST", end, {"submission_id": _sid()})
-                    if r.status_code == 200:
-                        break
-                    if r.status_code != 409 or "not finished" not in r.text:
-                        raise UnexpectedResponseError(f"ending a play: {r.status_code} {r.text}")
-                    time.sleep(0.3)
-                else:
-                    raise UnexpectedResponseError("a play never counted as watched")
+            for _ in range(2 if d["index"] == 0 else 1):
+                self.watch(d, fraction)
         return self.advance(page, {})
+
+    def watch(self, demo: dict[str, Any], fraction: float) -> None:
+        """Play a demonstration and end the play once it has run long enough."""
+        base = "/api/participant/demonstrations"
+        i = demo["index"]
+        started = self.ok("POST", f"{base}/{i}/plays", {"submission_id": _sid()})
+        end = f"{base}/{i}/plays/{started['number']}/end"
+        need = demo["duration_s"] * fraction
+        if need > 1.5:  # ending at once must be refused when watching takes a while
+            self.refused("POST", end, {"submission_id": _sid()}, 409)
+        time.sleep(need * self.watch_fraction)
+        for _ in range(20):
+            r = self._call("POST", end, {"submission_id": _sid()})
+            if r.status_code == 200:
+                return
+            if r.status_code != 409 or "not finished" not in r.text:
+                raise UnexpectedResponseError(f"ending a play: {r.status_code} {r.text}")
+            time.sleep(0.3)
+        raise UnexpectedResponseError("a play never counted as watched")
+
+    @staticmethod
+    def band_drawing(content: dict[str, Any], band: int = 0) -> dict[str, Any]:
+        """A drawing answer: two rows of the grid painted (which two moves with `band`)."""
+        rows, cols = content["grid"]["shape"]
+        x0, x1, y0, y1 = content["grid"]["extent"]
+        r0 = (rows // 2 - 1 + band) % (rows - 1)
+        mask = ["1" * cols if r in (r0, r0 + 1) else "0" * cols for r in range(rows)]
+        y = y0 + (r0 + 1) * (y1 - y0) / rows
+        stroke = {"tool": "paint", "radius": content["brush_radius"], "points": [[x0, y], [x1, y]]}
+        return {"mask": mask, "strokes": [stroke]}
+
+    def on_trial(self, page: dict[str, Any]) -> dict[str, Any]:
+        """A pre-study trial: draw too early (refused), watch the motion, then draw."""
+        c = page["content"]
+        d = c["demonstration"]
+        drawing = self.band_drawing(c, c["trial"])
+        if not d["watched"]:
+            self.bad(page, drawing, 409)  # not watched yet
+        other = {"submission_id": _sid()}
+        base = "/api/participant/demonstrations"
+        self.refused("POST", f"{base}/{d['index'] + 1}/plays", other, 404)  # not this trial's
+        self.watch(d, float(c["min_watch_fraction"]))
+        rows = len(drawing["mask"])
+        self.bad(page, {**drawing, "mask": drawing["mask"][: rows - 1]})  # a row short
+        return self.advance(page, drawing)
 
     def on_estimation(self, page: dict[str, Any]) -> dict[str, Any]:
         """Select half of the query points, or paint a band of the grid."""
@@ -298,12 +328,10 @@ class Bot:
         rows, cols = c["grid"]["shape"]
         self.bad(page, {"mask": ["1" * cols] * (rows + 1), "strokes": []})
         self.bad(page, {"mask": ["1" * cols] * rows})  # strokes missing
-        x0, x1, y0, y1 = c["grid"]["extent"]
-        y = (y0 + y1) / 2
-        mask = ["1" * cols if r in (rows // 2 - 1, rows // 2) else "0" * cols for r in range(rows)]
-        stroke = {"tool": "paint", "radius": c["brush_radius"], "points": [[x0, y], [x1, y]]}
-        self.bad(page, {"mask": mask, "strokes": [{**stroke, "points": [[1e6, 1e6]]}]})
-        return self.advance(page, {"mask": mask, "strokes": [stroke]})
+        drawing = self.band_drawing(c)
+        stroke = drawing["strokes"][0]
+        self.bad(page, {**drawing, "strokes": [{**stroke, "points": [[1e6, 1e6]]}]})
+        return self.advance(page, drawing)
 
     def on_collaboration(self, page: dict[str, Any]) -> dict[str, Any]:
         """Take objects one by one until the robot and the bot have cleared the table."""

@@ -128,7 +128,8 @@ class Assignment(Base):
     """Which robot a participant meets at which position, under which condition.
 
     `sequence_seed` names the pre-planned sequence shown: the pool index for `random`, 0 for the
-    deterministic conditions.
+    deterministic conditions; for a pre-study's `designed`, the seed of the participant's
+    random order of the designed trajectories.
     """
 
     __tablename__ = "assignments"
@@ -154,7 +155,12 @@ class Assignment(Base):
 
 
 class DemonstrationShown(Base):
-    """One demonstration of an assignment's sequence, as shown (recording and its length)."""
+    """One demonstration of an assignment's sequence, as shown (recording and its length).
+
+    `hand_path` is the hand's path on the study plane ([[x, y], ...], metres), so an analysis
+    of what participants saw needs nothing but the database; `design_id` names a pre-study's
+    designed trajectory (None in the main study). Rows from before these columns have None.
+    """
 
     __tablename__ = "demonstrations_shown"
     __table_args__ = (UniqueConstraint("assignment_id", "index", name="uq_demonstration_index"),)
@@ -166,6 +172,8 @@ class DemonstrationShown(Base):
     duration_s: Mapped[float] = mapped_column(Float)
     target_x: Mapped[float] = mapped_column(Float)
     target_y: Mapped[float] = mapped_column(Float)
+    design_id: Mapped[str | None] = mapped_column(String(32))
+    hand_path: Mapped[list[Any] | None] = mapped_column(JSON)
     watched_at: Mapped[dt.datetime | None]
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
 
@@ -207,6 +215,30 @@ class Estimate(Base):
     selected_points: Mapped[list[Any] | None] = mapped_column(JSON)
     mask: Mapped[list[Any] | None] = mapped_column(JSON)
     strokes: Mapped[list[Any] | None] = mapped_column(JSON)
+    iou: Mapped[float] = mapped_column(Float)
+    n_selected: Mapped[int]
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class TrialDrawing(Base):
+    """A pre-study drawing: after trial `trial` of an assignment, the participant painted `mask`.
+
+    `seen` lists the demonstrations (`DemonstrationShown.index` of the same assignment) the
+    participant had watched when drawing, in the order watched, the trial's own last;
+    `seen_designs` the same as designed-trajectory ids. Mask, strokes and IoU as in `Estimate`.
+    """
+
+    __tablename__ = "trial_drawings"
+    __table_args__ = (UniqueConstraint("assignment_id", "trial", name="uq_trial_drawing"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id"))
+    trial: Mapped[int]
+    demonstration_id: Mapped[int] = mapped_column(ForeignKey("demonstrations_shown.id"))
+    seen: Mapped[list[Any]]
+    seen_designs: Mapped[list[Any]]
+    mask: Mapped[list[Any]]
+    strokes: Mapped[list[Any]]
     iou: Mapped[float] = mapped_column(Float)
     n_selected: Mapped[int]
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)

@@ -152,6 +152,7 @@ ANSWER_MODELS: dict[str, type[_Strict]] = {
     "estimation": EstimationAnswer,
     "collaboration": EmptyAnswer,
     "ratings": RatingsAnswer,
+    "trial": EstimationAnswer,
     "debrief": DebriefAnswer,
 }
 

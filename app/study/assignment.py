@@ -127,9 +127,14 @@ def assign(
     conditions: list[Condition] = list(config.design.conditions)
     out: list[Assignment] = []
     for position, robot_id in enumerate(order):
-        per_cond = {c: cells.get((robot_id, c), 0) for c in conditions}
-        condition = least_filled(conditions, per_cond, rng)
-        seed = 0
+        if config.kind == "prestudy":
+            # every participant watches designed trajectories; the seed draws their order
+            condition: Condition = "designed"
+            seed = rng.randrange(2**31)
+        else:
+            per_cond = {c: cells.get((robot_id, c), 0) for c in conditions}
+            condition = least_filled(conditions, per_cond, rng)
+            seed = 0
         if condition == "random":
             pool = range(config.design.random_pool_size)
             seed = least_filled(pool, seed_counts(session, holds, robot_id), rng)

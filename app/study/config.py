@@ -4,6 +4,11 @@ A study file lists the robots (in order, with each one's estimation mode and col
 layout), the demonstration conditions and how they are assigned, the page sequence, every text
 a participant reads, and the recruitment platform with its completion code or redirect. An
 invalid file raises `ConfigError` with one line per problem, each naming the field.
+
+A study of kind `prestudy` (SPEC §8's pre-study, `study_config/prestudy.toml`) gives each robot
+hand-designed trajectories instead of conditions; its per-robot page `trials` expands into one
+trial page per trajectory shown (`design.demonstrations` of them, in a random order per
+participant): watch that trajectory, then draw where the robot can reach.
 """
 
 from __future__ import annotations
@@ -17,13 +22,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from app.errors import ConfigError
 from app.planning.demonstration import CONDITIONS, Condition
+from app.planning.designed import DesignedTrajectory
 from app.robots.config import format_validation_error, read_toml
 
 EstimationMode = Literal["query_points", "drawing"]
 RobotOrder = Literal["random", "fixed", "balanced"]
 Platform = Literal["prolific", "mturk", "none"]
 BeforePage = Literal["consent", "demographics", "instructions"]
-RobotPage = Literal["calibration", "estimation", "collaboration", "ratings"]
+RobotPage = Literal["calibration", "estimation", "collaboration", "ratings", "trials"]
+StudyKind = Literal["main", "prestudy"]
 AfterPage = Literal["debrief"]
 Text = Annotated[str, Field(min_length=1, max_length=20_000)]
 ShortText = Annotated[str, Field(min_length=1, max_length=500)]
@@ -69,18 +76,36 @@ class CollaborationConfig(_Strict):
 
 
 class StudyRobotConfig(_Strict):
-    """One robot of the study."""
+    """One robot of the study.
+
+    `collaboration` is needed when the study has a collaboration page; `designed` lists a
+    pre-study's hand-designed trajectories (`app.planning.designed`).
+    """
 
     id: str = Field(pattern=r"^[a-z][a-z0-9_]*$")
     estimation: EstimationMode = "query_points"
-    collaboration: CollaborationConfig
+    collaboration: CollaborationConfig | None = None
+    designed: list[DesignedTrajectory] = Field(default_factory=list, max_length=30)
+
+    @model_validator(mode="after")
+    def _distinct_designed(self) -> StudyRobotConfig:
+        ids = [t.id for t in self.designed]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"designed trajectory ids must be distinct, got {ids}")
+        return self
 
 
 class DesignConfig(_Strict):
     """Between/within design: conditions, their assignment, the robots' order."""
 
     conditions: list[Condition] = Field(default=list(CONDITIONS), min_length=1)
-    demonstrations: int = Field(default=4, ge=1, le=10, description="T per robot.")
+    demonstrations: int = Field(
+        default=4,
+        ge=1,
+        le=10,
+        description="T per robot; in a pre-study, the designed trajectories each participant "
+        "watches per robot (a random selection and order of the robot's list).",
+    )
     random_pool_size: int = Field(
         default=100, ge=1, le=10_000, description="Pre-planned sequences of the random condition."
     )
@@ -237,12 +262,16 @@ class TextsConfig(_Strict):
     refused_browser_phone: Text
     already_taken: Text
     preview: Text
+    trial: Text | None = Field(
+        default=None, description="The pre-study's trial page: watch one motion, then draw."
+    )
 
 
 class StudyConfig(_Strict):
     """A whole study."""
 
     id: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,63}$")
+    kind: StudyKind = "main"
     title: ShortText
     estimated_minutes: int = Field(default=20, ge=1, le=600)
     robots: list[StudyRobotConfig] = Field(min_length=1)
@@ -277,7 +306,40 @@ class StudyConfig(_Strict):
                 )
             if ac.after_item > len(self.likert.statements):
                 raise ValueError("attention_check.after_item is past the last statement")
+        if "collaboration" in self.pages.per_robot:
+            lacking = [r.id for r in self.robots if r.collaboration is None]
+            if lacking:
+                raise ValueError(f"the collaboration page needs robots.collaboration for {lacking}")
+        if self.kind == "main":
+            if "trials" in self.pages.per_robot:
+                raise ValueError("pages.per_robot 'trials' belongs to a study of kind 'prestudy'")
+            if any(r.designed for r in self.robots):
+                raise ValueError("designed trajectories belong to a study of kind 'prestudy'")
+        else:
+            self._check_prestudy()
         return self
+
+    def _check_prestudy(self) -> None:
+        pr = self.pages.per_robot
+        if "trials" not in pr:
+            raise ValueError("a prestudy needs 'trials' in pages.per_robot")
+        for page in ("calibration", "estimation"):
+            if page in pr:
+                raise ValueError(
+                    f"a prestudy's trials show and draw; pages.per_robot '{page}' "
+                    "belongs to the main study"
+                )
+        if self.texts.trial is None:
+            raise ValueError("a prestudy needs texts.trial")
+        T = self.design.demonstrations
+        for r in self.robots:
+            if r.estimation != "drawing":
+                raise ValueError(f"robot {r.id}: a prestudy's estimation is 'drawing'")
+            if len(r.designed) < T:
+                raise ValueError(
+                    f"robot {r.id}: design.demonstrations = {T} trials need at least {T} "
+                    f"designed trajectories, got {len(r.designed)}"
+                )
 
     @property
     def sha256(self) -> str:

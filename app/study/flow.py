@@ -19,6 +19,7 @@ from typing import Any, Literal, TypeVar
 from urllib.parse import quote
 
 import numpy as np
+import numpy.typing as npt
 from pydantic import BaseModel, ValidationError
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
@@ -38,12 +39,14 @@ from app.db.models import (
     Participant,
     Rating,
     Submission,
+    TrialDrawing,
     utcnow,
 )
 from app.game.params import GameParams
 from app.game.policies import UniformRobot
 from app.game.runner import step as game_step
 from app.game.state import TableState
+from app.planning.designed import designed_order
 from app.robots.config import format_validation_error
 from app.study.answers import (
     ANSWER_MODELS,
@@ -94,6 +97,7 @@ from app.study.views import (
     StudyInfo,
     SubmitOut,
     TextContent,
+    TrialContent,
 )
 
 A = TypeVar("A", bound=BaseModel)
@@ -546,6 +550,23 @@ def _on_estimation(
             )
         )
         return None
+    mask = _drawn_mask(pr, a)
+    assert a.mask is not None and a.strokes is not None
+    session.add(
+        Estimate(
+            assignment_id=asg.id,
+            mode="drawing",
+            mask=list(a.mask),
+            strokes=[s.model_dump(mode="json") for s in a.strokes],
+            iou=iou(mask, pr.truth),
+            n_selected=int(mask.sum()),
+        )
+    )
+    return None
+
+
+def _drawn_mask(pr: PreparedRobot, a: EstimationAnswer) -> npt.NDArray[np.bool_]:
+    """The painted cells of a drawing answer, checked against the robot's grid."""
     if a.mask is None or a.strokes is None:
         raise InvalidAnswerError(
             "field 'data.mask': this page asks for the painted mask and strokes"
@@ -564,14 +585,31 @@ def _on_estimation(
                 raise InvalidAnswerError(
                     f"field 'data.strokes.{k}.points': ({x}, {y}) is far outside the workspace"
                 )
-    mask = np.array([[ch == "1" for ch in r] for r in a.mask], dtype=bool)
+    return np.array([[ch == "1" for ch in r] for r in a.mask], dtype=bool)
+
+
+def _on_trial(
+    session: Session, ctx: StudyContext, p: Participant, page: PageRef, a: EstimationAnswer
+) -> str | None:
+    asg = _assignment(p, page)
+    shown = ensure_demonstrations(session, ctx, asg)
+    assert page.trial is not None
+    demo = shown[page.trial - 1]
+    if demo.watched_at is None:
+        raise NotReadyError("please watch the motion to the end before you draw")
+    mask = _drawn_mask(ctx.prepared.robots[asg.robot_id], a)
+    assert a.mask is not None and a.strokes is not None
+    seen = shown[: page.trial]
     session.add(
-        Estimate(
+        TrialDrawing(
             assignment_id=asg.id,
-            mode="drawing",
+            trial=page.trial,
+            demonstration_id=demo.id,
+            seen=[d.index for d in seen],
+            seen_designs=[d.design_id for d in seen],
             mask=list(a.mask),
             strokes=[s.model_dump(mode="json") for s in a.strokes],
-            iou=iou(mask, pr.truth),
+            iou=iou(mask, ctx.prepared.robots[asg.robot_id].truth),
             n_selected=int(mask.sum()),
         )
     )
@@ -663,6 +701,7 @@ _HANDLERS: dict[str, Handler] = {
     "estimation": _on_estimation,
     "collaboration": _on_collaboration,
     "ratings": _on_ratings,
+    "trial": _on_trial,
     "debrief": _on_debrief,
 }
 
@@ -728,6 +767,14 @@ def _missing_for_robot(
     elif page.kind == "estimation":
         if session.scalar(select(Estimate.id).where(Estimate.assignment_id == asg.id)) is None:
             return ["estimate"]
+    elif page.kind == "trial":
+        drawing = session.scalar(
+            select(TrialDrawing.id).where(
+                TrialDrawing.assignment_id == asg.id, TrialDrawing.trial == page.trial
+            )
+        )
+        if drawing is None:
+            return ["drawing"]
     elif page.kind == "collaboration":
         game = session.scalar(select(Game).where(Game.assignment_id == asg.id))
         if game is None or game.finished_at is None:
@@ -775,14 +822,20 @@ def ensure_demonstrations(
     if shown:
         return shown
     seq = ctx.prepared.robots[asg.robot_id].sequence(asg.condition, asg.sequence_seed)
-    for d in seq:
+    if asg.condition == "designed":
+        # the participant's own order (and selection) of the designed trajectories
+        order = designed_order(len(seq), ctx.config.design.demonstrations, asg.sequence_seed)
+        seq = tuple(seq[i] for i in order)
+    for k, d in enumerate(seq):
         row = DemonstrationShown(
             assignment_id=asg.id,
-            index=d.index,
+            index=k,
             recording=d.recording,
             duration_s=d.duration_s,
             target_x=d.target[0],
             target_y=d.target[1],
+            design_id=d.design_id,
+            hand_path=[list(xy) for xy in d.hand_path] or None,
         )
         session.add(row)
         shown.append(row)
@@ -792,7 +845,7 @@ def ensure_demonstrations(
 
 def _calibration_assignment(p: Participant) -> Assignment:
     page = current_page(p)
-    if page.kind != "calibration":
+    if page.kind not in ("calibration", "trial"):
         raise WrongPageError(
             "demonstrations play only on the calibration page; you are on " + page.key,
             current_page=page.key,
@@ -802,6 +855,12 @@ def _calibration_assignment(p: Participant) -> Assignment:
 
 def _demo(session: Session, ctx: StudyContext, p: Participant, index: int) -> DemonstrationShown:
     shown = ensure_demonstrations(session, ctx, _calibration_assignment(p))
+    trial = current_page(p).trial
+    if trial is not None:
+        # a trial page plays its own demonstration only
+        if index != trial - 1:
+            raise NotFoundError(f"no demonstration {index} on this trial; it shows {trial - 1}")
+        return shown[index]
     if not 0 <= index < len(shown):
         raise NotFoundError(f"no demonstration {index}; this robot has 0..{len(shown) - 1}")
     return shown[index]
@@ -814,7 +873,8 @@ def start_play(
 
     def action() -> PlayOut:
         demo = _demo(session, ctx, p, index)
-        if index > 0 and _demo(session, ctx, p, index - 1).watched_at is None:
+        trial = current_page(p).trial is not None
+        if not trial and index > 0 and _demo(session, ctx, p, index - 1).watched_at is None:
             raise NotReadyError(f"please watch motion {index} to the end first")
         number = 1 + int(
             session.scalar(
@@ -964,6 +1024,7 @@ def make_move(
         state = TableState(objects=frozenset(o.cell for o in pr.objects if o.id not in taken))
         step_no = game.n_steps + 1
         rng = np.random.default_rng([game.seed, step_no])
+        assert pr.layout is not None  # a collaboration page implies a layout (config check)
         res = game_step(pr.layout, state, by_id[object_id].cell, UniformRobot(), rng, ctx.game)
         by_cell = {o.cell: o.id for o in pr.objects}
         robot_obj = by_cell[res.robot] if res.robot is not None else None
@@ -1124,6 +1185,33 @@ def _content(session: Session, ctx: StudyContext, p: Participant, page: PageRef)
                 )
                 for d in shown
             ],
+        )
+    if kind == "trial":
+        assert page.trial is not None and t.trial is not None
+        shown = ensure_demonstrations(session, ctx, asg)
+        d = shown[page.trial - 1]
+        n_plays = session.scalar(
+            select(func.count())
+            .select_from(DemonstrationPlay)
+            .where(DemonstrationPlay.demonstration_id == d.id)
+        )
+        return TrialContent(
+            paragraphs=paragraphs(t.trial),
+            draw_paragraphs=paragraphs(t.estimation_drawing),
+            trial=page.trial,
+            trials=len(shown),
+            viewer_url=ctx.viewer_url,
+            demonstration=DemonstrationOut(
+                index=d.index,
+                recording_url=f"{ctx.recordings_url}/{d.recording}",
+                duration_s=d.duration_s,
+                plays=int(n_plays or 0),
+                watched=d.watched_at is not None,
+            ),
+            min_watch_fraction=cfg.calibration.min_watch_fraction,
+            grid=_grid(pr),
+            arm=list(pr.arm),
+            brush_radius=1.5 * pr.robot.grid.cell_size,
         )
     if kind == "estimation":
         drawing = asg.estimation_mode == "drawing"

@@ -3,7 +3,9 @@
 Keys are `browser_check`, the configured pages before the robots (`consent`, ...), then
 `robot<k>.<kind>` for the robot at position k (from 1) and each per-robot page, the pages
 after the robots (`debrief`), and finally `complete`. Robots are named by position, not id,
-so the plan is fixed at entry although the robot order is drawn at consent.
+so the plan is fixed at entry although the robot order is drawn at consent. A pre-study's
+per-robot `trials` becomes `robot<k>.trial<j>` for j = 1..design.demonstrations: trial j shows
+the participant's j-th designed trajectory and asks for a drawing.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ PageKind = Literal[
     "estimation",
     "collaboration",
     "ratings",
+    "trial",
     "debrief",
     "complete",
 ]
@@ -36,18 +39,24 @@ class PageRef:
         key: unique within the plan, e.g. `robot2.estimation`.
         kind: what the page is.
         robot_position: the robot's position (from 1) for per-robot pages, else None.
+        trial: a trial page's number (from 1), else None.
     """
 
     key: str
     kind: PageKind
     robot_position: int | None = None
+    trial: int | None = None
 
 
 def page_plan(config: StudyConfig) -> list[str]:
     """Every page key a participant of this study will pass, in order."""
     keys: list[str] = ["browser_check", *config.pages.before]
     for k in range(1, len(config.robots) + 1):
-        keys += [f"robot{k}.{kind}" for kind in config.pages.per_robot]
+        for kind in config.pages.per_robot:
+            if kind == "trials":
+                keys += [f"robot{k}.trial{j}" for j in range(1, config.design.demonstrations + 1)]
+            else:
+                keys.append(f"robot{k}.{kind}")
     keys += [*config.pages.after, "complete"]
     return keys
 
@@ -64,6 +73,10 @@ def parse_page_key(key: str) -> PageRef:
         if not head[len("robot") :].isdigit():
             raise ValueError(f"not a page key: {key!r}")
         position = int(head[len("robot") :])
-    if kind not in _KINDS:
+        if kind.startswith("trial") and kind[len("trial") :].isdigit():
+            return PageRef(
+                key=key, kind="trial", robot_position=position, trial=int(kind[len("trial") :])
+            )
+    if kind not in _KINDS or kind == "trial":
         raise ValueError(f"not a page key: {key!r}")
     return PageRef(key=key, kind=cast(PageKind, kind), robot_position=position)

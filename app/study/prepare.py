@@ -24,6 +24,8 @@ from tqdm import tqdm
 from app.errors import ConfigError
 from app.game.state import Layout
 from app.planning.demonstration import Condition, Demonstration
+from app.planning.designed import DesignedTrajectory, plan_designed
+from app.planning.params import load_planner_params
 from app.planning.sequence import DemonstrationSequence
 from app.robots.model import Robot, load_robot
 from app.study.config import StudyConfig, StudyRobotConfig
@@ -34,6 +36,8 @@ FloatArray = npt.NDArray[np.float64]
 
 PlanFn = Callable[[Robot, Condition, int, int], DemonstrationSequence]
 """(robot, condition, T, seed) -> the planned sequence."""
+DesignFn = Callable[[Robot, DesignedTrajectory, int, str], Demonstration]
+"""(robot, designed trajectory, its index, its config field) -> the planned demonstration."""
 RecordFn = Callable[[Robot, Demonstration], tuple[bytes, float]]
 """(robot, demonstration) -> (the .viser recording, its playback length in s)."""
 
@@ -47,12 +51,16 @@ class PreparedDemonstration:
         recording: file name of the recording under the recordings folder (content hash).
         duration_s: playback length of the recording (s), holds included.
         target: the demonstration's target on the plane (m).
+        hand_path: the hand's path on the plane (m), rounded to 10 µm for storage.
+        design_id: a pre-study's designed trajectory, else None.
     """
 
     index: int
     recording: str
     duration_s: float
     target: tuple[float, float]
+    hand_path: tuple[tuple[float, float], ...] = ()
+    design_id: str | None = None
 
 
 @dataclass(frozen=True)
@@ -82,7 +90,7 @@ class PreparedRobot:
     truth: BoolArray
     query_points: tuple[QueryPoint, ...]
     objects: tuple[GameObject, ...]
-    layout: Layout
+    layout: Layout | None
     arm: tuple[tuple[float, float], ...]
     sequences: Mapping[tuple[str, int], tuple[PreparedDemonstration, ...]]
 
@@ -92,7 +100,8 @@ class PreparedRobot:
         return self.robot.config.name
 
     def sequence(self, condition: str, seed: int) -> tuple[PreparedDemonstration, ...]:
-        """The demonstrations of an assignment."""
+        """The demonstrations of an assignment (for `designed`: every designed trajectory, in
+        config order; the participant's order is drawn from `seed` when they are shown)."""
         return self.sequences[(condition, seed if condition == "random" else 0)]
 
 
@@ -127,7 +136,12 @@ def arm_outline(robot: Robot) -> tuple[tuple[float, float], ...]:
 def collaboration_objects(
     robot: Robot, truth: BoolArray, cfg: StudyRobotConfig, field: str
 ) -> tuple[GameObject, ...]:
-    """The configured objects on their cells, checked: on the grid, distinct, half reachable."""
+    """The configured objects on their cells, checked: on the grid, distinct, half reachable.
+
+    Empty for a robot without a collaboration layout (a pre-study's).
+    """
+    if cfg.collaboration is None:
+        return ()
     xy = np.array([(o.x, o.y) for o in cfg.collaboration.objects], dtype=np.float64)
     cells, inside = robot.grid.cell_index(xy)
     out: list[GameObject] = []
@@ -179,6 +193,44 @@ def _progress(total: int, desc: str, show: bool) -> Iterator[tqdm[None]]:
         bar.close()
 
 
+def _default_design(
+    robot: Robot, spec: DesignedTrajectory, index: int, field: str
+) -> Demonstration:
+    return plan_designed(robot, load_planner_params(robot.id), spec, index=index, field=field)
+
+
+def _prepared(
+    robot: Robot,
+    demo: Demonstration,
+    k: int,
+    *,
+    recordings_dir: Path,
+    record: RecordFn,
+    renderer_version: str,
+    design_id: str | None = None,
+) -> PreparedDemonstration:
+    """Record `demo` (unless already on disk) and describe it as shown."""
+    name = _recording_name(robot, demo, renderer_version)
+    path = recordings_dir / name
+    meta = path.with_suffix(".json")
+    if path.is_file() and meta.is_file():
+        duration = float(json.loads(meta.read_text())["duration_s"])
+    else:
+        data, duration = record(robot, demo)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_bytes(data)
+        tmp.replace(path)
+        meta.write_text(json.dumps({"duration_s": duration}))
+    return PreparedDemonstration(
+        index=k,
+        recording=name,
+        duration_s=duration,
+        target=(float(demo.target[0]), float(demo.target[1])),
+        hand_path=tuple((round(float(x), 5), round(float(y), 5)) for x, y in demo.ee_path),
+        design_id=design_id,
+    )
+
+
 def prepare_study(
     config: StudyConfig,
     *,
@@ -188,6 +240,7 @@ def prepare_study(
     record: RecordFn,
     renderer_version: str,
     show_progress: bool = True,
+    design: DesignFn = _default_design,
 ) -> PreparedStudy:
     """Plan and record every demonstration of the study (from caches where possible).
 
@@ -199,9 +252,11 @@ def prepare_study(
         record: the viewer's renderer.
         renderer_version: part of each recording's name, so a new renderer re-records.
         show_progress: print a progress bar per robot.
+        design: plans a pre-study's designed trajectory (through a cache).
 
     Raises:
-        ConfigError: a robot the study names does not exist, or its layout does not fit.
+        ConfigError: a robot the study names does not exist, its layout does not fit, or a
+            designed trajectory cannot be planned.
     """
     recordings_dir.mkdir(parents=True, exist_ok=True)
     T = config.design.demonstrations
@@ -214,13 +269,15 @@ def prepare_study(
             raise ConfigError(f"{field}.id': {exc}") from exc
         truth = reachability(robot).reachable
         objects = collaboration_objects(robot, truth, rcfg, f"{field}.collaboration'")
-        layout = Layout.on_map([o.cell for o in objects], truth)
+        layout = Layout.on_map([o.cell for o in objects], truth) if objects else None
         jobs: list[tuple[Condition, int]] = []
-        for cond in config.design.conditions:
-            seeds = range(config.design.random_pool_size) if cond == "random" else range(1)
-            jobs += [(cond, s) for s in seeds]
+        if config.kind == "main":
+            for cond in config.design.conditions:
+                seeds = range(config.design.random_pool_size) if cond == "random" else range(1)
+                jobs += [(cond, s) for s in seeds]
         sequences: dict[tuple[str, int], tuple[PreparedDemonstration, ...]] = {}
-        with _progress(len(jobs), f"{robot.id}: planning and recording", show_progress) as bar:
+        n_jobs = len(jobs) if config.kind == "main" else len(rcfg.designed)
+        with _progress(n_jobs, f"{robot.id}: planning and recording", show_progress) as bar:
             for cond, seed in jobs:
                 seq = plan(robot, cond, T, seed)
                 if len(seq.demos) != T:
@@ -228,29 +285,35 @@ def prepare_study(
                         f"the planner gave {len(seq.demos)} demonstrations for {robot.id} "
                         f"{cond} seed {seed}, the study needs design.demonstrations = {T}"
                     )
-                shown = []
-                for k, demo in enumerate(seq.demos):
-                    name = _recording_name(robot, demo, renderer_version)
-                    path = recordings_dir / name
-                    meta = path.with_suffix(".json")
-                    if path.is_file() and meta.is_file():
-                        duration = float(json.loads(meta.read_text())["duration_s"])
-                    else:
-                        data, duration = record(robot, demo)
-                        tmp = path.with_suffix(".tmp")
-                        tmp.write_bytes(data)
-                        tmp.replace(path)
-                        meta.write_text(json.dumps({"duration_s": duration}))
-                    shown.append(
-                        PreparedDemonstration(
-                            index=k,
-                            recording=name,
-                            duration_s=duration,
-                            target=(float(demo.target[0]), float(demo.target[1])),
-                        )
+                sequences[(cond, seed)] = tuple(
+                    _prepared(
+                        robot,
+                        demo,
+                        k,
+                        recordings_dir=recordings_dir,
+                        record=record,
+                        renderer_version=renderer_version,
                     )
-                sequences[(cond, seed)] = tuple(shown)
+                    for k, demo in enumerate(seq.demos)
+                )
                 bar.update(1)
+            designed = []
+            for k, spec in enumerate(rcfg.designed):
+                demo = design(robot, spec, k, f"{field}.designed.{k}")
+                designed.append(
+                    _prepared(
+                        robot,
+                        demo,
+                        k,
+                        recordings_dir=recordings_dir,
+                        record=record,
+                        renderer_version=renderer_version,
+                        design_id=spec.id,
+                    )
+                )
+                bar.update(1)
+            if designed:
+                sequences[("designed", 0)] = tuple(designed)
         robots[robot.id] = PreparedRobot(
             robot=robot,
             config=rcfg,

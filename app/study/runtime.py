@@ -22,6 +22,7 @@ from app.db.session import make_engine, make_sessionmaker, transaction
 from app.errors import ConfigError
 from app.planning.cache import SequenceCache
 from app.planning.demonstration import Condition, Demonstration
+from app.planning.designed import DesignedCache, DesignedTrajectory
 from app.planning.sequence import DemonstrationSequence
 from app.robots.model import Robot
 from app.settings import Settings
@@ -119,6 +120,11 @@ def build_runtime(settings: Settings) -> StudyRuntime:
     def plan(robot: Robot, condition: Condition, T: int, seed: int) -> DemonstrationSequence:
         return cache.get(robot, condition, T, seed)
 
+    designed = DesignedCache(cache_dir)
+
+    def design(robot: Robot, spec: DesignedTrajectory, index: int, field: str) -> Demonstration:
+        return designed.get(robot, spec, index=index, field=field)
+
     prepared = prepare_study(
         config,
         config_dir=settings.config_dir,
@@ -127,6 +133,7 @@ def build_runtime(settings: Settings) -> StudyRuntime:
         record=_record,
         renderer_version=renderer_version(settings.config_dir),
         show_progress=settings.show_progress,
+        design=design,
     )
     upgrade(settings.database_url)
     engine = make_engine(settings.database_url, busy_timeout_ms=settings.sqlite_busy_timeout_ms)

@@ -125,6 +125,22 @@ class EstimationContent(_Out):
     brush_radius: float
 
 
+class TrialContent(_Out):
+    """A pre-study trial: watch one designed trajectory to the end, then paint where the robot
+    can reach (the same viewer and drawing canvas as the main study's pages)."""
+
+    paragraphs: list[str]
+    draw_paragraphs: list[str]
+    trial: int
+    trials: int
+    viewer_url: str
+    demonstration: DemonstrationOut
+    min_watch_fraction: float
+    grid: GridOut
+    arm: list[tuple[float, float]]
+    brush_radius: float
+
+
 class ObjectOut(_Out):
     """An object of the collaboration game."""
 
@@ -194,6 +210,7 @@ PageContent = (
     | EstimationContent
     | CollaborationContent
     | RatingsContent
+    | TrialContent
     | CompleteContent
 )
 

@@ -64,7 +64,7 @@ async function load() {
     }
     throw err;
   }
-  app.classList.toggle("wide", ["calibration", "estimation", "collaboration", "ratings"].includes(page.kind));
+  app.classList.toggle("wide", ["calibration", "estimation", "collaboration", "ratings", "trial"].includes(page.kind));
   setHeader(page);
   if (page.key !== currentKey) {
     resetVisibleTime();

@@ -7,6 +7,7 @@ import { calibration } from "./calibration.js";
 import { estimation } from "./estimation.js";
 import { collaboration } from "./collaboration.js";
 import { ratings } from "./ratings.js";
+import { trial } from "./trial.js";
 import { debrief, complete, terminal } from "./end.js";
 
 export const renderers = {
@@ -18,6 +19,7 @@ export const renderers = {
   estimation,
   collaboration,
   ratings,
+  trial,
   debrief,
   complete,
   declined: terminal("Thank you"),
