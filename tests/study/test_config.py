@@ -31,7 +31,7 @@ def test_the_default_study_follows_the_protocol() -> None:
     assert cfg.design.robot_order == "random"
     assert tuple(cfg.likert.statements) == DEFAULT_LIKERT_STATEMENTS
     assert len(cfg.likert.labels) == 7
-    assert all(len(r.collaboration.objects) == 4 for r in cfg.robots)
+    assert all(r.collaboration and len(r.collaboration.objects) == 4 for r in cfg.robots)
     assert cfg.attention_check is not None and cfg.comprehension is not None
 
 
