@@ -31,6 +31,7 @@ from app.admin.views import (
     ScopeOut,
     StudyOut,
     SummaryOut,
+    TrialOut,
     VisitOut,
 )
 from app.db.models import Participant, Study
@@ -189,6 +190,21 @@ def participant_detail(
                 ratings=[
                     RatingOut(item=k, statement=likert.get(k, k), value=v)
                     for k, v in sorted(r.ratings.items())
+                ],
+                trials=[
+                    TrialOut(
+                        trial=t.trial,
+                        design_id=t.design,
+                        seen_designs=list(t.seen_designs),
+                        iou=t.iou,
+                        n_selected=t.n_selected,
+                        created_at=t.created_at,
+                        map_url=(
+                            f"/api/admin/participants/{p.public_id}/robots/{r.position}"
+                            f"/trials/{t.trial}.svg?study={study_id}"
+                        ),
+                    )
+                    for t in r.trials
                 ],
                 seconds={k: p.seconds_on(f"robot{r.position}.{k}") for k in _ROBOT_PAGES},
             )

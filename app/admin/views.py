@@ -201,6 +201,18 @@ class RatingOut(BaseModel):
     value: int
 
 
+class TrialOut(BaseModel):
+    """A pre-study drawing, painted after one trial."""
+
+    trial: int
+    design_id: str | None
+    seen_designs: list[str]
+    iou: float
+    n_selected: int
+    created_at: dt.datetime
+    map_url: str
+
+
 class RobotDetailOut(BaseModel):
     """Everything a participant did with one robot."""
 
@@ -215,6 +227,7 @@ class RobotDetailOut(BaseModel):
     estimate: EstimateOut | None
     game: GameOut | None
     ratings: list[RatingOut]
+    trials: list[TrialOut]
     seconds: dict[str, float | None]
 
 

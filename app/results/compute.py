@@ -395,6 +395,15 @@ class Heatmap:
     mean_iou: float | None
 
 
+@dataclass(frozen=True)
+class _Marked:
+    """What one estimate or drawing marked: a mask (drawing) or query point ids."""
+
+    mask: Sequence[str] | None
+    points: Sequence[str] | None
+    iou: float
+
+
 def mask_array(mask: Sequence[str]) -> npt.NDArray[np.bool_]:
     """A stored mask ("0"/"1" strings, row 0 first) as a boolean array."""
     return np.array([[ch == "1" for ch in row] for row in mask], dtype=bool)
@@ -403,32 +412,43 @@ def mask_array(mask: Sequence[str]) -> npt.NDArray[np.bool_]:
 def compute_heatmaps(
     data: StudyData, inclusion: Inclusion, maps: Mapping[str, RobotMap]
 ) -> list[Heatmap]:
-    """Every robot x condition x step that has estimates (and every empty robot x condition)."""
-    groups: dict[tuple[str, str, int, str], list[RobotRecord]] = defaultdict(list)
+    """Every robot x condition x step that has estimates (and every empty robot x condition).
+
+    A main-study estimate counts at the step of the demonstrations the participant watched
+    before it (T); a pre-study drawing at its trial (the number of trajectories watched).
+    """
+    groups: dict[tuple[str, str, int, str], list[_Marked]] = defaultdict(list)
     participants: list[ParticipantRecord] = data.included(inclusion)
     for p in participants:
         for r in p.robots:
-            if r.estimate is not None:
+            for t in r.trials:
+                groups[(r.robot_id, r.condition, t.trial, "drawing")].append(
+                    _Marked(t.mask, None, t.iou)
+                )
+            e = r.estimate
+            if e is not None:
                 step = len(r.demonstrations) or data.design.demonstrations
-                groups[(r.robot_id, r.condition, step, r.estimate.mode)].append(r)
+                groups[(r.robot_id, r.condition, step, e.mode)].append(
+                    _Marked(e.mask, e.selected_points, e.iou)
+                )
     for rid in data.design.robots:
         for c in data.design.conditions:
             if not any(k[0] == rid and k[1] == c for k in groups):
                 mode = data.design.estimation.get(rid, "query_points")
-                groups[(rid, c, data.design.demonstrations, mode)] = []
+                step = 1 if data.design.kind == "prestudy" else data.design.demonstrations
+                groups[(rid, c, step, mode)] = []
     out: list[Heatmap] = []
     robot_rank = {r: i for i, r in enumerate(data.design.robots)}
     cond_rank = {c: i for i, c in enumerate(data.design.conditions)}
-    for (rid, cond, step, mode), recs in sorted(
+    for (rid, cond, step, mode), marked in sorted(
         groups.items(),
         key=lambda kv: (robot_rank.get(kv[0][0], 99), cond_rank.get(kv[0][1], 99), kv[0][2]),
     ):
         rmap = maps.get(rid)
         cells = None
         points = None
-        estimates = [r.estimate for r in recs if r.estimate is not None]
         if mode == "drawing" and rmap is not None:
-            masks = [mask_array(e.mask) for e in estimates if e.mask is not None]
+            masks = [mask_array(m.mask) for m in marked if m.mask is not None]
             masks = [m for m in masks if m.shape == rmap.grid.shape]
             cells = (
                 np.mean(np.stack(masks), axis=0)
@@ -436,17 +456,17 @@ def compute_heatmaps(
                 else np.zeros(rmap.grid.shape, dtype=np.float64)
             )
         elif rmap is not None:
-            n = max(1, len(estimates))
-            counts = Counter(q for e in estimates for q in (e.selected_points or ()))
+            n = max(1, len(marked))
+            counts = Counter(q for m in marked for q in (m.points or ()))
             points = {q.id: counts.get(q.id, 0) / n for q in rmap.query_points}
-        ious = [e.iou for e in estimates]
+        ious = [m.iou for m in marked]
         out.append(
             Heatmap(
                 robot_id=rid,
                 condition=cond,
                 step=step,
                 mode=mode,
-                n=len(estimates),
+                n=len(marked),
                 cells=cells,
                 points=points,
                 mean_iou=float(np.mean(ious)) if ious else None,

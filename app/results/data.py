@@ -32,6 +32,7 @@ from app.db.models import (
     Participant,
     Rating,
     Study,
+    TrialDrawing,
     utcnow,
 )
 from app.errors import CalibrateError
@@ -151,6 +152,30 @@ class EstimateRecord:
 
 
 @dataclass(frozen=True)
+class TrialRecord:
+    """A pre-study drawing, painted after trial `trial` (the trial's own demonstration last).
+
+    Attributes:
+        seen: the demonstrations watched by then (`DemonstrationRecord.index`), in order.
+        seen_designs: the same as designed-trajectory ids.
+    """
+
+    trial: int
+    seen: tuple[int, ...]
+    seen_designs: tuple[str, ...]
+    mask: tuple[str, ...]
+    n_strokes: int
+    iou: float
+    n_selected: int
+    created_at: dt.datetime
+
+    @property
+    def design(self) -> str | None:
+        """The designed trajectory of this trial."""
+        return self.seen_designs[-1] if self.seen_designs else None
+
+
+@dataclass(frozen=True)
 class MoveRecord:
     """A move of the collaboration game."""
 
@@ -189,6 +214,7 @@ class RobotRecord:
     estimate: EstimateRecord | None
     game: GameRecord | None
     ratings: Mapping[str, int]
+    trials: tuple[TrialRecord, ...] = ()
 
     @property
     def replays(self) -> int:
@@ -400,6 +426,9 @@ def load_study(
         via_participant,
     )
     ratings = rows(Rating, (Assignment, Assignment.id == Rating.assignment_id), via_participant)
+    trials = rows(
+        TrialDrawing, (Assignment, Assignment.id == TrialDrawing.assignment_id), via_participant
+    )
     visits = rows(PageVisit, (Participant, Participant.id == PageVisit.participant_id))
     checks = rows(CheckAnswer, (Participant, Participant.id == CheckAnswer.participant_id))
     demographics = rows(Demographics, (Participant, Participant.id == Demographics.participant_id))
@@ -409,6 +438,7 @@ def load_study(
     demos_by = _grouped(demos, "assignment_id")
     moves_by = _grouped(moves, "game_id")
     ratings_by = _grouped(ratings, "assignment_id")
+    trials_by = _grouped(trials, "assignment_id")
     estimate_by = {e.assignment_id: e for e in estimates}
     game_by = {g.assignment_id: g for g in games}
     assignments_by = _grouped(assignments, "participant_id")
@@ -480,6 +510,19 @@ def load_study(
                 ),
             ),
             ratings={r.item: r.value for r in ratings_by.get(a.id, [])},
+            trials=tuple(
+                TrialRecord(
+                    trial=t.trial,
+                    seen=tuple(int(i) for i in t.seen),
+                    seen_designs=tuple(str(d) for d in t.seen_designs if d is not None),
+                    mask=tuple(t.mask),
+                    n_strokes=len(t.strokes),
+                    iou=t.iou,
+                    n_selected=t.n_selected,
+                    created_at=t.created_at,
+                )
+                for t in sorted(trials_by.get(a.id, []), key=lambda t: t.trial)
+            ),
         )
 
     def person(p: Participant) -> ParticipantRecord:

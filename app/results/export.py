@@ -37,7 +37,8 @@ _ROBOT = {
     "participant_id": "the participant's public id (join with participants.csv)",
     "robot_id": "the robot (robot_a, robot_b, pr2)",
     "robot_position": "when the participant met this robot: 1 = first",
-    "condition": "the demonstration condition shown for this robot (belief, static, random)",
+    "condition": "the demonstration condition shown for this robot (belief, static, random; "
+    "designed in a pre-study)",
 }
 
 COLUMNS: dict[str, dict[str, str]] = {
@@ -135,12 +136,23 @@ COLUMNS: dict[str, dict[str, str]] = {
     },
     "mask_cells": {
         **_ROBOT,
+        "trial": "pre-study: the trial the drawing followed; empty for the main study's estimate",
         "row": "grid row, 0 at the smallest y",
         "col": "grid column, 0 at the smallest x",
         "x": "the cell's centre on the study plane (m)",
         "y": "the cell's centre on the study plane (m)",
         "reachable": "1 when the robot can truly reach the cell",
         "drawn": "1 when the participant painted the cell as reachable",
+    },
+    "trial_drawings": {
+        **_ROBOT,
+        "trial": "the trial, from 1: the drawing was painted after watching this many trajectories",
+        "design_id": "the designed trajectory of this trial (watched last)",
+        "seen_designs": "every designed trajectory watched by then, in order, separated by ';'",
+        "iou": "intersection over union of the drawing with the true workspace (grid cells)",
+        "n_selected": "cells painted",
+        "n_strokes": "paint and erase strokes",
+        "created_at": "submitted (UTC)",
     },
     "games": {
         **_ROBOT,
@@ -203,7 +215,8 @@ TABLE_DESCRIPTIONS = {
     "plays": "one row per play of a demonstration",
     "estimates": "one row per estimate (participant x robot)",
     "query_points": "one row per participant x robot x query point (query-point mode)",
-    "mask_cells": "one row per cell of every drawn mask (drawing mode)",
+    "mask_cells": "one row per cell of every drawn mask (drawing mode, pre-study trials too)",
+    "trial_drawings": "one row per pre-study drawing (participant x robot x trial)",
     "games": "one row per collaboration game",
     "moves": "one row per move of a game",
     "ratings": "one row per Likert answer",
@@ -419,27 +432,45 @@ class Exporter:
 
     def _mask_cells(self) -> Iterator[Row]:
         for p, r in self._robot_rows():
-            e = r.estimate
             rmap = self.maps.get(r.robot_id)
-            if e is None or e.mask is None or rmap is None:
+            if rmap is None:
                 continue
-            drawn = mask_array(e.mask)
-            if drawn.shape != rmap.grid.shape:
-                continue
+            drawn: list[tuple[int | None, Sequence[str]]] = [(t.trial, t.mask) for t in r.trials]
+            if r.estimate is not None and r.estimate.mask is not None:
+                drawn.append((None, r.estimate.mask))
             centres = rmap.grid.centres()
             ctx = self._ctx(p, r)
-            rows, cols = drawn.shape
-            for i in range(rows):
-                for j in range(cols):
-                    yield [
-                        *ctx,
-                        i,
-                        j,
-                        round(float(centres[i, j, 0]), 6),
-                        round(float(centres[i, j, 1]), 6),
-                        bool(rmap.truth[i, j]),
-                        bool(drawn[i, j]),
-                    ]
+            for trial, mask in drawn:
+                cells = mask_array(mask)
+                if cells.shape != rmap.grid.shape:
+                    continue
+                rows, cols = cells.shape
+                for i in range(rows):
+                    for j in range(cols):
+                        yield [
+                            *ctx,
+                            trial,
+                            i,
+                            j,
+                            round(float(centres[i, j, 0]), 6),
+                            round(float(centres[i, j, 1]), 6),
+                            bool(rmap.truth[i, j]),
+                            bool(cells[i, j]),
+                        ]
+
+    def _trial_drawings(self) -> Iterator[Row]:
+        for p, r in self._robot_rows():
+            for t in r.trials:
+                yield [
+                    *self._ctx(p, r),
+                    t.trial,
+                    t.design,
+                    ";".join(t.seen_designs),
+                    t.iou,
+                    t.n_selected,
+                    t.n_strokes,
+                    t.created_at,
+                ]
 
     def _games(self) -> Iterator[Row]:
         for p, r in self._robot_rows():

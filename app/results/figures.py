@@ -292,66 +292,79 @@ def heatmap_figure(
     """
     steps = sorted({h.step for h in heatmaps}) or [0]
     conds = [c for c in conditions if any(h.condition == c for h in heatmaps)] or list(conditions)
+    # Panels: a row per step and a column per condition; with one condition (a pre-study's
+    # designed trajectories) the steps run along rows of up to four instead.
+    if len(conds) == 1 and len(steps) > 1:
+        ncols = min(4, len(steps))
+        nrows = -(-len(steps) // ncols)
+        cells = [(k // ncols, k % ncols, step, conds[0]) for k, step in enumerate(steps)]
+    else:
+        nrows, ncols = len(steps), len(conds)
+        cells = [(i, j, step, c) for i, step in enumerate(steps) for j, c in enumerate(conds)]
     rows_, cols_ = rmap.grid.shape
     panel_w = 3.4
     panel_h = float(np.clip(panel_w * rows_ / cols_, 2.2, 5.0))
-    fig = Figure(
-        figsize=(panel_w * len(conds) + 1.2, panel_h * len(steps) + 0.9), layout="constrained"
-    )
-    axes = fig.subplots(len(steps), len(conds), squeeze=False)
+    fig = Figure(figsize=(panel_w * ncols + 1.2, panel_h * nrows + 0.9), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    for i in range(nrows):
+        for j in range(ncols):
+            axes[i][j].set_visible(False)
     image: Any = None
-    for i, step in enumerate(steps):
-        for j, c in enumerate(conds):
-            ax: Axes = axes[i][j]
-            h = next((x for x in heatmaps if x.condition == c and x.step == step), None)
-            if h is not None and h.cells is not None:
-                image = ax.imshow(
-                    h.cells,
-                    origin="lower",
-                    extent=rmap.grid.extent,
+    for i, j, step, c in cells:
+        ax: Axes = axes[i][j]
+        ax.set_visible(True)
+        h = next((x for x in heatmaps if x.condition == c and x.step == step), None)
+        if h is not None and h.cells is not None:
+            image = ax.imshow(
+                h.cells,
+                origin="lower",
+                extent=rmap.grid.extent,
+                cmap="magma_r",
+                vmin=0,
+                vmax=1,
+                interpolation="nearest",
+            )
+        else:
+            _truth_background(ax, rmap)
+            if h is not None and h.points is not None:
+                qs = rmap.query_points
+                share = [h.points.get(q.id, 0.0) for q in qs]
+                image = ax.scatter(
+                    [q.x for q in qs],
+                    [q.y for q in qs],
+                    c=share,
                     cmap="magma_r",
                     vmin=0,
                     vmax=1,
-                    interpolation="nearest",
+                    s=70,
+                    edgecolors=["#1b7f2a" if q.reachable else "#c0392b" for q in qs],
+                    linewidths=1.4,
+                    zorder=3,
                 )
-            else:
-                _truth_background(ax, rmap)
-                if h is not None and h.points is not None:
-                    qs = rmap.query_points
-                    share = [h.points.get(q.id, 0.0) for q in qs]
-                    image = ax.scatter(
-                        [q.x for q in qs],
-                        [q.y for q in qs],
-                        c=share,
-                        cmap="magma_r",
-                        vmin=0,
-                        vmax=1,
-                        s=70,
-                        edgecolors=["#1b7f2a" if q.reachable else "#c0392b" for q in qs],
-                        linewidths=1.4,
-                        zorder=3,
-                    )
-            _truth_outline(ax, rmap)
-            _arm(ax, rmap)
-            _frame(ax, rmap)
-            if h is None or h.n == 0:
-                ax.text(
-                    0.5,
-                    0.5,
-                    "no estimates yet",
-                    transform=ax.transAxes,
-                    ha="center",
-                    va="center",
-                    fontsize=9,
-                    color="#555",
-                    bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "#ccc"},
-                )
-            iou = "" if h is None or h.mean_iou is None else f", mean IoU {h.mean_iou:.2f}"
-            n = 0 if h is None else h.n
-            head = f"{c} (n={n}{iou})"
-            if len(steps) > 1:
-                head = f"after {step} demonstration{'s' if step != 1 else ''}: " + head
-            ax.set_title(head, fontsize=9)
+        _truth_outline(ax, rmap)
+        _arm(ax, rmap)
+        _frame(ax, rmap)
+        if h is None or h.n == 0:
+            ax.text(
+                0.5,
+                0.5,
+                "no estimates yet",
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                fontsize=9,
+                color="#555",
+                bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "#ccc"},
+                zorder=10,
+            )
+        iou = "" if h is None or h.mean_iou is None else f", mean IoU {h.mean_iou:.2f}"
+        n = 0 if h is None else h.n
+        head = f"{c} (n={n}{iou})"
+        if len(steps) > 1:
+            after = f"after {step} demonstration{'s' if step != 1 else ''}"
+            # One condition (a pre-study): the suptitle names it, the panel its step.
+            head = f"{after}\n(n={n}{iou})" if len(conds) == 1 else f"{after}: {head}"
+        ax.set_title(head, fontsize=9)
     if any(h.points is not None for h in heatmaps):
         fig.legend(handles=_point_legend(), loc="outside lower center", ncol=2, fontsize=8)
     if image is not None:
@@ -359,15 +372,22 @@ def heatmap_figure(
             image, ax=axes, shrink=0.8, label="share of participants marking it reachable"
         )
         cb.ax.tick_params(labelsize=7)
+    what = (
+        f"after each of the {conds[0]} trajectories"
+        if len(conds) == 1 and len(steps) > 1
+        else "by condition"
+    )
     fig.suptitle(
-        f"{rmap.name}: estimates by condition (green line: the true reachable workspace)",
-        fontsize=10,
+        f"{rmap.name}: estimates {what}\n(green line: the true reachable workspace)", fontsize=10
     )
     return fig
 
 
-def estimate_figure(rmap: RobotMap, robot: RobotRecord) -> Figure:
-    """One participant's estimate of one robot over its true workspace, with the IoU."""
+def estimate_figure(rmap: RobotMap, robot: RobotRecord, trial: int | None = None) -> Figure:
+    """One participant's estimate of one robot over its true workspace, with the IoU.
+
+    With `trial`, the pre-study drawing painted after that trial instead.
+    """
     rows_, cols_ = rmap.grid.shape
     w = 4.6
     fig = Figure(
@@ -376,8 +396,10 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord) -> Figure:
     ax = fig.subplots()
     _truth_background(ax, rmap)
     e = robot.estimate
-    if e is not None and e.mask is not None:
-        m = mask_array(e.mask)
+    drawing = next((t for t in robot.trials if t.trial == trial), None)
+    mask = drawing.mask if drawing is not None else e.mask if e is not None else None
+    if mask is not None:
+        m = mask_array(mask)
         if m.shape == rmap.grid.shape:
             overlay = np.ma.masked_where(~m, m.astype(float))
             ax.imshow(
@@ -389,7 +411,9 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord) -> Figure:
                 interpolation="nearest",
             )
     qs = rmap.query_points
-    if robot.estimation_mode == "query_points" or (e is not None and e.selected_points is not None):
+    if trial is None and (
+        robot.estimation_mode == "query_points" or (e is not None and e.selected_points is not None)
+    ):
         chosen = set(e.selected_points or ()) if e is not None else set()
         ax.scatter(
             [q.x for q in qs if q.id in chosen],
@@ -416,15 +440,23 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord) -> Figure:
     _truth_outline(ax, rmap)
     _arm(ax, rmap)
     _frame(ax, rmap)
-    what = (
-        "no estimate yet"
-        if e is None
-        else f"IoU {e.iou:.2f}, {e.n_selected} "
-        + ("cells painted" if e.mode == "drawing" else "points selected")
-    )
-    ax.set_title(f"{rmap.name} · {robot.condition} · {what}", fontsize=9)
+    if trial is not None:
+        what = (
+            "no drawing"
+            if drawing is None
+            else f"after trial {trial} ({drawing.design}): IoU {drawing.iou:.2f}, "
+            f"{drawing.n_selected} cells painted"
+        )
+    else:
+        what = (
+            "no estimate yet"
+            if e is None
+            else f"IoU {e.iou:.2f}, {e.n_selected} "
+            + ("cells painted" if e.mode == "drawing" else "points selected")
+        )
+    ax.set_title(_wrap(f"{rmap.name} · {robot.condition} · {what}", 60), fontsize=9)
     handles: list[Any] = [matplotlib.patches.Patch(color=TRUTH, label="truly reachable")]
-    if robot.estimation_mode == "drawing":
+    if robot.estimation_mode == "drawing" or trial is not None:
         handles.append(matplotlib.patches.Patch(color=ESTIMATE, alpha=0.55, label="painted"))
     else:
         handles += [

@@ -49,6 +49,7 @@ class _LikertSnapshot(_Lenient):
 
 class _StudySnapshot(_Lenient):
     id: str
+    kind: str = "main"
     title: str = ""
     robots: list[_RobotSnapshot] = Field(min_length=1)
     design: _DesignSnapshot = _DesignSnapshot()
@@ -69,6 +70,7 @@ class StudyDesign:
 
     Attributes:
         key: the study's id in its config file.
+        kind: main, or prestudy (hand-designed trajectories, a drawing after each).
         title: its title.
         robots: robot ids in config order.
         estimation: each robot's estimation mode (query_points or drawing).
@@ -79,6 +81,7 @@ class StudyDesign:
     """
 
     key: str
+    kind: str
     title: str
     robots: tuple[str, ...]
     estimation: Mapping[str, str]
@@ -98,12 +101,15 @@ def design_from_snapshot(snapshot: Mapping[str, Any], source: str = "study") -> 
         s = _StudySnapshot.model_validate(dict(snapshot))
     except ValidationError as exc:
         raise ConfigError(f"{source}: the stored config cannot be read: {exc}") from exc
+    # A pre-study has one condition, its hand-designed trajectories, whatever `design` says.
+    conditions = ("designed",) if s.kind == "prestudy" else tuple(s.design.conditions)
     return StudyDesign(
         key=s.id,
+        kind=s.kind,
         title=s.title,
         robots=tuple(r.id for r in s.robots),
         estimation={r.id: r.estimation for r in s.robots},
-        conditions=tuple(s.design.conditions),
+        conditions=conditions,
         demonstrations=s.design.demonstrations,
         cutoff_minutes=s.design.cutoff_minutes,
         likert=tuple(

@@ -27,7 +27,13 @@ from tests.api.participant import Participant
 
 PUBLIC = {("GET", "/admin/login"), ("POST", "/api/admin/session")}
 """The only admin routes anyone may call: the login page and the login."""
-SAMPLE = {"public_id": "0" * 32, "position": "1", "fmt": "svg", "robot_id": "robot_a"}
+SAMPLE = {
+    "public_id": "0" * 32,
+    "position": "1",
+    "trial": "1",
+    "fmt": "svg",
+    "robot_id": "robot_a",
+}
 
 
 def app_routes(app: FastAPI) -> list[tuple[str, str, str]]:

@@ -29,6 +29,7 @@ router = APIRouter(
 )
 PublicId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="The public id.")]
 Position = Annotated[int, Path(ge=1, le=100)]
+Trial = Annotated[int, Path(ge=1, le=100)]
 _ERRORS: dict[int | str, dict[str, object]] = {401: {}, 404: {}, 409: {}, 422: {}}
 
 
@@ -122,4 +123,27 @@ def read_estimate_map(
     if robot is None or robot.robot_id not in maps:
         raise HTTPException(status_code=404, detail=f"no robot at position {position}")
     svg = figure_bytes(estimate_figure(maps[robot.robot_id], robot), "svg")
+    return Response(svg, media_type="image/svg+xml", headers=NO_STORE)
+
+
+@router.get("/{public_id}/robots/{position}/trials/{trial}.svg", responses=_ERRORS)
+def read_trial_map(
+    *,
+    session: ReadSessionDep,
+    study_id: StudyIdDep,
+    runtime: RuntimeDep,
+    public_id: PublicId,
+    position: Position,
+    trial: Trial,
+) -> Response:
+    """A pre-study drawing, painted after trial `trial`, over the robot's true workspace."""
+    data = read_study_data(session, study_id, public_id)
+    p = _find(data.participant(public_id), public_id)
+    maps = read_maps(data.design, runtime)
+    robot = next((r for r in p.robots if r.position == position), None)
+    if robot is None or robot.robot_id not in maps:
+        raise HTTPException(status_code=404, detail=f"no robot at position {position}")
+    if not any(t.trial == trial for t in robot.trials):
+        raise HTTPException(status_code=404, detail=f"no drawing after trial {trial}")
+    svg = figure_bytes(estimate_figure(maps[robot.robot_id], robot, trial=trial), "svg")
     return Response(svg, media_type="image/svg+xml", headers=NO_STORE)

@@ -72,6 +72,15 @@ function demonstrations(r) {
   return h("div", {}, list, frame);
 }
 
+function trialMaps(r) {
+  if (!r.trials.length) return null;
+  return h("div", { class: "trials" },
+    h("h3", {}, `Drawings after each trial (${r.trials.length})`),
+    h("div", { class: "trial-grid" }, ...r.trials.map((t) => h("figure", { class: "trial" },
+      h("img", { class: "estimate-map", src: t.map_url, alt: `drawing after trial ${t.trial}`, loading: "lazy" }),
+      h("figcaption", { class: "small" }, `trial ${t.trial}: ${t.design_id || "?"} · IoU ${num(t.iou)}`)))));
+}
+
 function robotCard(r) {
   const e = r.estimate;
   return h("section", { class: "card robot", "data-robot": r.robot_id },
@@ -88,7 +97,8 @@ function robotCard(r) {
       h("div", {},
         h("h3", {}, "Demonstrations"), demonstrations(r),
         h("h3", {}, "Collaboration"), gameTable(r.game),
-        h("h3", {}, "Ratings"), ratingsTable(r.ratings))));
+        h("h3", {}, "Ratings"), ratingsTable(r.ratings))),
+    trialMaps(r));
 }
 
 function timeline(d) {

@@ -1,0 +1,132 @@
+"""The pre-study's drawings: one heatmap per trial step, exported per trial."""
+
+from __future__ import annotations
+
+import io
+import secrets
+from pathlib import Path
+
+import numpy as np
+
+from app.db.migrate import upgrade
+from app.db.models import Assignment, DemonstrationShown, Participant, TrialDrawing, utcnow
+from app.db.session import make_engine, make_sessionmaker, transaction
+from app.results.compute import compute_heatmaps, mask_array
+from app.results.data import Inclusion, load_study
+from app.results.export import Exporter
+from app.results.figures import figure_bytes, heatmap_figure
+from app.results.study import robot_maps
+from tests.results.synthetic import add_study
+
+DESIGNS = ("direct", "detour", "wander")
+OUT = Path(__file__).resolve().parents[2] / "test-output" / "results"
+PEOPLE = 4
+
+
+def test_prestudy_drawings_make_one_heatmap_per_trial(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'pre.db'}"
+    upgrade(url)
+    engine = make_engine(url)
+    sessions = make_sessionmaker(engine)
+    config = {
+        "id": "pre",
+        "kind": "prestudy",
+        "title": "Where can this robot reach?",
+        "robots": [{"id": "robot_a", "estimation": "drawing"}],
+        "design": {"demonstrations": len(DESIGNS)},
+    }
+    rng = np.random.default_rng(3)
+    drawn: dict[int, list[np.ndarray]] = {k: [] for k in range(1, len(DESIGNS) + 1)}
+    with transaction(sessions) as s:
+        study = add_study(s, config)
+        rows, cols = 31, 42
+        for k in range(PEOPLE):
+            now = utcnow()
+            p = Participant(
+                public_id=secrets.token_hex(16),
+                study_id=study.id,
+                token_sha256=secrets.token_hex(32),
+                pool="live",
+                platform="prolific",
+                external_id=f"P{k}",
+                status="completed",
+                config_sha256="0" * 64,
+                page_plan=["complete"],
+                page_index=0,
+                consented_at=now,
+                completed_at=now,
+            )
+            s.add(p)
+            s.flush()
+            a = Assignment(
+                participant_id=p.id,
+                position=1,
+                robot_id="robot_a",
+                condition="designed",
+                sequence_seed=k,
+                estimation_mode="drawing",
+            )
+            s.add(a)
+            s.flush()
+            order = [DESIGNS[(k + i) % len(DESIGNS)] for i in range(len(DESIGNS))]
+            shown = []
+            for i in range(len(DESIGNS)):
+                d = DemonstrationShown(
+                    assignment_id=a.id,
+                    index=i,
+                    recording=f"{secrets.token_hex(16)}.viser",
+                    duration_s=5.0,
+                    target_x=0.1,
+                    target_y=0.1,
+                    watched_at=now,
+                )
+                s.add(d)
+                shown.append(d)
+            s.flush()
+            for trial in range(1, len(DESIGNS) + 1):
+                mask = rng.random((rows, cols)) < 0.1 * trial
+                drawn[trial].append(mask)
+                s.add(
+                    TrialDrawing(
+                        assignment_id=a.id,
+                        trial=trial,
+                        demonstration_id=shown[trial - 1].id,
+                        seen=list(range(trial)),
+                        seen_designs=order[:trial],
+                        mask=["".join("1" if v else "0" for v in row) for row in mask],
+                        strokes=[],
+                        iou=0.1 * trial,
+                        n_selected=int(mask.sum()),
+                    )
+                )
+        study_id = study.id
+    with sessions() as s:
+        data = load_study(s, study_id)
+    engine.dispose()
+
+    assert data.design.kind == "prestudy" and data.design.conditions == ("designed",)
+    maps = robot_maps(data.design)
+    heat = compute_heatmaps(data, Inclusion(), maps)
+    assert [(h.condition, h.step, h.n) for h in heat] == [
+        ("designed", t, PEOPLE) for t in range(1, len(DESIGNS) + 1)
+    ]
+    for h in heat:
+        assert h.cells is not None
+        np.testing.assert_allclose(h.cells, np.mean(drawn[h.step], axis=0))
+        assert h.mean_iou is not None and abs(h.mean_iou - 0.1 * h.step) < 1e-9
+    fig = heatmap_figure(heat, maps["robot_a"], data.design.conditions)
+    assert len([ax for ax in fig.axes if ax.get_title()]) == len(DESIGNS)
+    png = figure_bytes(fig, "png")
+    assert png.startswith(b"\x89PNG")
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "prestudy_heatmaps.png").write_bytes(png)  # for a person to look at
+
+    ex = Exporter(data, maps)
+    out = io.StringIO()
+    assert ex.write_csv("trial_drawings", out) == PEOPLE * len(DESIGNS)
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("participant_id,robot_id,robot_position,condition,trial,design_id")
+    assert ex.write_csv("mask_cells", io.StringIO()) == PEOPLE * len(DESIGNS) * 31 * 42
+    first = next(r for r in data.participants[0].robots[0].trials if r.trial == 2)
+    assert first.design == first.seen_designs[-1] and len(first.seen_designs) == 2
+    assert mask_array(first.mask).shape == (31, 42)
