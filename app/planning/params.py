@@ -66,7 +66,11 @@ class PlannerParams(BaseModel):
         ge=1,
         description="SLSQP iterations, or L-BFGS-B iterations per augmented-Lagrangian step.",
     )
-    ftol: float = Field(default=1e-7, gt=0.0, description="SLSQP's relative cost tolerance.")
+    ftol: float = Field(
+        default=1e-5,
+        gt=0.0,
+        description="SLSQP's tolerance on the cost (1e-5 of a cost near 0.5 moves it by 0.01%).",
+    )
     max_outer_iterations: int = Field(
         default=12, ge=1, description="Augmented-Lagrangian multiplier updates."
     )

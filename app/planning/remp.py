@@ -30,7 +30,7 @@ from app.robots.model import Robot
 from app.workspace.truth import reach_points, reachability
 
 FloatArray = npt.NDArray[np.float64]
-PLANNER_VERSION = f"{__version__}+remp.2"
+PLANNER_VERSION = f"{__version__}+remp.3"
 """Part of every cache key: bump when planning output changes for the same inputs."""
 
 
