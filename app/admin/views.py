@@ -63,9 +63,6 @@ class ControlsOut(BaseModel):
     recruitment_open: bool
     pilot_mode: bool
     updated_at: dt.datetime | None
-    entry_enforced: bool = Field(
-        description="Whether the participant entry applies these switches yet."
-    )
     studies: list[StudyOut]
     entry_link: str
     bots_command: str

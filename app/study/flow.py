@@ -24,6 +24,7 @@ from pydantic import BaseModel, ValidationError
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
+from app.admin.control import entry_pool
 from app.belief.model import iou
 from app.db.models import (
     Assignment,
@@ -210,13 +211,14 @@ def enter(
         )
         if seen is not None:
             raise AlreadyTakenError("you have already started this study; it can be taken once")
+    pool = entry_pool(session, ctx.study_id, entry.pool)  # the experimenter's switches
     now = utcnow()
     plan = page_plan(ctx.config)
     p = Participant(
         public_id=secrets.token_hex(16),
         study_id=ctx.study_id,
         token_sha256=token_hash,
-        pool=entry.pool,
+        pool=pool,
         platform=entry.platform,
         external_id=entry.external_id,
         platform_study_id=entry.study_id,
@@ -1211,6 +1213,7 @@ def _content(session: Session, ctx: StudyContext, p: Participant, page: PageRef)
             min_watch_fraction=cfg.calibration.min_watch_fraction,
             grid=_grid(pr),
             arm=list(pr.arm),
+            view_up=pr.view_up,
             brush_radius=1.5 * pr.robot.grid.cell_size,
         )
     if kind == "estimation":
@@ -1220,6 +1223,7 @@ def _content(session: Session, ctx: StudyContext, p: Participant, page: PageRef)
             mode="drawing" if drawing else "query_points",
             grid=_grid(pr),
             arm=list(pr.arm),
+            view_up=pr.view_up,
             query_points=[]
             if drawing
             else [QueryPointOut(id=q.id, x=q.x, y=q.y) for q in pr.query_points],
@@ -1236,6 +1240,7 @@ def _content(session: Session, ctx: StudyContext, p: Participant, page: PageRef)
             paragraphs=paragraphs(t.collaboration),
             grid=_grid(pr),
             arm=list(pr.arm),
+            view_up=pr.view_up,
             objects=[
                 ObjectOut(
                     id=o.id,

@@ -29,6 +29,7 @@ from app.planning.params import load_planner_params
 from app.planning.sequence import DemonstrationSequence
 from app.robots.model import Robot, load_robot
 from app.study.config import StudyConfig, StudyRobotConfig
+from app.viewer import screen_up, viewer_style
 from app.workspace.truth import QueryPoint, query_points, reachability
 
 BoolArray = npt.NDArray[np.bool_]
@@ -92,6 +93,7 @@ class PreparedRobot:
     objects: tuple[GameObject, ...]
     layout: Layout | None
     arm: tuple[tuple[float, float], ...]
+    view_up: tuple[int, int]
     sequences: Mapping[tuple[str, int], tuple[PreparedDemonstration, ...]]
 
     @property
@@ -322,6 +324,7 @@ def prepare_study(
             objects=objects,
             layout=layout,
             arm=arm_outline(robot),
+            view_up=screen_up(viewer_style(robot)),
             sequences=sequences,
         )
     return PreparedStudy(config=config, robots=robots, recordings_dir=recordings_dir)

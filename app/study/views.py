@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 
 class _Out(BaseModel):
@@ -115,12 +115,15 @@ class QueryPointOut(_Out):
 
 
 class EstimationContent(_Out):
-    """The estimation page: a top-down view in plane coordinates (x right, y up)."""
+    """The estimation page: a top-down view of the plane, turned as the demonstration camera is."""
 
     paragraphs: list[str]
     mode: Literal["query_points", "drawing"]
     grid: GridOut
     arm: list[tuple[float, float]]
+    view_up: tuple[int, int] = Field(
+        description="The plane axis drawn up the screen, as the demonstration camera sees it."
+    )
     query_points: list[QueryPointOut]
     brush_radius: float
 
@@ -138,6 +141,9 @@ class TrialContent(_Out):
     min_watch_fraction: float
     grid: GridOut
     arm: list[tuple[float, float]]
+    view_up: tuple[int, int] = Field(
+        description="The plane axis drawn up the screen, as the demonstration camera sees it."
+    )
     brush_radius: float
 
 
@@ -168,6 +174,9 @@ class CollaborationContent(_Out):
     paragraphs: list[str]
     grid: GridOut
     arm: list[tuple[float, float]]
+    view_up: tuple[int, int] = Field(
+        description="The plane axis drawn up the screen, as the demonstration camera sees it."
+    )
     objects: list[ObjectOut]
     moves: list[MoveOut]
     total_reward: float

@@ -8,7 +8,6 @@ import pytest
 from sqlalchemy import select
 
 from app.admin.control import entry_pool, read_controls, set_controls
-from app.api.routes.admin_control import entry_applies_controls
 from app.db.models import Event
 from app.db.session import transaction
 from app.study.errors import EntryRefusedError
@@ -38,10 +37,6 @@ def test_switches_decide_the_pool_of_a_newcomer_and_every_change_is_logged(
         ]
 
 
-@pytest.mark.skipif(
-    not entry_applies_controls(),
-    reason="the participant entry (app/study/flow.py: enter) does not call entry_pool yet",
-)
 def test_a_closed_study_turns_newcomers_away_and_pilot_mode_marks_them(
     admin_runtime: StudyRuntime, serve_app: Callable[[StudyRuntime], str]
 ) -> None:

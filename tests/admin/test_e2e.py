@@ -6,7 +6,6 @@ Screenshots of every page go to `test-output/admin/`.
 from __future__ import annotations
 
 import csv
-import shutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -29,9 +28,6 @@ CHROMIUM_ARGS = [
 SHOTS = REPO / "test-output" / "admin"
 N = 3
 
-pytestmark = pytest.mark.skipif(
-    shutil.which(CHROMIUM) is None, reason="Debian's Chromium is not installed"
-)
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, Request
 from sqlalchemy.orm import Session
 
-import app.study.flow as flow
-from app.admin.control import Controls, entry_pool, read_controls, set_controls
+from app.admin.control import Controls, read_controls, set_controls
 from app.admin.deps import ReadSessionDep, require_admin
 from app.admin.present import all_studies
 from app.admin.views import ControlsIn, ControlsOut, StudyOut
@@ -18,11 +17,6 @@ router = APIRouter(prefix="/api/admin", tags=["admin"], dependencies=[Depends(re
 _PROLIFIC_QUERY = (
     "?PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}"
 )
-
-
-def entry_applies_controls() -> bool:
-    """Whether the participant entry consults the switches (`app.study.flow` uses them)."""
-    return getattr(flow, "entry_pool", None) is entry_pool
 
 
 def _entry_link(base: str, runtime: StudyRuntime) -> str:
@@ -43,7 +37,6 @@ def _out(
         recruitment_open=controls.recruitment_open,
         pilot_mode=controls.pilot_mode,
         updated_at=controls.updated_at,
-        entry_enforced=entry_applies_controls(),
         studies=studies,
         entry_link=_entry_link(base, runtime),
         bots_command=f"python -m app.bots --url {base.rstrip('/')} --n 5",

@@ -16,8 +16,6 @@ async function render(c) {
   };
   fill(
     h("h1", {}, "Study control"),
-    c.entry_enforced ? null : h("div", { class: "notice warn", id: "not-enforced" },
-      "The participant entry does not apply these switches yet: changing them is recorded, but new participants are not turned away or marked as pilots until it does."),
     h("section", { class: "card" },
       h("h2", {}, `Live study: ${c.study.title} `, h("span", { class: "mono muted small" }, c.study.key)),
       switchRow("recruitment", "recruitment", c.recruitment_open, "open", "closed",
