@@ -137,7 +137,8 @@ export function calibration(page, ctx) {
     try {
       frame.replaceChildren(h("div", { class: "viewer-overlay" }, h("p", {}, `Loading motion ${index + 1}…`)));
       await fetch(d.recording_url, { cache: "force-cache" });
-      const start = await post(`/api/participant/demonstrations/${index}/plays`, { submission_id: newSubmissionId() });
+      // The server's index of the demonstration (a pre-study trial lists only its own one).
+      const start = await post(`/api/participant/demonstrations/${d.index}/plays`, { submission_id: newSubmissionId() });
       const url = `${c.viewer_url}?playbackPath=${encodeURIComponent(d.recording_url)}`;
       const iframe = h("iframe", { src: url, title: `Motion ${index + 1} of the robot`, id: "viewer" });
       const bar = h("div");
@@ -147,7 +148,7 @@ export function calibration(page, ctx) {
       stylePlayer(iframe);
       const byClock = await playedThrough(iframe, d.duration_s, (f) => { bar.style.width = `${100 * f}%`; });
       if (byClock) pausePlayer(iframe);
-      await endPlay(index, start.number);
+      await endPlay(d.index, start.number);
       d.watched = true;
       d.plays += 1;
       playing = false;
