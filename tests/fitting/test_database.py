@@ -15,11 +15,13 @@ import pytest
 from sqlalchemy import select
 
 from analysis.bench_fit import BENCH_STUDY_ID, RECOVERY_TRUTH, recovery
+from app.bots import run_bots
 from app.db.migrate import upgrade
 from app.db.models import Assignment, DemonstrationShown, TrialDrawing
 from app.db.session import make_engine, make_sessionmaker, transaction
 from app.fitting.database import DatabaseReadError, load_drawing_sets
 from app.fitting.drawings import DrawingDataError
+from app.study.runtime import StudyRuntime
 from tests.fitting.storage import stored_prestudy
 
 
@@ -105,3 +107,16 @@ def test_a_mask_off_the_grid_is_named(database: str, tmp_path: Path) -> None:
     engine.dispose()
     with pytest.raises(DrawingDataError, match=r"trial 99\) has a 30 x 42 mask.*31 x 42"):
         load_drawing_sets(f"sqlite:///{copy}", pool="pilot")
+
+
+def test_main_study_drawings_are_read_with_the_sequence_watched(
+    live_server: str, runtime: StudyRuntime
+) -> None:
+    """The test study's Robot B is estimated by drawing, after its T = 2 demonstrations."""
+    results = run_bots(live_server, 2, concurrency=2)
+    assert [r.completed for r in results] == [True, True]
+    sets, report = load_drawing_sets(runtime.settings.database_url, pool="pilot")
+    assert set(sets) == {"robot_b"}  # robot A's query points are not drawings
+    ds = sets["robot_b"]
+    assert (ds.n_participants, ds.n_drawings, report.skipped_without_paths) == (2, 2, 0)
+    assert [len(s) for s in ds.seen] == [2, 2]
