@@ -22,10 +22,13 @@ logistic regression, concave in (w, C, k). The fit:
 2. tau_d refined: the PL is a step function of tau_d (it changes only where some cell's
    distance crosses it), with no gradient, and a threshold a fraction of a cell off the truth
    counts the cells in between as far from the path, which biases C and sigma_d badly (seen in
-   the recovery checks: tau_d a quarter cell off moved C by 20%). So around the best coarse
-   candidate (+- one step) the PL is scanned at 1/`scan` of a step with theta held, theta is
-   refitted at the best scanned tau_d, and the scan repeats until tau_d stays put. Where
-   several scanned values tie (no cell between them), tau_d is the middle of the tie.
+   the recovery checks: tau_d a quarter cell off moved C by 20%, 0.2 mm off by 5%). So around
+   the best coarse candidate (+- one step) the PL is scanned at 1/`scan` of a step with theta
+   held, theta is refitted at the best scanned tau_d, and the scan repeats until tau_d stays
+   put (where several scanned values tie, the middle of the tie). Then, within one scan step
+   of that, every distinct near set is tried: one tau_d between each pair of consecutive
+   distinct cell distances (`_breakpoint_taus`), again with theta refitted, so tau_d ends in
+   the exact interval of thresholds that give the best fit (reported at its middle).
 
 `grid_search` (`--method grid`) evaluates the same pseudo-likelihood on a Cartesian grid of all
 five parameters, as the paper's grid search did (its criterion is not stated; we use the PL, so
@@ -397,28 +400,54 @@ def fit_mrf(
     p_weight = wp / np.maximum(np.bincount(problem.drawings.participant_index), 1)
     refits = [best]
     current = best
-    for _ in range(5):
-        taus_f, pv = _scan(problem, current.theta, fine)
-        note("scan")
-        tau_new = float(taus_f[plateau_middle(p_weight @ pv)])
-        if tau_new == current.tau:
-            break
-        refit = fit_at_tau(TauProfile(problem, tau_new), current.theta, wts)
-        note(f"tau_d={tau_new:.4g}")
-        refits.append(refit)
-        if refit.mean_pl <= current.mean_pl:
-            break
-        current = refit
-    taus_f, pv = _scan(problem, current.theta, fine)
+
+    def settle(candidates: Callable[[float], FloatArray], label: str) -> None:
+        # coordinate ascent: the best candidate tau_d at theta held, then theta refitted there
+        nonlocal current
+        for _ in range(5):
+            taus_c = candidates(current.tau)
+            _, pv = _scan(problem, current.theta, taus_c)
+            note(label)
+            tau_new = float(taus_c[plateau_middle(p_weight @ pv)])
+            if tau_new == current.tau:
+                return
+            refit = fit_at_tau(TauProfile(problem, tau_new), current.theta, wts)
+            note(f"tau_d={tau_new:.4g}")
+            refits.append(refit)
+            # a tie is the same near set: keep the new threshold, the middle of its interval
+            if refit.mean_pl < current.mean_pl - 1e-12 * abs(current.mean_pl):
+                return
+            current = refit
+
+    settle(lambda _: fine, "scan")
+    h = step / scan
+    settle(lambda tau: _breakpoint_taus(problem.d, tau - h, tau + h), "breakpoints")
+    # the bootstrap re-selects tau_d among the exact plateaus near the estimate and the
+    # scanned values a few scan steps around it
+    off = np.abs(fine - current.tau)
+    around = fine[(off > h) & (off <= 5 * h + 1e-12)]
+    taus_b = np.union1d(around, _breakpoint_taus(problem.d, current.tau - h, current.tau + h))
+    taus_b, pv = _scan(problem, current.theta, taus_b)
     return MrfFit(
         params=theta_to_params(current.theta, current.tau, problem.distance),
         theta=current.theta,
         mean_pl=current.mean_pl,
         coarse=tuple(coarse),
-        scan=TauScan(taus=taus_f, participant_values=pv),
+        scan=TauScan(taus=taus_b, participant_values=pv),
         refits=tuple(refits),
         weights=wts,
     )
+
+
+def _breakpoint_taus(d: FloatArray, lo: float, hi: float) -> FloatArray:
+    """One tau_d inside each interval of [lo, hi] over which no cell's distance crosses it.
+
+    The near set {d <= tau_d}, and so the pseudo-likelihood, is constant between consecutive
+    distinct distances; the midpoints of those intervals are every distinct fit in [lo, hi].
+    """
+    cuts = np.unique(d[(d > max(lo, 0.0)) & (d < hi)])
+    edges = np.concatenate([[max(lo, 0.0)], cuts, [hi]])
+    return np.unique((edges[:-1] + edges[1:]) / 2)
 
 
 def bootstrap_mrf(
