@@ -24,9 +24,9 @@ BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int_]
 
 RECOVERY_BURN_IN = 200
-"""Gibbs sweeps before a synthetic drawing is read: well past the sampler's mixing time for
-the recovery parameters (`tests/fitting` checks the drawings no longer change in
-distribution), so the drawings are samples of the model the fit assumes."""
+"""Gibbs sweeps before a synthetic drawing is read: several times the simulation's default
+(30), so that for the recovery parameters (coupling 1 / sigma_N below the Ising critical
+point, where the sampler mixes fast) the drawings are samples of the model the fit assumes."""
 
 
 @dataclass(frozen=True)
