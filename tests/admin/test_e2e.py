@@ -29,7 +29,6 @@ SHOTS = REPO / "test-output" / "admin"
 N = 3
 
 
-
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
     """Debian's Chromium under Playwright."""
