@@ -28,7 +28,7 @@ import numpy as np
 
 from analysis._cli import run_cli
 from app.planning.demonstration import CONDITIONS, Condition, Demonstration
-from app.planning.params import load_planner_params
+from app.planning.params import planner_params_for
 from app.planning.sequence import DemonstrationSequence, plan_sequence
 from app.robots.model import load_robot, robot_ids
 
@@ -44,7 +44,7 @@ def bench(
 ) -> tuple[dict[str, Any], DemonstrationSequence]:
     """One row of the report, and the (last) sequence planned."""
     robot = load_robot(robot_id)
-    params = load_planner_params(robot_id)
+    params = planner_params_for(robot)
     if n_candidates is not None:
         params = params.model_copy(update={"n_candidates": n_candidates})
     seeds = range(random_seeds) if condition == "random" else range(1)

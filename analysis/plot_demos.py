@@ -22,7 +22,7 @@ from analysis._cli import run_cli
 from app.belief.model import estimate
 from app.planning.cache import SequenceCache
 from app.planning.demonstration import CONDITIONS
-from app.planning.params import load_planner_params
+from app.planning.params import planner_params_for
 from app.planning.sequence import belief_model
 from app.robots.model import load_robot
 from app.settings import Settings
@@ -40,7 +40,7 @@ def main() -> int:
     if args.T < 1:
         parser.error("--T must be at least 1")
     robot = load_robot(args.robot)
-    params = load_planner_params(robot.id)
+    params = planner_params_for(robot)
     seq = SequenceCache(Settings().cache_dir).get(robot, args.condition, args.T, args.seed, params)
     truth = reachability(robot).reachable
     beliefs = belief_model(params).trajectory(robot.grid, [d.ee_path for d in seq.demos])

@@ -67,10 +67,10 @@ from app.game.runner import expected_return
 from app.game.state import Layout
 from app.human.estimate import DEFAULT_BURN_IN, SimulatedHuman
 from app.human.evidence import path_distances, unary_energy
-from app.human.params import load_human_params
+from app.human.params import human_params_for
 from app.planning.cache import SequenceCache
 from app.planning.demonstration import CONDITIONS, Condition
-from app.planning.params import load_planner_params
+from app.planning.params import planner_params_for
 from app.planning.sequence import plan_sequence
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import Robot, load_robot
@@ -167,7 +167,7 @@ def plan_task(task: PlanTask) -> PlanResult:
     """Plan one sequence; a random one whose waypoints cannot be planned is redrawn."""
     t0 = time.perf_counter()
     robot = load_robot(task.robot_id)
-    params = load_planner_params(robot.id)
+    params = planner_params_for(robot)
     if task.candidates is not None:
         params = params.model_copy(update={"n_candidates": task.candidates})
     seed = task.seed
@@ -383,7 +383,7 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
         planned = time.perf_counter()
         for ri, robot in enumerate(robots):
             truth = reachability(robot).reachable
-            human = SimulatedHuman(robot.grid, load_human_params(robot.id))
+            human = SimulatedHuman(robot.grid, human_params_for(robot))
             distances = distances_by_condition(robot, results)
             layouts = random_layouts(
                 truth, game.n_objects, settings.games, _rng(settings.seed, ri, 99)
@@ -437,7 +437,7 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
             k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(settings).items()
         },
         "game": game.model_dump(),
-        "human": {r.id: load_human_params(r.id).model_dump() for r in robots},
+        "human": {r.id: human_params_for(r).model_dump() for r in robots},
         "seconds": {"total": time.perf_counter() - started, "planning": planned - started},
         "robots": timings,
     }

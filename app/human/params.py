@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, RootModel, ValidationError
 
 from app.errors import ConfigError
 from app.robots.config import DEFAULT_CONFIG_DIR, format_validation_error, read_toml
+from app.robots.model import Robot
 
 DistanceKind = Literal["euclidean", "squared"]
 """`euclidean`: d in metres (SPEC's choice); `squared`: d in m², the main paper's eq. read
@@ -72,7 +73,16 @@ def load_human_params_file(path: Path) -> dict[str, HumanParams]:
 
 def load_human_params(robot_id: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> HumanParams:
     """The parameters of `robot_id` from `config_dir/params/simulated_human.toml`."""
-    path = config_dir / PARAMS_FILE
+    return human_params_from(robot_id, config_dir / PARAMS_FILE)
+
+
+def human_params_for(robot: Robot) -> HumanParams:
+    """The parameters the robot's file points at (`human_params`)."""
+    return human_params_from(robot.id, robot.config.resolve(robot.config.human_params))
+
+
+def human_params_from(robot_id: str, path: Path) -> HumanParams:
+    """The `[robot_id]` table of a simulated-human parameter file."""
     table = load_human_params_file(path)
     if robot_id not in table:
         known = ", ".join(sorted(table)) or "none"

@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 from app.planning.demonstration import Condition
-from app.planning.params import PlannerParams, load_planner_params
+from app.planning.params import PlannerParams, planner_params_for
 from app.planning.remp import PLANNER_VERSION
 from app.planning.sequence import DemonstrationSequence, plan_sequence
 from app.robots.model import Robot
@@ -66,7 +66,7 @@ class SequenceCache:
     def _path_for(
         self, robot: Robot, condition: Condition, T: int, seed: int, params: PlannerParams | None
     ) -> Path:
-        return self.path(robot, condition, T, seed, params or load_planner_params(robot.id))
+        return self.path(robot, condition, T, seed, params or planner_params_for(robot))
 
     def get(
         self,
@@ -77,7 +77,7 @@ class SequenceCache:
         params: PlannerParams | None = None,
     ) -> DemonstrationSequence:
         """The stored sequence, planning and storing it first if needed."""
-        params = params or load_planner_params(robot.id)
+        params = params or planner_params_for(robot)
         path = self._path_for(robot, condition, T, seed, params)
         if path.is_file():
             try:

@@ -37,7 +37,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from app.errors import ConfigError, PlanningError
 from app.planning.demonstration import Demonstration
-from app.planning.params import PlannerParams, load_planner_params
+from app.planning.params import PlannerParams, planner_params_for
 from app.planning.remp import PLANNER_VERSION, dense_path, plan_trajectory
 from app.robots.config import format_validation_error, read_toml
 from app.robots.model import Robot
@@ -275,7 +275,7 @@ class DesignedCache:
         field: str = "designed trajectory",
     ) -> Demonstration:
         """The stored demonstration, planned and stored first if needed."""
-        params = params or load_planner_params(robot.id)
+        params = params or planner_params_for(robot)
         key = designed_key(robot, params, spec)
         path = self.root / robot.id / f"{spec.id}-{key[:20]}.json"
         if path.is_file():

@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from app.errors import ConfigError
 from app.robots.config import DEFAULT_CONFIG_DIR, format_validation_error, read_toml
+from app.robots.model import Robot
 
 DEFAULT_PARAMS_PATH = DEFAULT_CONFIG_DIR / "params" / "remp.toml"
 
@@ -81,6 +82,11 @@ class PlannerParams(BaseModel):
     path_upsampling: int = Field(
         default=4, ge=1, description="Samples per waypoint gap of the drawn/believed hand path."
     )
+
+
+def planner_params_for(robot: Robot) -> PlannerParams:
+    """The parameters the robot's file points at (`planner_params`, default params/remp.toml)."""
+    return load_planner_params(robot.id, robot.config.resolve(robot.config.planner_params))
 
 
 def load_planner_params(robot_id: str, path: Path = DEFAULT_PARAMS_PATH) -> PlannerParams:

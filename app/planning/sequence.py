@@ -21,7 +21,7 @@ import numpy.typing as npt
 from app.belief.model import BeliefModel, estimate, iou, mismatch
 from app.errors import PlanningError
 from app.planning.demonstration import Condition, Demonstration
-from app.planning.params import PlannerParams, load_planner_params
+from app.planning.params import PlannerParams, planner_params_for
 from app.planning.remp import PLANNER_VERSION, plan_trajectory
 from app.planning.targets import farthest_points, start_set, target_set
 from app.robots.model import Robot
@@ -270,7 +270,7 @@ def plan_sequence(
     """
     if T < 1:
         raise PlanningError(f"T must be at least 1, got {T}")
-    params = params or load_planner_params(robot.id)
+    params = params or planner_params_for(robot)
     if condition == "random":
         demos = plan_random(robot, params, T, seed)
     elif condition == "static" and belief_sequence is not None:
@@ -305,6 +305,6 @@ def plan_until_converged(
     robot: Robot, *, seed: int = 0, params: PlannerParams | None = None
 ) -> DemonstrationSequence:
     """Algorithm 3: belief trajectories until the mismatch stops improving by epsilon."""
-    params = params or load_planner_params(robot.id)
+    params = params or planner_params_for(robot)
     demos = plan_greedy(robot, params, candidate_pairs(robot, params, seed), None)
     return scored_sequence(robot, "belief", seed, params, demos)

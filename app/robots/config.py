@@ -117,7 +117,24 @@ class RobotConfig(_Strict):
     grid: GridConfig
     query_points: QueryPointsConfig
     truth: TruthConfig = TruthConfig()
+    planner_params: str = Field(
+        default="../params/remp.toml",
+        description="The planner's parameter file (relative to the robot file); point it at a "
+        "file `analysis.fit_belief` wrote to plan with fitted parameters.",
+    )
+    human_params: str = Field(
+        default="../params/simulated_human.toml",
+        description="The simulated human's parameter file (relative to the robot file).",
+    )
     source_path: Path | None = Field(default=None, exclude=True)
+
+    def resolve(self, relative: str) -> Path:
+        """A path given relative to this robot file."""
+        path = Path(relative)
+        if path.is_absolute():
+            return path
+        base = self.source_path.parent if self.source_path else DEFAULT_CONFIG_DIR / "robots"
+        return (base / path).resolve()
 
     @model_validator(mode="after")
     def _neutral_matches_joints(self) -> RobotConfig:

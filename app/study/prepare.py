@@ -25,7 +25,7 @@ from app.errors import ConfigError
 from app.game.state import Layout
 from app.planning.demonstration import Condition, Demonstration
 from app.planning.designed import DesignedTrajectory, plan_designed
-from app.planning.params import load_planner_params
+from app.planning.params import planner_params_for
 from app.planning.sequence import DemonstrationSequence
 from app.robots.model import Robot, load_robot
 from app.study.config import StudyConfig, StudyRobotConfig
@@ -198,7 +198,7 @@ def _progress(total: int, desc: str, show: bool) -> Iterator[tqdm[None]]:
 def _default_design(
     robot: Robot, spec: DesignedTrajectory, index: int, field: str
 ) -> Demonstration:
-    return plan_designed(robot, load_planner_params(robot.id), spec, index=index, field=field)
+    return plan_designed(robot, planner_params_for(robot), spec, index=index, field=field)
 
 
 def _prepared(
