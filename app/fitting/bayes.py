@@ -34,7 +34,7 @@ from app.belief.model import UpdateRule, squared_distance_to_path
 from app.fitting.bootstrap import ParticipantStats, by_participant, one_step, resample_counts
 from app.fitting.drawings import DrawingSet
 from app.fitting.history import build_tree
-from app.fitting.optimise import newton_in_box
+from app.fitting.optimise import newton_in_box, weighted_mean_loss
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -215,17 +215,7 @@ def fit_bayes(
     norm = float(wts.sum()) * problem.f[0].size
     lo, hi = problem.bounds()
 
-    def vgh(theta: FloatArray) -> tuple[float, FloatArray, FloatArray]:
-        v, g, h = problem.per_drawing(theta, 2)
-        assert g is not None and h is not None
-        return (
-            -float(wts @ v) / norm,
-            -(wts @ g) / norm,
-            -np.einsum("n,nab->ab", wts, h) / norm,
-        )
-
-    def value(theta: FloatArray) -> float:
-        return -float(wts @ problem.per_drawing(theta, 0)[0]) / norm
+    vgh, value = weighted_mean_loss(problem.per_drawing, wts, norm)
 
     mean_f = float(np.clip((problem.f.mean(axis=(1, 2)) @ wts) / wts.sum(), 1e-3, 1 - 1e-3))
     best = None

@@ -52,7 +52,7 @@ from app.fitting.bootstrap import (
 )
 from app.fitting.drawings import DrawingSet
 from app.fitting.history import SeenTree, build_tree
-from app.fitting.optimise import newton_in_box
+from app.fitting.optimise import newton_in_box, weighted_mean_loss
 from app.human.evidence import path_distances
 from app.human.field import neighbour_count, neighbour_sum, pair_weight
 from app.human.params import DistanceKind, HumanParams
@@ -276,17 +276,7 @@ def fit_at_tau(
     lo, hi = profile.problem.bounds()
     norm = float(weights.sum()) * profile.problem.cells_per_map
 
-    def vgh(theta: FloatArray) -> tuple[float, FloatArray, FloatArray]:
-        v, g, h = profile.per_drawing(theta, 2)
-        assert g is not None and h is not None
-        return (
-            -float(weights @ v) / norm,
-            -(weights @ g) / norm,
-            -np.einsum("n,nab->ab", weights, h) / norm,
-        )
-
-    def value(theta: FloatArray) -> float:
-        return -float(weights @ profile.per_drawing(theta, 0)[0]) / norm
+    vgh, value = weighted_mean_loss(profile.per_drawing, weights, norm)
 
     # per cell: a total change of ~1e-6 in the whole data set's log PL
     res = newton_in_box(

@@ -103,3 +103,38 @@ def newton_in_box(
         x = xn
         v, g, H = vgh(x)
     return NewtonResult(x, v, g, H, max_iterations, False)
+
+
+PerDrawing = Callable[[FloatArray, int], tuple[FloatArray, FloatArray | None, FloatArray | None]]
+"""theta, derivative order -> per-drawing log-likelihoods (n,), gradients (n, k), Hessians."""
+
+
+def weighted_mean_loss(
+    per_drawing: PerDrawing, weights: FloatArray, norm: float
+) -> tuple[
+    Callable[[FloatArray], tuple[float, FloatArray, FloatArray]], Callable[[FloatArray], float]
+]:
+    """The negative weighted log-likelihood per cell, as `newton_in_box` wants it.
+
+    Args:
+        per_drawing: the model's per-drawing log-likelihood and its derivatives.
+        weights: one weight per drawing (bootstrap counts, or ones), shape (n,).
+        norm: what the weighted sum is divided by (weight total x cells per map).
+
+    Returns:
+        (value, gradient, Hessian) at theta, and the value alone (for line searches).
+    """
+
+    def vgh(theta: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+        v, g, h = per_drawing(theta, 2)
+        assert g is not None and h is not None
+        return (
+            -float(weights @ v) / norm,
+            -(weights @ g) / norm,
+            -np.einsum("n,nab->ab", weights, h) / norm,
+        )
+
+    def value(theta: FloatArray) -> float:
+        return -float(weights @ per_drawing(theta, 0)[0]) / norm
+
+    return vgh, value

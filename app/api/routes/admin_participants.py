@@ -6,6 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Response
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from app.admin.control import ExclusionError, exclude, reinclude
 from app.admin.deps import (
@@ -21,8 +22,10 @@ from app.admin.present import participant_detail, participant_row
 from app.admin.views import ExclusionIn, ParticipantDetailOut, ParticipantRowOut
 from app.api.deps import RuntimeDep, SessionDep
 from app.db.models import Participant
-from app.results.data import ParticipantRecord, load_events
+from app.results.data import ParticipantRecord, RobotRecord, load_events
 from app.results.figures import estimate_figure, figure_bytes
+from app.results.study import RobotMap
+from app.study.runtime import StudyRuntime
 
 router = APIRouter(
     prefix="/api/admin/participants", tags=["admin"], dependencies=[Depends(require_admin)]
@@ -106,6 +109,19 @@ def delete_exclusion(
     return participant_row(_find(record, public_id))
 
 
+def _robot_at(
+    session: Session, study_id: int, runtime: StudyRuntime, public_id: str, position: int
+) -> tuple[RobotMap, RobotRecord]:
+    """The robot a participant met at `position`, with its map; 404 when there is none."""
+    data = read_study_data(session, study_id, public_id)
+    p = _find(data.participant(public_id), public_id)
+    maps = read_maps(data.design, runtime)
+    robot = next((r for r in p.robots if r.position == position), None)
+    if robot is None or robot.robot_id not in maps:
+        raise HTTPException(status_code=404, detail=f"no robot at position {position}")
+    return maps[robot.robot_id], robot
+
+
 @router.get("/{public_id}/robots/{position}/estimate.svg", responses=_ERRORS)
 def read_estimate_map(
     *,
@@ -116,13 +132,8 @@ def read_estimate_map(
     position: Position,
 ) -> Response:
     """A participant's estimate of the robot at `position`, over its true workspace."""
-    data = read_study_data(session, study_id, public_id)
-    p = _find(data.participant(public_id), public_id)
-    maps = read_maps(data.design, runtime)
-    robot = next((r for r in p.robots if r.position == position), None)
-    if robot is None or robot.robot_id not in maps:
-        raise HTTPException(status_code=404, detail=f"no robot at position {position}")
-    svg = figure_bytes(estimate_figure(maps[robot.robot_id], robot), "svg")
+    truth, robot = _robot_at(session, study_id, runtime, public_id, position)
+    svg = figure_bytes(estimate_figure(truth, robot), "svg")
     return Response(svg, media_type="image/svg+xml", headers=NO_STORE)
 
 
@@ -137,13 +148,8 @@ def read_trial_map(
     trial: Trial,
 ) -> Response:
     """A pre-study drawing, painted after trial `trial`, over the robot's true workspace."""
-    data = read_study_data(session, study_id, public_id)
-    p = _find(data.participant(public_id), public_id)
-    maps = read_maps(data.design, runtime)
-    robot = next((r for r in p.robots if r.position == position), None)
-    if robot is None or robot.robot_id not in maps:
-        raise HTTPException(status_code=404, detail=f"no robot at position {position}")
+    truth, robot = _robot_at(session, study_id, runtime, public_id, position)
     if not any(t.trial == trial for t in robot.trials):
         raise HTTPException(status_code=404, detail=f"no drawing after trial {trial}")
-    svg = figure_bytes(estimate_figure(maps[robot.robot_id], robot, trial=trial), "svg")
+    svg = figure_bytes(estimate_figure(truth, robot, trial=trial), "svg")
     return Response(svg, media_type="image/svg+xml", headers=NO_STORE)
