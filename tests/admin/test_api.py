@@ -186,3 +186,17 @@ def test_another_study_in_the_database_is_readable_or_refused_with_a_reason(
     assert r.status_code == 409
     assert "robot_z" in r.json()["detail"]
     assert admin_client.get("/api/admin/overview", params={"study": "x"}).status_code == 422
+
+
+def test_an_estimate_map_is_drawn_for_each_robot_a_participant_met(
+    admin_client: httpx.Client,
+) -> None:
+    pid = _participants(admin_client)[0]["public_id"]
+    r = admin_client.get(f"/api/admin/participants/{pid}/robots/1/estimate.svg")
+    assert r.status_code == 200
+    assert r.headers["content-type"].startswith("image/svg+xml")
+    assert b"<svg" in r.content and b"IoU" in r.content
+    missing = admin_client.get(f"/api/admin/participants/{pid}/robots/3/estimate.svg")
+    assert missing.status_code in (404, 422), missing.text
+    trial = admin_client.get(f"/api/admin/participants/{pid}/robots/1/trials/1.svg")
+    assert trial.status_code == 404 and "no drawing after trial 1" in trial.text
