@@ -5,27 +5,20 @@ from __future__ import annotations
 import json
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from analysis.bench_fit import BENCH_STUDY_ID, RECOVERY_TRUTH
-from app.db.migrate import REPO_ROOT, upgrade
+from app.db.migrate import upgrade
 from app.human.params import load_human_params
 from app.planning.params import load_planner_params
+from tests.analysis.cli import run_module
 from tests.fitting.storage import stored_prestudy
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "analysis.fit_belief", *args],
-        cwd=REPO_ROOT,
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=600,
-    )
+    return run_module("analysis.fit_belief", *args)
 
 
 @pytest.fixture(scope="module")

@@ -3,20 +3,17 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
+from tests.analysis.cli import run_module
+
 
 def _run(module: str, *args: str, cache: Path) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "CALIBRATE_CACHE_DIR": str(cache)}
-    return subprocess.run(
-        [sys.executable, "-m", module, *args], capture_output=True, text=True, check=False, env=env
-    )
+    return run_module(module, *args, env={"CALIBRATE_CACHE_DIR": str(cache)})
 
 
 def test_plot_demos_draws_a_sequence(tmp_path: Path) -> None:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import csv
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,18 +15,14 @@ from PIL import Image
 from app.results.compute import compute_results
 from app.results.data import Inclusion
 from app.results.tables import STAT_COLUMNS, statistics_csv
+from tests.analysis.cli import run_module
 from tests.results.conftest import SyntheticStudy, make_synthetic
 
 OUT = Path(__file__).resolve().parents[2] / "test-output" / "report"
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "analysis.report", *args],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    return run_module("analysis.report", *args)
 
 
 @pytest.fixture(scope="module")

@@ -5,22 +5,18 @@ from __future__ import annotations
 import csv
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
+from tests.analysis.cli import run_module
+
 TINY = ["--robots", "robot_b", "--max-T", "2", "--users", "3", "--games", "90", "--candidates", "2"]
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "analysis.simulate", *args],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    return run_module("analysis.simulate", *args)
 
 
 def test_tiny_run_writes_every_output_and_is_reproducible(tmp_path: Path) -> None:

@@ -4,20 +4,16 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
+from tests.analysis.cli import run_module
+
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "analysis.workspace", *args],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    return run_module("analysis.workspace", *args)
 
 
 def test_writes_a_real_png(tmp_path: Path) -> None:
