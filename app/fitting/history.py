@@ -3,6 +3,7 @@
 Both belief models are recurrences over the demonstrations watched, oldest first:
 
 - the MRF's unary energy   U_t = eta * U_{t-1} + h(xi_t)          (= sum_i eta^(t-i) h(xi_i))
+  under `combine = "sum"`; under `nearest`, the nearest trajectory so far and its age
 - the accumulating belief  m_t = min(m_{t-1}, d^2(xi_t))           (closest approach so far)
 - the literal product      S_t = S_{t-1} + d^2(xi_t)
 
@@ -80,6 +81,24 @@ class SeenTree:
         for nodes in self.levels:
             out[nodes] = np.minimum(out[self.parent[nodes]], per_path[self.path[nodes]])
         return out
+
+    def running_nearest(self, per_path: FloatArray) -> tuple[FloatArray, IntArray]:
+        """Per cell at every node: the smallest x(xi_i) over the history and its age t - i.
+
+        Ties go to the newest demonstration (age 0), as `app.human.evidence.nearest_trajectory`.
+
+        Returns:
+            the minimum (inf at the root) and the age (0 at the root), each (M, rows, cols).
+        """
+        shape = (self.n_nodes, *per_path.shape[1:])
+        low = np.full(shape, np.inf)
+        age = np.zeros(shape, dtype=np.int_)
+        for nodes in self.levels:
+            new = per_path[self.path[nodes]]
+            take = new <= low[self.parent[nodes]]
+            low[nodes] = np.where(take, new, low[self.parent[nodes]])
+            age[nodes] = np.where(take, 0, age[self.parent[nodes]] + 1)
+        return low, age
 
     def running_sum(self, per_path: FloatArray) -> FloatArray:
         """sum over the history of x(xi_i) at every node (0 at the root), (M, rows, cols)."""

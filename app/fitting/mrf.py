@@ -7,14 +7,16 @@ is consistent for Markov random fields (Besag 1975). Per cell (`app.human.field`
     logit p(f(x) = 1 | f(N_x)) = z(x) = -w (n_x - 2 s_x) - U(x),          w = 2 / sigma_N
 
 and, for a fixed threshold tau_d, the unary energy of `app.human.evidence` splits as
+U(x) = -C A(x) + k B(x) with k = 1 / sigma_d under either rule of combining trajectories:
 
-    U(x) = sum_i eta^(t-i) h(x, xi_i) = -C A(x) + k B(x),                  k = 1 / sigma_d
-    A = sum_i eta^(t-i) [d_i <= tau_d],   B = sum_i eta^(t-i) d_i [d_i > tau_d]
+    nearest:  A = eta^a [d_* <= tau_d],   B = eta^a d_* [d_* > tau_d]
+              (d_* the distance to the cell's nearest trajectory, a = t - k its age)
+    sum:      A = sum_i eta^(t-i) [d_i <= tau_d],   B = sum_i eta^(t-i) d_i [d_i > tau_d]
 
 so z is linear in (w, C, k) and a polynomial in eta: the pseudo-likelihood, its gradient and
-its Hessian in theta = (w, C, k, eta) are exact and cheap (`app.fitting.history` evaluates A, B
-and their eta-derivatives for every drawing in one pass). For fixed (tau_d, eta) it is a
-logistic regression, concave in (w, C, k). The fit:
+its Hessian in theta = (w, C, k, eta) are exact and cheap (`app.fitting.history` evaluates
+d_* and a, or A, B and their eta-derivatives, for every drawing in one pass). For fixed
+(tau_d, eta) it is a logistic regression, concave in (w, C, k). The fit:
 
 1. tau_d on a coarse grid (default 0, 1, ..., 8 grid cells): at each candidate, theta by
    Newton's method within bounds that keep every parameter valid (sigma_N, sigma_d > 0,
@@ -55,7 +57,7 @@ from app.fitting.history import SeenTree, build_tree
 from app.fitting.optimise import newton_in_box, weighted_mean_loss
 from app.human.evidence import path_distances
 from app.human.field import neighbour_count, neighbour_sum, pair_weight
-from app.human.params import DistanceKind, HumanParams
+from app.human.params import CombineRule, DistanceKind, HumanParams
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int_]
@@ -76,8 +78,11 @@ class MrfProblem:
     Attributes:
         drawings: the drawings.
         distance: `euclidean` (d in m) or `squared` (d in m²), as `HumanParams.distance`.
+        combine: how the trajectories seen combine, as `HumanParams.combine`.
         d: distance from every cell to every distinct path, in that unit, (J, rows, cols).
         tree: the drawings' histories.
+        nearest: (combine `nearest`) per drawing, the distance to each cell's nearest
+            trajectory seen (inf before any) and its age, each (n, rows, cols); else None.
         f: the maps as 0/1, (n, rows, cols).
         g: n_x - 2 s_x per cell of each map, (n, rows, cols): z's smoothing term is -w g.
         d_scale: a typical distance (the median over cells and paths), sets k's bounds.
@@ -85,8 +90,10 @@ class MrfProblem:
 
     drawings: DrawingSet
     distance: DistanceKind
+    combine: CombineRule
     d: FloatArray
     tree: SeenTree
+    nearest: tuple[FloatArray, IntArray] | None
     f: FloatArray
     g: FloatArray
     d_scale: float
@@ -102,7 +109,12 @@ class MrfProblem:
         return int(self.f[0].size)
 
     @classmethod
-    def build(cls, drawings: DrawingSet, distance: DistanceKind = "euclidean") -> MrfProblem:
+    def build(
+        cls,
+        drawings: DrawingSet,
+        distance: DistanceKind = "euclidean",
+        combine: CombineRule = "nearest",
+    ) -> MrfProblem:
         """Distances, histories and neighbour sums for `drawings`."""
         d = path_distances(drawings.grid, list(drawings.paths))
         if distance == "squared":
@@ -110,11 +122,18 @@ class MrfProblem:
         f = drawings.masks.astype(np.float64)
         g = neighbour_count(drawings.grid.shape)[None] - 2.0 * neighbour_sum(f)
         scale = float(np.median(d)) if d.size else 1.0
+        tree = build_tree(drawings.seen)
+        nearest = None
+        if combine == "nearest":
+            d_near, age = tree.running_nearest(d)
+            nearest = (d_near[tree.node_of], age[tree.node_of])
         return cls(
             drawings=drawings,
             distance=distance,
+            combine=combine,
             d=d,
-            tree=build_tree(drawings.seen),
+            tree=tree,
+            nearest=nearest,
             f=f,
             g=g,
             d_scale=scale if scale > 0 else 1.0,
@@ -145,7 +164,9 @@ class MrfProblem:
         return np.array([1.0, 5.0, 1.0 / self.d_scale, 0.9])
 
 
-def theta_to_params(theta: FloatArray, tau: float, distance: DistanceKind) -> HumanParams:
+def theta_to_params(
+    theta: FloatArray, tau: float, distance: DistanceKind, combine: CombineRule = "nearest"
+) -> HumanParams:
     """HumanParams from theta = (w, C, k, eta) and tau_d."""
     w, C, k, eta = (float(v) for v in theta)
     return HumanParams(
@@ -155,6 +176,7 @@ def theta_to_params(theta: FloatArray, tau: float, distance: DistanceKind) -> Hu
         tau_d=float(tau),
         C=max(C, 0.0),
         distance=distance,
+        combine=combine,
     )
 
 
@@ -169,6 +191,14 @@ class TauProfile:
     def __init__(self, problem: MrfProblem, tau: float) -> None:
         self.problem = problem
         self.tau = float(tau)
+        if problem.nearest is not None:
+            d_near, self._age = problem.nearest
+            seen = np.isfinite(d_near)
+            self._terms = np.stack(
+                [(d_near <= tau).astype(np.float64), np.where(seen & (d_near > tau), d_near, 0.0)],
+                1,
+            )
+            return
         d = problem.d
         # near and far side by side, so one pass of the recurrence builds A and B
         self._per_path = np.stack([(d <= tau).astype(np.float64), np.where(d > tau, d, 0.0)], 1)
@@ -179,6 +209,11 @@ class TauProfile:
         Returns:
             each of shape (n, 2, rows, cols): [:, 0] is A (or its derivative), [:, 1] is B.
         """
+        if self.problem.nearest is not None:
+            # eta^a and its derivatives a eta^(a-1), a (a-1) eta^(a-2); eta >= ETA_MIN > 0
+            a = self._age[:, None].astype(np.float64)
+            weights = [eta**a, a * eta ** (a - 1), a * (a - 1) * eta ** (a - 2)]
+            return [w * self._terms for w in weights[: derivatives + 1]]
         tree = self.problem.tree
         return [v[tree.node_of] for v in tree.decayed_sum(self._per_path, eta, derivatives)]
 
@@ -419,7 +454,7 @@ def fit_mrf(
     taus_b = np.union1d(around, _breakpoint_taus(problem.d, current.tau - h, current.tau + h))
     taus_b, pv = _scan(problem, current.theta, taus_b)
     return MrfFit(
-        params=theta_to_params(current.theta, current.tau, problem.distance),
+        params=theta_to_params(current.theta, current.tau, problem.distance, problem.combine),
         theta=current.theta,
         mean_pl=current.mean_pl,
         coarse=tuple(coarse),
@@ -547,7 +582,13 @@ def grid_search(
     sN, eta, sd, tau, C = points[best]
     return GridFit(
         params=HumanParams(
-            sigma_N=sN, eta=eta, sigma_d=sd, tau_d=tau, C=C, distance=problem.distance
+            sigma_N=sN,
+            eta=eta,
+            sigma_d=sd,
+            tau_d=tau,
+            C=C,
+            distance=problem.distance,
+            combine=problem.combine,
         ),
         mean_pl=float(values[:, best].sum()) / problem.n_cells,
         points=np.asarray(points),

@@ -1,8 +1,13 @@
 """What the demonstrations tell the simulated human about each cell (SPEC §6, eq. S.2).
 
-The trajectories enter the model only through the per-cell unary energy
+The trajectories enter the model only through the per-cell unary energy, with
+h(x, xi) = -C if d(x, xi) <= tau_d else d / sigma_d and one of two rules (`HumanParams.combine`):
 
-    U(x) = sum_{i=1..t} eta^(t-i) h(x, xi_i),   h = -C if d(x, xi_i) <= tau_d else d / sigma_d
+    nearest (default):  U(x) = eta^(t-k) h(x, xi_k),   k = argmin_i d(x, xi_i)  (ties: newest)
+    sum (eq. S.1):      U(x) = sum_{i=1..t} eta^(t-i) h(x, xi_i)
+
+Under `sum` every trajectory's far-field penalty reaches every cell, so with the PR2's small
+sigma_d one demonstration outweighs the reward of another the cell lies on (SPEC §6).
 
 `path_distances` computes d once per trajectory (it does not depend on the parameters), so a
 fit over the parameters (issue 6) only re-runs the cheap `unary_energy`.
@@ -70,8 +75,25 @@ def distance_energy(distance: FloatArray, params: HumanParams) -> FloatArray:
     return np.where(d <= params.tau_d, -params.C, d / params.sigma_d)
 
 
+def nearest_trajectory(distances: FloatArray) -> tuple[FloatArray, npt.NDArray[np.int_]]:
+    """Per cell, the distance to its nearest trajectory and that trajectory's age.
+
+    Args:
+        distances: shape (..., t, rows, cols), oldest first, t >= 1.
+
+    Returns:
+        the smallest distance (..., rows, cols) and the age t - k of the trajectory k that
+        has it (0 for the newest; among equally near trajectories, the newest).
+    """
+    d = np.asarray(distances, dtype=np.float64)
+    # argmin returns the first minimum, so search newest first to break ties towards it
+    age = np.argmin(np.flip(d, axis=-3), axis=-3)
+    nearest = np.take_along_axis(d, (d.shape[-3] - 1 - age)[..., None, :, :], axis=-3)[..., 0, :, :]
+    return nearest, age
+
+
 def unary_energy(distances: FloatArray, params: HumanParams) -> FloatArray:
-    """U(x) = sum_i eta^(t-i) h(x, xi_i): the energy of believing x reachable.
+    """U(x): the energy of believing x reachable, by the rule `params.combine`.
 
     Args:
         distances: shape (..., t, rows, cols), from `path_distances` (m); the trajectory axis
@@ -85,5 +107,10 @@ def unary_energy(distances: FloatArray, params: HumanParams) -> FloatArray:
     d = np.asarray(distances, dtype=np.float64)
     if d.ndim < 3:
         raise ValueError(f"distances must have shape (..., t, rows, cols), got {d.shape}")
+    if params.combine == "nearest":
+        if d.shape[-3] == 0:
+            return np.zeros(d.shape[:-3] + d.shape[-2:])
+        nearest, age = nearest_trajectory(d)
+        return np.asarray(params.eta, dtype=np.float64) ** age * distance_energy(nearest, params)
     w = trajectory_weights(d.shape[-3], params.eta)
     return np.einsum("t,...trc->...rc", w, distance_energy(d, params))

@@ -8,6 +8,7 @@ They live in `study_config/params/simulated_human.toml`, one table per robot id:
     sigma_d = 0.03
     tau_d = 0.02
     C = 20.0
+    combine = "nearest"
 """
 
 from __future__ import annotations
@@ -25,6 +26,11 @@ DistanceKind = Literal["euclidean", "squared"]
 """`euclidean`: d in metres (SPEC's choice); `squared`: d in m², the main paper's eq. read
 literally. sigma_d and tau_d are in the same unit as d."""
 
+CombineRule = Literal["nearest", "sum"]
+"""How the trajectories seen combine into a cell's energy (SPEC §6). `nearest`: the cell takes
+the (weighted) energy of its nearest trajectory only, so evidence accumulates; `sum`: eq. S.1
+read literally, every trajectory's weighted energy is added, far-field penalties included."""
+
 PARAMS_FILE = Path("params") / "simulated_human.toml"
 """The parameter file, relative to the `study_config/` folder."""
 
@@ -40,6 +46,7 @@ class HumanParams(BaseModel):
         tau_d: cells within tau_d of a path (m) get the reward -C.
         C: the reward (energy -C) for being near a trajectory.
         distance: whether d is the distance (m) or its square (m²).
+        combine: how the trajectories seen combine (`CombineRule`).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -50,6 +57,7 @@ class HumanParams(BaseModel):
     tau_d: float = Field(default=0.02, ge=0.0, allow_inf_nan=False)
     C: float = Field(default=20.0, ge=0.0, allow_inf_nan=False)
     distance: DistanceKind = "euclidean"
+    combine: CombineRule = "nearest"
 
 
 TABLE_II_2LINK = HumanParams(sigma_N=1.0, eta=0.95, sigma_d=0.03, tau_d=0.02, C=20.0)

@@ -18,8 +18,11 @@ from app.fitting.mrf import (
     grid_search,
     params_to_theta,
 )
-from app.human.evidence import path_distances, unary_energy
-from tests.fitting.conftest import Synthetic
+from app.human.evidence import nearest_trajectory, path_distances, unary_energy
+from app.human.params import CombineRule
+from tests.fitting.conftest import TRUTH, Synthetic, make_synthetic
+
+TRUTH_SUM = TRUTH.model_copy(update={"combine": "sum"})
 
 
 def test_the_history_tree_reproduces_the_forgetting_sums() -> None:
@@ -41,20 +44,34 @@ def test_the_history_tree_reproduces_the_forgetting_sums() -> None:
     mins = tree.running_min(per_path)[tree.node_of]
     np.testing.assert_allclose(mins[2], per_path[[0, 2, 1]].min(axis=0))
     assert np.isinf(mins[4]).all()
+    per_path[1, 0, 0] = per_path[2, 0, 0]  # a tie, which goes to the newer
+    low, age = (x[tree.node_of] for x in tree.running_nearest(per_path))
+    for i, hist in enumerate(seen):
+        if hist:
+            want_low, want_age = nearest_trajectory(per_path[list(hist)])
+            np.testing.assert_array_equal(low[i], want_low)
+            np.testing.assert_array_equal(age[i], want_age)
+    assert age[2, 0, 0] == 0 or per_path[0, 0, 0] < per_path[1, 0, 0]
+    assert np.isinf(low[4]).all() and (age[4] == 0).all()
 
 
-def test_the_decomposition_is_app_human_unary_energy(synthetic: Synthetic) -> None:
-    ds, truth = synthetic.drawings, synthetic.truth
-    profile = TauProfile(MrfProblem.build(ds), truth.tau_d)
+@pytest.mark.parametrize("combine", ["nearest", "sum"])
+def test_the_decomposition_is_app_human_unary_energy(
+    synthetic: Synthetic, combine: CombineRule
+) -> None:
+    ds = synthetic.drawings
+    truth = synthetic.truth.model_copy(update={"combine": combine})
+    profile = TauProfile(MrfProblem.build(ds, combine=combine), truth.tau_d)
     got = profile.unary(params_to_theta(truth))
     d = path_distances(ds.grid, list(ds.paths))
     for i in (0, 5, 17, len(ds.seen) - 1):
         np.testing.assert_allclose(got[i], unary_energy(d[list(ds.seen[i])], truth), atol=1e-12)
 
 
-def test_gradient_and_hessian_are_exact(synthetic: Synthetic) -> None:
+@pytest.mark.parametrize("combine", ["nearest", "sum"])
+def test_gradient_and_hessian_are_exact(synthetic: Synthetic, combine: CombineRule) -> None:
     ds = synthetic.drawings.subset(range(4))
-    profile = TauProfile(MrfProblem.build(ds), 0.02)
+    profile = TauProfile(MrfProblem.build(ds, combine=combine), 0.02)
     theta = np.array([0.9, 3.0, 15.0, 0.75])
     _, g, h = profile.per_drawing(theta, 2)
     assert g is not None and h is not None
@@ -116,3 +133,30 @@ def test_grid_search_finds_the_truth_on_its_grid(synthetic: Synthetic) -> None:
     reps = bootstrap_grid(fit, 50, np.random.default_rng(0))
     assert reps.shape == (50, 5)
     assert (reps[:, 1] == t.eta).mean() > 0.9
+
+
+def test_the_fit_tells_the_rules_apart(designed_paths: list[np.ndarray]) -> None:
+    # drawings made under the literal sum: the sum fits them better than nearest, and
+    # recovers the parameters; each fit's parameters carry its rule
+    truth = make_synthetic(designed_paths, TRUTH_SUM, 30, 6, seed=8)
+    fits = {c: fit_mrf(MrfProblem.build(truth.drawings, combine=c)) for c in ("nearest", "sum")}
+    assert fits["sum"].params.combine == "sum" and fits["nearest"].params.combine == "nearest"
+    assert fits["sum"].mean_pl > fits["nearest"].mean_pl
+    for name in ("eta", "sigma_d", "C", "sigma_N"):
+        assert getattr(fits["sum"].params, name) == pytest.approx(getattr(TRUTH_SUM, name), rel=0.2)
+
+
+def test_nearest_is_the_fit_default(synthetic: Synthetic) -> None:
+    # the shared synthetic drawings are made under the default rule, nearest
+    assert synthetic.truth.combine == "nearest"
+    ds = synthetic.drawings.subset(range(10))
+    problem = MrfProblem.build(ds)
+    assert problem.combine == "nearest"
+    summed = MrfProblem.build(ds, combine="sum")
+    tau = synthetic.truth.tau_d
+    w = np.ones(ds.n_drawings)
+    start = params_to_theta(synthetic.truth)
+    assert (
+        fit_at_tau(TauProfile(problem, tau), start, w).mean_pl
+        > fit_at_tau(TauProfile(summed, tau), start, w).mean_pl
+    )

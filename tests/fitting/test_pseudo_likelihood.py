@@ -61,6 +61,8 @@ def brute_force_pl(f: np.ndarray, unary: np.ndarray, sigma_N: float) -> float:
         HumanParams(sigma_N=1.0, eta=0.9, sigma_d=0.01, tau_d=0.006, C=3.0),
         HumanParams(sigma_N=2.5, eta=0.5, sigma_d=0.02, tau_d=0.0, C=1.0),
         HumanParams(sigma_N=0.7, eta=1.0, sigma_d=0.005, tau_d=0.012, C=6.0, distance="euclidean"),
+        HumanParams(sigma_N=1.0, eta=0.9, sigma_d=0.01, tau_d=0.006, C=3.0, combine="sum"),
+        HumanParams(sigma_N=2.5, eta=0.5, sigma_d=0.02, tau_d=0.0, C=1.0, combine="sum"),
     ],
 )
 def test_pseudo_likelihood_is_the_brute_force_one(params: HumanParams) -> None:
@@ -76,7 +78,8 @@ def test_pseudo_likelihood_is_the_brute_force_one(params: HumanParams) -> None:
         GRID,
         [Drawing(participant="a", mask=m, seen=(("p0", PATHS[0]), ("p1", PATHS[1]))) for m in maps],
     )
-    profile = TauProfile(MrfProblem.build(drawings, params.distance), params.tau_d)
+    problem = MrfProblem.build(drawings, params.distance, params.combine)
+    profile = TauProfile(problem, params.tau_d)
     values, _, _ = profile.per_drawing(params_to_theta(params), 0)
     np.testing.assert_allclose(values, want)
 

@@ -28,7 +28,16 @@ def test_the_shipped_file_holds_table_ii() -> None:
         "tau_d": 0.1,
         "C": 20.0,
         "distance": "euclidean",
+        "combine": "nearest",
     }
+
+
+def test_nearest_is_the_default_rule_and_sum_the_named_alternative(tmp_path: Path) -> None:
+    assert HumanParams().combine == "nearest"
+    path = _write(tmp_path, "[robot_a]\n[pr2]\ncombine = 'sum'\n")
+    table = load_human_params_file(path)
+    assert table["robot_a"].combine == "nearest"
+    assert table["pr2"].combine == "sum"
 
 
 def _write(tmp_path: Path, text: str) -> Path:
@@ -48,6 +57,7 @@ def _write(tmp_path: Path, text: str) -> Path:
         ("tau_d = -0.1", "robot_a.tau_d"),
         ("C = -3.0", "robot_a.C"),
         ("distance = 'manhattan'", "robot_a.distance"),
+        ("combine = 'product'", "robot_a.combine"),
         ("gamma = 0.5", "robot_a.gamma"),
     ],
 )
