@@ -22,6 +22,7 @@ from sqlalchemy import (
     String,
     Text,
     UniqueConstraint,
+    text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 from sqlalchemy.types import TypeDecorator
@@ -199,46 +200,49 @@ class DemonstrationPlay(Base):
     demonstration: Mapped[DemonstrationShown] = relationship(back_populates="plays")
 
 
-class Estimate(Base):
+class Drawing(Base):
     """A participant's estimate of one robot's reachable workspace, with its IoU to the truth.
 
+    `trial` None is the main study's estimate, made after all of the robot's demonstrations
+    (one per assignment); `trial` 1, 2, ... is a pre-study drawing made after trial N (one per
+    assignment and trial), with `demonstration_id` the trial's own demonstration, `seen` the
+    demonstrations (`DemonstrationShown.index` of the same assignment) watched by then in the
+    order watched, the trial's own last, and `seen_designs` the same as designed-trajectory ids.
+
     Query-point mode stores `selected_points` (ids) and the IoU over query points; drawing
-    mode stores `mask` (one "0"/"1" string per grid row, row 0 first) and the raw `strokes`,
-    with the IoU over grid cells.
+    mode stores `mask` (one "0"/"1" string per grid row, row 0 first: `app.workspace.mask`)
+    and the raw `strokes`, with the IoU over grid cells.
     """
 
-    __tablename__ = "estimates"
+    __tablename__ = "drawings"
+    __table_args__ = (
+        Index(
+            "uq_drawing_trial",
+            "assignment_id",
+            "trial",
+            unique=True,
+            sqlite_where=text("trial IS NOT NULL"),
+            postgresql_where=text("trial IS NOT NULL"),
+        ),
+        Index(
+            "uq_drawing_estimate",
+            "assignment_id",
+            unique=True,
+            sqlite_where=text("trial IS NULL"),
+            postgresql_where=text("trial IS NULL"),
+        ),
+    )
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id"), unique=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id"))
+    trial: Mapped[int | None]
+    demonstration_id: Mapped[int | None] = mapped_column(ForeignKey("demonstrations_shown.id"))
     mode: Mapped[str] = mapped_column(String(16))
     selected_points: Mapped[list[Any] | None] = mapped_column(JSON)
     mask: Mapped[list[Any] | None] = mapped_column(JSON)
     strokes: Mapped[list[Any] | None] = mapped_column(JSON)
-    iou: Mapped[float] = mapped_column(Float)
-    n_selected: Mapped[int]
-    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
-
-
-class TrialDrawing(Base):
-    """A pre-study drawing: after trial `trial` of an assignment, the participant painted `mask`.
-
-    `seen` lists the demonstrations (`DemonstrationShown.index` of the same assignment) the
-    participant had watched when drawing, in the order watched, the trial's own last;
-    `seen_designs` the same as designed-trajectory ids. Mask, strokes and IoU as in `Estimate`.
-    """
-
-    __tablename__ = "trial_drawings"
-    __table_args__ = (UniqueConstraint("assignment_id", "trial", name="uq_trial_drawing"),)
-
-    id: Mapped[int] = mapped_column(primary_key=True)
-    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id"))
-    trial: Mapped[int]
-    demonstration_id: Mapped[int] = mapped_column(ForeignKey("demonstrations_shown.id"))
-    seen: Mapped[list[Any]]
-    seen_designs: Mapped[list[Any]]
-    mask: Mapped[list[Any]]
-    strokes: Mapped[list[Any]]
+    seen: Mapped[list[Any] | None] = mapped_column(JSON)
+    seen_designs: Mapped[list[Any] | None] = mapped_column(JSON)
     iou: Mapped[float] = mapped_column(Float)
     n_selected: Mapped[int]
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)

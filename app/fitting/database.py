@@ -30,11 +30,10 @@ from sqlalchemy.orm import Session
 from app.db.models import (
     Assignment,
     DemonstrationShown,
-    Estimate,
     Participant,
     Study,
-    TrialDrawing,
 )
+from app.db.models import Drawing as DrawingRow
 from app.errors import CalibrateError
 from app.fitting.drawings import Drawing, DrawingDataError, DrawingSet, build_drawing_set
 from app.robots.config import DEFAULT_CONFIG_DIR
@@ -124,7 +123,7 @@ def load_drawing_sets(
                     + ", ".join(sorted(keys.values()))
                 )
             study_ids = [i for i, k in keys.items() if study is None or k == study]
-            drawings, report = _read(s, study_ids, pool, "trial_drawings" in tables)
+            drawings, report = _read(s, study_ids, pool)
             report.studies = [keys[i] for i in study_ids]
     except SQLAlchemyError as exc:
         raise DatabaseReadError(f"cannot read {database_url}: {exc.__class__.__name__}") from exc
@@ -154,7 +153,7 @@ def load_drawing_sets(
 
 
 def _read(
-    s: Session, study_ids: list[int], pool: Pool, has_trials: bool
+    s: Session, study_ids: list[int], pool: Pool
 ) -> tuple[dict[str, list[Drawing]], LoadReport]:
     report = LoadReport()
     who = select(Participant.id, Participant.public_id).where(Participant.study_id.in_(study_ids))
@@ -189,29 +188,32 @@ def _read(
             names.append(d.design_id or f"{asg[aid].condition} {d.index + 1}")
         return tuple(seen), tuple(names)
 
-    if has_trials:
-        for t in s.scalars(
-            select(TrialDrawing)
-            .where(TrialDrawing.assignment_id.in_(asg))
-            .order_by(TrialDrawing.assignment_id, TrialDrawing.trial)
-        ):
-            a = asg[t.assignment_id]
-            hist = history(t.assignment_id, [int(i) for i in t.seen])
-            if hist is None:
-                report.skipped_without_paths += 1
-                continue
-            out[a.robot_id].append(
-                Drawing(
-                    participant=people[a.participant_id],
-                    mask=_mask(t.mask),
-                    seen=hist[0],
-                    seen_names=hist[1],
-                    label=f"trial drawing {t.id}, participant {people[a.participant_id]}, "
-                    f"{a.robot_id} trial {t.trial}",
-                )
+    for t in s.scalars(
+        select(DrawingRow)
+        .where(DrawingRow.assignment_id.in_(asg), DrawingRow.trial.is_not(None))
+        .order_by(DrawingRow.assignment_id, DrawingRow.trial)
+    ):
+        a = asg[t.assignment_id]
+        hist = history(t.assignment_id, [int(i) for i in t.seen or []])
+        if hist is None:
+            report.skipped_without_paths += 1
+            continue
+        out[a.robot_id].append(
+            Drawing(
+                participant=people[a.participant_id],
+                mask=_mask(t.mask or []),
+                seen=hist[0],
+                seen_names=hist[1],
+                label=f"trial drawing {t.id}, participant {people[a.participant_id]}, "
+                f"{a.robot_id} trial {t.trial}",
             )
+        )
     for e in s.scalars(
-        select(Estimate).where(Estimate.assignment_id.in_(asg), Estimate.mode == "drawing")
+        select(DrawingRow).where(
+            DrawingRow.assignment_id.in_(asg),
+            DrawingRow.trial.is_(None),
+            DrawingRow.mode == "drawing",
+        )
     ):
         a = asg[e.assignment_id]
         hist = history(e.assignment_id, [d.index for d in shown[e.assignment_id]])

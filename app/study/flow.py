@@ -32,7 +32,7 @@ from app.db.models import (
     Demographics,
     DemonstrationPlay,
     DemonstrationShown,
-    Estimate,
+    Drawing,
     Event,
     Game,
     Move,
@@ -40,7 +40,6 @@ from app.db.models import (
     Participant,
     Rating,
     Submission,
-    TrialDrawing,
     utcnow,
 )
 from app.game.params import GameParams
@@ -100,6 +99,7 @@ from app.study.views import (
     TextContent,
     TrialContent,
 )
+from app.workspace.mask import decode_mask
 
 A = TypeVar("A", bound=BaseModel)
 ATTENTION_KEY = "attention"
@@ -440,7 +440,9 @@ def _on_consent(
         log(session, "consent_declined", study_id=ctx.study_id, participant=p)
         return None
     p.consented_at = now
-    made = assign(session, ctx.config, p, rng=ctx.rng, now=now)
+    made = assign(
+        session, ctx.config, p, rng=ctx.rng, now=now, ready_seeds=ctx.prepared.ready_seeds
+    )
     session.refresh(p, ["assignments"])
     log(
         session,
@@ -543,7 +545,7 @@ def _on_estimation(
         picked = [q.id in chosen for q in pr.query_points]
         score = iou(np.array(picked), np.array(truth))
         session.add(
-            Estimate(
+            Drawing(
                 assignment_id=asg.id,
                 mode="query_points",
                 selected_points=sorted(chosen),
@@ -555,7 +557,7 @@ def _on_estimation(
     mask = _drawn_mask(pr, a)
     assert a.mask is not None and a.strokes is not None
     session.add(
-        Estimate(
+        Drawing(
             assignment_id=asg.id,
             mode="drawing",
             mask=list(a.mask),
@@ -573,12 +575,10 @@ def _drawn_mask(pr: PreparedRobot, a: EstimationAnswer) -> npt.NDArray[np.bool_]
         raise InvalidAnswerError(
             "field 'data.mask': this page asks for the painted mask and strokes"
         )
-    rows, cols = pr.robot.grid.shape
-    if len(a.mask) != rows or any(len(r) != cols for r in a.mask):
-        got = f"{len(a.mask)} rows of lengths {sorted({len(r) for r in a.mask})}"
-        raise InvalidAnswerError(
-            f"field 'data.mask': expected {rows} rows of {cols} cells, got {got}"
-        )
+    try:
+        mask = decode_mask(a.mask, pr.robot.grid.shape)
+    except ValueError as exc:
+        raise InvalidAnswerError(f"field 'data.mask': {exc}") from exc
     x0, x1, y0, y1 = pr.robot.grid.extent
     pad = 0.25 * max(x1 - x0, y1 - y0)
     for k, s in enumerate(a.strokes):
@@ -587,7 +587,7 @@ def _drawn_mask(pr: PreparedRobot, a: EstimationAnswer) -> npt.NDArray[np.bool_]
                 raise InvalidAnswerError(
                     f"field 'data.strokes.{k}.points': ({x}, {y}) is far outside the workspace"
                 )
-    return np.array([[ch == "1" for ch in r] for r in a.mask], dtype=bool)
+    return mask
 
 
 def _on_trial(
@@ -603,9 +603,10 @@ def _on_trial(
     assert a.mask is not None and a.strokes is not None
     seen = shown[: page.trial]
     session.add(
-        TrialDrawing(
+        Drawing(
             assignment_id=asg.id,
             trial=page.trial,
+            mode="drawing",
             demonstration_id=demo.id,
             seen=[d.index for d in seen],
             seen_designs=[d.design_id for d in seen],
@@ -767,13 +768,16 @@ def _missing_for_robot(
         if len(shown) != n or any(d.watched_at is None for d in shown):
             return ["demonstrations watched"]
     elif page.kind == "estimation":
-        if session.scalar(select(Estimate.id).where(Estimate.assignment_id == asg.id)) is None:
+        if (
+            session.scalar(
+                select(Drawing.id).where(Drawing.assignment_id == asg.id, Drawing.trial.is_(None))
+            )
+            is None
+        ):
             return ["estimate"]
     elif page.kind == "trial":
         drawing = session.scalar(
-            select(TrialDrawing.id).where(
-                TrialDrawing.assignment_id == asg.id, TrialDrawing.trial == page.trial
-            )
+            select(Drawing.id).where(Drawing.assignment_id == asg.id, Drawing.trial == page.trial)
         )
         if drawing is None:
             return ["drawing"]

@@ -12,7 +12,7 @@ from app.bots import run_bots
 from app.db.models import (
     Assignment,
     DemonstrationShown,
-    Estimate,
+    Drawing,
     Game,
     Move,
     Participant,
@@ -41,12 +41,12 @@ def test_twenty_concurrent_bots_leave_twenty_balanced_participants(
             assert sum(counts) == 20 and max(counts) - min(counts) <= 1, cells
         n = {
             m.__name__: s.scalar(select(func.count()).select_from(m))
-            for m in (Assignment, DemonstrationShown, Estimate, Game, Rating)
+            for m in (Assignment, DemonstrationShown, Drawing, Game, Rating)
         }
         assert n == {
             "Assignment": 40,
             "DemonstrationShown": 80,
-            "Estimate": 40,
+            "Drawing": 40,
             "Game": 40,
             "Rating": 160,
         }

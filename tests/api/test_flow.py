@@ -13,7 +13,7 @@ from app.db.models import (
     Demographics,
     DemonstrationPlay,
     DemonstrationShown,
-    Estimate,
+    Drawing,
     Event,
     Game,
     Move,
@@ -70,9 +70,9 @@ def test_a_complete_participant_leaves_every_answer(
     assert _count(runtime, DemonstrationShown) == 4
     assert _count(runtime, DemonstrationShown, DemonstrationShown.watched_at.is_(None)) == 0
     assert _count(runtime, DemonstrationPlay, DemonstrationPlay.watched_to_end.is_(True)) == 4
-    assert _count(runtime, Estimate) == 2
+    assert _count(runtime, Drawing, Drawing.trial.is_(None)) == 2
     with runtime.sessions() as s:
-        for e in s.scalars(select(Estimate)):
+        for e in s.scalars(select(Drawing)):
             assert 0.0 <= e.iou <= 1.0
             if e.mode == "drawing":
                 assert e.mask is not None and e.strokes and e.selected_points is None

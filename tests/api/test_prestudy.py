@@ -15,7 +15,7 @@ import pytest
 from sqlalchemy import select
 
 from app.bots import run_bots
-from app.db.models import Assignment, DemonstrationShown, Participant, TrialDrawing
+from app.db.models import Assignment, DemonstrationShown, Drawing, Participant
 from app.errors import ConfigError
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.study.config import parse_study_config
@@ -64,9 +64,9 @@ def test_bots_take_the_prestudy_and_every_drawing_keeps_its_history(
             ).all()
             assert len(shown) == TRIALS and all(d.hand_path and d.design_id for d in shown)
             drawings = s.scalars(
-                select(TrialDrawing)
-                .where(TrialDrawing.assignment_id == a.id)
-                .order_by(TrialDrawing.trial)
+                select(Drawing)
+                .where(Drawing.assignment_id == a.id)
+                .order_by(Drawing.trial)
             ).all()
             assert [d.trial for d in drawings] == list(range(1, TRIALS + 1))
             for d in drawings:

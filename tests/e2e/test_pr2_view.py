@@ -16,7 +16,7 @@ from playwright.sync_api import Page
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db.models import Estimate
+from app.db.models import Drawing
 from app.robots.model import load_robot
 from app.study.runtime import StudyRuntime
 from tests.conftest import StudyData
@@ -89,7 +89,7 @@ def test_pr2_estimation_canvas_is_turned_like_the_video(
     rc, inside = robot.grid.cell_index(target[None])
     assert inside[0]
     with Session(runtime.engine) as session:
-        stored = session.scalars(select(Estimate)).one().mask
+        stored = session.scalars(select(Drawing)).one().mask
     assert stored is not None
     mask = np.array([[ch == "1" for ch in row] for row in stored])
     assert mask.shape == robot.grid.shape

@@ -12,7 +12,7 @@ import pytest
 from playwright.sync_api import Page
 from sqlalchemy import select
 
-from app.db.models import TrialDrawing
+from app.db.models import Drawing
 from app.study.runtime import StudyRuntime
 from tests.api.test_prestudy import prestudy_data
 from tests.e2e.test_participant import (
@@ -91,7 +91,7 @@ def test_a_prestudy_participant_watches_and_draws_after_each_motion(
     wait_kind(page, "complete")
     assert "TESTCODE1" in page.locator("main").inner_text()
     with runtime.sessions() as s:
-        drawings = s.scalars(select(TrialDrawing).order_by(TrialDrawing.trial)).all()
+        drawings = s.scalars(select(Drawing).order_by(Drawing.trial)).all()
         assert [d.trial for d in drawings] == [1, 2]
         assert all(d.n_selected > 0 for d in drawings)
         assert [len(d.seen) for d in drawings] == [1, 2]
