@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
-from fastapi import FastAPI
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
+from sqlalchemy.exc import TimeoutError as PoolTimeoutError
+from uvicorn.middleware.proxy_headers import ProxyHeadersMiddleware
 
 from app import __version__
+from app.api.database import DatabaseBusyError, RequestDatabase
 from app.api.errors import install_error_handlers
 from app.api.limits import BodySizeLimit
 from app.api.routes import (
@@ -22,6 +30,19 @@ from app.api.routes.pages import STATIC_DIR
 from app.settings import Settings
 from app.study.runtime import StudyRuntime, build_runtime
 
+logger = logging.getLogger(__name__)
+
+
+async def _busy(request: Request, exc: Exception) -> JSONResponse:
+    """No database turn in time: nothing was stored; the browser retries after a while."""
+    retry = exc.retry_after_s if isinstance(exc, DatabaseBusyError) else 2
+    logger.warning("database busy for %s %s", request.method, request.url.path)
+    return JSONResponse(
+        status_code=503,
+        headers={"Retry-After": str(retry)},
+        content={"detail": "the server is busy; your answer was not stored yet, retrying"},
+    )
+
 
 def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = None) -> FastAPI:
     """The Calibrate web application.
@@ -33,12 +54,33 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
     """
     settings = settings or (runtime.settings if runtime else Settings())
     runtime = runtime or build_runtime(settings)
-    app = FastAPI(title="Calibrate", version=__version__)
+    database = RequestDatabase(runtime)
+
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        yield
+        # Page-view bookkeeping still waiting is written before the process ends.
+        await database.flush_touches()
+
+    app = FastAPI(title="Calibrate", version=__version__, lifespan=lifespan)
     app.state.settings = settings
     app.state.runtime = runtime
+    app.state.database = database
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
+    if settings.trusted_proxies:
+        # Only then are X-Forwarded-For/-Proto believed (and only from those addresses), so
+        # nobody can pose as another client by sending the headers themselves.
+        hosts = [h.strip() for h in settings.trusted_proxies.split(",") if h.strip()]
+        app.add_middleware(ProxyHeadersMiddleware, trusted_hosts=hosts)
     install_error_handlers(app)
+    app.add_exception_handler(DatabaseBusyError, _busy)
+    app.add_exception_handler(PoolTimeoutError, _busy)
     for module in (health, study, participants, demonstrations, games, viewer, pages, admin):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     return app
+
+
+def create_app_from_environment() -> FastAPI:
+    """The app of one worker of `python -m app --workers N` (settings from `CALIBRATE_*`)."""
+    return create_app(Settings())

@@ -57,11 +57,62 @@ class Settings(BaseSettings):
     sqlite_busy_timeout_ms: int = Field(
         default=15_000, ge=0, description="How long a SQLite writer waits for the lock."
     )
+    db_read_threads: int = Field(
+        default=4,
+        ge=1,
+        le=64,
+        description="Worker threads for participants' reads (each holds one pooled connection).",
+    )
+    db_write_threads: int = Field(
+        default=4,
+        ge=1,
+        le=64,
+        description="Worker threads for participants' writes (SQLite runs one at a time anyway).",
+    )
+    db_pool_size: int | None = Field(
+        default=None,
+        ge=1,
+        description="Pooled connections per process; default: the worker threads plus 8.",
+    )
+    db_max_overflow: int = Field(
+        default=8, ge=0, description="Connections opened beyond the pool under a burst."
+    )
+    db_wait_seconds: float = Field(
+        default=10.0,
+        gt=0,
+        le=120,
+        description="How long a request waits for the database before it is answered 503.",
+    )
+    touch_interval_seconds: float = Field(
+        default=1.0,
+        gt=0,
+        le=60,
+        description="How often page-view bookkeeping (last seen, page loads) is written.",
+    )
+    workers: int = Field(
+        default=1,
+        ge=1,
+        le=64,
+        description="Server processes (`python -m app --workers N`); all share the database.",
+    )
+    trusted_proxies: str | None = Field(
+        default=None,
+        description="Addresses of reverse proxies whose X-Forwarded-For/-Proto are believed "
+        "(comma-separated IPs or networks, '*' for any); default none: the client address is "
+        "the connection's.",
+    )
     max_request_bytes: int = Field(
         default=1024 * 1024, gt=0, description="Largest accepted request body (bytes)."
     )
     show_progress: bool = Field(
         default=True, description="Print progress bars while preparing the study on start."
+    )
+    prepare_workers: int = Field(
+        default=0,
+        ge=0,
+        le=64,
+        description="Processes that plan and record demonstrations (only when something is not "
+        "cached yet); 0: one per CPU core. The random pool is prepared behind the running server.",
     )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=1, le=65535)
@@ -76,6 +127,11 @@ class Settings(BaseSettings):
                     "characters in production"
                 )
         return self
+
+    @property
+    def pool_size(self) -> int:
+        """Pooled connections per process."""
+        return self.db_pool_size or self.db_read_threads + self.db_write_threads + 8
 
     @property
     def study_config_path(self) -> Path:

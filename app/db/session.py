@@ -1,20 +1,33 @@
-"""The engine and sessions.
+"""The engine and its two kinds of transaction: reads and writes.
 
-SQLite runs in WAL mode (readers never block the writer) with a busy timeout, and every
-transaction starts with `BEGIN IMMEDIATE`: it takes the write lock up front, so two requests
-cannot both read "cell X is least filled" and then both write, and a reader never fails to
-upgrade to a writer halfway through. Writes are serialised, which a study server can afford.
+A read transaction takes no lock: on SQLite (WAL mode) a deferred `BEGIN` reads one snapshot
+while a writer commits; on PostgreSQL it is `READ ONLY`. A write transaction on SQLite starts
+with `BEGIN IMMEDIATE`, taking the database's write lock up front, so two requests cannot both
+read "cell X is least filled" and then both write, and a writer never fails to upgrade from a
+reader halfway through. Within one process SQLite writers queue on a lock of their own before
+`BEGIN IMMEDIATE` (first come, first served, woken at once), rather than in SQLite's busy
+handler, which polls with sleeps of up to 100 ms; between processes the busy timeout still
+applies. On PostgreSQL writes run concurrently under row locks.
+
+Every wait is bounded: the pool's checkout, SQLite's lock (`busy_timeout_ms`), PostgreSQL's
+lock and statement time-outs. A request that runs out of time fails with `OperationalError`
+or `sqlalchemy.exc.TimeoutError`, which the web layer answers with 503 and `Retry-After`.
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Connection, Engine, create_engine, event
 from sqlalchemy.engine import make_url
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
+
+READ = "calibrate_read"
+"""Execution option that makes a transaction a read (no write lock, read-only)."""
 
 
 def is_sqlite(url: str) -> bool:
@@ -22,21 +35,97 @@ def is_sqlite(url: str) -> bool:
     return make_url(url).get_backend_name() == "sqlite"
 
 
-def make_engine(url: str, *, busy_timeout_ms: int = 15_000) -> Engine:
-    """An engine for `url`, configured for concurrent use by the study server."""
+def is_postgresql(url: str) -> bool:
+    """Whether a database URL names PostgreSQL."""
+    return make_url(url).get_backend_name() == "postgresql"
+
+
+class _FifoLock:
+    """A lock granted in arrival order, with a time-out (`threading.Lock` is not fair)."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition(threading.Lock())
+        self._next = 0  # the ticket the next arrival draws
+        self._serving = 0  # the ticket that holds the lock (or may take it)
+        self._abandoned: set[int] = set()  # tickets whose holder gave up waiting
+
+    def acquire(self, timeout: float) -> bool:
+        with self._cond:
+            ticket = self._next
+            self._next += 1
+            if self._cond.wait_for(lambda: self._serving == ticket, timeout=timeout):
+                return True
+            self._abandoned.add(ticket)
+            self._skip_abandoned()
+            return False
+
+    def release(self) -> None:
+        with self._cond:
+            self._serving += 1
+            self._skip_abandoned()
+
+    def _skip_abandoned(self) -> None:
+        while self._serving in self._abandoned:
+            self._abandoned.discard(self._serving)
+            self._serving += 1
+        self._cond.notify_all()
+
+
+def make_engine(
+    url: str,
+    *,
+    busy_timeout_ms: int = 15_000,
+    pool_size: int = 20,
+    max_overflow: int = 10,
+    pool_timeout_s: float = 10.0,
+    statement_timeout_ms: int = 30_000,
+) -> Engine:
+    """An engine for `url`, configured for concurrent use by the study server.
+
+    Args:
+        busy_timeout_ms: longest wait for a lock (SQLite's write lock, a PostgreSQL row lock).
+        pool_size: connections kept open; `max_overflow` more are opened under a burst.
+        pool_timeout_s: longest wait for a pooled connection.
+        statement_timeout_ms: PostgreSQL only: longest a statement may run.
+    """
+    pool_args: dict[str, Any] = {
+        "pool_size": pool_size,
+        "max_overflow": max_overflow,
+        "pool_timeout": pool_timeout_s,
+    }
     if not is_sqlite(url):
-        return create_engine(url, pool_pre_ping=True)
+        connect_args: dict[str, Any] = {}
+        if is_postgresql(url):
+            # No request may wait forever on a lock or keep a transaction open while idle.
+            connect_args["options"] = (
+                f"-c lock_timeout={int(busy_timeout_ms)} "
+                f"-c statement_timeout={int(statement_timeout_ms)} "
+                "-c idle_in_transaction_session_timeout=60000"
+            )
+        engine = create_engine(url, pool_pre_ping=True, connect_args=connect_args, **pool_args)
+
+        @event.listens_for(engine, "begin")
+        def _on_begin_server(connection: Connection) -> None:
+            if connection.get_execution_options().get(READ):
+                connection.exec_driver_sql("SET TRANSACTION READ ONLY")
+
+        return engine
+
+    memory = make_url(url).database in (None, "", ":memory:")
     engine = create_engine(
         url,
         connect_args={"check_same_thread": False, "timeout": busy_timeout_ms / 1000},
+        **({} if memory else pool_args),
     )
+    write_lock = _FifoLock()
+    timeout_s = busy_timeout_ms / 1000
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
         # Let SQLAlchemy's "begin" event below issue BEGIN, not the sqlite3 module.
         dbapi_connection.isolation_level = None
         cursor = dbapi_connection.cursor()
-        if make_url(url).database not in (None, "", ":memory:"):
+        if not memory:
             cursor.execute("PRAGMA journal_mode=WAL")
         cursor.execute(f"PRAGMA busy_timeout={int(busy_timeout_ms)}")
         cursor.execute("PRAGMA foreign_keys=ON")
@@ -44,8 +133,35 @@ def make_engine(url: str, *, busy_timeout_ms: int = 15_000) -> Engine:
         cursor.close()
 
     @event.listens_for(engine, "begin")
-    def _on_begin(connection: Any) -> None:
-        connection.exec_driver_sql("BEGIN IMMEDIATE")
+    def _on_begin(connection: Connection) -> None:
+        if connection.get_execution_options().get(READ):
+            connection.exec_driver_sql("BEGIN")
+            return
+        if not write_lock.acquire(timeout_s):
+            raise OperationalError(
+                "BEGIN IMMEDIATE", {}, Exception("database is locked (waited for the writer)")
+            )
+        connection.info["calibrate_write_lock"] = True
+        try:
+            connection.exec_driver_sql("BEGIN IMMEDIATE")
+        except BaseException:
+            connection.info.pop("calibrate_write_lock", None)
+            write_lock.release()
+            raise
+
+    def _on_end(connection: Connection) -> None:
+        if connection.info.pop("calibrate_write_lock", False):
+            write_lock.release()
+
+    event.listen(engine, "commit", _on_end)
+    event.listen(engine, "rollback", _on_end)
+
+    @event.listens_for(engine, "checkin")
+    def _on_checkin(_dbapi_connection: Any, record: Any) -> None:
+        # A connection returned without commit or rollback (an invalidated one) gives the lock
+        # back too, so no writer waits for a transaction that no longer exists.
+        if record.info.pop("calibrate_write_lock", False):
+            write_lock.release()
 
     return engine
 
@@ -57,6 +173,27 @@ def make_sessionmaker(engine: Engine) -> sessionmaker[Session]:
 
 @contextmanager
 def transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
-    """A session in one transaction: committed on success, rolled back on any error."""
+    """A session in one write transaction: committed on success, rolled back on any error."""
     with factory() as session, session.begin():
         yield session
+
+
+@contextmanager
+def read_transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
+    """A session in one read-only transaction (one snapshot; no write lock), rolled back after.
+
+    Autoflush is off: nothing pending is ever sent to the database from here.
+    """
+    with factory() as session:
+        session.autoflush = False
+        session.info[READ] = True
+        session.connection(execution_options={READ: True})
+        try:
+            yield session
+        finally:
+            session.rollback()
+
+
+def is_read(session: Session) -> bool:
+    """Whether `session` runs a read transaction (from `read_transaction`)."""
+    return bool(session.info.get(READ))

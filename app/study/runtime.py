@@ -136,7 +136,12 @@ def build_runtime(settings: Settings) -> StudyRuntime:
         design=design,
     )
     upgrade(settings.database_url)
-    engine = make_engine(settings.database_url, busy_timeout_ms=settings.sqlite_busy_timeout_ms)
+    engine = make_engine(
+        settings.database_url,
+        busy_timeout_ms=settings.sqlite_busy_timeout_ms,
+        pool_size=settings.pool_size,
+        max_overflow=settings.db_max_overflow,
+    )
     sessions = make_sessionmaker(engine)
     study_id = _study_row(sessions, config)
     context = StudyContext(config=config, prepared=prepared, study_id=study_id)

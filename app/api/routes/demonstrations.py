@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path
 
-from app.api.deps import ContextDep, CurrentParticipant, SessionDep
+from app.api.deps import MeDep
 from app.study.answers import ActionSubmission
 from app.study.flow import end_play, start_play
 from app.study.views import ErrorOut, PlayOut
@@ -19,27 +19,23 @@ Number = Annotated[int, Path(ge=1, le=100_000)]
 
 
 @router.post("/{index}/plays", responses=_ERRORS)
-def create_play(
+async def create_play(
     *,
-    session: SessionDep,
-    context: ContextDep,
-    me: CurrentParticipant,
+    me: MeDep,
     index: Index,
     body: ActionSubmission,
 ) -> PlayOut:
     """A play (first or replay) of demonstration `index` begins."""
-    return start_play(session, context, me, index, body.submission_id)
+    return await me.write(start_play, index, body.submission_id)
 
 
 @router.post("/{index}/plays/{number}/end", responses=_ERRORS)
-def end_demonstration_play(
+async def end_demonstration_play(
     *,
-    session: SessionDep,
-    context: ContextDep,
-    me: CurrentParticipant,
+    me: MeDep,
     index: Index,
     number: Number,
     body: ActionSubmission,
 ) -> PlayOut:
     """Play `number` of demonstration `index` reached its end (checked against its start)."""
-    return end_play(session, context, me, index, number, body.submission_id)
+    return await me.write(end_play, index, number, body.submission_id)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from app.api.deps import ContextDep, CurrentParticipant, SessionDep
+from app.api.deps import MeDep
 from app.study.answers import MoveSubmission
 from app.study.flow import make_move
 from app.study.views import ErrorOut, MoveOut
@@ -15,8 +15,6 @@ _ERRORS: dict[int | str, dict[str, object]] = {s: {"model": ErrorOut} for s in (
 
 
 @router.post("/moves", responses=_ERRORS)
-def create_move(
-    *, session: SessionDep, context: ContextDep, me: CurrentParticipant, body: MoveSubmission
-) -> MoveOut:
+async def create_move(*, me: MeDep, body: MoveSubmission) -> MoveOut:
     """Take an object; the robot answers by its uniform policy (stored with the move)."""
-    return make_move(session, context, me, body.object_id, body.submission_id)
+    return await me.write(make_move, body.object_id, body.submission_id)

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Header, Path
 
-from app.api.deps import ContextDep, CurrentParticipant, SessionDep
+from app.api.deps import DbDep, MeDep
 from app.study.answers import EntryRequest, PageSubmission
 from app.study.flow import enter, submit_page, view_page
 from app.study.views import EntryOut, ErrorOut, PageOut, SubmitOut
@@ -20,32 +20,29 @@ PageKey = Annotated[str, Path(pattern=r"^[a-z0-9_.]{1,64}$")]
 
 
 @router.post("/participants", responses=_ERRORS)
-def create_participant(
+async def create_participant(
     *,
-    session: SessionDep,
-    context: ContextDep,
+    db: DbDep,
     body: EntryRequest,
     user_agent: Annotated[str | None, Header()] = None,
 ) -> EntryOut:
     """Start the study from an entry link (a retried entry with the same token is the same)."""
-    participant, resumed = enter(session, context, body, user_agent)
+    participant, resumed = await db.write(enter, body, user_agent)
     return EntryOut(participant_id=participant.public_id, resumed=resumed)
 
 
 @router.get("/participant/page", responses=_ERRORS)
-def read_page(*, session: SessionDep, context: ContextDep, me: CurrentParticipant) -> PageOut:
+async def read_page(*, me: MeDep) -> PageOut:
     """The page the participant is on, as the server decides."""
-    return view_page(session, context, me)
+    return await me.read(view_page)
 
 
 @router.post("/participant/pages/{key}", responses=_ERRORS)
-def submit_answer(
+async def submit_answer(
     *,
-    session: SessionDep,
-    context: ContextDep,
-    me: CurrentParticipant,
+    me: MeDep,
     key: PageKey,
     body: PageSubmission,
 ) -> SubmitOut:
     """Store the answer of the current page and move on."""
-    return submit_page(session, context, me, key, body)
+    return await me.write(submit_page, key, body)
