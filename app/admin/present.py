@@ -1,60 +1,71 @@
-"""Records and results turned into the dashboard's API models."""
+"""The dashboard's pages as the API sends them: the results' records with the links between
+the dashboard's routes.
+
+The records (`app.results.data`, `app.results.compute`) are serialised as they are; a page
+type here adds only what a record cannot know: the study the page looks at, the URLs of
+figures, maps and recordings, and the robots' names from their files. A page that extends a
+record inherits its fields, so nothing is copied field by field.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import datetime as dt
 from collections.abc import Mapping, Sequence
-from urllib.parse import quote
+from dataclasses import dataclass
+from typing import Any, Literal, TypeVar
+from urllib.parse import quote, urlencode
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from app.admin.views import (
-    CheckOut,
-    CorrelationOut,
-    DemographicsOut,
-    DemonstrationOut,
-    EstimateOut,
-    EventOut,
-    ExclusionOut,
-    GameOut,
-    KruskalOut,
-    MeasureOut,
-    MeasureResultOut,
-    MoveOut,
-    PairOut,
-    ParticipantDetailOut,
-    ParticipantRowOut,
-    RatingOut,
-    ResultsOut,
-    RobotDetailOut,
-    RobotSummaryOut,
-    ScopeOut,
-    StudyOut,
-    SummaryOut,
-    TrialOut,
-    VisitOut,
-)
+from app.admin.control import Controls
 from app.db.models import Participant, Study
-from app.results.compute import Results
+from app.results.compute import Heatmap, Overview, Results
 from app.results.data import (
-    DEFAULT_INCLUSION,
+    CheckRecord,
+    DemographicsRecord,
     EventRecord,
     ExclusionRecord,
+    Inclusion,
     ParticipantRecord,
+    RobotRecord,
+    VisitRecord,
 )
 from app.results.study import RobotMap
 
 VIEWER_URL = "/viewer/index.html"
 RECORDINGS_URL = "/recordings"
-_ROBOT_PAGES = ("calibration", "estimation", "collaboration", "ratings")
+ADMIN_API = "/api/admin"
+Base = TypeVar("Base")
+Page = TypeVar("Page")
 
 
-def study_out(session: Session, study: Study, served_id: int) -> StudyOut:
+def extend(page: type[Page], base: object, **extra: Any) -> Page:
+    """A page type that extends a record's dataclass, from the record and the page's fields."""
+    fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}  # type: ignore[arg-type]
+    return page(**fields, **extra)
+
+
+@dataclass(frozen=True)
+class StudyInfo:
+    """A study in the database (`served`: whether this server runs it, the live study)."""
+
+    id: int
+    key: str
+    title: str
+    served: bool
+    participants: int
+    created_at: dt.datetime
+    updated_at: dt.datetime
+
+
+def study_info(session: Session, study: Study, served_id: int) -> StudyInfo:
     """A study row with its participant count."""
     n = session.scalar(
         select(func.count()).select_from(Participant).where(Participant.study_id == study.id)
     )
-    return StudyOut(
+    return StudyInfo(
         id=study.id,
         key=study.key,
         title=study.title,
@@ -65,53 +76,24 @@ def study_out(session: Session, study: Study, served_id: int) -> StudyOut:
     )
 
 
-def all_studies(session: Session, served_id: int) -> list[StudyOut]:
+def all_studies(session: Session, served_id: int) -> list[StudyInfo]:
     """Every study in the database, the served one first."""
     rows = list(session.scalars(select(Study).order_by(Study.id)))
-    out = [study_out(session, s, served_id) for s in rows]
+    out = [study_info(session, s, served_id) for s in rows]
     return sorted(out, key=lambda s: (not s.served, -s.id))
 
 
-def _exclusion(x: ExclusionRecord | None) -> ExclusionOut | None:
-    if x is None:
-        return None
-    return ExclusionOut(reason=x.reason, created_at=x.created_at, revoked_at=x.revoked_at)
+# ----------------------------------------------------------------------------- links
 
 
-def participant_row(p: ParticipantRecord) -> ParticipantRowOut:
-    """A participant as a row of the participants table.
-
-    `included` says whether they count in the default results (completed, live, not excluded),
-    as the exports' `included` column does, whichever switches the page has on.
-    """
-    return ParticipantRowOut(
-        public_id=p.public_id,
-        pool=p.pool,
-        platform=p.platform,
-        is_bot=p.is_bot,
-        external_id=p.external_id,
-        state=p.state,
-        status=p.status,
-        included=DEFAULT_INCLUSION.admits(p),
-        exclusion=_exclusion(p.exclusion),
-        current_page=p.current_page,
-        page_number=min(p.page_index + 1, len(p.page_plan)),
-        pages=len(p.page_plan),
-        started_at=p.started_at,
-        last_seen_at=p.last_seen_at,
-        completed_at=p.completed_at,
-        seconds_total=p.seconds_total,
-        robots=[
-            RobotSummaryOut(
-                position=r.position,
-                robot_id=r.robot_id,
-                condition=r.condition,
-                iou=r.estimate.iou if r.estimate else None,
-                reward=r.game.total_reward if r.game else None,
-            )
-            for r in p.robots
-        ],
-    )
+def query(study_id: int, inclusion: Inclusion | None = None) -> str:
+    """The query string naming the study viewed and the inclusion switches that are on."""
+    q: dict[str, str] = {"study": str(study_id)}
+    if inclusion is not None and inclusion.include_pilots:
+        q["include_pilots"] = "true"
+    if inclusion is not None and inclusion.include_excluded:
+        q["include_excluded"] = "true"
+    return urlencode(q)
 
 
 def viewer_url(recording: str) -> str:
@@ -119,195 +101,194 @@ def viewer_url(recording: str) -> str:
     return f"{VIEWER_URL}?playbackPath={quote(f'{RECORDINGS_URL}/{recording}', safe='')}"
 
 
-def participant_detail(
+def robot_with_links(
+    robot: RobotRecord, public_id: str, study_id: int, maps: Mapping[str, RobotMap]
+) -> RobotRecord:
+    """A participant's robot with its name, its map's URL, and its recordings' and drawings'."""
+    base = f"{ADMIN_API}/participants/{public_id}/robots/{robot.position}"
+    q = query(study_id)
+    return dataclasses.replace(
+        robot,
+        robot_name=maps[robot.robot_id].name if robot.robot_id in maps else robot.robot_id,
+        estimate_map_url=f"{base}/estimate.svg?{q}",
+        demonstrations=tuple(
+            dataclasses.replace(
+                d,
+                viewer_url=viewer_url(d.recording),
+                recording_url=f"{RECORDINGS_URL}/{d.recording}",
+            )
+            for d in robot.demonstrations
+        ),
+        trials=tuple(
+            dataclasses.replace(t, map_url=f"{base}/trials/{t.trial}.svg?{q}") for t in robot.trials
+        ),
+    )
+
+
+# ----------------------------------------------------------------------------- pages
+
+
+@dataclass(frozen=True)
+class ParticipantPage:
+    """A participant's page: their row of the participants table, then all they did."""
+
+    participant: ParticipantRecord
+    user_agent: str | None
+    consented_at: dt.datetime | None
+    declined_at: dt.datetime | None
+    completion_code: str | None
+    demographics: DemographicsRecord | None
+    checks: tuple[CheckRecord, ...]
+    visits: tuple[VisitRecord, ...]
+    events: tuple[EventRecord, ...]
+    robots: tuple[RobotRecord, ...]
+    exclusions: tuple[ExclusionRecord, ...]
+
+
+def participant_page(
     p: ParticipantRecord,
     events: Sequence[EventRecord],
     maps: Mapping[str, RobotMap],
-    likert: Mapping[str, str],
     study_id: int,
-) -> ParticipantDetailOut:
-    """Everything about one participant."""
-    d = p.demographics
-    robots = []
-    for r in p.robots:
-        g = r.game
-        reach = {str(o.get("id")): bool(o.get("reachable")) for o in g.layout} if g else {}
-        e = r.estimate
-        robots.append(
-            RobotDetailOut(
-                position=r.position,
-                robot_id=r.robot_id,
-                robot_name=maps[r.robot_id].name if r.robot_id in maps else r.robot_id,
-                condition=r.condition,
-                sequence_seed=r.sequence_seed,
-                estimation_mode=r.estimation_mode,
-                estimate_map_url=(
-                    f"/api/admin/participants/{p.public_id}/robots/{r.position}/estimate.svg"
-                    f"?study={study_id}"
-                ),
-                demonstrations=[
-                    DemonstrationOut(
-                        index=x.index,
-                        viewer_url=viewer_url(x.recording),
-                        recording_url=f"{RECORDINGS_URL}/{x.recording}",
-                        duration_s=x.duration_s,
-                        plays=len(x.plays),
-                        watched_at=x.watched_at,
-                    )
-                    for x in r.demonstrations
-                ],
-                estimate=None
-                if e is None
-                else EstimateOut(
-                    mode=e.mode,
-                    iou=e.iou,
-                    n_selected=e.n_selected,
-                    n_strokes=e.n_strokes,
-                    selected_points=list(e.selected_points)
-                    if e.selected_points is not None
-                    else None,
-                    created_at=e.created_at,
-                ),
-                game=None
-                if g is None
-                else GameOut(
-                    total_reward=g.total_reward,
-                    n_steps=g.n_steps,
-                    started_at=g.started_at,
-                    finished_at=g.finished_at,
-                    moves=[
-                        MoveOut(
-                            step=m.step,
-                            actor=m.actor,
-                            object_id=m.object_id,
-                            reachable=reach.get(m.object_id) if m.object_id else None,
-                            step_reward=m.step_reward,
-                            created_at=m.created_at,
-                        )
-                        for m in g.moves
-                    ],
-                ),
-                ratings=[
-                    RatingOut(item=k, statement=likert.get(k, k), value=v)
-                    for k, v in sorted(r.ratings.items())
-                ],
-                trials=[
-                    TrialOut(
-                        trial=t.trial,
-                        design_id=t.design,
-                        seen_designs=list(t.seen_designs),
-                        iou=t.iou,
-                        n_selected=t.n_selected,
-                        created_at=t.created_at,
-                        map_url=(
-                            f"/api/admin/participants/{p.public_id}/robots/{r.position}"
-                            f"/trials/{t.trial}.svg?study={study_id}"
-                        ),
-                    )
-                    for t in r.trials
-                ],
-                seconds={k: p.seconds_on(f"robot{r.position}.{k}") for k in _ROBOT_PAGES},
-            )
-        )
-    return ParticipantDetailOut(
-        participant=participant_row(p),
+) -> ParticipantPage:
+    """Everything about one participant, with the links of their robots."""
+    return ParticipantPage(
+        participant=p,
         user_agent=p.user_agent,
         consented_at=p.consented_at,
         declined_at=p.declined_at,
         completion_code=p.completion_code,
-        demographics=None
-        if d is None
-        else DemographicsOut(
-            age=d.age,
-            gender=d.gender,
-            gender_self_described=d.gender_self_described,
-            robotics_experience=d.robotics_experience,
-        ),
-        checks=[
-            CheckOut(
-                kind=c.kind,
-                attempt=c.attempt,
-                answer=c.answer,
-                correct=c.correct,
-                created_at=c.created_at,
-            )
-            for c in p.checks
-        ],
-        visits=[
-            VisitOut(
-                page_key=v.page_key,
-                page_kind=v.page_kind,
-                entered_at=v.entered_at,
-                submitted_at=v.submitted_at,
-                seconds=v.seconds,
-                loads=v.loads,
-            )
-            for v in p.visits
-        ],
-        events=[
-            EventOut(kind=e.kind, page_key=e.page_key, created_at=e.created_at, data=dict(e.data))
-            for e in events
-        ],
-        robots=robots,
-        exclusions=[x for x in (_exclusion(x) for x in p.exclusions) if x is not None],
+        demographics=p.demographics,
+        checks=p.checks,
+        visits=p.visits,
+        events=tuple(events),
+        robots=tuple(robot_with_links(r, p.public_id, study_id, maps) for r in p.robots),
+        exclusions=p.exclusions,
     )
 
 
-def results_out(results: Results, study: StudyOut, figures: dict[str, str]) -> ResultsOut:
-    """The results page's data."""
-    return ResultsOut(
+@dataclass(frozen=True)
+class OverviewPage(Overview):
+    """The study at a glance, with its switches."""
+
+    study: StudyInfo
+    recruitment_open: bool
+    pilot_mode: bool
+
+
+@dataclass(frozen=True)
+class ResultsPage(Results):
+    """The results page: every scope's results and the figures' URLs."""
+
+    study: StudyInfo
+    figures: Mapping[str, str]
+
+
+def results_page(results: Results, study: StudyInfo) -> ResultsPage:
+    """The results with the URLs of their figures and statistics."""
+    q = query(study.id, results.inclusion)
+    figures = {
+        "results": f"{ADMIN_API}/figures/results.svg?{q}",
+        "results_png": f"{ADMIN_API}/figures/results.png?{q}",
+        "iou_vs_reward": f"{ADMIN_API}/figures/iou-vs-reward.svg?{q}",
+        "statistics_csv": f"{ADMIN_API}/exports/statistics.csv?{q}",
+    }
+    return extend(ResultsPage, results, study=study, figures=figures)
+
+
+@dataclass(frozen=True)
+class DrawingRobot:
+    """One robot of the drawings page: its heatmaps and their figure's URL."""
+
+    robot_id: str
+    robot_name: str
+    mode: str
+    figure_url: str
+    heatmaps: tuple[Heatmap, ...]
+
+
+@dataclass(frozen=True)
+class DrawingsPage:
+    """The drawings page."""
+
+    study: StudyInfo
+    include_pilots: bool
+    include_excluded: bool
+    robots: tuple[DrawingRobot, ...]
+
+
+def drawings_page(
+    heatmaps: Sequence[Heatmap],
+    robots: Mapping[str, str],
+    maps: Mapping[str, RobotMap],
+    study: StudyInfo,
+    inclusion: Inclusion,
+) -> DrawingsPage:
+    """Each robot's heatmaps (`robots`: robot id -> estimation mode, in config order)."""
+    q = query(study.id, inclusion)
+    return DrawingsPage(
         study=study,
-        include_pilots=results.inclusion.include_pilots,
-        include_excluded=results.inclusion.include_excluded,
-        n_participants=results.n_participants,
-        conditions=list(results.conditions),
-        measures=[
-            MeasureOut(key=m.key, label=m.label, description=m.description)
-            for m in results.measures
-        ],
-        scopes=[
-            ScopeOut(
-                scope=s.scope,
-                label=s.label,
-                n_by_condition=dict(s.n_by_condition),
-                measures=[
-                    MeasureResultOut(
-                        key=mr.measure.key,
-                        by_condition={
-                            c: SummaryOut(n=x.n, mean=x.mean, sd=x.sd, se=x.se)
-                            for c, x in mr.by_condition.items()
-                        },
-                        kruskal=KruskalOut(
-                            statistic=mr.kruskal.statistic,
-                            df=mr.kruskal.df,
-                            p=mr.kruskal.p,
-                            n=dict(mr.kruskal.n),
-                            note=mr.kruskal.note,
-                        ),
-                        pairs=[
-                            PairOut(
-                                a=pr.a,
-                                b=pr.b,
-                                n_a=pr.n_a,
-                                n_b=pr.n_b,
-                                statistic=pr.statistic,
-                                p=pr.p,
-                                p_holm=pr.p_holm,
-                                note=pr.note,
-                            )
-                            for pr in mr.pairs
-                        ],
-                    )
-                    for mr in s.measures
-                ],
-                correlation=CorrelationOut(
-                    n=s.correlation.n,
-                    r=s.correlation.r,
-                    p=s.correlation.p,
-                    note=s.correlation.note,
-                ),
+        include_pilots=inclusion.include_pilots,
+        include_excluded=inclusion.include_excluded,
+        robots=tuple(
+            DrawingRobot(
+                robot_id=rid,
+                robot_name=maps[rid].name if rid in maps else rid,
+                mode=mode,
+                figure_url=f"{ADMIN_API}/figures/drawings/{rid}.svg?{q}",
+                heatmaps=tuple(h for h in heatmaps if h.robot_id == rid),
             )
-            for s in results.scopes
-        ],
-        figures=figures,
+            for rid, mode in robots.items()
+        ),
     )
+
+
+@dataclass(frozen=True)
+class Download:
+    """A download of the exports page."""
+
+    name: str
+    url: str
+    description: str
+    kind: Literal["csv", "zip", "json"]
+
+
+@dataclass(frozen=True)
+class ExportsPage:
+    """Every download of a study."""
+
+    study: StudyInfo
+    exports: tuple[Download, ...]
+
+
+def exports_page(study: StudyInfo, tables: Mapping[str, str]) -> ExportsPage:
+    """Each table's CSV (`tables`: stem -> what a row is), the statistics, the zip, the dump."""
+    q = query(study.id)
+    files: list[tuple[str, str, Literal["csv", "zip", "json"]]] = [
+        *((f"{t}.csv", d, "csv") for t, d in tables.items()),
+        ("statistics.csv", "the results page's statistics, one row per reported number", "csv"),
+        ("tables.zip", "every table's CSV in one archive", "zip"),
+        (
+            "dump.json",
+            "everything: the study's config, every participant with all they did, "
+            "and the event log",
+            "json",
+        ),
+    ]
+    return ExportsPage(
+        study=study,
+        exports=tuple(
+            Download(name=n, url=f"{ADMIN_API}/exports/{n}?{q}", description=d, kind=k)
+            for n, d, k in files
+        ),
+    )
+
+
+@dataclass(frozen=True)
+class ControlsPage(Controls):
+    """The switches of the study this server runs, and every study in the database."""
+
+    study: StudyInfo
+    studies: tuple[StudyInfo, ...]
+    entry_link: str
+    bots_command: str

@@ -13,8 +13,7 @@ from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
 from app.admin.auth import COOKIE_NAME, AdminAuth, AdminSession
-from app.admin.present import study_out
-from app.admin.views import StudyOut
+from app.admin.present import StudyInfo, study_info
 from app.api.deps import RuntimeDep
 from app.db.models import Study
 from app.errors import CalibrateError
@@ -157,11 +156,11 @@ def get_maps(data: StudyDataDep, runtime: RuntimeDep) -> dict[str, RobotMap]:
 MapsDep = Annotated[dict[str, RobotMap], Depends(get_maps)]
 
 
-def get_study_out(session: ReadSessionDep, study_id: StudyIdDep, runtime: RuntimeDep) -> StudyOut:
+def get_study_info(session: ReadSessionDep, study_id: StudyIdDep, runtime: RuntimeDep) -> StudyInfo:
     """The study viewed, as the API names it."""
     study = session.get(Study, study_id)
     assert study is not None  # get_study_id checked it
-    return study_out(session, study, runtime.context.study_id)
+    return study_info(session, study, runtime.context.study_id)
 
 
-StudyOutDep = Annotated[StudyOut, Depends(get_study_out)]
+StudyDep = Annotated[StudyInfo, Depends(get_study_info)]

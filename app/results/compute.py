@@ -15,15 +15,27 @@ pooled tests treat observations as independent; the per-robot tests have no such
 
 from __future__ import annotations
 
+import datetime as dt
 import statistics
 from collections import Counter, defaultdict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import ConfigDict, computed_field
 
-from app.results.data import STATES, Inclusion, ParticipantRecord, RobotRecord, State, StudyData
+from app.results.data import (
+    STATES,
+    DrawingRecord,
+    Hidden,
+    Inclusion,
+    ParticipantRecord,
+    RobotRecord,
+    State,
+    StudyData,
+)
 from app.results.stats import (
     Correlation,
     KruskalResult,
@@ -76,7 +88,7 @@ def measure_value(robot: RobotRecord, key: str) -> float | None:
         return robot.estimate.iou if robot.estimate is not None else None
     if key == "reward":
         return robot.game.total_reward if robot.game is not None else None
-    value = robot.ratings.get(key)
+    value = robot.rating(key)
     return float(value) if value is not None else None
 
 
@@ -95,10 +107,16 @@ class Observation:
 class MeasureResult:
     """One measure in one scope: per condition summaries and the tests across conditions."""
 
-    measure: Measure
+    measure: Annotated[Measure, Hidden]
     by_condition: Mapping[str, Summary]
     kruskal: KruskalResult
     pairs: tuple[PairResult, ...]
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def key(self) -> str:
+        """The measure's key."""
+        return self.measure.key
 
 
 @dataclass(frozen=True)
@@ -119,7 +137,7 @@ class ScopeResult:
     n_by_condition: Mapping[str, int]
     measures: tuple[MeasureResult, ...]
     correlation: Correlation
-    pairs_iou_reward: tuple[tuple[float, float, str], ...]
+    pairs_iou_reward: Annotated[tuple[tuple[float, float, str], ...], Hidden]
 
     def measure(self, key: str) -> MeasureResult:
         """The result of measure `key`."""
@@ -133,12 +151,24 @@ class ScopeResult:
 class Results:
     """Every scope's results for the participants admitted by `inclusion`."""
 
-    design: StudyDesign
-    inclusion: Inclusion
+    design: Annotated[StudyDesign, Hidden]
+    inclusion: Annotated[Inclusion, Hidden]
     n_participants: int
     conditions: tuple[str, ...]
     measures: tuple[Measure, ...]
     scopes: tuple[ScopeResult, ...]
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def include_pilots(self) -> bool:
+        """Whether pilots and bots count."""
+        return self.inclusion.include_pilots
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def include_excluded(self) -> bool:
+        """Whether excluded participants count."""
+        return self.inclusion.include_excluded
 
     def scope(self, key: str) -> ScopeResult:
         """The result of one robot, or of "all"."""
@@ -253,6 +283,7 @@ class CellFill:
     """
 
     robot_id: str
+    robot_name: str
     condition: str
     completed: int
     in_progress: int
@@ -283,8 +314,11 @@ class Overview:
         completion_rate: completed / consented, None before anyone consented.
         page_times: median time per page, in plan order.
         median_total_seconds: median entry-to-completion time of completed participants.
+        recent: the participants seen last, most recent first.
+        generated_at: when the data were read.
     """
 
+    include_pilots: bool
     states: Mapping[State, int]
     by_pool: Mapping[str, Mapping[State, int]]
     cells: tuple[CellFill, ...]
@@ -293,6 +327,8 @@ class Overview:
     completion_rate: float | None
     page_times: tuple[PageTime, ...]
     median_total_seconds: float | None
+    recent: tuple[ParticipantRecord, ...]
+    generated_at: dt.datetime
 
 
 def _median(values: Sequence[float]) -> float | None:
@@ -300,12 +336,17 @@ def _median(values: Sequence[float]) -> float | None:
 
 
 def compute_overview(
-    data: StudyData, inclusion: Inclusion, target_per_cell: int | None = None
+    data: StudyData,
+    inclusion: Inclusion,
+    target_per_cell: int | None = None,
+    robot_names: Mapping[str, str] | None = None,
+    n_recent: int = 8,
 ) -> Overview:
     """Counts, cells, completion and times for the pools `inclusion` admits.
 
     Exclusion does not hide anyone here: excluded participants have their own state.
     """
+    names = robot_names or {}
     pools = ("live", "pilot") if inclusion.include_pilots else ("live",)
     people = [p for p in data.participants if p.pool in pools]
     by_pool = {
@@ -327,6 +368,7 @@ def compute_overview(
     cells = tuple(
         CellFill(
             robot_id=rid,
+            robot_name=names.get(rid, rid),
             condition=c,
             completed=fill[(rid, c)]["completed"],
             in_progress=fill[(rid, c)]["in_progress"],
@@ -351,7 +393,9 @@ def compute_overview(
     rank = {k: i for i, k in enumerate(longest)}
     plan.sort(key=lambda kk: rank.get(kk[0], len(rank)))
     totals = [t for p in completed if p.exclusion is None and (t := p.seconds_total) is not None]
+    recent = sorted(people, key=lambda p: p.last_seen_at, reverse=True)[:n_recent]
     return Overview(
+        include_pilots=inclusion.include_pilots,
         states=states,
         by_pool=by_pool,
         cells=cells,
@@ -364,6 +408,8 @@ def compute_overview(
             if kind != "complete"
         ),
         median_total_seconds=_median(totals),
+        recent=tuple(recent),
+        generated_at=data.loaded_at,
     )
 
 
@@ -385,28 +431,16 @@ class Heatmap:
         mean_iou: mean IoU of those estimates with the truth.
     """
 
+    __pydantic_config__ = ConfigDict(arbitrary_types_allowed=True)  # the hidden arrays
+
     robot_id: str
     condition: str
     step: int
     mode: str
     n: int
-    cells: FloatArray | None
-    points: Mapping[str, float] | None
+    cells: Annotated[FloatArray | None, Hidden]
+    points: Annotated[Mapping[str, float] | None, Hidden]
     mean_iou: float | None
-
-
-@dataclass(frozen=True)
-class _Marked:
-    """What one estimate or drawing marked: a mask (drawing) or query point ids."""
-
-    mask: Sequence[str] | None
-    points: Sequence[str] | None
-    iou: float
-
-
-def mask_array(mask: Sequence[str]) -> npt.NDArray[np.bool_]:
-    """A stored mask ("0"/"1" strings, row 0 first) as a boolean array."""
-    return np.array([[ch == "1" for ch in row] for row in mask], dtype=bool)
 
 
 def compute_heatmaps(
@@ -417,20 +451,16 @@ def compute_heatmaps(
     A main-study estimate counts at the step of the demonstrations the participant watched
     before it (T); a pre-study drawing at its trial (the number of trajectories watched).
     """
-    groups: dict[tuple[str, str, int, str], list[_Marked]] = defaultdict(list)
+    groups: dict[tuple[str, str, int, str], list[DrawingRecord]] = defaultdict(list)
     participants: list[ParticipantRecord] = data.included(inclusion)
     for p in participants:
         for r in p.robots:
-            for t in r.trials:
-                groups[(r.robot_id, r.condition, t.trial, "drawing")].append(
-                    _Marked(t.mask, None, t.iou)
-                )
-            e = r.estimate
-            if e is not None:
-                step = len(r.demonstrations) or data.design.demonstrations
-                groups[(r.robot_id, r.condition, step, e.mode)].append(
-                    _Marked(e.mask, e.selected_points, e.iou)
-                )
+            for d in r.drawings:
+                if d.trial is not None:
+                    step = d.trial
+                else:
+                    step = len(r.demonstrations) or data.design.demonstrations
+                groups[(r.robot_id, r.condition, step, d.mode)].append(d)
     for rid in data.design.robots:
         for c in data.design.conditions:
             if not any(k[0] == rid and k[1] == c for k in groups):
@@ -448,8 +478,7 @@ def compute_heatmaps(
         cells = None
         points = None
         if mode == "drawing" and rmap is not None:
-            masks = [mask_array(m.mask) for m in marked if m.mask is not None]
-            masks = [m for m in masks if m.shape == rmap.grid.shape]
+            masks = [g for m in marked if (g := m.cells(rmap.grid.shape)) is not None]
             cells = (
                 np.mean(np.stack(masks), axis=0)
                 if masks
@@ -457,7 +486,7 @@ def compute_heatmaps(
             )
         elif rmap is not None:
             n = max(1, len(marked))
-            counts = Counter(q for m in marked for q in (m.points or ()))
+            counts = Counter(q for m in marked for q in (m.selected_points or ()))
             points = {q.id: counts.get(q.id, 0) / n for q in rmap.query_points}
         ious = [m.iou for m in marked]
         out.append(

@@ -1,19 +1,28 @@
 """A study's participants read from the database into plain, typed records.
 
-Everything the dashboard, the statistics and the exports use goes through `load_study`, so
-they agree on who took part, who dropped out, who is excluded and what each person answered.
-A handful of bulk queries, one per table, joined in memory: a study of a few thousand
-participants loads in well under a second.
+Everything the dashboard, the statistics, the exports and the fits use goes through
+`load_study`, so they agree on who took part, who dropped out, who is excluded and what each
+person answered. A handful of bulk queries, one per table, joined in memory: a study of a few
+thousand participants loads in well under a second.
+
+The records are also what the dashboard's API sends: FastAPI serialises these dataclasses
+as they are. A field marked `Hidden` stays out of the API's JSON (it is internal, or too large
+for a page, like a drawing's strokes); a `computed_field` property goes in. The JSON dump of
+the exports (`app.results.export.dump`) writes every field, hidden ones included.
+Fields named `..._url` and `robot_name` are left empty here: the dashboard fills them in
+(`app.admin.present`), as they depend on its routes and on the robots' files.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
+from pydantic import Field, computed_field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -23,7 +32,7 @@ from app.db.models import (
     Demographics,
     DemonstrationPlay,
     DemonstrationShown,
-    Estimate,
+    Drawing,
     Event,
     Exclusion,
     Game,
@@ -32,11 +41,15 @@ from app.db.models import (
     Participant,
     Rating,
     Study,
-    TrialDrawing,
     utcnow,
 )
 from app.errors import CalibrateError
 from app.results.study import StudyDesign, design_from_snapshot
+from app.workspace.mask import BoolGrid, decode_mask
+
+R = TypeVar("R")
+Hidden = Field(exclude=True)
+"""`Annotated[T, Hidden]`: a field the API's JSON leaves out."""
 
 State = Literal["started", "completed", "dropped", "declined", "refused_browser", "excluded"]
 STATES: tuple[State, ...] = (
@@ -49,6 +62,14 @@ STATES: tuple[State, ...] = (
 )
 """Every state a participant is shown in, in the overview's order."""
 
+ROBOT_PAGES = ("calibration", "estimation", "collaboration", "ratings")
+"""The pages of each robot, `robot<position>.<page>` in the page plan."""
+
+Rule = Literal["not_completed", "pilot", "excluded"]
+RULES: tuple[Rule, ...] = ("not_completed", "pilot", "excluded")
+"""The inclusion rules in the order they are applied (a participant is counted at the first
+rule that leaves them out)."""
+
 
 class StudyNotFoundError(CalibrateError):
     """No study with the given id or key; the message lists the studies there are."""
@@ -56,7 +77,7 @@ class StudyNotFoundError(CalibrateError):
 
 @dataclass(frozen=True)
 class Inclusion:
-    """Who counts in the results.
+    """Who counts in the results, the fits included.
 
     By default: participants who completed the study, are in the live pool (not a pilot or a
     bot) and are not excluded by an experimenter.
@@ -65,13 +86,28 @@ class Inclusion:
     include_pilots: bool = False
     include_excluded: bool = False
 
+    def rule_against(self, p: ParticipantRecord) -> Rule | None:
+        """The first rule that leaves `p` out, or None when `p` counts."""
+        if p.status != "completed":
+            return "not_completed"
+        if p.is_pilot and not self.include_pilots:
+            return "pilot"
+        if p.exclusion is not None and not self.include_excluded:
+            return "excluded"
+        return None
+
     def admits(self, p: ParticipantRecord) -> bool:
         """Whether `p` counts."""
-        if p.status != "completed":
-            return False
-        if p.is_pilot and not self.include_pilots:
-            return False
-        return not (p.exclusion is not None and not self.include_excluded)
+        return self.rule_against(p) is None
+
+    def left_out(self, people: Iterable[ParticipantRecord]) -> dict[Rule, list[ParticipantRecord]]:
+        """The participants each rule leaves out (each under the first rule that applies)."""
+        out: dict[Rule, list[ParticipantRecord]] = {r: [] for r in RULES}
+        for p in people:
+            rule = self.rule_against(p)
+            if rule is not None:
+                out[rule].append(p)
+        return out
 
 
 DEFAULT_INCLUSION = Inclusion()
@@ -90,7 +126,7 @@ class ExclusionRecord:
 
 @dataclass(frozen=True)
 class VisitRecord:
-    """A page of the participant's plan that they reached."""
+    """A page of the participant's plan that they reached (`seconds`: until submitted)."""
 
     page_key: str
     page_kind: str
@@ -113,75 +149,97 @@ class PlayRecord:
 
 @dataclass(frozen=True)
 class DemonstrationRecord:
-    """A demonstration the participant was shown."""
+    """A demonstration the participant was shown.
+
+    Attributes:
+        index: its place in the sequence, from 0.
+        target: the demonstration's target on the study plane (m).
+        design_id: the designed trajectory shown (pre-study), else None.
+        hand_path: the hand's path on the plane, (n, 2) as nested lists (m); None for
+            demonstrations stored before paths were.
+        plays: every playback; the API sends only their number.
+    """
 
     index: int
     recording: str
     duration_s: float
     target: tuple[float, float]
+    design_id: str | None
+    hand_path: Annotated[tuple[Any, ...] | None, Hidden]
     watched_at: dt.datetime | None
-    plays: tuple[PlayRecord, ...]
+    plays: Annotated[tuple[PlayRecord, ...], Hidden]
+    viewer_url: str | None = None
+    recording_url: str | None = None
+
+    @computed_field(alias="plays")  # type: ignore[prop-decorator]
+    @property
+    def n_plays(self) -> int:
+        """How often it was played."""
+        return len(self.plays)
 
 
 @dataclass(frozen=True)
-class EstimateRecord:
-    """The participant's estimate of one robot's workspace.
+class DrawingRecord:
+    """A participant's estimate of one robot's workspace: the main study's estimate
+    (`trial` None, after every demonstration) or a pre-study drawing after trial `trial`.
 
     Attributes:
         mode: query_points or drawing.
         iou: IoU with the truth, computed by the server when it was stored.
         n_selected: points selected, or cells painted.
         selected_points: query point ids (query-point mode).
-        mask: one "0"/"1" string per grid row, row 0 first (drawing mode).
-        n_strokes: how many strokes were painted or erased (drawing mode).
+        mask: one "0"/"1" string per grid row, row 0 first (drawing mode; `app.workspace.mask`).
+        strokes: the painted and erased strokes as the browser sent them (drawing mode).
+        seen: pre-study: the demonstrations watched by then (`DemonstrationRecord.index`), in
+            order, the trial's own last; empty for the main study's estimate.
+        seen_designs: the same as designed-trajectory ids.
     """
 
     id: int
+    trial: int | None
     mode: str
     iou: float
     n_selected: int
     selected_points: tuple[str, ...] | None
-    mask: tuple[str, ...] | None
-    strokes: tuple[Any, ...] | None
+    mask: Annotated[tuple[str, ...] | None, Hidden]
+    strokes: Annotated[tuple[Any, ...] | None, Hidden]
+    seen: tuple[int, ...]
+    seen_designs: tuple[str, ...]
     created_at: dt.datetime
+    map_url: str | None = None
 
+    @computed_field  # type: ignore[prop-decorator]
     @property
     def n_strokes(self) -> int | None:
         """How many strokes the drawing took (None in query-point mode)."""
         return None if self.strokes is None else len(self.strokes)
 
-
-@dataclass(frozen=True)
-class TrialRecord:
-    """A pre-study drawing, painted after trial `trial` (the trial's own demonstration last).
-
-    Attributes:
-        seen: the demonstrations watched by then (`DemonstrationRecord.index`), in order.
-        seen_designs: the same as designed-trajectory ids.
-    """
-
-    trial: int
-    seen: tuple[int, ...]
-    seen_designs: tuple[str, ...]
-    mask: tuple[str, ...]
-    n_strokes: int
-    iou: float
-    n_selected: int
-    created_at: dt.datetime
-
+    @computed_field  # type: ignore[prop-decorator]
     @property
-    def design(self) -> str | None:
-        """The designed trajectory of this trial."""
+    def design_id(self) -> str | None:
+        """The designed trajectory of this trial (watched last), for pre-study drawings."""
         return self.seen_designs[-1] if self.seen_designs else None
+
+    def cells(self, shape: tuple[int, int]) -> BoolGrid | None:
+        """The drawn mask on a grid of `shape`; None without a mask or when it does not fit
+        (a robot whose grid changed since the drawing was stored)."""
+        if self.mask is None:
+            return None
+        try:
+            return decode_mask(self.mask, shape)
+        except ValueError:
+            return None
 
 
 @dataclass(frozen=True)
 class MoveRecord:
-    """A move of the collaboration game."""
+    """A move of the collaboration game (`reachable`: whether the robot could reach the
+    object taken, None when nothing was taken)."""
 
     step: int
     actor: str
     object_id: str | None
+    reachable: bool | None
     step_reward: float | None
     created_at: dt.datetime
 
@@ -201,25 +259,74 @@ class GameRecord:
 
 
 @dataclass(frozen=True)
-class RobotRecord:
-    """One robot as one participant met it (an assignment) and everything they did with it."""
+class RatingRecord:
+    """A Likert answer: `item` s1.. with the statement as shown, `value` 1..7."""
 
-    assignment_id: int
+    item: str
+    statement: str
+    value: int
+
+
+@dataclass(frozen=True)
+class RobotSummary:
+    """One robot of a participant, in the participants table."""
+
+    position: int
+    robot_id: str
+    condition: str
+    iou: float | None
+    reward: float | None
+
+
+@dataclass(frozen=True)
+class RobotRecord:
+    """One robot as one participant met it (an assignment) and everything they did with it.
+
+    Attributes:
+        estimate: the main study's estimate (None before it, and in a pre-study).
+        trials: the pre-study's drawings, by trial.
+        ratings: by item (s1, s2, ...).
+        seconds: seconds on each of the robot's pages (`ROBOT_PAGES`), None when not submitted.
+    """
+
+    assignment_id: Annotated[int, Hidden]
     position: int
     robot_id: str
     condition: str
     sequence_seed: int
     estimation_mode: str
     demonstrations: tuple[DemonstrationRecord, ...]
-    estimate: EstimateRecord | None
+    estimate: DrawingRecord | None
     game: GameRecord | None
-    ratings: Mapping[str, int]
-    trials: tuple[TrialRecord, ...] = ()
+    ratings: tuple[RatingRecord, ...]
+    trials: tuple[DrawingRecord, ...]
+    seconds: Mapping[str, float | None]
+    robot_name: str | None = None
+    estimate_map_url: str | None = None
 
     @property
     def replays(self) -> int:
         """Plays beyond the first of each demonstration."""
         return sum(max(0, len(d.plays) - 1) for d in self.demonstrations)
+
+    @property
+    def drawings(self) -> tuple[DrawingRecord, ...]:
+        """Every drawing: the pre-study's by trial, then the main study's estimate."""
+        return (*self.trials, *((self.estimate,) if self.estimate else ()))
+
+    def rating(self, item: str) -> int | None:
+        """The answer to Likert item `item`."""
+        return next((r.value for r in self.ratings if r.item == item), None)
+
+    def summary(self) -> RobotSummary:
+        """The robot's line in the participants table."""
+        return RobotSummary(
+            position=self.position,
+            robot_id=self.robot_id,
+            condition=self.condition,
+            iou=self.estimate.iou if self.estimate else None,
+            reward=self.game.total_reward if self.game else None,
+        )
 
 
 @dataclass(frozen=True)
@@ -251,41 +358,46 @@ class ParticipantRecord:
     `status` is what the study stored (started, declined, refused_browser, completed); `state`
     is what the dashboard shows: an experimenter's exclusion first, then `dropped` for a
     participant who started but has not been seen for the study's cut-off.
+
+    In the API this is a row of the participants table (the robots summarised); a participant's
+    page (`app.admin.present.ParticipantPage`) adds what is hidden here.
     """
 
-    id: int
+    id: Annotated[int, Hidden]
     public_id: str
     pool: str
     platform: str
     external_id: str | None
     status: str
-    page_plan: tuple[str, ...]
-    page_index: int
+    page_plan: Annotated[tuple[str, ...], Hidden]
+    page_index: Annotated[int, Hidden]
     started_at: dt.datetime
-    consented_at: dt.datetime | None
-    declined_at: dt.datetime | None
+    consented_at: Annotated[dt.datetime | None, Hidden]
+    declined_at: Annotated[dt.datetime | None, Hidden]
     completed_at: dt.datetime | None
     last_seen_at: dt.datetime
-    completion_code: str | None
-    user_agent: str | None
-    dropped: bool
+    completion_code: Annotated[str | None, Hidden]
+    user_agent: Annotated[str | None, Hidden]
+    dropped: Annotated[bool, Hidden]
     exclusion: ExclusionRecord | None
-    exclusions: tuple[ExclusionRecord, ...]
-    robots: tuple[RobotRecord, ...]
-    visits: tuple[VisitRecord, ...]
-    checks: tuple[CheckRecord, ...]
-    demographics: DemographicsRecord | None
+    exclusions: Annotated[tuple[ExclusionRecord, ...], Hidden]
+    robots: Annotated[tuple[RobotRecord, ...], Hidden]
+    visits: Annotated[tuple[VisitRecord, ...], Hidden]
+    checks: Annotated[tuple[CheckRecord, ...], Hidden]
+    demographics: Annotated[DemographicsRecord | None, Hidden]
 
     @property
     def is_pilot(self) -> bool:
         """A pilot or a bot (left out of balance and, by default, of the results)."""
         return self.pool == "pilot"
 
+    @computed_field  # type: ignore[prop-decorator]
     @property
     def is_bot(self) -> bool:
         """An automated participant (`python -m app.bots`)."""
         return self.platform == "bot"
 
+    @computed_field  # type: ignore[prop-decorator]
     @property
     def state(self) -> State:
         """What the dashboard shows."""
@@ -297,6 +409,14 @@ class ParticipantRecord:
             return self.status  # type: ignore[return-value]
         return "started"
 
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def included(self) -> bool:
+        """Whether they count in the default results (completed, live, not excluded), as the
+        exports' `included` column says, whichever switches a page has on."""
+        return DEFAULT_INCLUSION.admits(self)
+
+    @computed_field  # type: ignore[prop-decorator]
     @property
     def current_page(self) -> str:
         """The page key the participant is on."""
@@ -304,12 +424,31 @@ class ParticipantRecord:
             return self.status
         return self.page_plan[self.page_index] if self.page_plan else ""
 
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def page_number(self) -> int:
+        """The page they are on, from 1."""
+        return min(self.page_index + 1, len(self.page_plan))
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def pages(self) -> int:
+        """Pages in their plan."""
+        return len(self.page_plan)
+
+    @computed_field  # type: ignore[prop-decorator]
     @property
     def seconds_total(self) -> float | None:
         """From entry to completion (s), for completed participants."""
         if self.completed_at is None:
             return None
         return (self.completed_at - self.started_at).total_seconds()
+
+    @computed_field(alias="robots")  # type: ignore[prop-decorator]
+    @property
+    def robot_summaries(self) -> list[RobotSummary]:
+        """Each robot's condition, IoU and reward."""
+        return [r.summary() for r in self.robots]
 
     @property
     def robot_order(self) -> tuple[str, ...]:
@@ -365,6 +504,17 @@ def find_study(session: Session, study: str | int | None) -> Study:
     raise StudyNotFoundError(f"no study {study!r}; the database holds: {known}")
 
 
+def record(cls: type[R], row: object, **given: Any) -> R:
+    """A record of type `cls` from an ORM row: each field not `given` is the row's attribute
+    of the same name (a JSON list becomes a tuple, as records are immutable)."""
+    values = dict(given)
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        if f.name not in values and f.init and hasattr(row, f.name):
+            v = getattr(row, f.name)
+            values[f.name] = tuple(v) if isinstance(v, list) else v
+    return cls(**values)
+
+
 def _grouped(rows: Sequence[Any], key: str) -> dict[int, list[Any]]:
     out: dict[int, list[Any]] = defaultdict(list)
     for r in rows:
@@ -402,191 +552,112 @@ def load_study(
             q = q.join(j[0], j[1])
         return list(session.scalars(q.where(in_study).order_by(model.id)))
 
+    def of_participant(model: Any) -> dict[int, list[Any]]:
+        return _grouped(
+            rows(model, (Participant, Participant.id == model.participant_id)), "participant_id"
+        )
+
     via_participant = (Participant, Participant.id == Assignment.participant_id)
-    assignments = rows(Assignment, via_participant)
-    demos = rows(
-        DemonstrationShown,
-        (Assignment, Assignment.id == DemonstrationShown.assignment_id),
-        via_participant,
-    )
-    plays = rows(
-        DemonstrationPlay,
-        (DemonstrationShown, DemonstrationShown.id == DemonstrationPlay.demonstration_id),
-        (Assignment, Assignment.id == DemonstrationShown.assignment_id),
-        via_participant,
-    )
-    estimates = rows(
-        Estimate, (Assignment, Assignment.id == Estimate.assignment_id), via_participant
-    )
-    games = rows(Game, (Assignment, Assignment.id == Game.assignment_id), via_participant)
-    moves = rows(
-        Move,
-        (Game, Game.id == Move.game_id),
-        (Assignment, Assignment.id == Game.assignment_id),
-        via_participant,
-    )
-    ratings = rows(Rating, (Assignment, Assignment.id == Rating.assignment_id), via_participant)
-    trials = rows(
-        TrialDrawing, (Assignment, Assignment.id == TrialDrawing.assignment_id), via_participant
-    )
-    visits = rows(PageVisit, (Participant, Participant.id == PageVisit.participant_id))
-    checks = rows(CheckAnswer, (Participant, Participant.id == CheckAnswer.participant_id))
-    demographics = rows(Demographics, (Participant, Participant.id == Demographics.participant_id))
-    exclusions = rows(Exclusion, (Participant, Participant.id == Exclusion.participant_id))
 
-    plays_by = _grouped(plays, "demonstration_id")
-    demos_by = _grouped(demos, "assignment_id")
-    moves_by = _grouped(moves, "game_id")
-    ratings_by = _grouped(ratings, "assignment_id")
-    trials_by = _grouped(trials, "assignment_id")
-    estimate_by = {e.assignment_id: e for e in estimates}
-    game_by = {g.assignment_id: g for g in games}
-    assignments_by = _grouped(assignments, "participant_id")
-    visits_by = _grouped(visits, "participant_id")
-    checks_by = _grouped(checks, "participant_id")
-    exclusions_by = _grouped(exclusions, "participant_id")
-    demographics_by = {d.participant_id: d for d in demographics}
+    def of_assignment(model: Any, *joins: Any) -> dict[int, list[Any]]:
+        chain = (*joins, (Assignment, Assignment.id == model.assignment_id), via_participant)
+        return _grouped(rows(model, *chain), "assignment_id")
 
-    def robot(a: Assignment) -> RobotRecord:
-        e = estimate_by.get(a.id)
-        g = game_by.get(a.id)
-        return RobotRecord(
+    demos_by = of_assignment(DemonstrationShown)
+    plays_by = _grouped(
+        rows(
+            DemonstrationPlay,
+            (DemonstrationShown, DemonstrationShown.id == DemonstrationPlay.demonstration_id),
+            (Assignment, Assignment.id == DemonstrationShown.assignment_id),
+            via_participant,
+        ),
+        "demonstration_id",
+    )
+    drawings_by = of_assignment(Drawing)
+    games_by = of_assignment(Game)
+    moves_by = _grouped(
+        rows(
+            Move,
+            (Game, Game.id == Move.game_id),
+            (Assignment, Assignment.id == Game.assignment_id),
+            via_participant,
+        ),
+        "game_id",
+    )
+    ratings_by = of_assignment(Rating)
+    assignments_by = _grouped(rows(Assignment, via_participant), "participant_id")
+    visits_by = of_participant(PageVisit)
+    checks_by = of_participant(CheckAnswer)
+    exclusions_by = of_participant(Exclusion)
+    demographics_by = of_participant(Demographics)
+
+    def drawing(d: Drawing) -> DrawingRecord:
+        return record(
+            DrawingRecord,
+            d,
+            seen=tuple(int(i) for i in d.seen or ()),
+            seen_designs=tuple(str(x) for x in d.seen_designs or () if x is not None),
+        )
+
+    def game(g: Game) -> GameRecord:
+        reach = {str(o.get("id")): bool(o.get("reachable")) for o in g.layout}
+        moves = tuple(
+            record(MoveRecord, m, reachable=reach.get(m.object_id) if m.object_id else None)
+            for m in moves_by.get(g.id, [])
+        )
+        return record(GameRecord, g, moves=moves)
+
+    def robot(a: Assignment, visits: Sequence[VisitRecord]) -> RobotRecord:
+        drawings = sorted(drawings_by.get(a.id, []), key=lambda d: (d.trial is None, d.trial))
+        games = games_by.get(a.id)
+        seconds = {v.page_key: v.seconds for v in visits}
+        return record(
+            RobotRecord,
+            a,
             assignment_id=a.id,
-            position=a.position,
-            robot_id=a.robot_id,
-            condition=a.condition,
-            sequence_seed=a.sequence_seed,
-            estimation_mode=a.estimation_mode,
             demonstrations=tuple(
-                DemonstrationRecord(
-                    index=d.index,
-                    recording=d.recording,
-                    duration_s=d.duration_s,
+                record(
+                    DemonstrationRecord,
+                    d,
                     target=(d.target_x, d.target_y),
-                    watched_at=d.watched_at,
                     plays=tuple(
-                        PlayRecord(
-                            number=pl.number,
-                            started_at=pl.started_at,
-                            ended_at=pl.ended_at,
-                            watched_to_end=pl.watched_to_end,
-                        )
+                        record(PlayRecord, pl)
                         for pl in sorted(plays_by.get(d.id, []), key=lambda x: x.number)
                     ),
                 )
                 for d in sorted(demos_by.get(a.id, []), key=lambda x: x.index)
             ),
-            estimate=None
-            if e is None
-            else EstimateRecord(
-                id=e.id,
-                mode=e.mode,
-                iou=e.iou,
-                n_selected=e.n_selected,
-                selected_points=tuple(e.selected_points) if e.selected_points is not None else None,
-                mask=tuple(e.mask) if e.mask is not None else None,
-                strokes=tuple(e.strokes) if e.strokes is not None else None,
-                created_at=e.created_at,
+            estimate=next((drawing(d) for d in drawings if d.trial is None), None),
+            trials=tuple(drawing(d) for d in drawings if d.trial is not None),
+            game=game(games[0]) if games else None,
+            ratings=tuple(
+                record(RatingRecord, r)
+                for r in sorted(ratings_by.get(a.id, []), key=lambda r: r.item)
             ),
-            game=None
-            if g is None
-            else GameRecord(
-                id=g.id,
-                layout=tuple(g.layout),
-                seed=g.seed,
-                total_reward=g.total_reward,
-                n_steps=g.n_steps,
-                started_at=g.started_at,
-                finished_at=g.finished_at,
-                moves=tuple(
-                    MoveRecord(
-                        step=m.step,
-                        actor=m.actor,
-                        object_id=m.object_id,
-                        step_reward=m.step_reward,
-                        created_at=m.created_at,
-                    )
-                    for m in moves_by.get(g.id, [])
-                ),
-            ),
-            ratings={r.item: r.value for r in ratings_by.get(a.id, [])},
-            trials=tuple(
-                TrialRecord(
-                    trial=t.trial,
-                    seen=tuple(int(i) for i in t.seen),
-                    seen_designs=tuple(str(d) for d in t.seen_designs if d is not None),
-                    mask=tuple(t.mask),
-                    n_strokes=len(t.strokes),
-                    iou=t.iou,
-                    n_selected=t.n_selected,
-                    created_at=t.created_at,
-                )
-                for t in sorted(trials_by.get(a.id, []), key=lambda t: t.trial)
-            ),
+            seconds={k: seconds.get(f"robot{a.position}.{k}") for k in ROBOT_PAGES},
         )
 
     def person(p: Participant) -> ParticipantRecord:
-        history = tuple(
-            ExclusionRecord(
-                id=x.id, reason=x.reason, created_at=x.created_at, revoked_at=x.revoked_at
-            )
-            for x in exclusions_by.get(p.id, [])
-        )
+        history = tuple(record(ExclusionRecord, x) for x in exclusions_by.get(p.id, []))
         active = [x for x in history if x.revoked_at is None]
-        d = demographics_by.get(p.id)
-        return ParticipantRecord(
-            id=p.id,
-            public_id=p.public_id,
-            pool=p.pool,
-            platform=p.platform,
-            external_id=p.external_id,
-            status=p.status,
-            page_plan=tuple(p.page_plan),
-            page_index=p.page_index,
-            started_at=p.started_at,
-            consented_at=p.consented_at,
-            declined_at=p.declined_at,
-            completed_at=p.completed_at,
-            last_seen_at=p.last_seen_at,
-            completion_code=p.completion_code,
-            user_agent=p.user_agent,
+        demographics = demographics_by.get(p.id)
+        visits = tuple(
+            record(VisitRecord, v, seconds=v.seconds_on_page)
+            for v in sorted(visits_by.get(p.id, []), key=lambda v: (v.entered_at, v.id))
+        )
+        return record(
+            ParticipantRecord,
+            p,
             dropped=p.status == "started" and p.last_seen_at < now - cutoff,
             exclusion=active[-1] if active else None,
             exclusions=history,
             robots=tuple(
-                robot(a) for a in sorted(assignments_by.get(p.id, []), key=lambda a: a.position)
+                robot(a, visits)
+                for a in sorted(assignments_by.get(p.id, []), key=lambda a: a.position)
             ),
-            visits=tuple(
-                VisitRecord(
-                    page_key=v.page_key,
-                    page_kind=v.page_kind,
-                    entered_at=v.entered_at,
-                    submitted_at=v.submitted_at,
-                    seconds=v.seconds_on_page,
-                    loads=v.loads,
-                    client_visible_ms=v.client_visible_ms,
-                )
-                for v in sorted(visits_by.get(p.id, []), key=lambda v: (v.entered_at, v.id))
-            ),
-            checks=tuple(
-                CheckRecord(
-                    kind=c.kind,
-                    page_key=c.page_key,
-                    attempt=c.attempt,
-                    answer=c.answer,
-                    correct=c.correct,
-                    created_at=c.created_at,
-                )
-                for c in checks_by.get(p.id, [])
-            ),
-            demographics=None
-            if d is None
-            else DemographicsRecord(
-                age=d.age,
-                gender=d.gender,
-                gender_self_described=d.gender_self_described,
-                robotics_experience=d.robotics_experience,
-            ),
+            visits=visits,
+            checks=tuple(record(CheckRecord, c) for c in checks_by.get(p.id, [])),
+            demographics=record(DemographicsRecord, demographics[0]) if demographics else None,
         )
 
     return StudyData(
@@ -619,13 +690,6 @@ def load_events(
     if participant_id is not None:
         q = q.where(Event.participant_id == participant_id)
     return [
-        EventRecord(
-            id=e.id,
-            participant_id=e.participant_id,
-            kind=e.kind,
-            page_key=e.page_key,
-            data=dict(e.data or {}),
-            created_at=e.created_at,
-        )
+        record(EventRecord, e, data=dict(e.data or {}))
         for e in session.scalars(q.order_by(Event.id))
     ]

@@ -5,7 +5,8 @@ Every CSV has one header row and one observation per row, so `pandas.read_csv` a
 empty field. Participants are named by their public id (`participant_id`); crowd-platform ids
 appear only in `participants.csv`. Exports hold everyone, pilots, bots and excluded participants
 included, with the columns to filter them (`pool`, `is_bot`, `excluded`, `included`).
-The columns are documented in `COLUMNS` below and in the README (a test keeps them equal).
+Each table's rows are written by column name from `COLUMNS` below, and the README's column
+tables are generated from it (`python -m app.results.export` prints them; a test keeps them equal).
 """
 
 from __future__ import annotations
@@ -20,9 +21,12 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from app.results.compute import mask_array, measure_value, study_measures
+import numpy as np
+
+from app.results.compute import measure_value, study_measures
 from app.results.data import (
     DEFAULT_INCLUSION,
+    ROBOT_PAGES,
     EventRecord,
     Inclusion,
     ParticipantRecord,
@@ -30,8 +34,9 @@ from app.results.data import (
     StudyData,
 )
 from app.results.study import RobotMap
+from app.results.tables import STAT_COLUMNS
 
-Row = Sequence[Any]
+Row = dict[str, Any]
 
 _ROBOT = {
     "participant_id": "the participant's public id (join with participants.csv)",
@@ -226,6 +231,35 @@ TABLE_DESCRIPTIONS = {
 }
 
 
+STATISTICS_DESCRIPTION = (
+    "one row per number the results report (dashboard download and `analysis.report`)"
+)
+
+
+def readme_section() -> str:
+    """The README's tables of every CSV's columns, from `COLUMNS` (and `STAT_COLUMNS`).
+
+    `python -m app.results.export` prints it; a test keeps the README's copy equal.
+    """
+    tables = [
+        *((t, TABLE_DESCRIPTIONS[t], cols) for t, cols in COLUMNS.items()),
+        ("statistics", STATISTICS_DESCRIPTION, STAT_COLUMNS),
+    ]
+    parts = []
+    for table, description, columns in tables:
+        lines = [
+            f"#### `{table}.csv`",
+            "",
+            description[0].upper() + description[1:] + ".",
+            "",
+            "| column | meaning |",
+            "| --- | --- |",
+            *(f"| `{c}` | {meaning} |" for c, meaning in columns.items()),
+        ]
+        parts.append("\n".join(lines))
+    return "\n\n".join(parts) + "\n"
+
+
 def _cell(v: Any) -> Any:
     if v is None:
         return ""
@@ -240,6 +274,29 @@ def _cell(v: Any) -> Any:
 
 def _seconds(a: dt.datetime | None, b: dt.datetime | None) -> float | None:
     return None if a is None or b is None else (b - a).total_seconds()
+
+
+def _joined(values: Iterable[str] | None) -> str | None:
+    return None if values is None else ";".join(values)
+
+
+class _Writer:
+    """CSV rows by column name: a row with a column the table does not have, or without one
+    it has, is an error instead of a shifted or empty column."""
+
+    def __init__(self, out: Any, table: str) -> None:
+        self.columns = list(COLUMNS[table])
+        self.table = table
+        self.csv = csv.DictWriter(
+            out, fieldnames=self.columns, extrasaction="raise", lineterminator="\n"
+        )
+        self.csv.writeheader()
+
+    def write(self, row: Row) -> None:
+        if len(row) != len(self.columns):
+            missing = [c for c in self.columns if c not in row]
+            raise ValueError(f"{self.table}.csv: a row without {', '.join(missing)}")
+        self.csv.writerow({k: _cell(v) for k, v in row.items()})
 
 
 @dataclass(frozen=True)
@@ -257,7 +314,7 @@ class Exporter:
     inclusion: Inclusion = DEFAULT_INCLUSION
 
     def rows(self, table: str) -> Iterator[Row]:
-        """The rows of one CSV, without the header.
+        """The rows of one CSV, each by column name.
 
         Raises:
             KeyError: no such table (the message lists the tables).
@@ -269,21 +326,19 @@ class Exporter:
 
     def write_csv(self, table: str, out: io.TextIOBase | Any) -> int:
         """Write one CSV (header and rows) to a text stream; returns the number of rows."""
-        w = csv.writer(out, lineterminator="\n")
-        w.writerow(COLUMNS[table])
+        w = _Writer(out, table)
         n = 0
         for row in self.rows(table):
-            w.writerow([_cell(v) for v in row])
+            w.write(row)
             n += 1
         return n
 
     def iter_csv(self, table: str, chunk_rows: int = 2000) -> Iterator[str]:
         """One CSV as text chunks, for streaming a large table."""
         buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(COLUMNS[table])
+        w = _Writer(buf, table)
         for k, row in enumerate(self.rows(table), start=1):
-            w.writerow([_cell(v) for v in row])
+            w.write(row)
             if k % chunk_rows == 0:
                 yield buf.getvalue()
                 buf.seek(0)
@@ -298,58 +353,57 @@ class Exporter:
                 z.writestr(f"{table}.csv", "".join(self.iter_csv(table)))
         return out.getvalue()
 
-    # -- one generator per table, columns in COLUMNS order ---------------------------------
+    # -- one generator per table ------------------------------------------------------------
 
-    def _people(self) -> Iterable[ParticipantRecord]:
-        return self.data.participants
-
-    def _robot_rows(self) -> Iterator[tuple[ParticipantRecord, RobotRecord]]:
-        for p in self._people():
+    def _robot_rows(self) -> Iterator[tuple[ParticipantRecord, RobotRecord, Row]]:
+        """Every participant x robot, with the columns of `_ROBOT`."""
+        for p in self.data.participants:
             for r in p.robots:
-                yield p, r
-
-    @staticmethod
-    def _ctx(p: ParticipantRecord, r: RobotRecord) -> list[Any]:
-        return [p.public_id, r.robot_id, r.position, r.condition]
+                ctx = {
+                    "participant_id": p.public_id,
+                    "robot_id": r.robot_id,
+                    "robot_position": r.position,
+                    "condition": r.condition,
+                }
+                yield p, r, ctx
 
     def _participants(self) -> Iterator[Row]:
-        for p in self._people():
+        for p in self.data.participants:
             d = p.demographics
             comp = [c for c in p.checks if c.kind == "comprehension"]
             att = [c for c in p.checks if c.kind == "attention"]
-            yield [
-                p.public_id,
-                p.pool,
-                p.platform,
-                p.is_bot,
-                p.external_id,
-                p.state,
-                p.status,
-                p.exclusion is not None,
-                p.exclusion.reason if p.exclusion else None,
-                self.inclusion.admits(p),
-                p.current_page,
-                p.started_at,
-                p.consented_at,
-                p.declined_at,
-                p.completed_at,
-                p.last_seen_at,
-                p.seconds_total,
-                ";".join(p.robot_order),
-                d.age if d else None,
-                d.gender if d else None,
-                d.gender_self_described if d else None,
-                d.robotics_experience if d else None,
-                len(comp) if comp else None,
-                all(c.correct for c in att) if att else None,
-                p.completion_code,
-            ]
+            yield {
+                "participant_id": p.public_id,
+                "pool": p.pool,
+                "platform": p.platform,
+                "is_bot": p.is_bot,
+                "external_id": p.external_id,
+                "state": p.state,
+                "status": p.status,
+                "excluded": p.exclusion is not None,
+                "exclusion_reason": p.exclusion.reason if p.exclusion else None,
+                "included": self.inclusion.admits(p),
+                "current_page": p.current_page,
+                "started_at": p.started_at,
+                "consented_at": p.consented_at,
+                "declined_at": p.declined_at,
+                "completed_at": p.completed_at,
+                "last_seen_at": p.last_seen_at,
+                "seconds_total": p.seconds_total,
+                "robot_order": ";".join(p.robot_order),
+                "age": d.age if d else None,
+                "gender": d.gender if d else None,
+                "gender_self_described": d.gender_self_described if d else None,
+                "robotics_experience": d.robotics_experience if d else None,
+                "comprehension_attempts": len(comp) if comp else None,
+                "attention_passed": all(c.correct for c in att) if att else None,
+                "completion_code": p.completion_code,
+            }
 
     def _measures(self) -> Iterator[Row]:
         keys = [m.key for m in study_measures(self.data.design)]
         keys = [keys[0], "n_selected", keys[1], "n_steps", "replays", *keys[2:]]
-        for p, r in self._robot_rows():
-            timing = [p.seconds_on(f"robot{r.position}.{k}") for k in _ROBOT_PAGES]
+        for p, r, _ in self._robot_rows():
             for key in keys:
                 value: float | None
                 if key == "n_selected":
@@ -362,191 +416,201 @@ class Exporter:
                     value = measure_value(r, key)
                 if value is None:
                     continue
-                yield [
-                    p.public_id,
-                    p.pool,
-                    p.is_bot,
-                    p.state,
-                    p.exclusion is not None,
-                    self.inclusion.admits(p),
-                    r.robot_id,
-                    r.position,
-                    ";".join(p.robot_order),
-                    r.condition,
-                    r.estimation_mode,
-                    key,
-                    value,
-                    *timing,
-                    p.seconds_total,
-                ]
+                yield {
+                    "participant_id": p.public_id,
+                    "pool": p.pool,
+                    "is_bot": p.is_bot,
+                    "state": p.state,
+                    "excluded": p.exclusion is not None,
+                    "included": self.inclusion.admits(p),
+                    "robot_id": r.robot_id,
+                    "robot_position": r.position,
+                    "robot_order": ";".join(p.robot_order),
+                    "condition": r.condition,
+                    "estimation_mode": r.estimation_mode,
+                    "measure": key,
+                    "value": value,
+                    **{f"seconds_{k}": r.seconds[k] for k in ROBOT_PAGES},
+                    "seconds_total": p.seconds_total,
+                }
 
     def _assignments(self) -> Iterator[Row]:
-        for p, r in self._robot_rows():
-            yield [*self._ctx(p, r), r.sequence_seed, r.estimation_mode, p.consented_at]
+        for p, r, ctx in self._robot_rows():
+            yield {
+                **ctx,
+                "sequence_seed": r.sequence_seed,
+                "estimation_mode": r.estimation_mode,
+                "assigned_at": p.consented_at,
+            }
 
     def _demonstrations(self) -> Iterator[Row]:
-        for p, r in self._robot_rows():
+        for _, r, ctx in self._robot_rows():
             for d in r.demonstrations:
-                yield [
-                    *self._ctx(p, r),
-                    d.index,
-                    d.recording,
-                    d.duration_s,
-                    d.target[0],
-                    d.target[1],
-                    len(d.plays),
-                    d.watched_at,
-                ]
+                yield {
+                    **ctx,
+                    "demo_index": d.index,
+                    "recording": d.recording,
+                    "duration_s": d.duration_s,
+                    "target_x": d.target[0],
+                    "target_y": d.target[1],
+                    "plays": len(d.plays),
+                    "watched_at": d.watched_at,
+                }
 
     def _plays(self) -> Iterator[Row]:
-        for p, r in self._robot_rows():
+        for _, r, ctx in self._robot_rows():
             for d in r.demonstrations:
                 for pl in d.plays:
-                    yield [
-                        *self._ctx(p, r),
-                        d.index,
-                        pl.number,
-                        pl.started_at,
-                        pl.ended_at,
-                        _seconds(pl.started_at, pl.ended_at),
-                        pl.watched_to_end,
-                    ]
+                    yield {
+                        **ctx,
+                        "demo_index": d.index,
+                        "play_number": pl.number,
+                        "started_at": pl.started_at,
+                        "ended_at": pl.ended_at,
+                        "seconds": _seconds(pl.started_at, pl.ended_at),
+                        "watched_to_end": pl.watched_to_end,
+                    }
 
     def _estimates(self) -> Iterator[Row]:
-        for p, r in self._robot_rows():
+        for _, r, ctx in self._robot_rows():
             e = r.estimate
             if e is None:
                 continue
-            pts = ";".join(e.selected_points) if e.selected_points is not None else None
-            yield [*self._ctx(p, r), e.mode, e.iou, e.n_selected, e.n_strokes, pts, e.created_at]
+            yield {
+                **ctx,
+                "mode": e.mode,
+                "iou": e.iou,
+                "n_selected": e.n_selected,
+                "n_strokes": e.n_strokes,
+                "selected_points": _joined(e.selected_points),
+                "created_at": e.created_at,
+            }
 
     def _query_points(self) -> Iterator[Row]:
-        for p, r in self._robot_rows():
+        for _, r, ctx in self._robot_rows():
             e = r.estimate
             rmap = self.maps.get(r.robot_id)
             if e is None or e.selected_points is None or rmap is None:
                 continue
             chosen = set(e.selected_points)
             for q in rmap.query_points:
-                yield [*self._ctx(p, r), q.id, q.x, q.y, q.reachable, q.id in chosen]
+                yield {
+                    **ctx,
+                    "point_id": q.id,
+                    "x": q.x,
+                    "y": q.y,
+                    "reachable": q.reachable,
+                    "selected": q.id in chosen,
+                }
 
     def _mask_cells(self) -> Iterator[Row]:
-        for p, r in self._robot_rows():
+        for _, r, ctx in self._robot_rows():
             rmap = self.maps.get(r.robot_id)
             if rmap is None:
                 continue
-            drawn: list[tuple[int | None, Sequence[str]]] = [(t.trial, t.mask) for t in r.trials]
-            if r.estimate is not None and r.estimate.mask is not None:
-                drawn.append((None, r.estimate.mask))
             centres = rmap.grid.centres()
-            ctx = self._ctx(p, r)
-            for trial, mask in drawn:
-                cells = mask_array(mask)
-                if cells.shape != rmap.grid.shape:
+            for d in r.drawings:
+                cells = d.cells(rmap.grid.shape)
+                if cells is None:
                     continue
-                rows, cols = cells.shape
-                for i in range(rows):
-                    for j in range(cols):
-                        yield [
-                            *ctx,
-                            trial,
-                            i,
-                            j,
-                            round(float(centres[i, j, 0]), 6),
-                            round(float(centres[i, j, 1]), 6),
-                            bool(rmap.truth[i, j]),
-                            bool(cells[i, j]),
-                        ]
+                for (i, j), drawn in np.ndenumerate(cells):
+                    yield {
+                        **ctx,
+                        "trial": d.trial,
+                        "row": i,
+                        "col": j,
+                        "x": round(float(centres[i, j, 0]), 6),
+                        "y": round(float(centres[i, j, 1]), 6),
+                        "reachable": bool(rmap.truth[i, j]),
+                        "drawn": bool(drawn),
+                    }
 
     def _trial_drawings(self) -> Iterator[Row]:
-        for p, r in self._robot_rows():
+        for _, r, ctx in self._robot_rows():
             for t in r.trials:
-                yield [
-                    *self._ctx(p, r),
-                    t.trial,
-                    t.design,
-                    ";".join(t.seen_designs),
-                    t.iou,
-                    t.n_selected,
-                    t.n_strokes,
-                    t.created_at,
-                ]
+                yield {
+                    **ctx,
+                    "trial": t.trial,
+                    "design_id": t.design_id,
+                    "seen_designs": _joined(t.seen_designs),
+                    "iou": t.iou,
+                    "n_selected": t.n_selected,
+                    "n_strokes": t.n_strokes,
+                    "created_at": t.created_at,
+                }
 
     def _games(self) -> Iterator[Row]:
-        for p, r in self._robot_rows():
+        for _, r, ctx in self._robot_rows():
             g = r.game
             if g is None:
                 continue
-            yield [
-                *self._ctx(p, r),
-                g.total_reward,
-                g.n_steps,
-                g.started_at,
-                g.finished_at,
-                _seconds(g.started_at, g.finished_at),
-            ]
+            yield {
+                **ctx,
+                "total_reward": g.total_reward,
+                "n_steps": g.n_steps,
+                "started_at": g.started_at,
+                "finished_at": g.finished_at,
+                "seconds": _seconds(g.started_at, g.finished_at),
+            }
 
     def _moves(self) -> Iterator[Row]:
-        for p, r in self._robot_rows():
-            g = r.game
-            if g is None:
-                continue
-            reach = {str(o.get("id")): bool(o.get("reachable")) for o in g.layout}
-            for m in g.moves:
-                yield [
-                    *self._ctx(p, r),
-                    m.step,
-                    m.actor,
-                    m.object_id,
-                    reach.get(m.object_id) if m.object_id else None,
-                    m.step_reward,
-                    m.created_at,
-                ]
+        for _, r, ctx in self._robot_rows():
+            for m in r.game.moves if r.game else ():
+                yield {
+                    **ctx,
+                    "step": m.step,
+                    "actor": m.actor,
+                    "object_id": m.object_id,
+                    "object_reachable": m.reachable,
+                    "step_reward": m.step_reward,
+                    "created_at": m.created_at,
+                }
 
     def _ratings(self) -> Iterator[Row]:
-        texts = {i.key: i.text for i in self.data.design.likert}
-        for p, r in self._robot_rows():
-            for item, value in sorted(r.ratings.items()):
-                yield [*self._ctx(p, r), item, texts.get(item), value]
+        for _, r, ctx in self._robot_rows():
+            for x in r.ratings:
+                yield {**ctx, "item": x.item, "statement": x.statement, "value": x.value}
 
     def _page_visits(self) -> Iterator[Row]:
-        for p in self._people():
+        for p in self.data.participants:
             by_pos = {r.position: r.robot_id for r in p.robots}
             for v in p.visits:
                 pos = _position(v.page_key)
-                yield [
-                    p.public_id,
-                    v.page_key,
-                    v.page_kind,
-                    pos,
-                    by_pos.get(pos) if pos is not None else None,
-                    v.entered_at,
-                    v.submitted_at,
-                    v.seconds,
-                    v.loads,
-                    v.client_visible_ms,
-                ]
+                yield {
+                    "participant_id": p.public_id,
+                    "page_key": v.page_key,
+                    "page_kind": v.page_kind,
+                    "robot_position": pos,
+                    "robot_id": by_pos.get(pos) if pos is not None else None,
+                    "entered_at": v.entered_at,
+                    "submitted_at": v.submitted_at,
+                    "seconds": v.seconds,
+                    "loads": v.loads,
+                    "client_visible_ms": v.client_visible_ms,
+                }
 
     def _checks(self) -> Iterator[Row]:
-        for p in self._people():
+        for p in self.data.participants:
             for c in p.checks:
-                yield [
-                    p.public_id,
-                    c.kind,
-                    c.page_key,
-                    c.attempt,
-                    c.answer,
-                    c.correct,
-                    c.created_at,
-                ]
+                yield {
+                    "participant_id": p.public_id,
+                    "kind": c.kind,
+                    "page_key": c.page_key,
+                    "attempt": c.attempt,
+                    "answer": c.answer,
+                    "correct": c.correct,
+                    "created_at": c.created_at,
+                }
 
     def _exclusions(self) -> Iterator[Row]:
-        for p in self._people():
+        for p in self.data.participants:
             for x in p.exclusions:
-                yield [p.public_id, x.reason, x.created_at, x.revoked_at]
-
-
-_ROBOT_PAGES = ("calibration", "estimation", "collaboration", "ratings")
+                yield {
+                    "participant_id": p.public_id,
+                    "reason": x.reason,
+                    "created_at": x.created_at,
+                    "revoked_at": x.revoked_at,
+                }
 
 
 def _position(page_key: str) -> int | None:
@@ -603,3 +667,7 @@ def dump(
 def dump_bytes(payload: Mapping[str, Any]) -> bytes:
     """The dump as UTF-8 JSON."""
     return json.dumps(payload, ensure_ascii=False, indent=1).encode()
+
+
+if __name__ == "__main__":
+    print(readme_section(), end="")  # noqa: T201

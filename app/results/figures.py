@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
-from app.results.compute import Heatmap, Results, ScopeResult, mask_array
+from app.results.compute import Heatmap, Results, ScopeResult
 from app.results.data import RobotRecord
 from app.results.study import RobotMap
 
@@ -396,20 +396,17 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord, trial: int | None = None
     ax = fig.subplots()
     _truth_background(ax, rmap)
     e = robot.estimate
-    drawing = next((t for t in robot.trials if t.trial == trial), None)
-    mask = drawing.mask if drawing is not None else e.mask if e is not None else None
-    if mask is not None:
-        m = mask_array(mask)
-        if m.shape == rmap.grid.shape:
-            overlay = np.ma.masked_where(~m, m.astype(float))
-            ax.imshow(
-                overlay,
-                origin="lower",
-                extent=rmap.grid.extent,
-                cmap=ListedColormap([ESTIMATE]),
-                alpha=0.55,
-                interpolation="nearest",
-            )
+    drawing = next((d for d in robot.drawings if d.trial == trial), None)
+    m = drawing.cells(rmap.grid.shape) if drawing is not None else None
+    if m is not None:
+        ax.imshow(
+            np.ma.masked_where(~m, m.astype(float)),
+            origin="lower",
+            extent=rmap.grid.extent,
+            cmap=ListedColormap([ESTIMATE]),
+            alpha=0.55,
+            interpolation="nearest",
+        )
     qs = rmap.query_points
     if trial is None and (
         robot.estimation_mode == "query_points" or (e is not None and e.selected_points is not None)
@@ -444,7 +441,7 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord, trial: int | None = None
         what = (
             "no drawing"
             if drawing is None
-            else f"after trial {trial} ({drawing.design}): IoU {drawing.iou:.2f}, "
+            else f"after trial {trial} ({drawing.design_id}): IoU {drawing.iou:.2f}, "
             f"{drawing.n_selected} cells painted"
         )
     else:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import httpx
 
-from app.results.export import COLUMNS
+from app.results.export import COLUMNS, readme_section
 from app.results.tables import STAT_COLUMNS
 from tests.admin.conftest import N_BOTS
 
@@ -111,6 +111,9 @@ def test_the_zip_the_dump_and_the_statistics(admin_client: httpx.Client) -> None
 
 def test_the_readme_documents_every_column() -> None:
     text = README.read_text()
+    assert readme_section() in text, (
+        "README's Exports section: paste `python -m app.results.export`"
+    )
     tables = {**{t: list(c) for t, c in COLUMNS.items()}, "statistics": list(STAT_COLUMNS)}
     for table, columns in tables.items():
         heading = f"#### `{table}.csv`\n"

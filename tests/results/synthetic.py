@@ -26,7 +26,7 @@ from app.db.models import (
     Demographics,
     DemonstrationPlay,
     DemonstrationShown,
-    Estimate,
+    Drawing,
     Event,
     Exclusion,
     Game,
@@ -40,6 +40,7 @@ from app.db.models import (
 from app.results.study import RobotMap, StudyDesign
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.study.config import StudyConfig, load_study_config
+from app.workspace.mask import encode_mask
 
 SEEN = {"belief": 10, "random": 6, "static": 2}
 """How many reachable cells a condition's demonstrations reveal."""
@@ -265,9 +266,9 @@ def populate(
             rmap = maps[rid]
             believed = _estimate(rmap, cond, rng)
             if a.estimation_mode == "drawing":
-                mask = ["".join("1" if v else "0" for v in row) for row in believed]
+                mask = encode_mask(believed)
                 session.add(
-                    Estimate(
+                    Drawing(
                         assignment_id=a.id,
                         mode="drawing",
                         mask=mask,
@@ -281,7 +282,7 @@ def populate(
                 cells, _ = rmap.grid.cell_index(np.array([(q.x, q.y) for q in qs]))
                 picked = [bool(believed[c[0], c[1]]) != bool(rng.random() < 0.08) for c in cells]
                 session.add(
-                    Estimate(
+                    Drawing(
                         assignment_id=a.id,
                         mode="query_points",
                         selected_points=[q.id for q, s in zip(qs, picked, strict=True) if s],

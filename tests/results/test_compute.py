@@ -10,7 +10,6 @@ from app.results.compute import (
     compute_heatmaps,
     compute_overview,
     compute_results,
-    mask_array,
     observations,
 )
 from app.results.data import Inclusion
@@ -21,6 +20,7 @@ from app.results.figures import (
     heatmap_figure,
     results_figure,
 )
+from app.workspace.mask import decode_mask
 from tests.results.conftest import SyntheticStudy
 
 
@@ -92,7 +92,7 @@ def test_heatmaps_average_the_drawn_masks(synthetic: SyntheticStudy) -> None:
     assert {h.step for h in heat} == {data.design.demonstrations}
     for h in drawn:
         masks = [
-            mask_array(r.estimate.mask)
+            decode_mask(r.estimate.mask)
             for p in data.included(Inclusion())
             for r in p.robots
             if r.robot_id == "robot_b"

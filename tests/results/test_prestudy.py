@@ -9,13 +9,14 @@ from pathlib import Path
 import numpy as np
 
 from app.db.migrate import upgrade
-from app.db.models import Assignment, DemonstrationShown, Participant, TrialDrawing, utcnow
+from app.db.models import Assignment, DemonstrationShown, Drawing, Participant, utcnow
 from app.db.session import make_engine, make_sessionmaker, transaction
-from app.results.compute import compute_heatmaps, mask_array
+from app.results.compute import compute_heatmaps
 from app.results.data import Inclusion, load_study
 from app.results.export import Exporter
 from app.results.figures import figure_bytes, heatmap_figure
 from app.results.study import robot_maps
+from app.workspace.mask import encode_mask
 from tests.results.synthetic import add_study
 
 DESIGNS = ("direct", "detour", "wander")
@@ -87,13 +88,14 @@ def test_prestudy_drawings_make_one_heatmap_per_trial(tmp_path: Path) -> None:
                 mask = rng.random((rows, cols)) < 0.1 * trial
                 drawn[trial].append(mask)
                 s.add(
-                    TrialDrawing(
+                    Drawing(
                         assignment_id=a.id,
                         trial=trial,
+                        mode="drawing",
                         demonstration_id=shown[trial - 1].id,
                         seen=list(range(trial)),
                         seen_designs=order[:trial],
-                        mask=["".join("1" if v else "0" for v in row) for row in mask],
+                        mask=encode_mask(mask),
                         strokes=[],
                         iou=0.1 * trial,
                         n_selected=int(mask.sum()),
@@ -128,5 +130,5 @@ def test_prestudy_drawings_make_one_heatmap_per_trial(tmp_path: Path) -> None:
     assert lines[0].startswith("participant_id,robot_id,robot_position,condition,trial,design_id")
     assert ex.write_csv("mask_cells", io.StringIO()) == PEOPLE * len(DESIGNS) * 31 * 42
     first = next(r for r in data.participants[0].robots[0].trials if r.trial == 2)
-    assert first.design == first.seen_designs[-1] and len(first.seen_designs) == 2
-    assert mask_array(first.mask).shape == (31, 42)
+    assert first.design_id == first.seen_designs[-1] and len(first.seen_designs) == 2
+    assert first.cells((31, 42)) is not None

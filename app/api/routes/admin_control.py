@@ -6,9 +6,9 @@ from fastapi import APIRouter, Depends, Request
 from sqlalchemy.orm import Session
 
 from app.admin.control import Controls, read_controls, set_controls
-from app.admin.deps import ReadSessionDep, require_admin
-from app.admin.present import all_studies
-from app.admin.views import ControlsIn, ControlsOut, StudyOut
+from app.admin.present import ControlsPage, all_studies, extend
+from app.admin.views import ControlsIn
+from app.api.admin_deps import ReadSessionDep, require_admin
 from app.api.deps import RuntimeDep, SessionDep
 from app.study.runtime import StudyRuntime
 
@@ -26,33 +26,31 @@ def _entry_link(base: str, runtime: StudyRuntime) -> str:
     return base
 
 
-def _out(
+def _page(
     session: Session, runtime: StudyRuntime, controls: Controls, request: Request
-) -> ControlsOut:
+) -> ControlsPage:
     studies = all_studies(session, runtime.context.study_id)
-    served: StudyOut = next(s for s in studies if s.served)
     base = str(request.base_url).rstrip("/") + "/"
-    return ControlsOut(
-        study=served,
-        recruitment_open=controls.recruitment_open,
-        pilot_mode=controls.pilot_mode,
-        updated_at=controls.updated_at,
-        studies=studies,
+    return extend(
+        ControlsPage,
+        controls,
+        study=next(s for s in studies if s.served),
+        studies=tuple(studies),
         entry_link=_entry_link(base, runtime),
         bots_command=f"python -m app.bots --url {base.rstrip('/')} --n 5",
     )
 
 
 @router.get("/control")
-def read_control(*, request: Request, session: ReadSessionDep, runtime: RuntimeDep) -> ControlsOut:
+def read_control(*, request: Request, session: ReadSessionDep, runtime: RuntimeDep) -> ControlsPage:
     """The live study's switches and every study in the database."""
-    return _out(session, runtime, read_controls(session, runtime.context.study_id), request)
+    return _page(session, runtime, read_controls(session, runtime.context.study_id), request)
 
 
 @router.put("/control")
 def update_control(
     *, request: Request, session: SessionDep, runtime: RuntimeDep, body: ControlsIn
-) -> ControlsOut:
+) -> ControlsPage:
     """Open or close recruitment, turn pilot mode on or off (each change is logged)."""
     controls = set_controls(
         session,
@@ -60,4 +58,4 @@ def update_control(
         recruitment_open=body.recruitment_open,
         pilot_mode=body.pilot_mode,
     )
-    return _out(session, runtime, controls, request)
+    return _page(session, runtime, controls, request)

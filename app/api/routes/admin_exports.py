@@ -7,15 +7,15 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, Path, Response
 from fastapi.responses import StreamingResponse
 
-from app.admin.deps import (
+from app.admin.present import ExportsPage, exports_page
+from app.api.admin_deps import (
     InclusionDep,
     MapsDep,
     ReadSessionDep,
     StudyDataDep,
-    StudyOutDep,
+    StudyDep,
     require_admin,
 )
-from app.admin.views import ExportOut, ExportsOut
 from app.db.models import utcnow
 from app.results.compute import compute_results
 from app.results.data import load_events
@@ -37,40 +37,14 @@ def _name(study_key: str, stem: str, ext: str) -> dict[str, str]:
 
 
 @router.get("")
-def read_exports(*, study: StudyOutDep) -> ExportsOut:
+def read_exports(*, study: StudyDep) -> ExportsPage:
     """Every download, with what it holds."""
-    q = f"?study={study.id}"
-    exports = [
-        ExportOut(name=f"{t}.csv", url=f"/api/admin/exports/{t}.csv{q}", description=d, kind="csv")
-        for t, d in TABLE_DESCRIPTIONS.items()
-    ]
-    exports += [
-        ExportOut(
-            name="statistics.csv",
-            url=f"/api/admin/exports/statistics.csv{q}",
-            description="the results page's statistics, one row per reported number",
-            kind="csv",
-        ),
-        ExportOut(
-            name="tables.zip",
-            url=f"/api/admin/exports/tables.zip{q}",
-            description="every table's CSV in one archive",
-            kind="zip",
-        ),
-        ExportOut(
-            name="dump.json",
-            url=f"/api/admin/exports/dump.json{q}",
-            description="everything: the study's config, every participant with all they did, "
-            "and the event log",
-            kind="json",
-        ),
-    ]
-    return ExportsOut(study=study, exports=exports)
+    return exports_page(study, TABLE_DESCRIPTIONS)
 
 
 @router.get("/statistics.csv")
 def read_statistics_csv(
-    *, data: StudyDataDep, maps: MapsDep, study: StudyOutDep, inclusion: InclusionDep
+    *, data: StudyDataDep, maps: MapsDep, study: StudyDep, inclusion: InclusionDep
 ) -> Response:
     """The statistics table the report writes, for the participants the results count."""
     results = compute_results(data, inclusion, {k: m.name for k, m in maps.items()})
@@ -82,7 +56,7 @@ def read_statistics_csv(
 
 
 @router.get("/tables.zip")
-def read_tables_zip(*, data: StudyDataDep, maps: MapsDep, study: StudyOutDep) -> Response:
+def read_tables_zip(*, data: StudyDataDep, maps: MapsDep, study: StudyDep) -> Response:
     """Every CSV in one zip archive."""
     return Response(
         Exporter(data, maps).zip_bytes(),
@@ -92,7 +66,7 @@ def read_tables_zip(*, data: StudyDataDep, maps: MapsDep, study: StudyOutDep) ->
 
 
 @router.get("/dump.json")
-def read_dump(*, session: ReadSessionDep, data: StudyDataDep, study: StudyOutDep) -> Response:
+def read_dump(*, session: ReadSessionDep, data: StudyDataDep, study: StudyDep) -> Response:
     """Everything of the study as one JSON document."""
     payload = dump(
         data,
@@ -110,7 +84,7 @@ def read_dump(*, session: ReadSessionDep, data: StudyDataDep, study: StudyOutDep
 
 @router.get("/{table}.csv", responses={404: {}})
 def read_table_csv(
-    *, data: StudyDataDep, maps: MapsDep, study: StudyOutDep, table: Table
+    *, data: StudyDataDep, maps: MapsDep, study: StudyDep, table: Table
 ) -> StreamingResponse:
     """One table as CSV (streamed: the drawn cells can run to millions of rows)."""
     if table not in COLUMNS:

@@ -1,4 +1,5 @@
-"""The dashboard's HTML pages (static shells; their scripts read the admin API).
+"""The dashboard's HTML pages: one Jinja2 layout (`app/api/templates/admin/base.html`) with the
+page's title and script; the scripts read the admin API.
 
 Every page but the login page needs a dashboard session: without one the browser is sent to
 `/admin/login?next=<page>`.
@@ -6,15 +7,17 @@ Every page but the login page needs a dashboard session: without one the browser
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Path
-from fastapi.responses import FileResponse, RedirectResponse
+from fastapi import APIRouter, Depends, Request
+from fastapi import Path as PathParam
+from fastapi.responses import HTMLResponse, RedirectResponse
+from fastapi.templating import Jinja2Templates
 
-from app.admin.deps import require_admin_page
-from app.api.routes.pages import STATIC_DIR
+from app.api.admin_deps import require_admin_page
 
-ADMIN_STATIC = STATIC_DIR / "admin"
+TEMPLATES = Jinja2Templates(directory=Path(__file__).resolve().parents[1] / "templates")
 public = APIRouter(prefix="/admin", tags=["admin-pages"], include_in_schema=False)
 router = APIRouter(
     prefix="/admin",
@@ -22,25 +25,30 @@ router = APIRouter(
     include_in_schema=False,
     dependencies=[Depends(require_admin_page)],
 )
-PublicId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$")]
+PublicId = Annotated[str, PathParam(pattern=r"^[0-9a-f]{32}$")]
 
 
-def _page(name: str) -> FileResponse:
-    return FileResponse(
-        ADMIN_STATIC / f"{name}.html", media_type="text/html", headers={"Cache-Control": "no-store"}
+def _page(request: Request, page: str, title: str) -> HTMLResponse:
+    """The page `page` (its script is `/static/admin/js/<page>.js`)."""
+    template = "admin/login.html" if page == "login" else "admin/base.html"
+    return TEMPLATES.TemplateResponse(
+        request,
+        template,
+        {"page": page, "title": title},
+        headers={"Cache-Control": "no-store"},
     )
 
 
 @public.get("/login")
-def read_login_page() -> FileResponse:
+def read_login_page(request: Request) -> HTMLResponse:
     """The login form (its script sends the browser on to `?next=`, a dashboard page)."""
-    return _page("login")
+    return _page(request, "login", "Log in")
 
 
 @router.get("")
-def read_overview_page() -> FileResponse:
+def read_overview_page(request: Request) -> HTMLResponse:
     """Participants by state, the cells, completion and times, refreshed live."""
-    return _page("overview")
+    return _page(request, "overview", "Overview")
 
 
 @router.get("/")
@@ -50,37 +58,37 @@ def read_overview_page_slash() -> RedirectResponse:
 
 
 @router.get("/participants")
-def read_participants_page() -> FileResponse:
+def read_participants_page(request: Request) -> HTMLResponse:
     """The filterable participants table."""
-    return _page("participants")
+    return _page(request, "participants", "Participants")
 
 
 @router.get("/participants/{public_id}")
-def read_participant_page(*, public_id: PublicId) -> FileResponse:
+def read_participant_page(request: Request, public_id: PublicId) -> HTMLResponse:
     """One participant: timeline, estimates, game, ratings, demonstrations."""
     del public_id  # the page's script reads it from the address
-    return _page("participant")
+    return _page(request, "participant", "Participant")
 
 
 @router.get("/drawings")
-def read_drawings_page() -> FileResponse:
+def read_drawings_page(request: Request) -> HTMLResponse:
     """Heatmaps of every estimate per robot x condition."""
-    return _page("drawings")
+    return _page(request, "drawings", "Drawings")
 
 
 @router.get("/results")
-def read_results_page() -> FileResponse:
+def read_results_page(request: Request) -> HTMLResponse:
     """Bar charts and the paper's tests."""
-    return _page("results")
+    return _page(request, "results", "Results")
 
 
 @router.get("/control")
-def read_control_page() -> FileResponse:
+def read_control_page(request: Request) -> HTMLResponse:
     """Recruitment, pilot mode, and the studies in the database."""
-    return _page("control")
+    return _page(request, "control", "Study control")
 
 
 @router.get("/exports")
-def read_exports_page() -> FileResponse:
+def read_exports_page(request: Request) -> HTMLResponse:
     """The downloads."""
-    return _page("exports")
+    return _page(request, "exports", "Exports")

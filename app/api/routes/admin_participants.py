@@ -9,7 +9,9 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.admin.control import ExclusionError, exclude, reinclude
-from app.admin.deps import (
+from app.admin.present import ParticipantPage, participant_page
+from app.admin.views import ExclusionIn
+from app.api.admin_deps import (
     NO_STORE,
     ReadSessionDep,
     StudyDataDep,
@@ -18,8 +20,6 @@ from app.admin.deps import (
     read_study_data,
     require_admin,
 )
-from app.admin.present import participant_detail, participant_row
-from app.admin.views import ExclusionIn, ParticipantDetailOut, ParticipantRowOut
 from app.api.deps import RuntimeDep, SessionDep
 from app.db.models import Participant
 from app.results.data import ParticipantRecord, RobotRecord, load_events
@@ -43,10 +43,9 @@ def _find(data_participant: ParticipantRecord | None, public_id: str) -> Partici
 
 
 @router.get("")
-def read_participants(*, data: StudyDataDep) -> list[ParticipantRowOut]:
+def read_participants(*, data: StudyDataDep) -> list[ParticipantRecord]:
     """Every participant of the study, newest first."""
-    rows = [participant_row(p) for p in data.participants]
-    return sorted(rows, key=lambda r: r.started_at, reverse=True)
+    return sorted(data.participants, key=lambda p: p.started_at, reverse=True)
 
 
 @router.get("/{public_id}", responses=_ERRORS)
@@ -56,14 +55,13 @@ def read_participant(
     study_id: StudyIdDep,
     runtime: RuntimeDep,
     public_id: PublicId,
-) -> ParticipantDetailOut:
+) -> ParticipantPage:
     """Everything one participant did, with their timeline and the event log."""
     data = read_study_data(session, study_id, public_id)
     p = _find(data.participant(public_id), public_id)
     maps = read_maps(data.design, runtime)
     events = load_events(session, study_id, participant_id=p.id)
-    likert = {i.key: i.text for i in data.design.likert}
-    return participant_detail(p, events, maps, likert, study_id)
+    return participant_page(p, events, maps, study_id)
 
 
 def _participant_row(session: SessionDep, study_id: int, public_id: str) -> Participant:
@@ -84,7 +82,7 @@ def create_exclusion(
     study_id: StudyIdDep,
     public_id: PublicId,
     body: ExclusionIn,
-) -> ParticipantRowOut:
+) -> ParticipantRecord:
     """Exclude a participant from the results, with a reason (nothing is deleted)."""
     p = _participant_row(session, study_id, public_id)
     try:
@@ -92,13 +90,13 @@ def create_exclusion(
     except ExclusionError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from exc
     record = read_study_data(session, study_id, public_id).participant(public_id)
-    return participant_row(_find(record, public_id))
+    return _find(record, public_id)
 
 
 @router.delete("/{public_id}/exclusion", responses=_ERRORS)
 def delete_exclusion(
     *, session: SessionDep, study_id: StudyIdDep, public_id: PublicId
-) -> ParticipantRowOut:
+) -> ParticipantRecord:
     """Include an excluded participant again (the exclusion stays on record, revoked)."""
     p = _participant_row(session, study_id, public_id)
     try:
@@ -106,7 +104,7 @@ def delete_exclusion(
     except ExclusionError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from exc
     record = read_study_data(session, study_id, public_id).participant(public_id)
-    return participant_row(_find(record, public_id))
+    return _find(record, public_id)
 
 
 def _robot_at(

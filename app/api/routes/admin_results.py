@@ -3,34 +3,29 @@
 from __future__ import annotations
 
 from typing import Annotated, Literal
-from urllib.parse import urlencode
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Response
 
 from app.admin.control import read_controls
-from app.admin.deps import (
+from app.admin.present import (
+    DrawingsPage,
+    OverviewPage,
+    ResultsPage,
+    drawings_page,
+    extend,
+    results_page,
+)
+from app.api.admin_deps import (
     NO_STORE,
     InclusionDep,
     MapsDep,
     ReadSessionDep,
     StudyDataDep,
-    StudyOutDep,
+    StudyDep,
     require_admin,
 )
-from app.admin.present import participant_row, results_out
-from app.admin.views import (
-    CellOut,
-    DrawingRobotOut,
-    DrawingsOut,
-    HeatmapOut,
-    OverviewOut,
-    PageTimeOut,
-    ResultsOut,
-)
 from app.api.deps import RuntimeDep
-from app.db.models import utcnow
 from app.results.compute import compute_heatmaps, compute_overview, compute_results
-from app.results.data import Inclusion
 from app.results.figures import (
     ImageFormat,
     correlation_figure,
@@ -45,15 +40,6 @@ RobotId = Annotated[str, Path(pattern=r"^[a-z][a-z0-9_]{0,31}$")]
 _MEDIA = {"png": "image/png", "svg": "image/svg+xml"}
 
 
-def _query(study_id: int, inclusion: Inclusion) -> str:
-    q: dict[str, str] = {"study": str(study_id)}
-    if inclusion.include_pilots:
-        q["include_pilots"] = "true"
-    if inclusion.include_excluded:
-        q["include_excluded"] = "true"
-    return urlencode(q)
-
-
 def _image(data: bytes, fmt: ImageFormat) -> Response:
     return Response(data, media_type=_MEDIA[fmt], headers=NO_STORE)
 
@@ -65,67 +51,29 @@ def read_overview(
     runtime: RuntimeDep,
     data: StudyDataDep,
     maps: MapsDep,
-    study: StudyOutDep,
+    study: StudyDep,
     inclusion: InclusionDep,
-) -> OverviewOut:
+) -> OverviewPage:
     """Participants by state, the robot x condition cells, completion rate, median times."""
-    ov = compute_overview(data, inclusion, runtime.settings.admin_target_per_cell)
+    names = {k: m.name for k, m in maps.items()}
+    ov = compute_overview(data, inclusion, runtime.settings.admin_target_per_cell, names)
     controls = read_controls(session, data.study_id)
-    pools = ("live", "pilot") if inclusion.include_pilots else ("live",)
-    recent = sorted(
-        (p for p in data.participants if p.pool in pools), key=lambda p: p.last_seen_at
-    )[-8:]
-    return OverviewOut(
+    return extend(
+        OverviewPage,
+        ov,
         study=study,
-        generated_at=utcnow(),
-        include_pilots=inclusion.include_pilots,
         recruitment_open=controls.recruitment_open,
         pilot_mode=controls.pilot_mode,
-        states=dict(ov.states),
-        by_pool={k: dict(v) for k, v in ov.by_pool.items()},
-        cells=[
-            CellOut(
-                robot_id=c.robot_id,
-                robot_name=maps[c.robot_id].name if c.robot_id in maps else c.robot_id,
-                condition=c.condition,
-                completed=c.completed,
-                in_progress=c.in_progress,
-                excluded=c.excluded,
-                target=c.target,
-            )
-            for c in ov.cells
-        ],
-        consented=ov.consented,
-        completed=ov.completed,
-        completion_rate=ov.completion_rate,
-        page_times=[
-            PageTimeOut(
-                page_key=t.page_key,
-                page_kind=t.page_kind,
-                median_seconds=t.median_seconds,
-                n=t.n,
-            )
-            for t in ov.page_times
-        ],
-        median_total_seconds=ov.median_total_seconds,
-        recent=[participant_row(p) for p in reversed(recent)],
     )
 
 
 @router.get("/results")
 def read_results(
-    *, data: StudyDataDep, maps: MapsDep, study: StudyOutDep, inclusion: InclusionDep
-) -> ResultsOut:
+    *, data: StudyDataDep, maps: MapsDep, study: StudyDep, inclusion: InclusionDep
+) -> ResultsPage:
     """Every measure by condition, per robot and over all robots, with the paper's tests."""
     results = compute_results(data, inclusion, {k: m.name for k, m in maps.items()})
-    q = _query(data.study_id, inclusion)
-    figures = {
-        "results": f"/api/admin/figures/results.svg?{q}",
-        "results_png": f"/api/admin/figures/results.png?{q}",
-        "iou_vs_reward": f"/api/admin/figures/iou-vs-reward.svg?{q}",
-        "statistics_csv": f"/api/admin/exports/statistics.csv?{q}",
-    }
-    return results_out(results, study, figures)
+    return results_page(results, study)
 
 
 @router.get("/figures/results.{fmt}")
@@ -148,39 +96,12 @@ def read_correlation_figure(
 
 @router.get("/drawings")
 def read_drawings(
-    *, data: StudyDataDep, maps: MapsDep, study: StudyOutDep, inclusion: InclusionDep
-) -> DrawingsOut:
+    *, data: StudyDataDep, maps: MapsDep, study: StudyDep, inclusion: InclusionDep
+) -> DrawingsPage:
     """Per robot x condition (x demonstration step), how many estimates and their mean IoU."""
     heat = compute_heatmaps(data, inclusion, maps)
-    q = _query(data.study_id, inclusion)
-    robots = []
-    for rid in data.design.robots:
-        mine = [h for h in heat if h.robot_id == rid]
-        robots.append(
-            DrawingRobotOut(
-                robot_id=rid,
-                robot_name=maps[rid].name if rid in maps else rid,
-                mode=data.design.estimation.get(rid, "query_points"),
-                figure_url=f"/api/admin/figures/drawings/{rid}.svg?{q}",
-                heatmaps=[
-                    HeatmapOut(
-                        robot_id=h.robot_id,
-                        condition=h.condition,
-                        step=h.step,
-                        mode=h.mode,
-                        n=h.n,
-                        mean_iou=h.mean_iou,
-                    )
-                    for h in mine
-                ],
-            )
-        )
-    return DrawingsOut(
-        study=study,
-        include_pilots=inclusion.include_pilots,
-        include_excluded=inclusion.include_excluded,
-        robots=robots,
-    )
+    modes = {rid: data.design.estimation.get(rid, "query_points") for rid in data.design.robots}
+    return drawings_page(heat, modes, maps, study, inclusion)
 
 
 @router.get("/figures/drawings/{robot_id}.{fmt}", responses={404: {}})

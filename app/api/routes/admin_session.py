@@ -10,8 +10,8 @@ from app.admin.auth import (
     NotConfiguredError,
     WrongPasswordError,
 )
-from app.admin.deps import NO_STORE, AdminAuthDep, AdminDep, require_admin
 from app.admin.views import LoggedOut, LoginIn, SessionOut
+from app.api.admin_deps import NO_STORE, AdminAuthDep, AdminDep, require_admin
 from app.api.deps import RuntimeDep
 from app.db.models import Event
 from app.db.session import transaction
