@@ -20,8 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from app.errors import ConfigError
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import load_robot
-from app.study.config import DEFAULT_LIKERT_STATEMENTS
-from app.study.prepare import arm_outline
+from app.robots.outline import arm_outline
 from app.workspace.grid import Grid
 from app.workspace.truth import QueryPoint, query_points, reachability
 
@@ -44,7 +43,9 @@ class _DesignSnapshot(_Lenient):
 
 
 class _LikertSnapshot(_Lenient):
-    statements: list[str] = Field(default_factory=lambda: list(DEFAULT_LIKERT_STATEMENTS))
+    # The server stores every snapshot with its statements; one without (written by hand, or
+    # a pre-study's) has no ratings to report.
+    statements: list[str] = Field(default_factory=list)
 
 
 class _StudySnapshot(_Lenient):

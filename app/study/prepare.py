@@ -28,6 +28,7 @@ from app.planning.designed import DesignedTrajectory, plan_designed
 from app.planning.params import planner_params_for
 from app.planning.sequence import DemonstrationSequence
 from app.robots.model import Robot, load_robot
+from app.robots.outline import arm_outline
 from app.study.config import StudyConfig, StudyRobotConfig
 from app.viewer import screen_up, viewer_style
 from app.workspace.truth import QueryPoint, query_points, reachability
@@ -121,18 +122,6 @@ class PreparedStudy:
         return len(
             {d.recording for r in self.robots.values() for s in r.sequences.values() for d in s}
         )
-
-
-def arm_outline(robot: Robot) -> tuple[tuple[float, float], ...]:
-    """The arm at its neutral pose seen from above: joint positions then the hand (plane, m)."""
-    joints, ee = robot.chain.joint_frames(robot.neutral[None])
-    pts = np.concatenate([joints[0, :, :3, 3], ee[:, :3, 3]])
-    plane = robot.to_plane(pts)[:, :2]
-    keep = [plane[0]]
-    for p in plane[1:]:
-        if np.linalg.norm(p - keep[-1]) > 1e-6:  # joints sharing a position draw nothing
-            keep.append(p)
-    return tuple((float(x), float(y)) for x, y in keep)
 
 
 def collaboration_objects(
