@@ -59,7 +59,7 @@ from app.fitting.report import FitReport
 from app.planning.params import load_planner_params
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import load_robot
-from app.workspace.truth import reachability
+from app.robots.truth import reachability
 
 DEFAULT_OUT = Path("fit-output") / "simulated_human.toml"
 

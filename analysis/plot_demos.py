@@ -25,8 +25,8 @@ from app.planning.demonstration import CONDITIONS
 from app.planning.params import planner_params_for
 from app.planning.sequence import belief_model
 from app.robots.model import load_robot
+from app.robots.truth import reachability
 from app.settings import Settings
-from app.workspace.truth import reachability
 
 
 def main() -> int:

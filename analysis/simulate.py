@@ -74,8 +74,8 @@ from app.planning.params import planner_params_for
 from app.planning.sequence import plan_sequence
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import Robot, load_robot
+from app.robots.truth import reachability
 from app.settings import Settings as AppSettings
-from app.workspace.truth import reachability
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

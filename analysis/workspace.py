@@ -22,7 +22,7 @@ from matplotlib.colors import ListedColormap
 from analysis._cli import run_cli
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import Robot, load_robot
-from app.workspace.truth import query_points, reachability
+from app.robots.truth import query_points, reachability
 
 
 def workspace_summary(robot: Robot) -> dict[str, Any]:

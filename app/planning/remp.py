@@ -27,7 +27,7 @@ from app.planning.fields import SmoothField
 from app.planning.params import PlannerParams
 from app.robots.ik import solve_ik
 from app.robots.model import Robot
-from app.workspace.truth import reach_points, reachability
+from app.robots.truth import reach_points, reachability
 
 FloatArray = npt.NDArray[np.float64]
 PLANNER_VERSION = f"{__version__}+remp.3"

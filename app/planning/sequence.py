@@ -25,7 +25,7 @@ from app.planning.params import PlannerParams, planner_params_for
 from app.planning.remp import PLANNER_VERSION, plan_trajectory
 from app.planning.targets import farthest_points, start_set, target_set
 from app.robots.model import Robot
-from app.workspace.truth import reachability
+from app.robots.truth import reachability
 
 FloatArray = npt.NDArray[np.float64]
 Pair = tuple[FloatArray, FloatArray]

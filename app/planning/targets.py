@@ -13,7 +13,7 @@ from app.errors import PlanningError
 from app.planning.params import PlannerParams
 from app.robots.ik import solve_ik
 from app.robots.model import Robot
-from app.workspace.truth import reachability
+from app.robots.truth import reachability
 
 FloatArray = npt.NDArray[np.float64]
 

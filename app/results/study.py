@@ -21,8 +21,8 @@ from app.errors import ConfigError
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import load_robot
 from app.robots.outline import arm_outline
+from app.robots.truth import QueryPoint, query_points, reachability
 from app.workspace.grid import Grid
-from app.workspace.truth import QueryPoint, query_points, reachability
 
 BoolArray = npt.NDArray[np.bool_]
 

@@ -1,1 +1,1 @@
-"""Robots: their configuration, URDF models and kinematics."""
+"""Robots: their configuration, URDF models, kinematics, and the true reachable workspace."""

@@ -29,9 +29,9 @@ from app.planning.params import planner_params_for
 from app.planning.sequence import DemonstrationSequence
 from app.robots.model import Robot, load_robot
 from app.robots.outline import arm_outline
+from app.robots.truth import QueryPoint, query_points, reachability
 from app.study.config import StudyConfig, StudyRobotConfig
 from app.viewer import screen_up, viewer_style
-from app.workspace.truth import QueryPoint, query_points, reachability
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]

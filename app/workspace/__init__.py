@@ -1,1 +1,2 @@
-"""The study plane's grid of cells and the robots' true reachable workspace."""
+"""The study plane: its grid of cells and the mask codec on it (no robot: the true reachable
+workspace of a robot is `app.robots.truth`)."""

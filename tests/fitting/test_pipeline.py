@@ -10,7 +10,7 @@ from app.fitting.evaluate import split_participants
 from app.fitting.figure import draw_fit_figure
 from app.fitting.pipeline import FitOptions, fit_robot
 from app.robots.model import load_robot
-from app.workspace.truth import reachability
+from app.robots.truth import reachability
 from tests.fitting.conftest import Synthetic
 
 

@@ -11,7 +11,7 @@ from app.planning.fields import SmoothField
 from app.planning.params import load_planner_params
 from app.planning.remp import RempProblem, goal_configuration, plan_trajectory
 from app.robots.model import load_robot
-from app.workspace.truth import reachability
+from app.robots.truth import reachability
 
 ROBOTS = ["robot_a", "robot_b", "pr2"]
 

@@ -21,7 +21,7 @@ from app.planning.sequence import (
     plan_until_converged,
 )
 from app.robots.model import load_robot
-from app.workspace.truth import reachability
+from app.robots.truth import reachability
 
 
 def _small(robot_id: str = "robot_b", **update: object) -> PlannerParams:

@@ -9,7 +9,7 @@ import pytest
 
 from app.planning.demonstration import Demonstration
 from app.robots.model import Robot, load_robot
-from app.workspace.truth import reachability
+from app.robots.truth import reachability
 
 ROBOT_IDS = ("robot_a", "robot_b", "pr2")
 

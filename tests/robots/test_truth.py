@@ -7,7 +7,7 @@ import numpy.typing as npt
 import pytest
 
 from app.robots.model import Robot, load_robot
-from app.workspace.truth import query_points, reach_points, reachability
+from app.robots.truth import query_points, reach_points, reachability
 
 LINKS = {"robot_a": (0.10, 0.10), "robot_b": (0.13, 0.07)}
 
