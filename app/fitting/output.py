@@ -18,10 +18,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from app.config_files import read_toml
 from app.errors import ConfigError
 from app.human.params import HumanParams, load_human_params_file
 from app.planning.params import DEFAULT_PARAMS_PATH, PlannerParams, load_planner_params
-from app.robots.config import DEFAULT_CONFIG_DIR, read_toml
+from app.robots.config import DEFAULT_CONFIG_DIR
 
 DEFAULT_HUMAN_PARAMS_PATH = DEFAULT_CONFIG_DIR / "params" / "simulated_human.toml"
 

@@ -35,11 +35,11 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from app.config_files import format_validation_error, read_toml
 from app.errors import ConfigError, PlanningError
 from app.planning.demonstration import Demonstration
 from app.planning.params import PlannerParams, planner_params_for
 from app.planning.remp import PLANNER_VERSION, dense_path, plan_trajectory
-from app.robots.config import format_validation_error, read_toml
 from app.robots.model import Robot
 
 FloatArray = npt.NDArray[np.float64]

@@ -7,8 +7,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from app.config_files import format_validation_error, read_toml
 from app.errors import ConfigError
-from app.robots.config import DEFAULT_CONFIG_DIR, format_validation_error, read_toml
+from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import Robot
 
 DEFAULT_PARAMS_PATH = DEFAULT_CONFIG_DIR / "params" / "remp.toml"

@@ -6,13 +6,13 @@ study plane the person sees, the grid of cells on it, and the query points of th
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from app.config_files import format_validation_error, read_toml
 from app.errors import ConfigError, UnknownRobotError
 
 DEFAULT_CONFIG_DIR = Path(__file__).resolve().parents[2] / "study_config"
@@ -149,26 +149,6 @@ class RobotConfig(_Strict):
         if overlap:
             raise ValueError(f"joints both moving and fixed: {sorted(overlap)}")
         return self
-
-
-def format_validation_error(source: str, err: ValidationError) -> str:
-    """One line per problem, each naming the field by its dotted path."""
-    lines = []
-    for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
-        lines.append(f"{source}: field '{loc}': {e['msg']}")
-    return "\n".join(lines)
-
-
-def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file, turning I/O and syntax problems into `ConfigError`."""
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError as exc:
-        raise ConfigError(f"{path}: file not found") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
 
 
 def load_robot_config(path: Path) -> RobotConfig:

@@ -20,10 +20,10 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from app.config_files import format_validation_error, read_toml
 from app.errors import ConfigError
 from app.planning.demonstration import CONDITIONS, Condition
 from app.planning.designed import DesignedTrajectory
-from app.robots.config import format_validation_error, read_toml
 
 EstimationMode = Literal["query_points", "drawing"]
 RobotOrder = Literal["random", "fixed", "balanced"]

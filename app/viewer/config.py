@@ -13,8 +13,9 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, RootModel, ValidationError, model_validator
 
+from app.config_files import format_validation_error, read_toml
 from app.errors import ConfigError
-from app.robots.config import DEFAULT_CONFIG_DIR, format_validation_error, read_toml
+from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import Robot, robot_ids
 
 VIEWER_FILE = Path("params") / "viewer.toml"
