@@ -1,31 +1,58 @@
 // Talking to the study server without ever losing an answer.
 //
-// Every submission carries a client-generated id; the server stores it with its answer, so
-// sending the same request again (after a timeout, a dropped connection, a reload) is safe.
+// Every answer (a page submission, a game move, a play of a demonstration) carries a
+// client-generated `submission_id`; the server stores it with its answer (`once`), so sending
+// the same request again (after a timeout, a dropped connection, a reload) stores it once.
 // Network failures and 5xx answers are retried with exponential back-off while a banner says
 // what is happening; 4xx answers are final and come back as ApiError with the server's message.
-// A submission in flight is also kept in localStorage until it is answered, and re-sent after
-// a reload, so closing the tab mid-request loses nothing either.
+//
+// Until the server has answered it, an answer is also kept in localStorage (with its
+// submission id), so a reload, a closed tab or a crashed browser loses nothing: `resendKept`
+// sends what is kept when the page comes back, before anything else is submitted. Requests
+// without a submission id (the entry, reading a page) are not kept: they carry no answer.
+import { ApiError, apiError, jsonInit } from "./lib/http.js";
+
+export { ApiError };
 
 const statusBox = () => document.getElementById("status");
 const statusText = () => document.getElementById("status-text");
 const retryButton = () => document.getElementById("status-retry");
 
 let token = null;
-let pendingKey = null;
-
-export class ApiError extends Error {
-  constructor(status, detail, currentPage) {
-    super(detail || `request failed (${status})`);
-    this.status = status;
-    this.currentPage = currentPage || null;
-  }
-}
+let keptKey = null;
 
 export function setToken(value, storageKey) {
   token = value;
-  pendingKey = `${storageKey}:pending`;
+  keptKey = `${storageKey}:pending`;
 }
+
+// -- answers kept across reloads ---------------------------------------------------------------
+// A list in sending order: a page's answer can follow a game move that was kept before it.
+
+function readKept() {
+  if (!keptKey) return [];
+  try {
+    const list = JSON.parse(localStorage.getItem(keptKey) || "[]");
+    return Array.isArray(list) ? list.filter((x) => x && x.path && x.body && x.body.submission_id) : [];
+  } catch (err) {
+    return [];
+  }
+}
+
+function writeKept(list) {
+  if (list.length) localStorage.setItem(keptKey, JSON.stringify(list));
+  else localStorage.removeItem(keptKey);
+}
+
+function keep(item) {
+  writeKept([...readKept().filter((x) => x.body.submission_id !== item.body.submission_id), item]);
+}
+
+function forget(id) {
+  writeKept(readKept().filter((x) => x.body.submission_id !== id));
+}
+
+// -- ids --------------------------------------------------------------------------------------
 
 function randomHex(bytes) {
   const a = new Uint8Array(bytes);
@@ -43,6 +70,8 @@ export function newToken() {
   crypto.getRandomValues(a);
   return btoa(String.fromCharCode(...a)).replace(/\+/g, "-").replace(/\//g, "_").replace(/=+$/, "");
 }
+
+// -- the banner ---------------------------------------------------------------------------------
 
 function showStatus(kind, text, canRetry) {
   const box = statusBox();
@@ -62,29 +91,31 @@ export function showError(text) {
   showStatus("error", text, false);
 }
 
-function sleep(ms, wake) {
+// -- sending ------------------------------------------------------------------------------------
+
+// Waits `ms`, or less when woken: by the banner's retry button or by the browser coming back
+// online, so an answer goes out as soon as it can.
+const sleepers = new Set();
+window.addEventListener("online", () => { for (const wake of sleepers) wake(); });
+
+function sleep(ms) {
   return new Promise((resolve) => {
-    const t = setTimeout(resolve, ms);
-    wake.now = () => { clearTimeout(t); resolve(); };
+    const done = () => { clearTimeout(t); sleepers.delete(done); resolve(); };
+    const t = setTimeout(done, ms);
+    sleepers.add(done);
+    const retry = retryButton();
+    if (retry) retry.onclick = done;
   });
 }
 
 const RETRYABLE = new Set([408, 425, 429, 500, 502, 503, 504]);
 
-async function once(method, path, body) {
-  const headers = { Accept: "application/json" };
-  if (body !== undefined) headers["Content-Type"] = "application/json";
-  if (token) headers.Authorization = `Bearer ${token}`;
+async function attempt(method, path, body) {
+  const init = jsonInit(method, body, token ? { Authorization: `Bearer ${token}` } : {});
   const controller = new AbortController();
   const timer = setTimeout(() => controller.abort(), 20000);
   try {
-    return await fetch(path, {
-      method,
-      headers,
-      body: body === undefined ? undefined : JSON.stringify(body),
-      signal: controller.signal,
-      cache: "no-store",
-    });
+    return await fetch(path, { ...init, signal: controller.signal, cache: "no-store" });
   } finally {
     clearTimeout(timer);
   }
@@ -92,9 +123,9 @@ async function once(method, path, body) {
 
 // Send a request until the server answers it (2xx or 4xx). `saving` shows a saving notice.
 export async function request(method, path, body, { saving = false } = {}) {
-  const persist = method !== "GET" && pendingKey;
-  if (persist) localStorage.setItem(pendingKey, JSON.stringify({ method, path, body }));
-  let attempt = 0;
+  const id = method !== "GET" && keptKey && body && body.submission_id;
+  if (id) keep({ method, path, body });
+  let tries = 0;
   let slowTimer = null;
   if (saving) slowTimer = setTimeout(() => showStatus("saving", "Saving your answer…", false), 600);
   try {
@@ -102,61 +133,49 @@ export async function request(method, path, body, { saving = false } = {}) {
       let response = null;
       let problem = "";
       try {
-        response = await once(method, path, body);
+        response = await attempt(method, path, body);
       } catch (err) {
         problem = navigator.onLine === false ? "You seem to be offline." : "The server could not be reached.";
       }
-      if (response && response.ok) {
-        if (persist) localStorage.removeItem(pendingKey);
+      if (response && (response.ok || !RETRYABLE.has(response.status))) {
+        // Answered for good, stored or refused: sending it again would change nothing.
+        if (id) forget(id);
         clearStatus();
+        if (!response.ok) throw await apiError(response);
         return response.status === 204 ? null : await response.json();
       }
-      if (response && !RETRYABLE.has(response.status)) {
-        if (persist) localStorage.removeItem(pendingKey);
-        clearStatus();
-        let detail = "";
-        let current = null;
-        try {
-          const data = await response.json();
-          detail = typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail);
-          current = data.current_page || null;
-        } catch (err) {
-          detail = `the server answered ${response.status}`;
-        }
-        throw new ApiError(response.status, detail, current);
-      }
       if (response) problem = `The server is busy (${response.status}).`;
-      attempt += 1;
-      const delay = Math.min(30000, 1000 * 2 ** Math.min(attempt - 1, 5)) * (0.75 + Math.random() * 0.5);
-      const wake = {};
-      retryButton().onclick = () => wake.now && wake.now();
+      // The retry banner says more than "saving" would.
+      clearTimeout(slowTimer);
+      tries += 1;
+      const delay = Math.min(30000, 1000 * 2 ** Math.min(tries - 1, 5)) * (0.75 + Math.random() * 0.5);
       let left = Math.round(delay / 1000);
-      const tick = () => showStatus(
-        "",
-        `${problem} Your answer is kept in this tab and will be sent again in ${left} s (attempt ${attempt}). Please do not close this tab.`,
-        true,
-      );
+      const what = id
+        ? "Your answer is kept in this browser, also if you reload or close the page, and will be sent"
+        : "The page will try";
+      const tick = () => showStatus("", `${problem} ${what} again in ${left} s (attempt ${tries}).`, true);
       tick();
       const countdown = setInterval(() => { left = Math.max(0, left - 1); tick(); }, 1000);
-      await sleep(delay, wake);
+      await sleep(delay);
       clearInterval(countdown);
     }
   } finally {
-    if (slowTimer) clearTimeout(slowTimer);
+    clearTimeout(slowTimer);
   }
 }
 
-// A submission that did not get its answer before the last reload.
-export async function resendPending() {
-  if (!pendingKey) return;
-  const raw = localStorage.getItem(pendingKey);
-  if (!raw) return;
-  let item = null;
-  try { item = JSON.parse(raw); } catch (err) { localStorage.removeItem(pendingKey); return; }
-  try {
-    await request(item.method, item.path, item.body, { saving: true });
-  } catch (err) {
-    // A 4xx: the page moved on or the answer was already stored; the page reload decides.
+// Send the answers kept from before the last reload (or from a closed tab), oldest first.
+// Each goes out with its own submission id, so one the server did store before the
+// connection dropped is not stored again.
+export async function resendKept() {
+  for (const item of readKept()) {
+    try {
+      await request(item.method, item.path, item.body, { saving: true });
+    } catch (err) {
+      // A 4xx: the page had moved on or the answer was refused; loading the page shows where
+      // the participant is.
+      if (!(err instanceof ApiError)) throw err;
+    }
   }
 }
 

@@ -1,8 +1,8 @@
 // The study page: enter from the link, then always show the page the server says we are on.
 
-import { ApiError, get, newSubmissionId, newToken, post, resendPending, setToken, showError } from "./api.js";
-import { h, paragraphs } from "./ui.js";
-import { renderers } from "./pages/index.js";
+import { ApiError, get, newSubmissionId, newToken, post, resendKept, setToken, showError } from "./api.js";
+import { h, paragraphs } from "./lib/dom.js";
+import { pageKind } from "./pages/registry.js";
 
 const app = document.getElementById("app");
 let info = null;
@@ -64,7 +64,8 @@ async function load() {
     }
     throw err;
   }
-  app.classList.toggle("wide", ["calibration", "estimation", "collaboration", "ratings", "trial"].includes(page.kind));
+  const kind = pageKind(page.kind);
+  app.classList.toggle("wide", kind.wide);
   setHeader(page);
   if (page.key !== currentKey) {
     resetVisibleTime();
@@ -74,7 +75,6 @@ async function load() {
     currentKey = page.key;
   }
   document.body.dataset.page = page.kind;
-  const render = renderers[page.kind];
   const ctx = {
     info,
     submit: (data) => submit(page, data),
@@ -88,7 +88,7 @@ async function load() {
       return false;
     },
   };
-  show(render(page, ctx));
+  show(kind.render(page, ctx));
 }
 
 window.addEventListener("popstate", () => { load().catch(fail); });
@@ -114,6 +114,8 @@ async function boot() {
     // Kept before the first request: a retried entry must carry the same token.
     localStorage.setItem(`${storageKey}:token`, token);
   }
+  // From here on, an answer kept from before a reload or from a closed tab is in storage
+  // until the server has answered it; nothing below writes over it.
   setToken(token, storageKey);
   try {
     await post("/api/participants", { token, params });
@@ -122,7 +124,8 @@ async function boot() {
     if (err instanceof ApiError && err.status === 403) { messagePage("This link cannot start the study", [err.message]); return; }
     throw err;
   }
-  await resendPending();
+  // The kept answers go out before the page is read, so the page shown is the one after them.
+  await resendKept();
   await load();
 }
 

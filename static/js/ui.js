@@ -1,43 +1,21 @@
-// Small DOM helpers: build elements without innerHTML, so no config text is ever parsed as HTML.
+// What the participant's pages share beyond the DOM helpers of lib/dom.js.
+import { ApiError } from "./api.js";
+import { h, paragraphs } from "./lib/dom.js";
 
-export function h(tag, attrs = {}, ...children) {
-  const el = document.createElement(tag);
-  for (const [key, value] of Object.entries(attrs || {})) {
-    if (value === null || value === undefined || value === false) continue;
-    if (key === "class") el.className = value;
-    else if (key === "text") el.textContent = value;
-    else if (key.startsWith("on") && typeof value === "function") el.addEventListener(key.slice(2), value);
-    else if (value === true) el.setAttribute(key, "");
-    else el.setAttribute(key, String(value));
+// Submit a form page's answer: a 4xx message is shown inline, a page that moved on is followed.
+// Resolves with the server's answer, or null when there is none to act on.
+export async function send(ctx, data, error) {
+  error.hide();
+  try {
+    return await ctx.submit(data);
+  } catch (err) {
+    if (await ctx.onWrongPage(err)) return null;
+    if (err instanceof ApiError) { error.show(err.message); return null; }
+    throw err;
   }
-  for (const child of children.flat()) {
-    if (child === null || child === undefined || child === false) continue;
-    el.append(child instanceof Node ? child : document.createTextNode(String(child)));
-  }
-  return el;
 }
 
-export const paragraphs = (list) => list.map((text) => h("p", {}, text));
-
-export function actions(...children) {
-  return h("div", { class: "actions" }, ...children);
-}
-
-export function errorLine() {
-  const el = h("p", { class: "error-text", role: "alert" });
-  el.hidden = true;
-  return {
-    el,
-    show(text) { el.textContent = text; el.hidden = false; },
-    hide() { el.hidden = true; },
-  };
-}
-
-// Run an async click handler once at a time, with the button disabled meanwhile.
-export function busy(button, fn) {
-  return async (event) => {
-    if (button.disabled) return;
-    button.disabled = true;
-    try { await fn(event); } finally { if (button.isConnected) button.disabled = false; }
-  };
+// A page that only says something (the study's end for those who declined or were refused).
+export function textPage(title, page) {
+  return h("div", { class: "card" }, h("h1", {}, title), ...paragraphs(page.content.paragraphs));
 }

@@ -1,27 +1,10 @@
-// Shared by every dashboard page: DOM helper, API calls, the navigation bar, formatting.
+// Shared by every dashboard page: API calls, the navigation bar, formatting. The DOM helpers
+// and ApiError are the participant pages' own (static/js/lib/), so both sides build and fail
+// the same way.
+import { h } from "../../js/lib/dom.js";
+import { ApiError, apiError, jsonInit } from "../../js/lib/http.js";
 
-export function h(tag, attrs = {}, ...children) {
-  const el = document.createElement(tag);
-  for (const [key, value] of Object.entries(attrs || {})) {
-    if (value === null || value === undefined || value === false) continue;
-    if (key === "class") el.className = value;
-    else if (key.startsWith("on") && typeof value === "function") el.addEventListener(key.slice(2), value);
-    else if (value === true) el.setAttribute(key, "");
-    else el.setAttribute(key, String(value));
-  }
-  for (const child of children.flat()) {
-    if (child === null || child === undefined || child === false) continue;
-    el.append(child instanceof Node ? child : document.createTextNode(String(child)));
-  }
-  return el;
-}
-
-export class ApiError extends Error {
-  constructor(status, message) {
-    super(message);
-    this.status = status;
-  }
-}
+export { ApiError, h };
 
 export function toLogin() {
   const next = location.pathname + location.search;
@@ -29,20 +12,14 @@ export function toLogin() {
 }
 
 export async function api(path, { method = "GET", body } = {}) {
-  const init = { method, credentials: "same-origin", headers: { Accept: "application/json" } };
-  if (body !== undefined) {
-    init.headers["Content-Type"] = "application/json";
-    init.body = JSON.stringify(body);
-  }
-  const r = await fetch(path, init);
+  const r = await fetch(path, { ...jsonInit(method, body), credentials: "same-origin" });
   if (r.status === 401) {
     toLogin();
     throw new ApiError(401, "logged out");
   }
-  let data = null;
-  try { data = await r.json(); } catch (err) { data = null; }
-  if (!r.ok) throw new ApiError(r.status, (data && data.detail) || `${r.status} ${r.statusText}`);
-  return data;
+  if (!r.ok) throw await apiError(r);
+  // An answer with no body (a DELETE's 204) is null.
+  try { return await r.json(); } catch (err) { return null; }
 }
 
 // The view's query (study, include_pilots, include_excluded) travels with every link and call.
@@ -119,8 +96,20 @@ export function fill(...children) {
   main().replaceChildren(...children.flat().filter((c) => c !== null && c !== undefined && c !== false));
 }
 
+// A failed load: the page says why. A 401 has already gone to the login page.
 export function showError(err) {
+  if (err && err.status === 401) return;
   main().replaceChildren(h("div", { class: "notice bad", role: "alert" }, `Could not load this page: ${err.message}`));
+}
+
+// A page's data, or null once the page says why it could not be loaded.
+export async function loadData(path) {
+  try {
+    return await api(path);
+  } catch (err) {
+    showError(err);
+    return null;
+  }
 }
 
 // -- formatting -------------------------------------------------------------------------

@@ -1,5 +1,5 @@
 // Study control: recruitment open or closed, pilot mode, and which study is live.
-import { api, h, fill, renderNav, showError, when } from "./common.js";
+import { api, loadData, h, fill, renderNav, showError, when } from "./common.js";
 
 function switchRow(id, label, on, onText, offText, explain, change, warnWhenOn = false) {
   const button = h("button", { type: "button", id, class: on ? "" : "primary" }, on ? `Turn ${label} off` : `Turn ${label} on`);
@@ -12,7 +12,7 @@ function switchRow(id, label, on, onText, offText, explain, change, warnWhenOn =
 
 async function render(c) {
   const set = async (body) => {
-    try { render(await api("/api/admin/control", { method: "PUT", body })); } catch (err) { if (err.status !== 401) showError(err); }
+    try { render(await api("/api/admin/control", { method: "PUT", body })); } catch (err) { showError(err); }
   };
   fill(
     h("h1", {}, "Study control"),
@@ -38,4 +38,4 @@ async function render(c) {
 }
 
 renderNav("control");
-api("/api/admin/control").then(render, (err) => { if (err.status !== 401) showError(err); });
+loadData("/api/admin/control").then((c) => c && render(c));

@@ -1,14 +1,7 @@
 // Heatmaps of every participant's estimate per robot x condition, over the true workspace.
-import { api, h, fill, renderNav, showError, query, condBadge, num } from "./common.js";
+import { loadData, h, fill, renderNav, query, condBadge, num } from "./common.js";
 
-async function load() {
-  let d;
-  try {
-    d = await api(`/api/admin/drawings${query()}`);
-  } catch (err) {
-    if (err.status !== 401) showError(err);
-    return;
-  }
+function render(d) {
   fill(
     h("h1", {}, "Drawings"),
     h("p", { class: "muted" }, "Per robot and condition, the share of participants who marked each cell (drawing) or query point as reachable; the green line is the true workspace's boundary. Estimates after different numbers of demonstrations get one row each."),
@@ -22,4 +15,4 @@ async function load() {
 }
 
 renderNav("drawings");
-load();
+loadData(`/api/admin/drawings${query()}`).then((d) => d && render(d));

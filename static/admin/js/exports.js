@@ -1,14 +1,7 @@
 // The downloads.
-import { api, h, fill, renderNav, showError, query } from "./common.js";
+import { loadData, h, fill, renderNav, query } from "./common.js";
 
-async function load() {
-  let d;
-  try {
-    d = await api(`/api/admin/exports${query()}`);
-  } catch (err) {
-    if (err.status !== 401) showError(err);
-    return;
-  }
+function render(d) {
   fill(
     h("h1", {}, "Exports"),
     h("p", { class: "muted" }, "Everyone is exported, pilots, bots and excluded participants included, with the columns to filter them (pool, is_bot, excluded, included). Times are UTC (ISO 8601), booleans 0/1, missing values empty. The README documents every column."),
@@ -17,4 +10,4 @@ async function load() {
 }
 
 renderNav("exports");
-load();
+loadData(`/api/admin/exports${query()}`).then((d) => d && render(d));

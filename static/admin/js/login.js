@@ -1,4 +1,7 @@
 // The login form: the password goes to the API; the session comes back as an HttpOnly cookie.
+// Not common.js: that one sends a logged-out page here, and this page is where it lands.
+import { apiError, jsonInit } from "../../js/lib/http.js";
+
 const form = document.getElementById("login");
 const error = document.getElementById("error");
 const submit = document.getElementById("submit");
@@ -14,19 +17,13 @@ form.addEventListener("submit", async (event) => {
   error.hidden = true;
   submit.disabled = true;
   try {
-    const r = await fetch("/api/admin/session", {
-      method: "POST",
-      credentials: "same-origin",
-      headers: { "Content-Type": "application/json", Accept: "application/json" },
-      body: JSON.stringify({ password: document.getElementById("password").value }),
-    });
+    const password = document.getElementById("password").value;
+    const r = await fetch("/api/admin/session", { ...jsonInit("POST", { password }), credentials: "same-origin" });
     if (r.ok) {
       location.assign(nextPage());
       return;
     }
-    let detail = `${r.status}`;
-    try { detail = (await r.json()).detail || detail; } catch (err) { /* keep the status */ }
-    error.textContent = r.status === 401 ? "Wrong password." : detail;
+    error.textContent = r.status === 401 ? "Wrong password." : (await apiError(r)).message;
     error.hidden = false;
   } catch (err) {
     error.textContent = "The server cannot be reached. Is it running?";

@@ -1,5 +1,5 @@
 // The study at a glance, refreshed every few seconds without a reload.
-import { api, h, fill, renderNav, showError, withQuery, query, stateBadge, poolBadges, condBadge, duration, pct, ago, shortId, STATE_LABELS } from "./common.js";
+import { loadData, h, fill, renderNav, withQuery, query, stateBadge, poolBadges, condBadge, duration, pct, ago, shortId, STATE_LABELS } from "./common.js";
 
 const REFRESH_MS = 5000;
 let timer = null;
@@ -79,11 +79,8 @@ function render(o) {
 }
 
 async function refresh() {
-  try {
-    render(await api(`/api/admin/overview${query()}`));
-  } catch (err) {
-    if (err.status !== 401) showError(err);
-  }
+  const o = await loadData(`/api/admin/overview${query()}`);
+  if (o) render(o);
 }
 
 function schedule() {

@@ -1,6 +1,7 @@
 // One participant: exclusion, their robots (estimate map, game, ratings, demonstrations in the
 // viewer), their timeline and the event log.
-import { api, h, fill, renderNav, showError, query, stateBadge, poolBadges, condBadge, num, duration, when, ApiError } from "./common.js";
+import { api, loadData, h, fill, renderNav, query, stateBadge, poolBadges, condBadge, num, duration, when, ApiError } from "./common.js";
+import { busy, errorLine } from "../../js/lib/dom.js";
 
 const publicId = location.pathname.split("/").filter(Boolean).pop();
 
@@ -10,33 +11,37 @@ function kv(pairs) {
 
 function exclusionCard(d) {
   const p = d.participant;
-  const error = h("p", { class: "error-text", role: "alert", hidden: true });
-  const fail = (err) => { error.textContent = err instanceof ApiError ? err.message : String(err); error.hidden = false; };
+  const error = errorLine();
+  const url = `/api/admin/participants/${publicId}/exclusion${query()}`;
+  // request(): the call's { method, body }, or a string saying what is missing.
+  const change = (button, request) => busy(button, async () => {
+    error.hide();
+    const init = request();
+    if (typeof init === "string") { error.show(init); return; }
+    try {
+      await api(url, init);
+      load();
+    } catch (err) {
+      error.show(err instanceof ApiError ? err.message : String(err));
+    }
+  });
   if (p.exclusion) {
     const button = h("button", { type: "button", id: "reinclude" }, "Include again");
-    button.addEventListener("click", async () => {
-      button.disabled = true;
-      try { await api(`/api/admin/participants/${publicId}/exclusion${query()}`, { method: "DELETE" }); load(); } catch (err) { fail(err); button.disabled = false; }
-    });
+    button.addEventListener("click", change(button, () => ({ method: "DELETE" })));
     return h("section", { class: "card", id: "exclusion" },
       h("div", { class: "notice bad" }, h("strong", {}, "Excluded"), ` on ${when(p.exclusion.created_at)}: ${p.exclusion.reason}`),
       h("p", { class: "small muted" }, "Their data are kept and exported; the results leave them out unless “excluded” is ticked."),
-      button, error);
+      button, error.el);
   }
   const reason = h("textarea", { id: "exclusion-reason", placeholder: "Why? e.g. failed the attention check, answered at random, technical problem", maxlength: 2000 });
   const button = h("button", { type: "button", class: "danger", id: "exclude" }, "Exclude from results");
-  button.addEventListener("click", async () => {
-    if (!reason.value.trim()) { fail("Give a reason for the exclusion."); return; }
-    button.disabled = true;
-    try {
-      await api(`/api/admin/participants/${publicId}/exclusion${query()}`, { method: "PUT", body: { reason: reason.value } });
-      load();
-    } catch (err) { fail(err); button.disabled = false; }
-  });
+  button.addEventListener("click", change(button, () => (reason.value.trim()
+    ? { method: "PUT", body: { reason: reason.value } }
+    : "Give a reason for the exclusion.")));
   return h("section", { class: "card", id: "exclusion" },
     h("h2", {}, "Exclude"),
     h("p", { class: "small muted" }, "An excluded participant is kept (never deleted) and left out of the results by default. You can include them again later."),
-    reason, h("div", { style: "margin-top:0.6rem" }, button), error);
+    reason, h("div", { style: "margin-top:0.6rem" }, button), error.el);
 }
 
 function gameTable(g) {
@@ -115,13 +120,8 @@ function timeline(d) {
 }
 
 async function load() {
-  let d;
-  try {
-    d = await api(`/api/admin/participants/${publicId}${query()}`);
-  } catch (err) {
-    if (err.status !== 401) showError(err);
-    return;
-  }
+  const d = await loadData(`/api/admin/participants/${publicId}${query()}`);
+  if (!d) return;
   const p = d.participant;
   const demo = d.demographics;
   fill(

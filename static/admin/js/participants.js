@@ -1,5 +1,5 @@
 // The participants table, filtered in the browser.
-import { api, h, fill, renderNav, showError, withQuery, query, stateBadge, poolBadges, condBadge, num, duration, when, ago, shortId, STATE_LABELS } from "./common.js";
+import { loadData, h, fill, renderNav, withQuery, query, stateBadge, poolBadges, condBadge, num, duration, when, ago, shortId, STATE_LABELS } from "./common.js";
 
 let rows = [];
 const filters = { text: "", state: "", pool: "", condition: "" };
@@ -52,12 +52,8 @@ let holder;
 function redraw() { holder.replaceChildren(...table()); }
 
 async function load() {
-  try {
-    rows = await api(`/api/admin/participants${query()}`);
-  } catch (err) {
-    if (err.status !== 401) showError(err);
-    return;
-  }
+  rows = await loadData(`/api/admin/participants${query()}`);
+  if (!rows) return;
   const conds = [...new Set(rows.flatMap((p) => p.robots.map((r) => r.condition)))];
   const search = h("input", { type: "search", id: "filter-text", placeholder: "public or platform id" });
   search.addEventListener("input", () => { filters.text = search.value; redraw(); });

@@ -1,6 +1,6 @@
 // The paper's results: bar charts (mean ± SE, n on every bar), Kruskal-Wallis across
 // conditions, post-hoc Mann-Whitney U (Holm), Pearson r between IoU and reward.
-import { api, h, fill, renderNav, showError, query, condBadge, num, pval } from "./common.js";
+import { loadData, h, fill, renderNav, query, condBadge, num, pval } from "./common.js";
 
 function summary(s) {
   if (!s || s.n === 0) return h("td", { class: "num muted" }, "– (n=0)");
@@ -32,13 +32,8 @@ function scopeSection(r, scope) {
 }
 
 async function load() {
-  let r;
-  try {
-    r = await api(`/api/admin/results${query()}`);
-  } catch (err) {
-    if (err.status !== 401) showError(err);
-    return;
-  }
+  const r = await loadData(`/api/admin/results${query()}`);
+  if (!r) return;
   const who = [r.include_pilots ? "pilots and bots included" : "live participants only", r.include_excluded ? "excluded included" : "excluded left out"];
   fill(
     h("h1", {}, "Results"),

@@ -1,6 +1,6 @@
 // Can this browser show the 3-D viewer, and is it a phone? The server decides and records.
-import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
-import { send } from "./common.js";
+import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
+import { send } from "../ui.js";
 
 function probe() {
   const canvas = document.createElement("canvas");
@@ -38,7 +38,7 @@ function probe() {
   };
 }
 
-export function browserCheck(page, ctx) {
+export function render(page, ctx) {
   const result = probe();
   const req = page.content.requirements;
   const row = (ok, text) => h("li", {}, h("span", { class: `mark ${ok ? "ok" : "bad"}` }, ok ? "✓" : "✗"), text);

@@ -1,8 +1,8 @@
 // Clear the table with the robot: you take one object, then the robot takes one it can reach.
 import { ApiError, newSubmissionId, post } from "../api.js";
-import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
+import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
 import { makeView, viewBounds, drawTable, drawArm, drawScale } from "../plane.js";
-import { send } from "./common.js";
+import { send } from "../ui.js";
 
 const LOOKS = [
   ["red", "#d9534f"], ["blue", "#3c78d8"], ["green", "#3f9e5a"], ["yellow", "#e0b021"],
@@ -12,7 +12,9 @@ const LOOKS = [
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 const fmt = (v) => (v >= 0 ? `+${v.toFixed(1)}` : v.toFixed(1));
 
-export function collaboration(page, ctx) {
+export const wide = true;
+
+export function render(page, ctx) {
   const c = page.content;
   const objects = c.objects.map((o, i) => ({ ...o, name: LOOKS[i % LOOKS.length][0], colour: LOOKS[i % LOOKS.length][1] }));
   const byId = Object.fromEntries(objects.map((o) => [o.id, o]));

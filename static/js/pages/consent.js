@@ -1,8 +1,8 @@
 // Informed consent: agreeing starts the study; declining ends it and stores only the decline.
-import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
-import { send } from "./common.js";
+import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
+import { send } from "../ui.js";
 
-export function consent(page, ctx) {
+export function render(page, ctx) {
   const error = errorLine();
   const agree = h("button", { class: "primary", type: "button" }, "I agree");
   const decline = h("button", { type: "button" }, "I do not agree");

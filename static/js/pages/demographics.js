@@ -1,6 +1,6 @@
 // Age, gender and prior experience with robots.
-import { h, actions, errorLine, busy } from "../ui.js";
-import { send } from "./common.js";
+import { h, actions, errorLine, busy } from "../lib/dom.js";
+import { send } from "../ui.js";
 
 const GENDERS = [
   ["woman", "Woman"],
@@ -22,7 +22,7 @@ function radios(name, options) {
     h("label", { class: "choice" }, h("input", { type: "radio", name, value }), h("span", {}, label))));
 }
 
-export function demographics(page, ctx) {
+export function render(page, ctx) {
   const age = h("input", { type: "number", id: "age", name: "age", min: page.content.min_age, max: 120, inputmode: "numeric", required: true });
   const genders = radios("gender", GENDERS);
   const selfText = h("input", { type: "text", id: "gender-self", maxlength: 100, "aria-label": "Your gender" });

@@ -1,7 +1,7 @@
 // Where can the robot reach? Click query points, or paint the region on the grid.
-import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
+import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
 import { makeView, viewBounds, drawTable, drawGridLines, drawArm, drawScale } from "../plane.js";
-import { send } from "./common.js";
+import { send } from "../ui.js";
 
 const r5 = (v) => Math.round(v * 1e5) / 1e5;
 const MAX_STROKE_POINTS = 1500;
@@ -14,7 +14,9 @@ function segmentDistance(px, py, ax, ay, bx, by) {
   return Math.sqrt(qx * qx + qy * qy);
 }
 
-export function estimation(page, ctx) {
+export const wide = true;
+
+export function render(page, ctx) {
   const c = page.content;
   const grid = c.grid;
   const canvas = h("canvas", { class: "plane-canvas", id: "plane" });

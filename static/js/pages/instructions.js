@@ -1,8 +1,8 @@
 // Instructions and one comprehension question, to be answered correctly before going on.
-import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
-import { send } from "./common.js";
+import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
+import { send } from "../ui.js";
 
-export function instructions(page, ctx) {
+export function render(page, ctx) {
   const c = page.content;
   const options = h("div", { class: "choices", role: "radiogroup" }, c.options.map((text, i) =>
     h("label", { class: "choice" }, h("input", { type: "radio", name: "choice", value: i }), h("span", {}, text))));

@@ -1,8 +1,10 @@
 // Seven-point agreement with each statement about the robot just met.
-import { h, paragraphs, actions, errorLine, busy } from "../ui.js";
-import { send } from "./common.js";
+import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
+import { send } from "../ui.js";
 
-export function ratings(page, ctx) {
+export const wide = true;
+
+export function render(page, ctx) {
   const c = page.content;
   const rows = c.items.map((item) => h(
     "tr",

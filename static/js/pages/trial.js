@@ -4,10 +4,12 @@
 // watched (just now, or before a reload), the page turns into the estimation page's drawing
 // canvas, and the drawing is the trial's answer. Nothing is submitted between the two: the
 // server logs the play, and refuses a drawing before the motion was watched to the end.
-import { calibration } from "./calibration.js";
-import { estimation } from "./estimation.js";
+import { render as watchMotions } from "./calibration.js";
+import { render as drawEstimate } from "./estimation.js";
 
-export function trial(page, ctx) {
+export const wide = true;
+
+export function render(page, ctx) {
   const c = page.content;
   const drawPage = {
     ...page,
@@ -21,7 +23,7 @@ export function trial(page, ctx) {
       brush_radius: c.brush_radius,
     },
   };
-  if (c.demonstration.watched) return estimation(drawPage, ctx);
+  if (c.demonstration.watched) return drawEstimate(drawPage, ctx);
   const watchPage = {
     ...page,
     content: {
@@ -34,9 +36,9 @@ export function trial(page, ctx) {
   const toDrawing = {
     ...ctx,
     submit: async () => {
-      ctx.show(estimation(drawPage, ctx));
+      ctx.show(drawEstimate(drawPage, ctx));
       return { accepted: true, advanced: false, next_page: page.key };
     },
   };
-  return calibration(watchPage, toDrawing);
+  return watchMotions(watchPage, toDrawing);
 }

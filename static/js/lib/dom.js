@@ -1,0 +1,48 @@
+// DOM helpers shared by the participant pages and the dashboard: elements are built without
+// innerHTML, so no study-config text or participant answer is ever parsed as HTML.
+
+// h("p", { class: "x", onclick: fn }, "text", child): attributes that are null, undefined or
+// false are left out, true sets an empty attribute; children that are null, undefined or false
+// are skipped, arrays are flattened, strings become text nodes.
+export function h(tag, attrs = {}, ...children) {
+  const el = document.createElement(tag);
+  for (const [key, value] of Object.entries(attrs || {})) {
+    if (value === null || value === undefined || value === false) continue;
+    if (key === "class") el.className = value;
+    else if (key === "text") el.textContent = value;
+    else if (key.startsWith("on") && typeof value === "function") el.addEventListener(key.slice(2), value);
+    else if (value === true) el.setAttribute(key, "");
+    else el.setAttribute(key, String(value));
+  }
+  for (const child of children.flat()) {
+    if (child === null || child === undefined || child === false) continue;
+    el.append(child instanceof Node ? child : document.createTextNode(String(child)));
+  }
+  return el;
+}
+
+export const paragraphs = (list) => list.map((text) => h("p", {}, text));
+
+export function actions(...children) {
+  return h("div", { class: "actions" }, ...children);
+}
+
+// An inline error message under a form, hidden until there is something to say.
+export function errorLine() {
+  const el = h("p", { class: "error-text", role: "alert" });
+  el.hidden = true;
+  return {
+    el,
+    show(text) { el.textContent = text; el.hidden = false; },
+    hide() { el.hidden = true; },
+  };
+}
+
+// Run an async click handler once at a time, with the button disabled meanwhile.
+export function busy(button, fn) {
+  return async (event) => {
+    if (button.disabled) return;
+    button.disabled = true;
+    try { await fn(event); } finally { if (button.isConnected) button.disabled = false; }
+  };
+}

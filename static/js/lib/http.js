@@ -1,0 +1,35 @@
+// What the participant pages and the dashboard both need from a JSON request: the request's
+// init, and a final (4xx) answer turned into an ApiError that carries the server's message.
+
+export class ApiError extends Error {
+  // currentPage: the page a participant is really on, when the server says it moved on (409).
+  constructor(status, message, currentPage = null) {
+    super(message || `request failed (${status})`);
+    this.status = status;
+    this.currentPage = currentPage;
+  }
+}
+
+export function jsonInit(method, body, headers = {}) {
+  const init = { method, headers: { Accept: "application/json", ...headers } };
+  if (body !== undefined) {
+    init.headers["Content-Type"] = "application/json";
+    init.body = JSON.stringify(body);
+  }
+  return init;
+}
+
+// The ApiError for a response that is not ok. The server's `detail` is a sentence, or (for a
+// request the validation refused) a list, which is shown as it came rather than as [object].
+export async function apiError(response) {
+  let detail = "";
+  let current = null;
+  try {
+    const data = await response.json();
+    detail = typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail);
+    current = data.current_page || null;
+  } catch (err) {
+    detail = `the server answered ${response.status}${response.statusText ? ` ${response.statusText}` : ""}`;
+  }
+  return new ApiError(response.status, detail, current);
+}

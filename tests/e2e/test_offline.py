@@ -1,0 +1,147 @@
+"""An answer given offline survives a reload or a closed tab, and is stored exactly once.
+
+The answer is the instructions page's comprehension check: every attempt is its own row
+(`check_answers`), so an answer sent twice and stored twice would show as two attempts. The
+browser keeps the answer (with its submission id) in localStorage until the server has
+answered it, and sends it again when the page comes back; the server's `once` answers a
+repeated submission id from what it stored.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from playwright.sync_api import BrowserContext, Page
+from playwright.sync_api import Error as PlaywrightError
+from sqlalchemy import func, select
+
+from app.db.models import CheckAnswer, Participant, Submission
+from app.study.runtime import StudyRuntime
+from tests.conftest import REPO
+
+SHOTS = REPO / "test-output" / "e2e"
+KEPT = "() => Object.entries(localStorage).filter(([k]) => k.endsWith(':pending'))"
+
+
+def wait_kind(page: Page, kind: str) -> None:
+    page.wait_for_function(f"document.body.dataset.page === {json.dumps(kind)}", timeout=30_000)
+    page.wait_for_selector("main .card")
+
+
+def to_instructions(page: Page, link: str) -> None:
+    """Enter from `link` and answer every page before the instructions, online."""
+    page.goto(link)
+    wait_kind(page, "browser_check")
+    page.get_by_role("button", name="Continue").click()
+    wait_kind(page, "consent")
+    page.get_by_role("button", name="I agree").click()
+    wait_kind(page, "demographics")
+    page.fill("#age", "34")
+    page.get_by_label("Woman").check()
+    page.get_by_label("None").check()
+    page.get_by_role("button", name="Continue").click()
+    wait_kind(page, "instructions")
+
+
+def answer_offline(context: BrowserContext, page: Page) -> str:
+    """Go offline, answer the instructions page; the submission id the browser kept."""
+    context.set_offline(True)
+    page.get_by_label("Mark the places on the table").check()
+    page.get_by_role("button", name="Continue").click()
+    page.wait_for_selector("#status:not([hidden]):has-text('kept in this browser')", timeout=20_000)
+    kept: list[Any] = page.evaluate(KEPT)
+    assert len(kept) == 1, kept
+    items = json.loads(kept[0][1])
+    assert [i["path"] for i in items] == ["/api/participant/pages/instructions"]
+    return str(items[0]["body"]["submission_id"])
+
+
+def stored(runtime: StudyRuntime, external_id: str, client_id: str) -> tuple[int, int, str]:
+    """(comprehension answers, submissions with this id, current page key) of the participant."""
+    with runtime.engine.connect() as conn:
+        p = conn.execute(select(Participant).where(Participant.external_id == external_id)).one()
+        answers = conn.scalar(
+            select(func.count())
+            .select_from(CheckAnswer)
+            .where(CheckAnswer.participant_id == p.id, CheckAnswer.kind == "comprehension")
+        )
+        submissions = conn.scalar(
+            select(func.count())
+            .select_from(Submission)
+            .where(Submission.participant_id == p.id, Submission.client_id == client_id)
+        )
+        return int(answers or 0), int(submissions or 0), str(p.page_plan[p.page_index])
+
+
+def test_an_answer_given_offline_is_sent_after_a_reload(
+    page: Page, live_server: str, runtime: StudyRuntime
+) -> None:
+    link = f"{live_server}/?PROLIFIC_PID=offline-reload"
+    to_instructions(page, link)
+    client_id = answer_offline(page.context, page)
+    page.screenshot(path=str(SHOTS / "70_offline_answer_kept.png"), full_page=True)
+    assert stored(runtime, "offline-reload", client_id)[:2] == (0, 0)
+    # Reloading while still offline cannot load the page; the answer stays in storage.
+    try:
+        page.reload()
+    except PlaywrightError as err:
+        assert "ERR_INTERNET_DISCONNECTED" in str(err)
+    page.context.set_offline(False)
+    page.goto(link)
+    wait_kind(page, "calibration")
+    assert stored(runtime, "offline-reload", client_id) == (1, 1, "robot1.calibration")
+    assert page.evaluate(KEPT) == []
+    # Another reload sends nothing again and stays on the page after.
+    page.reload()
+    wait_kind(page, "calibration")
+    assert stored(runtime, "offline-reload", client_id) == (1, 1, "robot1.calibration")
+
+
+def test_an_answer_given_offline_is_sent_from_a_new_tab_after_the_tab_was_closed(
+    page: Page, live_server: str, runtime: StudyRuntime
+) -> None:
+    link = f"{live_server}/?PROLIFIC_PID=offline-closed"
+    to_instructions(page, link)
+    context = page.context
+    client_id = answer_offline(context, page)
+    page.close()
+    context.set_offline(False)
+    assert stored(runtime, "offline-closed", client_id)[:2] == (0, 0)
+    tab = context.new_page()
+    errors: list[str] = []
+    tab.on("pageerror", lambda e: errors.append(str(e)))
+    tab.goto(link)
+    wait_kind(tab, "calibration")
+    assert stored(runtime, "offline-closed", client_id) == (1, 1, "robot1.calibration")
+    assert tab.evaluate(KEPT) == []
+    assert errors == []
+
+
+def test_a_retry_racing_a_reload_stores_the_answer_once(
+    page: Page, live_server: str, runtime: StudyRuntime
+) -> None:
+    # Back online, the waiting tab sends at once, and the reload sends the kept copy again:
+    # whichever arrives second gets the stored answer.
+    link = f"{live_server}/?PROLIFIC_PID=offline-race"
+    to_instructions(page, link)
+    client_id = answer_offline(page.context, page)
+    page.context.set_offline(False)
+    page.reload()
+    wait_kind(page, "calibration")
+    assert stored(runtime, "offline-race", client_id) == (1, 1, "robot1.calibration")
+    assert page.evaluate(KEPT) == []
+
+
+def test_coming_back_online_sends_the_answer_without_a_reload(
+    page: Page, live_server: str, runtime: StudyRuntime
+) -> None:
+    link = f"{live_server}/?PROLIFIC_PID=offline-wait"
+    to_instructions(page, link)
+    client_id = answer_offline(page.context, page)
+    # By the fourth attempt the tab waits 6 to 10 s before the next one; going online wakes it.
+    page.wait_for_selector("#status-text:has-text('(attempt 4)')", timeout=30_000)
+    page.context.set_offline(False)
+    page.wait_for_function("document.body.dataset.page === 'calibration'", timeout=5_000)
+    page.wait_for_selector("#status", state="hidden")
+    assert stored(runtime, "offline-wait", client_id) == (1, 1, "robot1.calibration")
