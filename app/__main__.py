@@ -1,10 +1,15 @@
 """Start the study server.
 
-    python -m app [--host H] [--port P] [--database-url URL] [--study-config PATH]
+    python -m app [--host H] [--port P] [--database-url URL] [--study-config PATH] [--workers N]
 
 Migrates the database, plans and records every demonstration of the study (cached on disk,
 with a progress bar), then serves. Settings not given here come from the environment
 (`CALIBRATE_*`) or `.env`.
+
+With `--workers N` the study is prepared once here, then N server processes share the port
+and the database (everything they share lives in it: participants, dashboard logins, the
+login lock-out). Use PostgreSQL for more than one worker: SQLite lets one process write at a
+time, so extra workers only wait for each other.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import uvicorn
 from pydantic import ValidationError
@@ -39,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         "--study-config", type=Path, help="study file (default study_config/study.toml)"
     )
     parser.add_argument("--cache-dir", type=Path, help="planner and recording cache")
+    parser.add_argument("--workers", type=int, help="server processes (default 1)")
     args = parser.parse_args(argv)
     overrides = {k: v for k, v in vars(args).items() if v is not None}
     try:
@@ -60,7 +67,26 @@ def main(argv: list[str] | None = None) -> int:
     sys.stderr.write(
         f"study '{settings.study_config_path}' ready on http://{settings.host}:{settings.port}/\n"
     )
-    uvicorn.run(app, host=settings.host, port=settings.port)
+    # Forwarded headers are the app's business (`trusted_proxies`), not uvicorn's default of
+    # believing any local process. A stop waits at most 10 s for requests in flight.
+    common: dict[str, Any] = {"host": settings.host, "port": settings.port}
+    if settings.workers == 1:
+        uvicorn.run(app, **common, proxy_headers=False, timeout_graceful_shutdown=10)
+        return 0
+    # The workers are new processes that read their settings from the environment.
+    app.state.runtime.engine.dispose()
+    for name, value in overrides.items():
+        os.environ[f"CALIBRATE_{name.upper()}"] = str(value)
+    os.environ["CALIBRATE_ADMIN_PASSWORD"] = password.get_secret_value()
+    os.environ["CALIBRATE_SHOW_PROGRESS"] = "false"
+    uvicorn.run(
+        "app.main:create_app_from_environment",
+        factory=True,
+        workers=settings.workers,
+        **common,
+        proxy_headers=False,
+        timeout_graceful_shutdown=10,
+    )
     return 0
 
 

@@ -1,4 +1,8 @@
-"""Shared fixtures: a small test study, a real SQLite file per test, the app and a live server.
+"""Shared fixtures: a small test study, a real database per test, the app and a live server.
+
+Databases: a SQLite file per test; a test marked `both_databases` runs a second time on a new
+database of the PostgreSQL server named by `CALIBRATE_TEST_POSTGRES_URL` (scripts/test.sh
+starts one). Without that server such a run is skipped, and fails under CI (`CI=true`).
 
 The test study has two robots (Robot A with query points, Robot B with drawing), T = 2, a random
 pool of 3 and a short required watch time, so a whole participant takes seconds. Planned
@@ -10,11 +14,13 @@ from __future__ import annotations
 
 import copy
 import os
+import secrets
 import socket
 import threading
 import time
 import tomllib
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +28,8 @@ import httpx
 import pytest
 import uvicorn
 from fastapi import FastAPI
+from sqlalchemy import Connection, create_engine
+from sqlalchemy.engine import make_url
 
 from app.main import create_app
 from app.robots.config import DEFAULT_CONFIG_DIR
@@ -31,6 +39,8 @@ from app.study.runtime import StudyRuntime, build_runtime
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_STUDY = DEFAULT_CONFIG_DIR / "study.toml"
 TEST_CACHE = Path(os.environ.get("CALIBRATE_TEST_CACHE", REPO / ".calibrate_cache" / "tests"))
+POSTGRES_URL = os.environ.get("CALIBRATE_TEST_POSTGRES_URL")
+BACKENDS = ("sqlite", "postgresql")
 
 StudyData = dict[str, Any]
 
@@ -76,6 +86,76 @@ def small_study_data() -> StudyData:
     return data
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "both_databases: run the test on SQLite and on PostgreSQL")
+
+
+def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
+    if "database_backend" in metafunc.fixturenames and metafunc.definition.get_closest_marker(
+        "both_databases"
+    ):
+        metafunc.parametrize("database_backend", BACKENDS, indirect=True)
+
+
+@pytest.fixture
+def database_backend(request: pytest.FixtureRequest) -> str:
+    """ "sqlite", or "postgresql" for the second run of a `both_databases` test."""
+    backend: str = getattr(request, "param", "sqlite")
+    if backend == "postgresql" and not POSTGRES_URL:
+        message = "no PostgreSQL server: set CALIBRATE_TEST_POSTGRES_URL (scripts/test.sh does)"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+    return backend
+
+
+@pytest.fixture
+def new_database_url(database_backend: str, tmp_path: Path) -> Iterator[Callable[[str], str]]:
+    """`make(name)`: the URL of an empty database of this test's backend (the same for the
+    same name); PostgreSQL databases are dropped after the test."""
+    made: dict[str, str] = {}
+
+    def make(name: str = "db") -> str:
+        if name in made:
+            return made[name]
+        if database_backend == "sqlite":
+            made[name] = f"sqlite:///{tmp_path / (name + '.db')}"
+            return made[name]
+        assert POSTGRES_URL is not None
+        base = make_url(POSTGRES_URL)
+        db = f"calibrate_test_{secrets.token_hex(6)}"
+        with _postgres_admin(POSTGRES_URL) as conn:
+            conn.exec_driver_sql(f'CREATE DATABASE "{db}"')
+        made[name] = base.set(database=db).render_as_string(hide_password=False)
+        return made[name]
+
+    yield make
+    if database_backend == "postgresql" and made:
+        assert POSTGRES_URL is not None
+        with _postgres_admin(POSTGRES_URL) as conn:
+            for url in made.values():
+                conn.exec_driver_sql(
+                    f'DROP DATABASE IF EXISTS "{make_url(url).database}" WITH (FORCE)'
+                )
+
+
+@contextmanager
+def _postgres_admin(url: str) -> Iterator[Connection]:
+    """An autocommit connection to the server's `postgres` database."""
+    engine = create_engine(make_url(url).set(database="postgres"), isolation_level="AUTOCOMMIT")
+    try:
+        with engine.connect() as conn:
+            yield conn
+    finally:
+        engine.dispose()
+
+
+@pytest.fixture
+def database_url(new_database_url: Callable[[str], str]) -> str:
+    """An empty database of the test's backend."""
+    return new_database_url("db")
+
+
 @pytest.fixture(scope="session")
 def planner_cache() -> Path:
     """Planned sequences and recordings shared by the whole test session (and later runs)."""
@@ -90,15 +170,18 @@ def study_data() -> StudyData:
 
 
 @pytest.fixture
-def make_runtime(tmp_path: Path, planner_cache: Path) -> Iterator[Callable[..., StudyRuntime]]:
-    """Build a runtime for a study (default: the test study) on a new SQLite file."""
+def make_runtime(
+    tmp_path: Path, planner_cache: Path, new_database_url: Callable[[str], str]
+) -> Iterator[Callable[..., StudyRuntime]]:
+    """Build a runtime for a study (default: the test study) on a new database (the same
+    database again for the same `name`)."""
     made: list[StudyRuntime] = []
 
     def make(data: StudyData | None = None, name: str = "study", **settings: Any) -> StudyRuntime:
         path = tmp_path / f"{name}.toml"
         path.write_text(dump_toml(data if data is not None else small_study_data()))
         s = Settings(
-            database_url=f"sqlite:///{tmp_path / (name + '.db')}",
+            database_url=new_database_url(name),
             study_config=path,
             cache_dir=planner_cache,
             show_progress=False,

@@ -15,7 +15,7 @@ import datetime as dt
 import itertools
 import random
 from collections import Counter, defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TypeVar
 
 from sqlalchemy import ColumnElement, and_, func, or_, select
@@ -110,12 +110,21 @@ def assign(
     *,
     rng: random.Random | None = None,
     now: dt.datetime | None = None,
+    ready_seeds: Callable[[str], Sequence[int]] | None = None,
 ) -> list[Assignment]:
-    """Create the participant's assignments (call once, inside the consent transaction)."""
+    """Create the participant's assignments (call once, inside the consent transaction).
+
+    `ready_seeds(robot_id)` lists the random-pool seeds whose sequences are ready (the pool is
+    prepared behind the running server); default: the whole pool.
+    """
     rng = rng or random.SystemRandom()
     now = now or utcnow()
     # Serialise concurrent consents on databases with row locks (SQLite holds the write lock).
-    session.execute(select(Study.id).where(Study.id == participant.study_id).with_for_update())
+    # FOR NO KEY UPDATE: it does not wait for the key-share locks that foreign-key checks of
+    # other consents hold on the study row, which FOR UPDATE would deadlock with.
+    session.execute(
+        select(Study.id).where(Study.id == participant.study_id).with_for_update(key_share=True)
+    )
     holds = counting(
         participant.study_id,
         participant.pool,
@@ -136,7 +145,11 @@ def assign(
             condition = least_filled(conditions, per_cond, rng)
             seed = 0
         if condition == "random":
-            pool = range(config.design.random_pool_size)
+            pool = (
+                range(config.design.random_pool_size)
+                if ready_seeds is None
+                else list(ready_seeds(robot_id))
+            )
             seed = least_filled(pool, seed_counts(session, holds, robot_id), rng)
         a = Assignment(
             participant_id=participant.id,

@@ -1,0 +1,718 @@
+"""Load benchmark of the study server: N participants at once through the whole real flow.
+
+    python -m analysis.bench_server --participants N [--database-url URL] [--workers W]
+        [--url URL] [--json FILE] [--think-seconds S] [--ramp-seconds S]
+
+Starts the server on 127.0.0.1 (or uses `--url`, which must be a loopback address), then lets
+N scripted participants arrive within `--ramp-seconds` (as a Prolific launch does) and take
+the study like careful people: entry, every page, every demonstration played and ended once
+its required time has passed, the game, the ratings, with `--think-seconds` (on average)
+between actions. Like the browser, a participant retries a request the server could not take
+(503, a broken connection, a time-out) with back-off and the same submission id. Meanwhile
+`/healthz` and the dashboard are polled. Afterwards the database is checked: every participant
+the clients saw complete is complete with every answer stored exactly once, nothing was
+stored twice, and the robot x condition cells are as balanced as the design promises.
+
+The study is the default one (its robots, pages and conditions), shortened for the benchmark
+through its own study file only: two demonstrations per robot, a random pool of three, and
+demonstrations that count as watched after a tenth of their length. The server checks every
+play's time as always. The bench study's planned demonstrations are cached in `--cache-dir`.
+
+The run stops by itself: each participant has a deadline (`--timeout-minutes`), requests
+time out after `--request-timeout` s, and the server is stopped at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import base64
+import contextlib
+import dataclasses
+import ipaddress
+import json
+import os
+import random
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+import uuid
+from collections import Counter, defaultdict
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+import httpx
+import numpy as np
+from sqlalchemy import create_engine, func, select
+from sqlalchemy.engine import make_url
+from sqlalchemy.orm import Session
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_STUDY = REPO / "study_config" / "study.toml"
+ADMIN_PASSWORD = "bench-" + secrets.token_hex(8)
+RETRIABLE = {502, 503, 504}
+
+
+# ----------------------------------------------------------------------------- measurements
+
+
+@dataclasses.dataclass
+class Sample:
+    endpoint: str
+    status: int | None  # None: a transport error (refused, reset, time-out)
+    ms: float
+
+
+class Recorder:
+    """Every request's endpoint, status and latency."""
+
+    def __init__(self) -> None:
+        self.samples: list[Sample] = []
+
+    def add(self, endpoint: str, status: int | None, ms: float) -> None:
+        self.samples.append(Sample(endpoint, status, ms))
+
+
+def _stats(ms: list[float]) -> dict[str, float]:
+    if not ms:
+        return {"p50_ms": 0.0, "p95_ms": 0.0, "p99_ms": 0.0, "max_ms": 0.0}
+    a = np.asarray(ms)
+    return {
+        "p50_ms": round(float(np.percentile(a, 50)), 1),
+        "p95_ms": round(float(np.percentile(a, 95)), 1),
+        "p99_ms": round(float(np.percentile(a, 99)), 1),
+        "max_ms": round(float(a.max()), 1),
+    }
+
+
+# ----------------------------------------------------------------------------- a participant
+
+
+class GaveUpError(Exception):
+    """A participant could not go on (the server kept failing, or answered wrongly)."""
+
+
+def _token() -> str:
+    return base64.urlsafe_b64encode(secrets.token_bytes(32)).rstrip(b"=").decode()
+
+
+@dataclasses.dataclass
+class Ledger:
+    """What a participant was told was stored (checked against the database afterwards)."""
+
+    external_id: str
+    completed: bool = False
+    completion_code: str | None = None
+    error: str | None = None
+    pages: list[str] = dataclasses.field(default_factory=list)
+    human_moves: int = 0
+    ratings: int = 0
+
+
+class Person:
+    """One scripted participant, paced like a person and retrying like the browser."""
+
+    def __init__(
+        self,
+        http: httpx.AsyncClient,
+        rec: Recorder,
+        index: int,
+        *,
+        think_s: float,
+        deadline: float,
+        rng: random.Random,
+    ) -> None:
+        self.http = http
+        self.rec = rec
+        self.index = index
+        self.think_s = think_s
+        self.deadline = deadline
+        self.rng = rng
+        self.token = _token()
+        self.ledger = Ledger(external_id=secrets.token_hex(12))
+
+    async def think(self, scale: float = 1.0) -> None:
+        await asyncio.sleep(self.think_s * scale * self.rng.uniform(0.5, 1.5))
+
+    async def call(
+        self, method: str, path: str, endpoint: str, body: dict[str, Any] | None = None
+    ) -> httpx.Response:
+        """A request, retried with back-off (same body, same submission id) until answered."""
+        delay = 0.5
+        while True:
+            if time.monotonic() > self.deadline:
+                raise GaveUpError(f"deadline passed at {endpoint}")
+            t0 = time.perf_counter()
+            try:
+                r = await self.http.request(
+                    method,
+                    path,
+                    json=body,
+                    headers={"Authorization": f"Bearer {self.token}"},
+                )
+            except httpx.TransportError:
+                self.rec.add(endpoint, None, (time.perf_counter() - t0) * 1000)
+            else:
+                self.rec.add(endpoint, r.status_code, (time.perf_counter() - t0) * 1000)
+                if r.status_code not in RETRIABLE:
+                    return r
+                with contextlib.suppress(ValueError):
+                    delay = max(delay, float(r.headers.get("retry-after", delay)))
+            await asyncio.sleep(delay * self.rng.uniform(0.8, 1.2))
+            delay = min(delay * 2, 8.0)
+
+    async def ok(
+        self, method: str, path: str, endpoint: str, body: dict[str, Any] | None = None
+    ) -> dict[str, Any]:
+        r = await self.call(method, path, endpoint, body)
+        if r.status_code != 200:
+            raise GaveUpError(f"{endpoint}: {r.status_code} {r.text[:200]}")
+        data: dict[str, Any] = r.json()
+        return data
+
+    async def page(self) -> dict[str, Any]:
+        return await self.ok("GET", "/api/participant/page", "GET /api/participant/page")
+
+    async def submit(self, key: str, data: dict[str, Any]) -> dict[str, Any]:
+        body = {"submission_id": uuid.uuid4().hex, "data": data, "visible_ms": 5000}
+        path = f"/api/participant/pages/{key}"
+        return await self.ok("POST", path, "POST /api/participant/pages/{key}", body)
+
+    async def run(self) -> Ledger:
+        try:
+            await self._run()
+        except (GaveUpError, KeyError, ValueError, IndexError) as exc:
+            self.ledger.error = f"{type(exc).__name__}: {exc}"
+        return self.ledger
+
+    async def _run(self) -> None:
+        params = {
+            "PROLIFIC_PID": self.ledger.external_id,
+            "STUDY_ID": "bench",
+            "SESSION_ID": secrets.token_hex(8),
+        }
+        entry = {"token": self.token, "params": params}
+        await self.ok("POST", "/api/participants", "POST /api/participants", entry)
+        page = await self.page()
+        while page["kind"] != "complete":
+            self.ledger.pages.append(page["key"])
+            await self.think()
+            answer = await self.answer(page)
+            if not answer["advanced"]:
+                raise GaveUpError(f"{page['key']} not accepted: {answer}")
+            page = await self.page()
+        self.ledger.completion_code = page["content"]["completion_code"]
+        self.ledger.completed = bool(self.ledger.completion_code)
+
+    async def answer(self, page: dict[str, Any]) -> dict[str, Any]:
+        kind, key, c = page["kind"], page["key"], page["content"]
+        if kind == "browser_check":
+            return await self.submit(
+                key,
+                {
+                    "webgl": True,
+                    "webgl2": True,
+                    "renderer": "bench",
+                    "is_phone": False,
+                    "screen_width": 1920,
+                    "screen_height": 1080,
+                    "viewport_width": 1400,
+                    "viewport_height": 900,
+                },
+            )
+        if kind == "consent":
+            return await self.submit(key, {"agree": True})
+        if kind == "demographics":
+            return await self.submit(
+                key,
+                {
+                    "age": 20 + self.index % 50,
+                    "gender": "prefer_not_to_say",
+                    "robotics_experience": "a_little",
+                },
+            )
+        if kind == "instructions":
+            # A person reads the text and usually picks the right option; the script tries
+            # the options in turn (a wrong one keeps it on the page, as it would a person).
+            for choice in range(len(c["options"])):
+                answer = await self.submit(key, {"choice": choice})
+                if answer["advanced"]:
+                    return answer
+                await self.think(0.5)
+            raise GaveUpError("no comprehension option accepted")
+        if kind == "calibration":
+            for d in c["demonstrations"]:
+                await self.watch(d, float(c["min_watch_fraction"]))
+            return await self.submit(key, {})
+        if kind == "trial":
+            await self.watch(c["demonstration"], float(c["min_watch_fraction"]))
+            return await self.submit(key, band_drawing(c, c["trial"]))
+        if kind == "estimation":
+            if c["mode"] == "query_points":
+                ids = [q["id"] for q in c["query_points"]]
+                return await self.submit(key, {"points": ids[self.index % 2 :: 2]})
+            return await self.submit(key, band_drawing(c))
+        if kind == "collaboration":
+            state = c
+            while not state["done"]:
+                left = [o["id"] for o in state["objects"] if o["taken_by"] is None]
+                move = {"submission_id": uuid.uuid4().hex, "object_id": self.rng.choice(left)}
+                await self.ok(
+                    "POST", "/api/participant/game/moves", "POST /api/participant/game/moves", move
+                )
+                self.ledger.human_moves += 1
+                await self.think(0.5)
+                state = (await self.page())["content"]
+            return await self.submit(key, {})
+        if kind == "ratings":
+            items = [i["key"] for i in c["items"]]
+            ratings = {k: 1 + (self.index + n) % 7 for n, k in enumerate(items)}
+            if "attention" in ratings:
+                ratings["attention"] = 2  # the attention item asks for this answer
+            # The attention item is stored as a check answer, not as a rating.
+            self.ledger.ratings += len(ratings) - ("attention" in ratings)
+            return await self.submit(key, {"ratings": ratings})
+        if kind == "debrief":
+            return await self.submit(key, {"comments": f"bench participant {self.index}"})
+        raise GaveUpError(f"unknown page kind {kind}")
+
+    async def watch(self, demo: dict[str, Any], fraction: float) -> None:
+        """Play a demonstration to its required length, then end the play."""
+        base = "/api/participant/demonstrations"
+        i = demo["index"]
+        body = {"submission_id": uuid.uuid4().hex}
+        started = await self.ok(
+            "POST", f"{base}/{i}/plays", "POST /api/participant/demonstrations/{i}/plays", body
+        )
+        await asyncio.sleep(float(demo["duration_s"]) * fraction + 0.3)
+        end = f"{base}/{i}/plays/{started['number']}/end"
+        for _ in range(20):
+            r = await self.call(
+                "POST",
+                end,
+                "POST /api/participant/demonstrations/{i}/plays/{n}/end",
+                {"submission_id": uuid.uuid4().hex},
+            )
+            if r.status_code == 200:
+                return
+            if r.status_code != 409 or "not finished" not in r.text:
+                raise GaveUpError(f"ending a play: {r.status_code} {r.text[:200]}")
+            await asyncio.sleep(0.3)
+        raise GaveUpError("a play never counted as watched")
+
+
+def band_drawing(content: dict[str, Any], band: int = 0) -> dict[str, Any]:
+    """A drawing: two rows of the grid painted, with the stroke that painted them."""
+    rows, cols = content["grid"]["shape"]
+    x0, x1, y0, y1 = content["grid"]["extent"]
+    r0 = (rows // 2 - 1 + band) % (rows - 1)
+    mask = ["1" * cols if r in (r0, r0 + 1) else "0" * cols for r in range(rows)]
+    y = y0 + (r0 + 1) * (y1 - y0) / rows
+    stroke = {"tool": "paint", "radius": content["brush_radius"], "points": [[x0, y], [x1, y]]}
+    return {"mask": mask, "strokes": [stroke]}
+
+
+# ----------------------------------------------------------------------------- observers
+
+
+async def poll(http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, *, admin: bool) -> None:
+    """Poll `/healthz` every second and, logged in, the dashboard's overview every 2 s."""
+    if admin:
+        r = await http.post("/api/admin/session", json={"password": ADMIN_PASSWORD})
+        if r.status_code != 200:
+            sys.stderr.write(f"dashboard login failed: {r.status_code} {r.text[:200]}\n")
+            admin = False
+    tick = 0
+    while not stop.is_set():
+        targets = ["/healthz"] + (["/api/admin/overview"] if admin and tick % 2 == 0 else [])
+        for path in targets:
+            t0 = time.perf_counter()
+            try:
+                r = await http.get(path)
+                rec.add(f"GET {path}", r.status_code, (time.perf_counter() - t0) * 1000)
+            except httpx.TransportError:
+                rec.add(f"GET {path}", None, (time.perf_counter() - t0) * 1000)
+        tick += 1
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), timeout=1.0)
+
+
+async def drive(
+    url: str, n: int, *, think_s: float, ramp_s: float, timeout_min: float, request_timeout: float
+) -> tuple[list[Ledger], Recorder, float]:
+    """Run `n` participants against `url`; returns their ledgers, the samples and the time."""
+    rec = Recorder()
+    limits = httpx.Limits(max_connections=n + 10, max_keepalive_connections=n + 10)
+    timeout = httpx.Timeout(request_timeout)
+    async with (
+        httpx.AsyncClient(base_url=url, limits=limits, timeout=timeout) as http,
+        httpx.AsyncClient(base_url=url, timeout=timeout) as observer,
+    ):
+        stop = asyncio.Event()
+        watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
+        t0 = time.monotonic()
+        deadline = t0 + timeout_min * 60
+        people = [
+            Person(http, rec, i, think_s=think_s, deadline=deadline, rng=random.Random(i))
+            for i in range(n)
+        ]
+
+        async def arrive(p: Person) -> Ledger:
+            await asyncio.sleep(random.uniform(0, ramp_s))
+            return await p.run()
+
+        ledgers = await asyncio.gather(*(arrive(p) for p in people))
+        elapsed = time.monotonic() - t0
+        stop.set()
+        await watcher
+    return list(ledgers), rec, elapsed
+
+
+# ----------------------------------------------------------------------------- the database check
+
+
+def integrity(database_url: str, study_key: str, ledgers: list[Ledger]) -> dict[str, Any]:
+    """Check the database against what the participants were told.
+
+    Returns:
+        `lost_or_doubled` (answers missing from, or stored twice in, the database), `problems`
+        (what they are) and `balance` (per robot: participants per condition).
+    """
+    from app.db.models import (
+        Assignment,
+        Event,
+        Game,
+        Move,
+        Participant,
+        Rating,
+        Study,
+    )
+    from app.study.config import StudyConfig
+    from app.study.flow import missing_answers
+    from app.study.pages import page_plan
+
+    engine = create_engine(database_url)
+    problems: list[str] = []
+    balance: dict[str, dict[str, int]] = {}
+    try:
+        with Session(engine) as s:
+            study = s.scalar(select(Study).where(Study.key == study_key))
+            if study is None:
+                return {"lost_or_doubled": len(ledgers), "problems": ["no bench study"]}
+            config = StudyConfig.model_validate(study.config)
+            ctx = _context(config, study.id)
+            by_ext = {
+                p.external_id: p
+                for p in s.scalars(select(Participant).where(Participant.study_id == study.id))
+            }
+            plan_len = len(page_plan(config))
+            for led in ledgers:
+                p = by_ext.get(led.external_id)
+                if p is None:
+                    if led.completed or led.pages:
+                        problems.append(f"{led.external_id}: entered but not stored")
+                    continue
+                if led.completed and p.status != "completed":
+                    problems.append(f"{led.external_id}: completed but stored as {p.status}")
+                if p.status != "completed":
+                    continue
+                if led.completion_code and p.completion_code != led.completion_code:
+                    problems.append(f"{led.external_id}: another completion code")
+                missing = missing_answers(s, ctx, p, before=p.page_plan[-1])
+                problems += [f"{led.external_id}: missing {m}" for m in missing]
+                asg_ids = [a.id for a in p.assignments]
+                n_ratings = s.scalar(
+                    select(func.count())
+                    .select_from(Rating)
+                    .where(Rating.assignment_id.in_(asg_ids))
+                )
+                if n_ratings != led.ratings:
+                    problems.append(f"{led.external_id}: {n_ratings} ratings, sent {led.ratings}")
+                n_moves = s.scalar(
+                    select(func.count())
+                    .select_from(Move)
+                    .join(Game, Move.game_id == Game.id)
+                    .where(Game.assignment_id.in_(asg_ids), Move.actor == "human")
+                )
+                if n_moves != led.human_moves:
+                    problems.append(f"{led.external_id}: {n_moves} moves, made {led.human_moves}")
+                if len(p.page_plan) != plan_len:
+                    problems.append(f"{led.external_id}: a plan of {len(p.page_plan)} pages")
+            # An answer stored twice logs its page twice.
+            twice = s.execute(
+                select(Event.participant_id, Event.page_key)
+                .where(Event.study_id == study.id, Event.kind == "page_submitted")
+                .group_by(Event.participant_id, Event.page_key)
+                .having(func.count() > 1)
+            ).all()
+            problems += [f"participant row {pid}: {key} submitted twice" for pid, key in twice]
+            cells = s.execute(
+                select(Assignment.robot_id, Assignment.condition, func.count())
+                .join(Participant, Assignment.participant_id == Participant.id)
+                .where(Participant.study_id == study.id, Participant.status == "completed")
+                .group_by(Assignment.robot_id, Assignment.condition)
+            ).all()
+            by_robot: dict[str, dict[str, int]] = defaultdict(dict)
+            for robot, cond, count in cells:
+                by_robot[robot][cond] = int(count)
+            for robot in (r.id for r in config.robots):
+                counts = [by_robot[robot].get(c, 0) for c in config.design.conditions]
+                balance[robot] = dict(zip(config.design.conditions, counts, strict=True))
+                if config.kind != "prestudy" and max(counts) - min(counts) > 1:
+                    problems.append(f"{robot}: cells unbalanced {balance[robot]}")
+    finally:
+        engine.dispose()
+    return {"lost_or_doubled": len(problems), "problems": problems, "balance": balance}
+
+
+def _context(config: Any, study_id: int) -> Any:
+    """A `StudyContext` good enough for `missing_answers` (it reads the config only)."""
+    from app.study.flow import StudyContext
+
+    return StudyContext(config=config, prepared=None, study_id=study_id)  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------------------------------- the server
+
+
+def bench_study(path: Path, base: Path) -> str:
+    """Write the benchmark's study file (the default study, shortened); returns its id."""
+    from analysis.bench_fit import _dump_toml as dump_toml  # the analyses' TOML writer
+
+    with base.open("rb") as fh:
+        data = tomllib.load(fh)
+    data["id"] = "bench-" + data["id"]
+    data["design"].update(demonstrations=2, random_pool_size=3)
+    data["calibration"] = {"min_watch_fraction": 0.1, "clock_slack_seconds": 0.0}
+    data["recruitment"].update(completion_code="BENCH-CODE")
+    path.write_text(dump_toml(data))
+    return str(data["id"])
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def _is_loopback(url: str) -> bool:
+    host = urlsplit(url).hostname or ""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+@contextlib.contextmanager
+def fresh_database(url: str | None, tmp: Path) -> Any:
+    """A new, empty database: a SQLite file in `tmp`, or a new database on the PostgreSQL
+    server of `url` (dropped afterwards)."""
+    if url is None or make_url(url).get_backend_name() == "sqlite":
+        yield f"sqlite:///{tmp / 'bench.db'}" if url is None else url
+        return
+    base = make_url(url)
+    name = f"calibrate_bench_{secrets.token_hex(4)}"
+    admin = create_engine(base.set(database="postgres"), isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.exec_driver_sql(f'CREATE DATABASE "{name}"')
+    try:
+        yield base.set(database=name).render_as_string(hide_password=False)
+    finally:
+        with admin.connect() as conn:
+            conn.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        admin.dispose()
+
+
+def start_server(
+    database_url: str, study: Path, cache_dir: Path, workers: int, log: Path, extra: list[str]
+) -> tuple[subprocess.Popen[bytes], str]:
+    """`python -m app` on a free loopback port; waits until `/healthz` says ok."""
+    port = _free_port()
+    env = {
+        **os.environ,
+        "CALIBRATE_ADMIN_PASSWORD": ADMIN_PASSWORD,
+        "CALIBRATE_SHOW_PROGRESS": "false",
+    }
+    cmd = [
+        sys.executable,
+        "-m",
+        "app",
+        "--port",
+        str(port),
+        "--database-url",
+        database_url,
+        "--study-config",
+        str(study),
+        "--cache-dir",
+        str(cache_dir),
+        "--workers",
+        str(workers),
+        *extra,
+    ]
+    with log.open("wb") as out:
+        proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60 * 60  # the first start plans the bench study
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"the server stopped (exit {proc.returncode}); see {log}")
+        try:
+            if httpx.get(f"{url}/healthz", timeout=5).json().get("status") == "ok":
+                return proc, url
+        except (httpx.HTTPError, ValueError):
+            pass
+        time.sleep(0.5)
+    proc.kill()
+    raise RuntimeError("the server did not become ready within an hour")
+
+
+def stop_server(proc: subprocess.Popen[bytes]) -> None:
+    proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def summarise(
+    n: int, ledgers: list[Ledger], rec: Recorder, check: dict[str, Any], database: str
+) -> dict[str, Any]:
+    statuses: Counter[str] = Counter(str(s.status) for s in rec.samples if s.status is not None)
+    endpoints: dict[str, Any] = {}
+    by: dict[str, list[Sample]] = defaultdict(list)
+    for s in rec.samples:
+        by[s.endpoint].append(s)
+    for ep, ss in sorted(by.items()):
+        endpoints[ep] = {
+            "count": len(ss),
+            **_stats([s.ms for s in ss if s.status is not None]),
+            "status_counts": dict(Counter(str(s.status) for s in ss if s.status is not None)),
+            "transport_errors": sum(s.status is None for s in ss),
+        }
+    participant = [s for s in rec.samples if not s.endpoint.startswith("GET /healthz")]
+    participant = [s for s in participant if "/api/admin/" not in s.endpoint]
+    return {
+        "participants": n,
+        "completed": sum(led.completed for led in ledgers),
+        **_stats([s.ms for s in participant if s.status is not None]),
+        "requests": len(participant),
+        "status_counts": dict(statuses),
+        "transport_errors": sum(s.status is None for s in rec.samples),
+        "lost_or_doubled": int(check["lost_or_doubled"]),
+        "database": database,
+        "endpoints": endpoints,
+        "balance": check.get("balance", {}),
+        "problems": check.get("problems", [])[:50],
+        "errors": [led.error for led in ledgers if led.error][:50],
+    }
+
+
+def print_report(out: dict[str, Any], elapsed: float) -> None:
+    print(
+        f"{out['participants']} participants on {out['database']}: {out['completed']} completed "
+        f"in {elapsed:.0f} s; {out['requests']} participant requests "
+        f"({out['requests'] / max(elapsed, 1e-9):.0f}/s)"
+    )
+    print(
+        f"all participant requests: p50 {out['p50_ms']} ms, p95 {out['p95_ms']} ms, "
+        f"p99 {out['p99_ms']} ms, max {out['max_ms']} ms"
+    )
+    print(f"statuses {out['status_counts']}, transport errors {out['transport_errors']}")
+    print(f"{'endpoint':58s} {'n':>6s} {'p50':>7s} {'p95':>7s} {'p99':>7s} {'max':>7s}  statuses")
+    for ep, e in out["endpoints"].items():
+        print(
+            f"{ep:58s} {e['count']:6d} {e['p50_ms']:7.1f} {e['p95_ms']:7.1f} {e['p99_ms']:7.1f} "
+            f"{e['max_ms']:7.1f}  {e['status_counts']} {e['transport_errors'] or ''}"
+        )
+    print(f"integrity: {out['lost_or_doubled']} lost or doubled; cells {out['balance']}")
+    for p in out["problems"]:
+        print(f"  problem: {p}")
+    for e in out["errors"][:10]:
+        print(f"  participant error: {e}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m analysis.bench_server", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--participants", type=int, required=True, help="participants at once")
+    parser.add_argument("--database-url", help="SQLite file or PostgreSQL server to use")
+    parser.add_argument("--workers", type=int, default=1, help="server processes (default 1)")
+    parser.add_argument("--url", help="a running server on 127.0.0.1 instead of starting one")
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    parser.add_argument("--think-seconds", type=float, default=2.0, help="mean pause (s)")
+    parser.add_argument("--ramp-seconds", type=float, default=30.0, help="arrivals spread (s)")
+    parser.add_argument("--timeout-minutes", type=float, default=20.0, help="deadline (min)")
+    parser.add_argument("--request-timeout", type=float, default=30.0, help="per request (s)")
+    parser.add_argument(
+        "--cache-dir", type=Path, default=REPO / ".calibrate_cache", help="planner cache"
+    )
+    parser.add_argument("--study-config", type=Path, default=DEFAULT_STUDY, help="base study")
+    args = parser.parse_args(argv)
+    if args.participants < 1 or args.workers < 1:
+        parser.error("--participants and --workers must be at least 1")
+    if args.think_seconds < 0 or args.ramp_seconds < 0 or args.request_timeout <= 0:
+        parser.error("--think-seconds, --ramp-seconds must be >= 0, --request-timeout > 0")
+    if args.url and not _is_loopback(args.url):
+        parser.error("--url: load is only ever sent to this machine (127.0.0.1)")
+    if args.url and not args.database_url:
+        parser.error("--url needs --database-url too, for the integrity check")
+    with tempfile.TemporaryDirectory(prefix="calibrate-bench-") as tmp_name:
+        tmp = Path(tmp_name)
+        study_path = tmp / "bench_study.toml"
+        key = bench_study(study_path, args.study_config)
+        with contextlib.ExitStack() as stack:
+            if args.url:
+                url, db_url, proc = args.url.rstrip("/"), args.database_url, None
+                key = _served_study_key(url)
+            else:
+                db_url = stack.enter_context(fresh_database(args.database_url, tmp))
+                proc, url = start_server(
+                    db_url, study_path, args.cache_dir, args.workers, tmp / "server.log", []
+                )
+            try:
+                ledgers, rec, elapsed = asyncio.run(
+                    drive(
+                        url,
+                        args.participants,
+                        think_s=args.think_seconds,
+                        ramp_s=args.ramp_seconds,
+                        timeout_min=args.timeout_minutes,
+                        request_timeout=args.request_timeout,
+                    )
+                )
+            finally:
+                if proc is not None:
+                    stop_server(proc)
+            check = integrity(db_url, key, ledgers)
+            database = make_url(db_url).get_backend_name()
+    out = summarise(args.participants, ledgers, rec, check, database)
+    print_report(out, elapsed)
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=2))
+    bad = sum(int(k) >= 500 for k in out["status_counts"])
+    good = out["completed"] == args.participants and not out["lost_or_doubled"] and not bad
+    return 0 if good else 1
+
+
+def _served_study_key(url: str) -> str:
+    r = httpx.get(f"{url}/healthz", timeout=10)
+    key: str = r.json()["study"]
+    return key
+
+
+if __name__ == "__main__":
+    sys.exit(main())
