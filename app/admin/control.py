@@ -4,83 +4,29 @@ Plain functions on a SQLAlchemy session (the caller's transaction); every change
 the append-only event log, so who was excluded when, and when recruitment was closed, can be
 read back.
 
-The participant entry must consult `entry_pool` for its switches to take effect: a closed
-study turns new participants away, and pilot mode records every newcomer as a pilot.
+The switches themselves (`read_controls`, `set_controls`, `entry_pool`) live in
+`app.study.controls`, beside the entry that reads them; they are importable from here.
 """
 
 from __future__ import annotations
 
-import datetime as dt
-from dataclasses import dataclass
-from typing import Literal
-
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db.models import Event, Exclusion, Participant, StudyControl, utcnow
-from app.study.errors import EntryRefusedError
+from app.db.models import Event, Exclusion, Participant, utcnow
+from app.study.controls import Controls, Pool, entry_pool, read_controls, set_controls
 
-Pool = Literal["live", "pilot"]
-
-
-@dataclass(frozen=True)
-class Controls:
-    """A study's switches (`updated_at` None: never changed, the defaults)."""
-
-    recruitment_open: bool
-    pilot_mode: bool
-    updated_at: dt.datetime | None
-
-
-def read_controls(session: Session, study_id: int) -> Controls:
-    """The study's switches."""
-    row = session.get(StudyControl, study_id)
-    if row is None:
-        return Controls(recruitment_open=True, pilot_mode=False, updated_at=None)
-    return Controls(row.recruitment_open, row.pilot_mode, row.updated_at)
-
-
-def set_controls(
-    session: Session,
-    study_id: int,
-    *,
-    recruitment_open: bool | None = None,
-    pilot_mode: bool | None = None,
-) -> Controls:
-    """Change the switches given (None: leave as is) and log the change."""
-    row = session.get(StudyControl, study_id)
-    if row is None:
-        row = StudyControl(study_id=study_id, recruitment_open=True, pilot_mode=False)
-        session.add(row)
-    before = {"recruitment_open": row.recruitment_open, "pilot_mode": row.pilot_mode}
-    if recruitment_open is not None:
-        row.recruitment_open = recruitment_open
-    if pilot_mode is not None:
-        row.pilot_mode = pilot_mode
-    after = {"recruitment_open": row.recruitment_open, "pilot_mode": row.pilot_mode}
-    row.updated_at = utcnow()
-    if after != before:
-        session.add(
-            Event(
-                study_id=study_id, kind="study_controls_changed", data={"from": before, "to": after}
-            )
-        )
-    session.flush()
-    return Controls(row.recruitment_open, row.pilot_mode, row.updated_at)
-
-
-def entry_pool(session: Session, study_id: int, pool: Pool) -> Pool:
-    """The pool a new participant joins, as the switches decide.
-
-    Raises:
-        EntryRefusedError: recruitment is closed.
-    """
-    c = read_controls(session, study_id)
-    if not c.recruitment_open:
-        raise EntryRefusedError(
-            "this study is not taking new participants at the moment; thank you for your interest"
-        )
-    return "pilot" if c.pilot_mode else pool
+__all__ = [
+    "Controls",
+    "ExclusionError",
+    "Pool",
+    "active_exclusion",
+    "entry_pool",
+    "exclude",
+    "read_controls",
+    "reinclude",
+    "set_controls",
+]
 
 
 class ExclusionError(ValueError):

@@ -11,24 +11,11 @@ the participant's j-th designed trajectory and asks for a drawing.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, cast, get_args
 
 from app.study.config import StudyConfig
 
-PageKind = Literal[
-    "browser_check",
-    "consent",
-    "demographics",
-    "instructions",
-    "calibration",
-    "estimation",
-    "collaboration",
-    "ratings",
-    "trial",
-    "debrief",
-    "complete",
-]
-TerminalKind = Literal["declined", "refused_browser"]
+PageKind = str
+"""A page kind: a key of `app.study.pages.registry.PAGES`."""
 
 
 @dataclass(frozen=True)
@@ -61,9 +48,6 @@ def page_plan(config: StudyConfig) -> list[str]:
     return keys
 
 
-_KINDS: frozenset[str] = frozenset(get_args(PageKind))
-
-
 def parse_page_key(key: str) -> PageRef:
     """The page a key names, or ValueError for a key no plan can contain."""
     position: int | None = None
@@ -77,6 +61,9 @@ def parse_page_key(key: str) -> PageRef:
             return PageRef(
                 key=key, kind="trial", robot_position=position, trial=int(kind[len("trial") :])
             )
-    if kind not in _KINDS or kind == "trial":
+    # imported here: the registry imports the page kinds, which import this module
+    from app.study.pages.registry import PAGES
+
+    if kind not in PAGES or kind == "trial":
         raise ValueError(f"not a page key: {key!r}")
-    return PageRef(key=key, kind=cast(PageKind, kind), robot_position=position)
+    return PageRef(key=key, kind=kind, robot_position=position)

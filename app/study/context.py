@@ -1,0 +1,105 @@
+"""What every step of the study needs: the study's context, the event log, and public texts."""
+
+from __future__ import annotations
+
+import hashlib
+import random
+from dataclasses import dataclass, field
+from typing import Any
+from urllib.parse import quote
+
+from sqlalchemy.orm import Session
+
+from app.db.models import Event, Participant
+from app.game.params import GameParams
+from app.study.config import StudyConfig
+from app.study.prepare import PreparedStudy
+from app.study.views import BrowserRequirements, StudyInfo
+
+
+@dataclass(frozen=True)
+class StudyContext:
+    """What every request of the study needs: the config, the prepared robots, the study row.
+
+    Attributes:
+        config: the study file.
+        prepared: robots, truths, sequences and recordings.
+        study_id: the `studies` row.
+        viewer_url: where the viser client page is served.
+        recordings_url: the prefix recordings are served under.
+        game: the collaboration game's parameters.
+        rng: randomness for assignment and game seeds (a system RNG unless a test fixes it).
+    """
+
+    config: StudyConfig
+    prepared: PreparedStudy
+    study_id: int
+    viewer_url: str = "/viewer/index.html"
+    recordings_url: str = "/recordings"
+    game: GameParams = field(default_factory=GameParams)
+    rng: random.Random = field(default_factory=random.SystemRandom)
+
+
+def paragraphs(text: str) -> list[str]:
+    """A config text as paragraphs (separated by blank lines, inner newlines joined)."""
+    blocks = [" ".join(line.strip() for line in b.splitlines()) for b in text.strip().split("\n\n")]
+    return [b.strip() for b in blocks if b.strip()]
+
+
+def hash_token(token: str) -> str:
+    """What is stored of a participant token."""
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+def log(
+    session: Session,
+    kind: str,
+    *,
+    study_id: int | None,
+    participant: Participant | None = None,
+    page_key: str | None = None,
+    **data: Any,
+) -> None:
+    """Append one event to the log."""
+    session.add(
+        Event(
+            study_id=study_id,
+            participant_id=participant.id if participant else None,
+            kind=kind,
+            page_key=page_key,
+            data=data,
+        )
+    )
+
+
+def browser_requirements(config: StudyConfig) -> BrowserRequirements:
+    """What the browser check tests."""
+    return BrowserRequirements(
+        require_webgl=config.browser.require_webgl, allow_phones=config.browser.allow_phones
+    )
+
+
+def study_info(config: StudyConfig) -> StudyInfo:
+    """What anyone may read about the study before entering."""
+    t = config.texts
+    return StudyInfo(
+        id=config.id,
+        title=config.title,
+        estimated_minutes=config.estimated_minutes,
+        platform=config.recruitment.platform,
+        welcome=paragraphs(t.welcome),
+        preview=paragraphs(t.preview),
+        already_taken=paragraphs(t.already_taken),
+        browser=browser_requirements(config),
+    )
+
+
+def completion_links(ctx: StudyContext, p: Participant) -> tuple[str | None, str | None]:
+    """(redirect URL, MTurk external-submit URL) for a completed participant."""
+    code = p.completion_code or ""
+    rec = ctx.config.recruitment
+    redirect = None
+    if rec.redirect_url and p.platform == rec.platform:
+        redirect = rec.redirect_url.replace("{code}", quote(code))
+    mturk = f"{p.turk_submit_to}/mturk/externalSubmit" if p.turk_submit_to else None
+    return redirect, mturk

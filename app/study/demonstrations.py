@@ -1,0 +1,183 @@
+"""The demonstrations an assignment shows, and their plays (timed by the server)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from app.db.models import (
+    Assignment,
+    DemonstrationPlay,
+    DemonstrationShown,
+    Participant,
+    utcnow,
+)
+from app.planning.designed import designed_order
+from app.study.context import StudyContext, log
+from app.study.errors import ConflictError, NotFoundError, NotReadyError, WrongPageError
+from app.study.state import assignment_for, current_page, once
+from app.study.views import DemonstrationOut, PlayOut
+
+
+def ensure_demonstrations(
+    session: Session, ctx: StudyContext, asg: Assignment
+) -> list[DemonstrationShown]:
+    """The demonstrations shown for an assignment, recorded the first time they are needed."""
+    shown = list(
+        session.scalars(
+            select(DemonstrationShown)
+            .where(DemonstrationShown.assignment_id == asg.id)
+            .order_by(DemonstrationShown.index)
+        )
+    )
+    if shown:
+        return shown
+    seq = ctx.prepared.robots[asg.robot_id].sequence(asg.condition, asg.sequence_seed)
+    if asg.condition == "designed":
+        # the participant's own order (and selection) of the designed trajectories
+        order = designed_order(len(seq), ctx.config.design.demonstrations, asg.sequence_seed)
+        seq = tuple(seq[i] for i in order)
+    for k, d in enumerate(seq):
+        row = DemonstrationShown(
+            assignment_id=asg.id,
+            index=k,
+            recording=d.recording,
+            duration_s=d.duration_s,
+            target_x=d.target[0],
+            target_y=d.target[1],
+            design_id=d.design_id,
+            hand_path=[list(xy) for xy in d.hand_path] or None,
+        )
+        session.add(row)
+        shown.append(row)
+    session.flush()
+    return shown
+
+
+def _n_plays(session: Session, demo: DemonstrationShown) -> int:
+    n = session.scalar(
+        select(func.count())
+        .select_from(DemonstrationPlay)
+        .where(DemonstrationPlay.demonstration_id == demo.id)
+    )
+    return int(n or 0)
+
+
+def demonstration_views(
+    session: Session, ctx: StudyContext, shown: Sequence[DemonstrationShown]
+) -> list[DemonstrationOut]:
+    """The demonstrations as a page shows them, with their plays so far."""
+    plays = dict(
+        session.execute(
+            select(DemonstrationPlay.demonstration_id, func.count())
+            .where(DemonstrationPlay.demonstration_id.in_([d.id for d in shown]))
+            .group_by(DemonstrationPlay.demonstration_id)
+        ).all()
+    )
+    return [
+        DemonstrationOut(
+            index=d.index,
+            recording_url=f"{ctx.recordings_url}/{d.recording}",
+            duration_s=d.duration_s,
+            plays=int(plays.get(d.id, 0)),
+            watched=d.watched_at is not None,
+        )
+        for d in shown
+    ]
+
+
+def _demo(session: Session, ctx: StudyContext, p: Participant, index: int) -> DemonstrationShown:
+    page = current_page(p)
+    if page.kind not in ("calibration", "trial"):
+        raise WrongPageError(
+            "demonstrations play only on the calibration page; you are on " + page.key,
+            current_page=page.key,
+        )
+    shown = ensure_demonstrations(session, ctx, assignment_for(p, page))
+    if page.trial is not None:
+        # a trial page plays its own demonstration only
+        if index != page.trial - 1:
+            raise NotFoundError(
+                f"no demonstration {index} on this trial; it shows {page.trial - 1}"
+            )
+        return shown[index]
+    if not 0 <= index < len(shown):
+        raise NotFoundError(f"no demonstration {index}; this robot has 0..{len(shown) - 1}")
+    return shown[index]
+
+
+def start_play(
+    session: Session, ctx: StudyContext, p: Participant, index: int, client_id: str
+) -> PlayOut:
+    """Log the start of a play (the first or a replay) of demonstration `index`."""
+
+    def action() -> PlayOut:
+        demo = _demo(session, ctx, p, index)
+        trial = current_page(p).trial is not None
+        if not trial and index > 0 and _demo(session, ctx, p, index - 1).watched_at is None:
+            raise NotReadyError(f"please watch motion {index} to the end first")
+        number = 1 + _n_plays(session, demo)
+        session.add(DemonstrationPlay(demonstration_id=demo.id, number=number))
+        log(
+            session,
+            "play_started",
+            study_id=ctx.study_id,
+            participant=p,
+            page_key=current_page(p).key,
+            index=index,
+            number=number,
+        )
+        return PlayOut(
+            index=index,
+            number=number,
+            duration_s=demo.duration_s,
+            watched=demo.watched_at is not None,
+        )
+
+    return once(session, p, client_id, f"play:{index}", {}, action, PlayOut)
+
+
+def end_play(
+    session: Session, ctx: StudyContext, p: Participant, index: int, number: int, client_id: str
+) -> PlayOut:
+    """Log that play `number` of demonstration `index` reached its end (server-checked)."""
+
+    def action() -> PlayOut:
+        demo = _demo(session, ctx, p, index)
+        play = session.scalar(
+            select(DemonstrationPlay).where(
+                DemonstrationPlay.demonstration_id == demo.id, DemonstrationPlay.number == number
+            )
+        )
+        if play is None:
+            raise NotFoundError(f"motion {index + 1} has no play {number}")
+        if play.ended_at is not None:
+            raise ConflictError(f"play {number} of motion {index + 1} has already ended")
+        now = utcnow()
+        cal = ctx.config.calibration
+        elapsed = (now - play.started_at).total_seconds()
+        needed = demo.duration_s * cal.min_watch_fraction - cal.clock_slack_seconds
+        if elapsed < needed:
+            raise NotReadyError(
+                f"motion {index + 1} has not finished playing yet "
+                f"({elapsed:.1f} s of {demo.duration_s:.1f} s)"
+            )
+        play.ended_at = now
+        play.watched_to_end = True
+        if demo.watched_at is None:
+            demo.watched_at = now
+        log(
+            session,
+            "play_ended",
+            study_id=ctx.study_id,
+            participant=p,
+            page_key=current_page(p).key,
+            index=index,
+            number=number,
+            seconds=elapsed,
+        )
+        return PlayOut(index=index, number=number, duration_s=demo.duration_s, watched=True)
+
+    return once(session, p, client_id, f"play-end:{index}:{number}", {}, action, PlayOut)

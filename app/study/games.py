@@ -1,0 +1,133 @@
+"""The collaboration game (SPEC §7) as stored: its table, and the moves of human and robot."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.db.models import Assignment, Game, Move, Participant, utcnow
+from app.game.policies import UniformRobot
+from app.game.runner import step as game_step
+from app.game.state import TableState
+from app.study.context import StudyContext, log
+from app.study.errors import ConflictError, InvalidAnswerError, WrongPageError
+from app.study.state import assignment_for, current_page, once
+from app.study.views import MoveOut
+
+
+def ensure_game(session: Session, ctx: StudyContext, asg: Assignment) -> Game:
+    """The assignment's game, set up the first time it is needed."""
+    game = session.scalar(select(Game).where(Game.assignment_id == asg.id))
+    if game is None:
+        pr = ctx.prepared.robots[asg.robot_id]
+        game = Game(
+            assignment_id=asg.id,
+            layout=[
+                {"id": o.id, "x": o.x, "y": o.y, "cell": list(o.cell), "reachable": o.reachable}
+                for o in pr.objects
+            ],
+            seed=ctx.rng.randrange(2**31),
+        )
+        session.add(game)
+        session.flush()
+    return game
+
+
+def as_actor(actor: str) -> Literal["human", "robot"]:
+    return "human" if actor == "human" else "robot"
+
+
+def game_moves(session: Session, game: Game) -> list[Move]:
+    return list(session.scalars(select(Move).where(Move.game_id == game.id).order_by(Move.id)))
+
+
+def move_views(moves: list[Move]) -> list[MoveOut]:
+    out: list[MoveOut] = []
+    total = 0.0
+    for human, robot in zip(moves[::2], moves[1::2], strict=False):
+        total += robot.step_reward or 0.0
+        out.append(
+            MoveOut(
+                step=human.step,
+                human_object=human.object_id or "",
+                robot_object=robot.object_id,
+                step_reward=robot.step_reward or 0.0,
+                total_reward=total,
+                done=False,
+            )
+        )
+    return out
+
+
+def make_move(
+    session: Session, ctx: StudyContext, p: Participant, object_id: str, client_id: str
+) -> MoveOut:
+    """The participant takes `object_id`; the robot answers by its uniform policy."""
+
+    def action() -> MoveOut:
+        page = current_page(p)
+        if page.kind != "collaboration":
+            raise WrongPageError(
+                "objects are taken on the collaboration page; you are on " + page.key,
+                current_page=page.key,
+            )
+        asg = assignment_for(p, page)
+        pr = ctx.prepared.robots[asg.robot_id]
+        game = ensure_game(session, ctx, asg)
+        moves = game_moves(session, game)
+        taken = {m.object_id for m in moves if m.object_id}
+        by_id = {o.id: o for o in pr.objects}
+        if object_id not in by_id:
+            raise InvalidAnswerError(
+                f"field 'object_id': unknown object {object_id!r}; objects: {sorted(by_id)}"
+            )
+        if game.finished_at is not None:
+            raise ConflictError("the table is already clear")
+        if object_id in taken:
+            raise ConflictError(f"object {object_id} has already been taken")
+        state = TableState(objects=frozenset(o.cell for o in pr.objects if o.id not in taken))
+        step_no = game.n_steps + 1
+        rng = np.random.default_rng([game.seed, step_no])
+        assert pr.layout is not None  # a collaboration page implies a layout (config check)
+        res = game_step(pr.layout, state, by_id[object_id].cell, UniformRobot(), rng, ctx.game)
+        by_cell = {o.cell: o.id for o in pr.objects}
+        robot_obj = by_cell[res.robot] if res.robot is not None else None
+        session.add(Move(game_id=game.id, step=step_no, actor="human", object_id=object_id))
+        session.add(
+            Move(
+                game_id=game.id,
+                step=step_no,
+                actor="robot",
+                object_id=robot_obj,
+                step_reward=res.reward,
+            )
+        )
+        game.n_steps = step_no
+        total = sum((m.step_reward or 0.0) for m in moves) + res.reward
+        if res.done:
+            game.finished_at = utcnow()
+            game.total_reward = total
+        log(
+            session,
+            "move",
+            study_id=ctx.study_id,
+            participant=p,
+            page_key=page.key,
+            step=step_no,
+            human=object_id,
+            robot=robot_obj,
+            reward=res.reward,
+        )
+        return MoveOut(
+            step=step_no,
+            human_object=object_id,
+            robot_object=robot_obj,
+            step_reward=res.reward,
+            total_reward=total,
+            done=res.done,
+        )
+
+    return once(session, p, client_id, "move", {"object_id": object_id}, action, MoveOut)

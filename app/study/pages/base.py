@@ -1,0 +1,92 @@
+"""What a page kind is to the kernel: its answer model, content, storage and missing answers."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import BaseModel
+from sqlalchemy.orm import Session
+
+from app.db.models import Assignment, Participant
+from app.study.config import StudyConfig, TextsConfig
+from app.study.context import StudyContext, log
+from app.study.pages.plan import PageRef
+from app.study.prepare import PreparedRobot
+from app.study.state import assignment_for
+from app.study.views import GridOut, PageContent
+
+
+@dataclass(frozen=True)
+class PageCall:
+    """One request on one page: the transaction, the study, the participant and the page."""
+
+    session: Session
+    ctx: StudyContext
+    participant: Participant
+    page: PageRef
+
+    @property
+    def config(self) -> StudyConfig:
+        """The study file."""
+        return self.ctx.config
+
+    @property
+    def texts(self) -> TextsConfig:
+        """The study's texts."""
+        return self.ctx.config.texts
+
+    @property
+    def assignment(self) -> Assignment:
+        """A per-robot page's assignment (`NotFoundError` when there is none)."""
+        return assignment_for(self.participant, self.page)
+
+    @property
+    def robot(self) -> PreparedRobot:
+        """A per-robot page's prepared robot."""
+        return self.ctx.prepared.robots[self.assignment.robot_id]
+
+    def log(self, kind: str, **data: Any) -> None:
+        """Append an event about this participant to the log."""
+        log(self.session, kind, study_id=self.ctx.study_id, participant=self.participant, **data)
+
+
+def nothing_missing(call: PageCall) -> list[str]:
+    """For pages that store nothing beyond their submission."""
+    return []
+
+
+@dataclass(frozen=True)
+class PageType:
+    """A page kind, as the kernel drives it.
+
+    Attributes:
+        kind: the name in page keys and plans (`robot<k>.<kind>` for per-robot pages).
+        answer: the pydantic model of what the browser submits (unknown fields refused);
+            None for a page with nothing to submit.
+        content: what the browser needs to show the page (one of `app.study.views`' contents).
+        store: stores a validated answer, raising a `StudyError` to refuse it; returns a
+            message when the page must be shown again (a wrong comprehension answer).
+        missing: what is not stored of a submitted page, as short labels; the completion
+            check asks every page before it.
+        completes: submitting this page completes the study (after the completion check).
+    """
+
+    kind: str
+    answer: type[BaseModel] | None
+    content: Callable[[PageCall], PageContent]
+    store: Callable[[PageCall, Any], str | None]
+    missing: Callable[[PageCall], list[str]] = nothing_missing
+    completes: bool = False
+
+
+def grid_out(pr: PreparedRobot) -> GridOut:
+    """The robot's grid as the browser draws it."""
+    g = pr.robot.grid
+    return GridOut(origin=g.origin, shape=g.shape, cell_size=g.cell_size, extent=g.extent)
+
+
+def brush_radius(pr: PreparedRobot) -> float:
+    """The drawing brush's default radius (m): one and a half cells."""
+    return 1.5 * pr.robot.grid.cell_size

@@ -1,0 +1,58 @@
+"""The browser check: what the browser says about itself; WebGL and phones decide entry."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from app.study.answers import Strict
+from app.study.context import browser_requirements, paragraphs
+from app.study.pages.base import PageCall, PageType
+from app.study.views import BrowserCheckContent
+
+MOBILE_MARKERS = ("Mobi", "Android", "iPhone", "iPod", "Windows Phone")
+
+
+class BrowserCheckAnswer(Strict):
+    """What the browser found out about itself."""
+
+    webgl: bool
+    webgl2: bool = False
+    renderer: str | None = Field(default=None, max_length=256)
+    is_phone: bool
+    touch: bool = False
+    screen_width: int = Field(ge=0, le=100_000)
+    screen_height: int = Field(ge=0, le=100_000)
+    viewport_width: int = Field(ge=0, le=100_000)
+    viewport_height: int = Field(ge=0, le=100_000)
+    device_pixel_ratio: float = Field(default=1.0, gt=0, le=16)
+    timezone: str | None = Field(default=None, max_length=64)
+    language: str | None = Field(default=None, max_length=64)
+
+
+def content(call: PageCall) -> BrowserCheckContent:
+    return BrowserCheckContent(
+        paragraphs=paragraphs(call.texts.welcome), requirements=browser_requirements(call.config)
+    )
+
+
+def store(call: PageCall, a: BrowserCheckAnswer) -> str | None:
+    p, rules = call.participant, call.config.browser
+    phone = a.is_phone or any(m in (p.user_agent or "") for m in MOBILE_MARKERS)
+    p.browser = a.model_dump(mode="json") | {"phone_by_user_agent": phone}
+    reason = None
+    if rules.require_webgl and not a.webgl:
+        reason = "webgl"
+    elif not rules.allow_phones and phone:
+        reason = "phone"
+    if reason is not None:
+        p.status = "refused_browser"
+        p.browser = p.browser | {"refused": reason}
+        call.log("browser_refused", reason=reason)
+    return None
+
+
+def missing(call: PageCall) -> list[str]:
+    return ["browser check"] if call.participant.browser is None else []
+
+
+PAGE = PageType("browser_check", BrowserCheckAnswer, content, store, missing)

@@ -1,0 +1,29 @@
+"""The debrief: optional comments; submitting it completes the study (after the kernel's check)."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from app.study.answers import Strict
+from app.study.context import paragraphs
+from app.study.pages.base import PageCall, PageType
+from app.study.views import TextContent
+
+
+class DebriefAnswer(Strict):
+    """Optional free-text comments."""
+
+    comments: str | None = Field(default=None, max_length=5_000)
+
+
+def content(call: PageCall) -> TextContent:
+    return TextContent(paragraphs=paragraphs(call.texts.debrief))
+
+
+def store(call: PageCall, a: DebriefAnswer) -> str | None:
+    if a.comments:
+        call.log("comments", text=a.comments)
+    return None
+
+
+PAGE = PageType("debrief", DebriefAnswer, content, store, completes=True)

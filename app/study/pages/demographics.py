@@ -1,0 +1,58 @@
+"""The short demographics form: age, gender and prior experience with robots."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+from sqlalchemy import select
+
+from app.db.models import Demographics
+from app.study.answers import Strict
+from app.study.pages.base import PageCall, PageType
+from app.study.views import DemographicsContent
+
+Gender = Literal["woman", "man", "non_binary", "self_describe", "prefer_not_to_say"]
+RoboticsExperience = Literal["none", "a_little", "some", "a_lot", "professional"]
+
+
+class DemographicsAnswer(Strict):
+    """Age, gender and prior experience with robots."""
+
+    age: int = Field(ge=18, le=120)
+    gender: Gender
+    gender_self_described: str | None = Field(default=None, min_length=1, max_length=100)
+    robotics_experience: RoboticsExperience
+
+    @model_validator(mode="after")
+    def _self_description(self) -> DemographicsAnswer:
+        if self.gender == "self_describe" and not self.gender_self_described:
+            raise ValueError("gender_self_described is required when gender is self_describe")
+        if self.gender != "self_describe" and self.gender_self_described is not None:
+            raise ValueError("gender_self_described is only for gender self_describe")
+        return self
+
+
+def content(call: PageCall) -> DemographicsContent:
+    return DemographicsContent()
+
+
+def store(call: PageCall, a: DemographicsAnswer) -> str | None:
+    call.session.add(
+        Demographics(
+            participant_id=call.participant.id,
+            age=a.age,
+            gender=a.gender,
+            gender_self_described=a.gender_self_described,
+            robotics_experience=a.robotics_experience,
+        )
+    )
+    return None
+
+
+def missing(call: PageCall) -> list[str]:
+    q = select(Demographics.id).where(Demographics.participant_id == call.participant.id)
+    return ["demographics"] if call.session.scalar(q) is None else []
+
+
+PAGE = PageType("demographics", DemographicsAnswer, content, store, missing)

@@ -1,0 +1,73 @@
+"""The instructions and the comprehension question; a wrong answer shows the page again."""
+
+from __future__ import annotations
+
+from pydantic import Field
+from sqlalchemy import func, select
+
+from app.db.models import CheckAnswer
+from app.study.answers import Strict
+from app.study.context import paragraphs
+from app.study.errors import InvalidAnswerError
+from app.study.pages.base import PageCall, PageType
+from app.study.views import InstructionsContent
+
+
+class InstructionsAnswer(Strict):
+    """The comprehension question's chosen option."""
+
+    choice: int = Field(ge=0, le=100)
+
+
+def attempts(call: PageCall, kind: str) -> int:
+    """How many answers of check `kind` the participant has given."""
+    n = call.session.scalar(
+        select(func.count())
+        .select_from(CheckAnswer)
+        .where(CheckAnswer.participant_id == call.participant.id, CheckAnswer.kind == kind)
+    )
+    return int(n or 0)
+
+
+def content(call: PageCall) -> InstructionsContent:
+    comp = call.config.comprehension
+    assert comp is not None  # the config requires one with the instructions page
+    return InstructionsContent(
+        paragraphs=paragraphs(call.texts.instructions),
+        question=comp.question,
+        options=list(comp.options),
+        attempts=attempts(call, "comprehension"),
+    )
+
+
+def store(call: PageCall, a: InstructionsAnswer) -> str | None:
+    comp = call.config.comprehension
+    assert comp is not None
+    if a.choice >= len(comp.options):
+        raise InvalidAnswerError(
+            f"field 'data.choice': {a.choice} is not an option (0..{len(comp.options) - 1})"
+        )
+    correct = a.choice == comp.answer
+    call.session.add(
+        CheckAnswer(
+            participant_id=call.participant.id,
+            kind="comprehension",
+            page_key=call.page.key,
+            attempt=1 + attempts(call, "comprehension"),
+            answer=comp.options[a.choice],
+            correct=correct,
+        )
+    )
+    return None if correct else comp.hint
+
+
+def missing(call: PageCall) -> list[str]:
+    passed = select(CheckAnswer.id).where(
+        CheckAnswer.participant_id == call.participant.id,
+        CheckAnswer.kind == "comprehension",
+        CheckAnswer.correct.is_(True),
+    )
+    return ["comprehension check"] if call.session.scalar(passed) is None else []
+
+
+PAGE = PageType("instructions", InstructionsAnswer, content, store, missing)

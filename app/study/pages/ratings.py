@@ -1,0 +1,98 @@
+"""Ratings: the 7-point Likert statements about a robot, with the attention check where it is."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field, StringConstraints
+from sqlalchemy import func, select
+
+from app.db.models import CheckAnswer, Rating
+from app.study.answers import Strict
+from app.study.config import StudyConfig
+from app.study.context import paragraphs
+from app.study.errors import InvalidAnswerError
+from app.study.pages.base import PageCall, PageType
+from app.study.views import LikertItemOut, RatingsContent
+
+ATTENTION_KEY = "attention"
+Likert = Annotated[int, Field(ge=1, le=7)]
+
+
+class RatingsAnswer(Strict):
+    """The Likert answers, by item key (`s1`..`s4`, and `attention` where it is shown)."""
+
+    ratings: dict[Annotated[str, StringConstraints(max_length=16)], Likert] = Field(max_length=16)
+
+
+def rating_items(config: StudyConfig, position: int) -> list[LikertItemOut]:
+    """The statements on the ratings page of the robot at `position`, attention check included."""
+    items = [LikertItemOut(key=f"s{i + 1}", text=t) for i, t in enumerate(config.likert.statements)]
+    ac = config.attention_check
+    if ac is not None and ac.robot_position == position:
+        items.insert(ac.after_item, LikertItemOut(key=ATTENTION_KEY, text=ac.statement))
+    return items
+
+
+def _items(call: PageCall) -> list[LikertItemOut]:
+    assert call.page.robot_position is not None
+    return rating_items(call.config, call.page.robot_position)
+
+
+def content(call: PageCall) -> RatingsContent:
+    return RatingsContent(
+        paragraphs=paragraphs(call.texts.ratings),
+        items=_items(call),
+        labels=list(call.config.likert.labels),
+    )
+
+
+def store(call: PageCall, a: RatingsAnswer) -> str | None:
+    items = _items(call)
+    expected = {i.key for i in items}
+    missing = sorted(expected - set(a.ratings))
+    extra = sorted(set(a.ratings) - expected)
+    if missing or extra:
+        parts = ([f"missing {missing}"] if missing else []) + (
+            [f"unknown {extra}"] if extra else []
+        )
+        raise InvalidAnswerError(f"field 'data.ratings': {'; '.join(parts)}")
+    asg = call.assignment
+    for item in items:
+        value = a.ratings[item.key]
+        if item.key == ATTENTION_KEY:
+            ac = call.config.attention_check
+            assert ac is not None
+            call.session.add(
+                CheckAnswer(
+                    participant_id=call.participant.id,
+                    kind="attention",
+                    page_key=call.page.key,
+                    attempt=1,
+                    answer=str(value),
+                    correct=value == ac.expected,
+                )
+            )
+        else:
+            call.session.add(
+                Rating(assignment_id=asg.id, item=item.key, statement=item.text, value=value)
+            )
+    return None
+
+
+def missing(call: PageCall) -> list[str]:
+    items = _items(call)
+    n_ratings = call.session.scalar(
+        select(func.count()).select_from(Rating).where(Rating.assignment_id == call.assignment.id)
+    )
+    if n_ratings != len([i for i in items if i.key != ATTENTION_KEY]):
+        return ["ratings"]
+    attention = select(CheckAnswer.id).where(
+        CheckAnswer.participant_id == call.participant.id, CheckAnswer.kind == "attention"
+    )
+    if any(i.key == ATTENTION_KEY for i in items) and call.session.scalar(attention) is None:
+        return ["attention check"]
+    return []
+
+
+PAGE = PageType("ratings", RatingsAnswer, content, store, missing)

@@ -1,0 +1,35 @@
+"""Every page kind, by the name page keys use: the one place the kernel finds a page kind."""
+
+from __future__ import annotations
+
+from app.study.pages import (
+    browser_check,
+    calibration,
+    collaboration,
+    complete,
+    consent,
+    debrief,
+    demographics,
+    estimation,
+    instructions,
+    ratings,
+    trial,
+)
+from app.study.pages.base import PageType
+
+PAGES: dict[str, PageType] = {
+    m.PAGE.kind: m.PAGE
+    for m in (
+        browser_check,
+        consent,
+        demographics,
+        instructions,
+        calibration,
+        estimation,
+        collaboration,
+        ratings,
+        trial,
+        debrief,
+        complete,
+    )
+}

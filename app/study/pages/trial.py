@@ -1,0 +1,61 @@
+"""A pre-study trial: watch one designed trajectory to the end, then draw where the robot reaches.
+
+Trial j of a robot shows the participant's j-th designed trajectory; the stored `Drawing` has
+`trial` j and the demonstrations watched so far (`seen`, `seen_designs`), the trial's own last.
+"""
+
+from __future__ import annotations
+
+from sqlalchemy import select
+
+from app.db.models import Drawing
+from app.study.context import paragraphs
+from app.study.demonstrations import demonstration_views, ensure_demonstrations
+from app.study.errors import NotReadyError
+from app.study.pages.base import PageCall, PageType, brush_radius, grid_out
+from app.study.pages.estimation import EstimationAnswer, drawn
+from app.study.views import TrialContent
+
+
+def content(call: PageCall) -> TrialContent:
+    trial, t = call.page.trial, call.texts
+    assert trial is not None and t.trial is not None
+    pr = call.robot
+    shown = ensure_demonstrations(call.session, call.ctx, call.assignment)
+    return TrialContent(
+        paragraphs=paragraphs(t.trial),
+        draw_paragraphs=paragraphs(t.estimation_drawing),
+        trial=trial,
+        trials=len(shown),
+        viewer_url=call.ctx.viewer_url,
+        demonstration=demonstration_views(call.session, call.ctx, [shown[trial - 1]])[0],
+        min_watch_fraction=call.config.calibration.min_watch_fraction,
+        grid=grid_out(pr),
+        arm=list(pr.arm),
+        view_up=pr.view_up,
+        brush_radius=brush_radius(pr),
+    )
+
+
+def store(call: PageCall, a: EstimationAnswer) -> str | None:
+    trial, asg = call.page.trial, call.assignment
+    assert trial is not None
+    shown = ensure_demonstrations(call.session, call.ctx, asg)
+    demo = shown[trial - 1]
+    if demo.watched_at is None:
+        raise NotReadyError("please watch the motion to the end before you draw")
+    row = drawn(call.robot, a, assignment_id=asg.id, trial=trial, demonstration_id=demo.id)
+    row.seen = [d.index for d in shown[:trial]]
+    row.seen_designs = [d.design_id for d in shown[:trial]]
+    call.session.add(row)
+    return None
+
+
+def missing(call: PageCall) -> list[str]:
+    q = select(Drawing.id).where(
+        Drawing.assignment_id == call.assignment.id, Drawing.trial == call.page.trial
+    )
+    return ["drawing"] if call.session.scalar(q) is None else []
+
+
+PAGE = PageType("trial", EstimationAnswer, content, store, missing)

@@ -1,0 +1,133 @@
+"""The kernel's state: which page a participant is on, their visits, advancing, and `once`.
+
+The server alone decides a participant's page: `participants.page_index` into their stored
+page plan. A page is left only by a valid submission of that very page (`advance`), so a
+reload, the back button or a stale tab always lands on the current page.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.config_files import format_validation_error
+from app.db.models import Assignment, PageVisit, Participant, Submission, utcnow
+from app.study.context import StudyContext, log
+from app.study.errors import ConflictError, InvalidAnswerError, NotFoundError
+from app.study.pages.plan import PageRef, parse_page_key
+
+A = TypeVar("A", bound=BaseModel)
+TERMINAL_KEYS = ("declined", "refused_browser")
+"""Where a participant who declined or whose browser was refused stays."""
+
+
+def current_page(p: Participant) -> PageRef:
+    """The page the participant is on (a terminal page once they declined or were refused)."""
+    if p.status in TERMINAL_KEYS:
+        return PageRef(key=p.status, kind="complete")
+    return parse_page_key(p.page_plan[p.page_index])
+
+
+def assignment_for(p: Participant, page: PageRef) -> Assignment:
+    """The assignment of a per-robot page, or `NotFoundError`."""
+    pos = page.robot_position
+    for a in p.assignments:
+        if a.position == pos:
+            return a
+    raise NotFoundError(f"no robot at position {pos} for this participant")
+
+
+def visit(session: Session, p: Participant, key: str) -> PageVisit:
+    """The participant's visit of page `key`, recorded the first time it is needed."""
+    v = session.scalar(
+        select(PageVisit).where(PageVisit.participant_id == p.id, PageVisit.page_key == key)
+    )
+    if v is None:
+        v = PageVisit(
+            participant_id=p.id, page_key=key, page_kind=parse_page_key(key).kind, loads=0
+        )
+        session.add(v)
+        session.flush()
+    return v
+
+
+def advance(session: Session, ctx: StudyContext, p: Participant, visible_ms: int | None) -> None:
+    """Close the current page's visit and open the next page's."""
+    now = utcnow()
+    page = current_page(p)
+    v = visit(session, p, page.key)
+    v.submitted_at = now
+    v.seconds_on_page = (now - v.entered_at).total_seconds()
+    v.client_visible_ms = visible_ms
+    log(session, "page_submitted", study_id=ctx.study_id, participant=p, page_key=page.key)
+    p.page_index += 1
+    nxt = p.page_plan[p.page_index]
+    session.add(
+        PageVisit(
+            participant_id=p.id,
+            page_key=nxt,
+            page_kind=parse_page_key(nxt).kind,
+            entered_at=now,
+            loads=0,
+        )
+    )
+
+
+def parse_answer(model: type[A], data: dict[str, Any]) -> A:
+    """A page's answer, or `InvalidAnswerError` naming the field (as `data.<field>`)."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        msg = format_validation_error("answer", exc).replace("field '", "field 'data.")
+        raise InvalidAnswerError(msg) from exc
+
+
+def _request_hash(endpoint: str, payload: dict[str, Any]) -> str:
+    blob = json.dumps({"endpoint": endpoint, "payload": payload}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def once(
+    session: Session,
+    participant: Participant,
+    client_id: str,
+    endpoint: str,
+    payload: dict[str, Any],
+    action: Callable[[], A],
+    out: type[A],
+) -> A:
+    """Run `action` once per client submission id; a retry gets the stored answer.
+
+    Raises:
+        ConflictError: the id was already used for a different request.
+    """
+    h = _request_hash(endpoint, payload)
+    prior = session.scalar(
+        select(Submission).where(
+            Submission.participant_id == participant.id, Submission.client_id == client_id
+        )
+    )
+    if prior is not None:
+        if prior.request_sha256 != h:
+            raise ConflictError(
+                "this submission id was already used for a different answer; reload the page"
+            )
+        return out.model_validate(prior.response)
+    result = action()
+    session.add(
+        Submission(
+            participant_id=participant.id,
+            client_id=client_id,
+            endpoint=endpoint,
+            request_sha256=h,
+            status_code=200,
+            response=result.model_dump(mode="json"),
+        )
+    )
+    return result
