@@ -64,6 +64,7 @@ from app.fitting.pipeline import FitOptions, fit_mrf_with_ci
 from app.human.estimate import SimulatedHuman
 from app.human.evidence import path_distances, unary_energy
 from app.human.params import HumanParams
+from app.results.data import Inclusion
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.settings import Settings
 from app.study.answers import EntryRequest, PageSubmission
@@ -90,6 +91,8 @@ BURN_IN = 200
 """Gibbs sweeps before a synthetic drawing is read."""
 PRESTUDY = DEFAULT_CONFIG_DIR / "prestudy.toml"
 BENCH_STUDY_ID = "bench-prestudy"
+SYNTHETIC_PARTICIPANTS = Inclusion(include_pilots=True)
+"""The synthetic participants enter as bots (the pilot pool) and complete the study."""
 
 
 def _sid() -> str:
@@ -285,7 +288,9 @@ def recovery(
 ) -> dict[str, Any]:
     """Fit the database's drawings and compare with the truth."""
     t0 = time.perf_counter()
-    sets, _ = load_drawing_sets(database_url, study=BENCH_STUDY_ID, robots=[robot], pool="pilot")
+    sets, _ = load_drawing_sets(
+        database_url, study=BENCH_STUDY_ID, robots=[robot], inclusion=SYNTHETIC_PARTICIPANTS
+    )
     drawings = sets[robot]
     outcome = fit_mrf_with_ci(drawings, FitOptions(model="mrf", replicates=replicates, seed=seed))
     seconds = time.perf_counter() - t0

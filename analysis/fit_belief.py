@@ -2,7 +2,8 @@
 
 python -m analysis.fit_belief --db DATABASE_URL [--study ID] [--robot ID ...]
                               [--model mrf|bayes|both] [--method pl|grid] [--out FILE] [--json]
-                              [--pool live|pilot|all] [--replicates B] [--holdout F] [--seed S]
+                              [--include-pilots] [--include-excluded]
+                              [--replicates B] [--holdout F] [--seed S]
 
 Reads every drawing (pre-study trials and main-study drawing-mode estimates) with the hand paths
 of the demonstrations watched before it, and fits, per robot:
@@ -13,6 +14,11 @@ of the demonstrations watched before it, and fits, per robot:
 - `bayes`: SPEC §3's gamma by maximum likelihood of the drawn cells, for the accumulating rule
   and the literal product, with the link P(painted) = sigmoid(beta0 + beta1 (b - b_0))
   (app/fitting/bayes.py says why).
+
+The drawings are those of the participants the results count, read through the same data layer
+with the same rules as the dashboard and `analysis.report`: completed, live (not pilots or
+bots), not excluded; `--include-pilots` and `--include-excluded` widen it as there. The report
+says how many participants and drawings each rule left out.
 
 Each estimate has a 95% bootstrap interval over participants; goodness of fit (log-likelihood
 per cell, IoU of predicted vs drawn maps) is scored on held-out participants (`--holdout`,
@@ -51,17 +57,23 @@ import numpy as np
 from tqdm import tqdm
 
 from analysis._cli import run_cli
-from app.fitting.database import load_drawing_sets
+from app.fitting.database import describe, load_drawing_sets
 from app.fitting.figure import draw_fit_figure
 from app.fitting.output import write_human_params, write_planner_params
 from app.fitting.pipeline import FitOptions, RobotFit, fit_robot
-from app.fitting.report import FitReport
+from app.fitting.report import FitReport, LeftOut
 from app.planning.params import load_planner_params
+from app.results.data import Inclusion
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import load_robot
 from app.robots.truth import reachability
 
 DEFAULT_OUT = Path("fit-output") / "simulated_human.toml"
+RULE_NAMES = {
+    "not_completed": "did not complete",
+    "pilot": "pilots and bots",
+    "excluded": "excluded by an experimenter",
+}
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -77,11 +89,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the parameter file to write")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument(
-        "--pool",
-        choices=("live", "pilot", "all"),
-        default="live",
-        help="participants to fit: live (default), pilot (anonymous pilots and bots), all",
+        "--include-pilots", action="store_true", help="fit pilot and bot participants too"
     )
+    p.add_argument("--include-excluded", action="store_true", help="fit excluded participants too")
     p.add_argument("--replicates", type=int, default=1000, help="bootstrap replicates")
     p.add_argument("--holdout", type=float, default=0.2, help="held-out participant fraction")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and the split")
@@ -94,16 +104,22 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     return args
 
 
-def _provenance(args: argparse.Namespace, fits: dict[str, RobotFit]) -> str:
+def _provenance(args: argparse.Namespace, fits: dict[str, RobotFit], who: str) -> str:
     people = ", ".join(
         f"{r}: {f.report.n_participants} participants, {f.report.n_drawings} drawings"
         for r, f in fits.items()
     )
-    return f"--db {args.db} --study {args.study or '(all)'} --pool {args.pool}; {people}"
+    return f"--db {args.db} --study {args.study or '(all)'} ({who}); {people}"
 
 
 def _summary(report: FitReport) -> str:
-    lines = [f"studies: {', '.join(report.studies)}  (pool {report.pool})"]
+    lines = [f"studies: {', '.join(report.studies)}  ({report.included})"]
+    for rule, out in report.left_out.items():
+        if out.participants:
+            lines.append(
+                f"left out ({RULE_NAMES[rule]}): {out.participants} participants, "
+                f"{out.drawings} drawings"
+            )
     if report.skipped_without_paths:
         lines.append(f"skipped {report.skipped_without_paths} drawings without stored hand paths")
     for r in report.robots:
@@ -135,7 +151,12 @@ def _summary(report: FitReport) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the fit; return the exit status."""
     args = parse_args(argv)
-    sets, loaded = load_drawing_sets(args.db, study=args.study, robots=args.robot, pool=args.pool)
+    inclusion = Inclusion(
+        include_pilots=args.include_pilots, include_excluded=args.include_excluded
+    )
+    sets, loaded = load_drawing_sets(
+        args.db, study=args.study, robots=args.robot, inclusion=inclusion
+    )
     options = FitOptions(
         model=args.model,
         method=args.method,
@@ -154,7 +175,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             fits[rid] = fit_robot(drawings, options, step)
     out: Path = args.out
     outputs: dict[str, str] = {}
-    provenance = _provenance(args, fits)
+    provenance = _provenance(args, fits, describe(inclusion))
     mrf_params = {r: f.mrf.params for r, f in fits.items() if f.mrf is not None}
     gammas = {}
     for r, f in fits.items():
@@ -185,7 +206,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     report = FitReport(
         database=args.db,
         studies=loaded.studies,
-        pool=args.pool,
+        include_pilots=inclusion.include_pilots,
+        include_excluded=inclusion.include_excluded,
+        included=describe(inclusion),
+        left_out={
+            rule: LeftOut(participants=n, drawings=k) for rule, (n, k) in loaded.left_out.items()
+        },
         skipped_without_paths=loaded.skipped_without_paths,
         robots=[f.report for f in fits.values()],
         outputs=outputs,

@@ -1,12 +1,18 @@
-"""Participants' drawings read from the study app's database, as `DrawingSet`s per robot.
+"""Participants' drawings from the study database, as `DrawingSet`s per robot.
 
-Two kinds of drawing are read, each with the hand paths of the demonstrations watched before
-it, in order (`demonstrations_shown.hand_path`):
+The fits read the database through the results' data layer (`app.results.data.load_study`,
+opened like `analysis.report` opens it) and count the same people as the dashboard: the
+results' `Inclusion` (completed, live, not excluded by default; `include_pilots`,
+`include_excluded` widen it). The report says how many participants and drawings each rule
+left out.
 
-- pre-study trials (`trial_drawings`): drawn after each designed trajectory; `seen` lists the
+Two kinds of drawing are fitted, each with the hand paths of the demonstrations watched before
+it, in order (`DemonstrationRecord.hand_path`):
+
+- pre-study trials (`trial` 1, 2, ...): drawn after each designed trajectory; `seen` lists the
   demonstrations watched so far, in order;
-- main-study estimates in drawing mode (`estimates` with `mode = 'drawing'`): drawn after the
-  whole sequence of the assignment (the calibration page requires every demonstration watched).
+- main-study estimates in drawing mode (`trial` None): drawn after the whole sequence of the
+  assignment (the calibration page requires every demonstration watched).
 
 Demonstrations shown before hand paths were stored (no `hand_path`) cannot be fitted; drawings
 that depend on them are skipped and counted.
@@ -18,33 +24,37 @@ from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
-from sqlalchemy import Engine, create_engine, inspect, select
-from sqlalchemy.engine import make_url
-from sqlalchemy.exc import SQLAlchemyError
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db.models import (
-    Assignment,
-    DemonstrationShown,
-    Participant,
-    Study,
-)
-from app.db.models import Drawing as DrawingRow
+from app.db.models import Study
 from app.errors import CalibrateError
 from app.fitting.drawings import Drawing, DrawingDataError, DrawingSet, build_drawing_set
+from app.results.data import (
+    DEFAULT_INCLUSION,
+    RULES,
+    DrawingRecord,
+    Inclusion,
+    ParticipantRecord,
+    RobotRecord,
+    Rule,
+    StudyData,
+    find_study,
+    load_study,
+)
+from app.results.db import open_results_database
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import load_robot
+from app.workspace.mask import decode_mask
 
 FloatArray = npt.NDArray[np.float64]
-Pool = Literal["live", "pilot", "all"]
 
 
 class DatabaseReadError(CalibrateError):
-    """The database cannot be read as a study database, or holds nothing to fit."""
+    """The database holds nothing to fit for what was asked."""
 
 
 @dataclass
@@ -53,34 +63,86 @@ class LoadReport:
 
     Attributes:
         studies: the studies' keys the drawings came from.
+        inclusion: who counted.
+        left_out: per inclusion rule, the (participants, drawings) it left out (each
+            participant under the first rule that applies: not completed, pilot, excluded).
         skipped_without_paths: drawings skipped because a demonstration has no stored path.
         counts: per robot, (participants, drawings).
     """
 
     studies: list[str] = field(default_factory=list)
+    inclusion: Inclusion = DEFAULT_INCLUSION
+    left_out: dict[Rule, tuple[int, int]] = field(default_factory=dict)
     skipped_without_paths: int = 0
     counts: dict[str, tuple[int, int]] = field(default_factory=dict)
 
 
-def _mask(rows: Sequence[str]) -> npt.NDArray[np.bool_]:
-    if not rows:
-        return np.zeros((0, 0), dtype=bool)
-    width = max(len(r) for r in rows)
-    out = np.zeros((len(rows), width), dtype=bool)
-    for i, r in enumerate(rows):
-        out[i, : len(r)] = [ch == "1" for ch in r]
-        if len(r) != width:  # ragged rows cannot be a grid's; make the shape check fail
-            return np.zeros((len(rows), 0), dtype=bool)
+def _fittable(robot: RobotRecord) -> list[DrawingRecord]:
+    return [d for d in robot.drawings if d.mode == "drawing" and d.mask is not None]
+
+
+def _n_drawings(people: Sequence[ParticipantRecord]) -> int:
+    return sum(len(_fittable(r)) for p in people for r in p.robots)
+
+
+def read_studies(database_url: str, study: str | None) -> list[StudyData]:
+    """The chosen study (row id or config id), or every study in the database.
+
+    Raises:
+        DatabaseError: no such database, or not at the code's schema revision.
+        StudyNotFoundError: no study in it, or not the one asked for (the message lists them).
+    """
+    engine = open_results_database(database_url)
+    try:
+        with Session(engine) as s, s.begin():
+            if study is not None:
+                ids = [find_study(s, study).id]
+            else:
+                find_study(s, None)  # says so when there is none
+                ids = list(s.scalars(select(Study.id).order_by(Study.id)))
+            return [load_study(s, i) for i in ids]
+    finally:
+        engine.dispose()
+
+
+def _drawings(
+    data: StudyData, inclusion: Inclusion, report: LoadReport
+) -> dict[str, list[Drawing]]:
+    out: dict[str, list[Drawing]] = defaultdict(list)
+    for p in data.included(inclusion):
+        for r in p.robots:
+            by_index = {d.index: d for d in r.demonstrations}
+            for d in _fittable(r):
+                order = d.seen if d.trial is not None else tuple(sorted(by_index))
+                shown = [by_index.get(i) for i in order]
+                if any(x is None or not x.hand_path for x in shown):
+                    report.skipped_without_paths += 1
+                    continue
+                what = f"trial drawing {d.id}" if d.trial is not None else f"estimate {d.id}"
+                where = f"{r.robot_id} trial {d.trial}" if d.trial is not None else r.robot_id
+                assert d.mask is not None  # _fittable
+                try:
+                    mask = decode_mask(d.mask)
+                except ValueError as exc:
+                    raise DrawingDataError(f"{what}, participant {p.public_id}: {exc}") from exc
+                out[r.robot_id].append(
+                    Drawing(
+                        participant=p.public_id,
+                        mask=mask,
+                        seen=tuple(
+                            (x.recording, np.asarray(x.hand_path, dtype=np.float64).reshape(-1, 2))
+                            for x in shown
+                            if x is not None
+                        ),
+                        seen_names=tuple(
+                            x.design_id or f"{r.condition} {x.index + 1}"
+                            for x in shown
+                            if x is not None
+                        ),
+                        label=f"{what}, participant {p.public_id}, {where}",
+                    )
+                )
     return out
-
-
-def _engine_for(database_url: str) -> Engine:
-    url = make_url(database_url)
-    if url.get_backend_name() == "sqlite" and url.database not in (None, "", ":memory:"):
-        path = Path(url.database or "")
-        if not path.is_file():
-            raise DatabaseReadError(f"database file {path} does not exist")
-    return create_engine(database_url)
 
 
 def load_drawing_sets(
@@ -88,60 +150,49 @@ def load_drawing_sets(
     *,
     study: str | None = None,
     robots: Sequence[str] | None = None,
-    pool: Pool = "live",
+    inclusion: Inclusion = DEFAULT_INCLUSION,
     config_dir: Path = DEFAULT_CONFIG_DIR,
 ) -> tuple[dict[str, DrawingSet], LoadReport]:
-    """Every drawing of the chosen study (default: all studies) and robots, per robot.
+    """Every drawing of the chosen study (default: all studies) and robots, per robot, of the
+    participants `inclusion` admits.
 
     Args:
         database_url: the study app's database.
-        study: a study's key (its config `id`), or None for every study in the database.
+        study: a study's row id or config id, or None for every study in the database.
         robots: robot ids to read (default: every robot with drawings).
-        pool: `live` participants (default), `pilot` ones (anonymous pilots and bots), or all.
+        inclusion: who counts (the results' rules).
         config_dir: where the robots' grids are read from.
 
     Raises:
-        DatabaseReadError: not a study database, no studies, an unknown study, no drawings,
-            or a requested robot without drawings.
+        DatabaseError: no such database, or not migrated.
+        StudyNotFoundError: no studies, or an unknown study.
+        DatabaseReadError: no drawings, or a requested robot without drawings.
         DrawingDataError: a drawing's mask does not fit its robot's grid.
     """
-    engine = _engine_for(database_url)
-    try:
-        tables = set(inspect(engine).get_table_names())
-        if "studies" not in tables:
-            raise DatabaseReadError(
-                f"{database_url} has no study tables: is it the study server's database?"
-            )
-        with Session(engine) as s:
-            rows = s.execute(select(Study.id, Study.key).order_by(Study.id)).all()
-            if not rows:
-                raise DatabaseReadError(f"{database_url}: the database holds no study")
-            keys = {int(i): str(k) for i, k in rows}
-            if study is not None and study not in keys.values():
-                raise DatabaseReadError(
-                    f"unknown study '{study}'; studies in the database: "
-                    + ", ".join(sorted(keys.values()))
-                )
-            study_ids = [i for i, k in keys.items() if study is None or k == study]
-            drawings, report = _read(s, study_ids, pool)
-            report.studies = [keys[i] for i in study_ids]
-    except SQLAlchemyError as exc:
-        raise DatabaseReadError(f"cannot read {database_url}: {exc.__class__.__name__}") from exc
-    finally:
-        engine.dispose()
+    studies = read_studies(database_url, study)
+    report = LoadReport(studies=[s.design.key for s in studies], inclusion=inclusion)
+    drawings: dict[str, list[Drawing]] = defaultdict(list)
+    left: dict[Rule, list[ParticipantRecord]] = {r: [] for r in RULES}
+    for data in studies:
+        for rule, people in inclusion.left_out(data.participants).items():
+            left[rule] += people
+        for rid, found in _drawings(data, inclusion, report).items():
+            drawings[rid] += found
+    report.left_out = {r: (len(people), _n_drawings(people)) for r, people in left.items()}
     where = f"study '{study}'" if study else "the database"
+    who = describe(inclusion)
     if not drawings:
         extra = (
             f" ({report.skipped_without_paths} without stored hand paths)"
             if report.skipped_without_paths
             else ""
         )
-        raise DatabaseReadError(f"no drawings to fit in {where} (pool {pool}){extra}")
+        raise DatabaseReadError(f"no drawings to fit in {where} ({who}){extra}")
     wanted = list(robots) if robots else sorted(drawings)
     missing = [r for r in wanted if r not in drawings]
     if missing:
         raise DatabaseReadError(
-            f"robot '{missing[0]}' has no drawings in {where} (pool {pool}); robots with "
+            f"robot '{missing[0]}' has no drawings in {where} ({who}); robots with "
             f"drawings: {', '.join(sorted(drawings))}"
         )
     out: dict[str, DrawingSet] = {}
@@ -152,84 +203,18 @@ def load_drawing_sets(
     return out, report
 
 
-def _read(
-    s: Session, study_ids: list[int], pool: Pool
-) -> tuple[dict[str, list[Drawing]], LoadReport]:
-    report = LoadReport()
-    who = select(Participant.id, Participant.public_id).where(Participant.study_id.in_(study_ids))
-    if pool != "all":
-        who = who.where(Participant.pool == pool)
-    people = {int(i): str(p) for i, p in s.execute(who).all()}
-    if not people:
-        return {}, report
-    asg = {
-        int(a.id): a
-        for a in s.scalars(select(Assignment).where(Assignment.participant_id.in_(people)))
-    }
-    shown: dict[int, list[DemonstrationShown]] = defaultdict(list)
-    for d in s.scalars(
-        select(DemonstrationShown)
-        .where(DemonstrationShown.assignment_id.in_(asg))
-        .order_by(DemonstrationShown.assignment_id, DemonstrationShown.index)
-    ):
-        shown[d.assignment_id].append(d)
-    out: dict[str, list[Drawing]] = defaultdict(list)
-
-    def history(
-        aid: int, indices: Sequence[int]
-    ) -> tuple[tuple[tuple[str, FloatArray], ...], tuple[str, ...]] | None:
-        by_index = {d.index: d for d in shown[aid]}
-        seen, names = [], []
-        for i in indices:
-            d = by_index.get(int(i))
-            if d is None or not d.hand_path:
-                return None
-            seen.append((d.recording, np.asarray(d.hand_path, dtype=np.float64).reshape(-1, 2)))
-            names.append(d.design_id or f"{asg[aid].condition} {d.index + 1}")
-        return tuple(seen), tuple(names)
-
-    for t in s.scalars(
-        select(DrawingRow)
-        .where(DrawingRow.assignment_id.in_(asg), DrawingRow.trial.is_not(None))
-        .order_by(DrawingRow.assignment_id, DrawingRow.trial)
-    ):
-        a = asg[t.assignment_id]
-        hist = history(t.assignment_id, [int(i) for i in t.seen or []])
-        if hist is None:
-            report.skipped_without_paths += 1
-            continue
-        out[a.robot_id].append(
-            Drawing(
-                participant=people[a.participant_id],
-                mask=_mask(t.mask or []),
-                seen=hist[0],
-                seen_names=hist[1],
-                label=f"trial drawing {t.id}, participant {people[a.participant_id]}, "
-                f"{a.robot_id} trial {t.trial}",
-            )
-        )
-    for e in s.scalars(
-        select(DrawingRow).where(
-            DrawingRow.assignment_id.in_(asg),
-            DrawingRow.trial.is_(None),
-            DrawingRow.mode == "drawing",
-        )
-    ):
-        a = asg[e.assignment_id]
-        hist = history(e.assignment_id, [d.index for d in shown[e.assignment_id]])
-        if hist is None or e.mask is None:
-            report.skipped_without_paths += 1
-            continue
-        out[a.robot_id].append(
-            Drawing(
-                participant=people[a.participant_id],
-                mask=_mask(e.mask),
-                seen=hist[0],
-                seen_names=hist[1],
-                label=f"estimate {e.id}, participant {people[a.participant_id]}, {a.robot_id}",
-            )
-        )
-    return dict(out), report
+def describe(inclusion: Inclusion) -> str:
+    """Who counts, in words."""
+    pools = "live and pilot participants" if inclusion.include_pilots else "live participants"
+    excluded = ", excluded ones too" if inclusion.include_excluded else ", not excluded"
+    return f"completed {pools}{excluded}"
 
 
-__all__ = ["DatabaseReadError", "DrawingDataError", "LoadReport", "load_drawing_sets"]
+__all__ = [
+    "DatabaseReadError",
+    "DrawingDataError",
+    "LoadReport",
+    "describe",
+    "load_drawing_sets",
+    "read_studies",
+]

@@ -93,12 +93,27 @@ class RobotReport(_Report):
     heldout_participants: int
 
 
+class LeftOut(_Report):
+    """What one inclusion rule removed."""
+
+    participants: int
+    drawings: int
+
+
 class FitReport(_Report):
-    """A whole run of `analysis.fit_belief`."""
+    """A whole run of `analysis.fit_belief`.
+
+    Attributes:
+        included: who counted, in words (the results' inclusion rules).
+        left_out: per rule (not_completed, pilot, excluded), what it removed.
+    """
 
     database: str
     studies: list[str]
-    pool: str
+    include_pilots: bool
+    include_excluded: bool
+    included: str
+    left_out: dict[str, LeftOut]
     skipped_without_paths: int
     robots: list[RobotReport]
     outputs: dict[str, str]

@@ -63,6 +63,11 @@ def open_results_database(url: str) -> Engine:
             raise DatabaseError(f"no SQLite database at {path!r} (from {url})")
     engine = make_read_engine(url)
     have, want = current_revision(engine), head_revision(url)
+    if have is None:
+        engine.dispose()
+        raise DatabaseError(
+            f"{url} has no study tables (no schema revision): is it the study server's database?"
+        )
     if have != want:
         engine.dispose()
         raise DatabaseError(

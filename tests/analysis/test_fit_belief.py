@@ -42,15 +42,13 @@ def test_an_empty_database_fails_with_a_clear_message(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 'empty.db'}"
     upgrade(url)
     _one_error_line(_run("--db", url), "holds no study")
-    _one_error_line(_run("--db", f"sqlite:///{tmp_path / 'nothing.db'}"), "does not exist")
+    _one_error_line(_run("--db", f"sqlite:///{tmp_path / 'nothing.db'}"), "no SQLite database")
 
 
 def test_unknown_study_robot_without_drawings(database: str) -> None:
+    _one_error_line(_run("--db", database, "--study", "nope"), f"no study 'nope'.*{BENCH_STUDY_ID}")
     _one_error_line(
-        _run("--db", database, "--study", "nope"), f"unknown study 'nope'.*{BENCH_STUDY_ID}"
-    )
-    _one_error_line(
-        _run("--db", database, "--pool", "pilot", "--robot", "pr2"), "robot 'pr2' has no drawings"
+        _run("--db", database, "--include-pilots", "--robot", "pr2"), "robot 'pr2' has no drawings"
     )
 
 
@@ -61,8 +59,7 @@ def test_the_outputs_load_back_into_the_simulation_and_the_planner(
     done = _run(
         "--db",
         database,
-        "--pool",
-        "pilot",
+        "--include-pilots",
         "--study",
         BENCH_STUDY_ID,
         "--replicates",
@@ -75,6 +72,12 @@ def test_the_outputs_load_back_into_the_simulation_and_the_planner(
     report = json.loads(done.stdout)
     (robot,) = report["robots"]
     assert robot["robot_id"] == "robot_a" and robot["n_drawings"] == 40
+    assert report["include_pilots"] is True and report["include_excluded"] is False
+    assert {k: v["participants"] for k, v in report["left_out"].items()} == {
+        "not_completed": 0,
+        "pilot": 0,
+        "excluded": 0,
+    }
     assert {h["model"] for h in robot["heldout"]} == {
         "mrf (pl)",
         "bayes (accumulate)",

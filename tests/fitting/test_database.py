@@ -14,13 +14,15 @@ from pathlib import Path
 import pytest
 from sqlalchemy import select
 
-from analysis.bench_fit import BENCH_STUDY_ID, RECOVERY_TRUTH, recovery
+from analysis.bench_fit import BENCH_STUDY_ID, RECOVERY_TRUTH, SYNTHETIC_PARTICIPANTS, recovery
 from app.bots import run_bots
 from app.db.migrate import upgrade
-from app.db.models import Assignment, DemonstrationShown, TrialDrawing
+from app.db.models import Assignment, DemonstrationShown, Drawing
 from app.db.session import make_engine, make_sessionmaker, transaction
 from app.fitting.database import DatabaseReadError, load_drawing_sets
 from app.fitting.drawings import DrawingDataError
+from app.results.data import StudyNotFoundError
+from app.results.db import DatabaseError
 from app.study.runtime import StudyRuntime
 from tests.fitting.storage import stored_prestudy
 
@@ -35,7 +37,9 @@ def database(tmp_path_factory: pytest.TempPathFactory, planner_cache: Path) -> s
 
 
 def test_the_drawings_come_back_with_their_histories(database: str) -> None:
-    sets, report = load_drawing_sets(database, study=BENCH_STUDY_ID, pool="pilot")
+    sets, report = load_drawing_sets(
+        database, study=BENCH_STUDY_ID, inclusion=SYNTHETIC_PARTICIPANTS
+    )
     ds = sets["robot_a"]
     assert report.studies == [BENCH_STUDY_ID] and report.skipped_without_paths == 0
     assert (ds.n_participants, ds.n_drawings) == (20, 160)
@@ -45,8 +49,9 @@ def test_the_drawings_come_back_with_their_histories(database: str) -> None:
     first = [s for s, p in zip(ds.seen, ds.participant_index, strict=True) if p == 0]
     for a, b in itertools.pairwise(first):
         assert b[: len(a)] == a and len(b) == len(a) + 1
-    # live participants only by default: the synthetic ones are pilots
-    with pytest.raises(DatabaseReadError, match="no drawings to fit"):
+    assert report.left_out == {"not_completed": (0, 0), "pilot": (0, 0), "excluded": (0, 0)}
+    # live participants only by default, as in the results: the synthetic ones are pilots
+    with pytest.raises(DatabaseReadError, match=r"no drawings to fit.*completed live participants"):
         load_drawing_sets(database)
 
 
@@ -60,20 +65,20 @@ def test_parameters_are_recovered_from_the_stored_drawings(database: str) -> Non
 
 
 def test_clear_errors(database: str, tmp_path: Path) -> None:
-    with pytest.raises(DatabaseReadError, match="does not exist"):
+    with pytest.raises(DatabaseError, match="no SQLite database"):
         load_drawing_sets(f"sqlite:///{tmp_path / 'missing.db'}")
     other = tmp_path / "other.db"
     sqlite3.connect(other).execute("CREATE TABLE t (x INTEGER)").connection.close()
-    with pytest.raises(DatabaseReadError, match="no study tables"):
+    with pytest.raises(DatabaseError, match="no study tables"):
         load_drawing_sets(f"sqlite:///{other}")
     empty = f"sqlite:///{tmp_path / 'empty.db'}"
     upgrade(empty)
-    with pytest.raises(DatabaseReadError, match="holds no study"):
+    with pytest.raises(StudyNotFoundError, match="holds no study"):
         load_drawing_sets(empty)
-    with pytest.raises(DatabaseReadError, match=rf"unknown study 'nope'.*{BENCH_STUDY_ID}"):
-        load_drawing_sets(database, study="nope", pool="pilot")
+    with pytest.raises(StudyNotFoundError, match=rf"no study 'nope'.*{BENCH_STUDY_ID}"):
+        load_drawing_sets(database, study="nope", inclusion=SYNTHETIC_PARTICIPANTS)
     with pytest.raises(DatabaseReadError, match=r"robot 'pr2' has no drawings.*robot_a"):
-        load_drawing_sets(database, robots=["pr2"], pool="pilot")
+        load_drawing_sets(database, robots=["pr2"], inclusion=SYNTHETIC_PARTICIPANTS)
 
 
 def test_a_mask_off_the_grid_is_named(database: str, tmp_path: Path) -> None:
@@ -92,9 +97,10 @@ def test_a_mask_off_the_grid_is_named(database: str, tmp_path: Path) -> None:
         ).first()
         assert demo is not None
         s.add(
-            TrialDrawing(
+            Drawing(
                 assignment_id=asg.id,
                 trial=99,
+                mode="drawing",
                 demonstration_id=demo.id,
                 seen=[demo.index],
                 seen_designs=[demo.design_id],
@@ -106,7 +112,7 @@ def test_a_mask_off_the_grid_is_named(database: str, tmp_path: Path) -> None:
         )
     engine.dispose()
     with pytest.raises(DrawingDataError, match=r"trial 99\) has a 30 x 42 mask.*31 x 42"):
-        load_drawing_sets(f"sqlite:///{copy}", pool="pilot")
+        load_drawing_sets(f"sqlite:///{copy}", inclusion=SYNTHETIC_PARTICIPANTS)
 
 
 def test_main_study_drawings_are_read_with_the_sequence_watched(
@@ -115,7 +121,9 @@ def test_main_study_drawings_are_read_with_the_sequence_watched(
     """The test study's Robot B is estimated by drawing, after its T = 2 demonstrations."""
     results = run_bots(live_server, 2, concurrency=2)
     assert [r.completed for r in results] == [True, True]
-    sets, report = load_drawing_sets(runtime.settings.database_url, pool="pilot")
+    sets, report = load_drawing_sets(
+        runtime.settings.database_url, inclusion=SYNTHETIC_PARTICIPANTS
+    )
     assert set(sets) == {"robot_b"}  # robot A's query points are not drawings
     ds = sets["robot_b"]
     assert (ds.n_participants, ds.n_drawings, report.skipped_without_paths) == (2, 2, 0)
