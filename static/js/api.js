@@ -40,8 +40,12 @@ function readKept() {
 }
 
 function writeKept(list) {
-  if (list.length) localStorage.setItem(keptKey, JSON.stringify(list));
-  else localStorage.removeItem(keptKey);
+  try {
+    if (list.length) localStorage.setItem(keptKey, JSON.stringify(list));
+    else localStorage.removeItem(keptKey);
+  } catch (err) {
+    // Storage full or switched off: the answer is still sent and retried while the tab is open.
+  }
 }
 
 function keep(item) {
