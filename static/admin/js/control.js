@@ -1,9 +1,10 @@
 // Study control: recruitment open or closed, pilot mode, and which study is live.
 import { api, loadData, h, fill, renderNav, showError, when } from "./common.js";
+import { busy } from "../../js/lib/dom.js";
 
 function switchRow(id, label, on, onText, offText, explain, change, warnWhenOn = false) {
   const button = h("button", { type: "button", id, class: on ? "" : "primary" }, on ? `Turn ${label} off` : `Turn ${label} on`);
-  button.addEventListener("click", async () => { button.disabled = true; await change(!on); });
+  button.addEventListener("click", busy(button, () => change(!on)));
   return h("div", { class: "switch-row" },
     h("span", { class: `state ${warnWhenOn ? (on ? "warn" : "") : on ? "on" : "off"}`, id: `${id}-state` }, on ? onText : offText),
     h("span", { style: "flex:1" }, h("strong", {}, label), h("div", { class: "small muted" }, explain)),
