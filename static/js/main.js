@@ -1,7 +1,7 @@
 // The study page: enter from the link, then always show the page the server says we are on.
 
 import { ApiError, get, newSubmissionId, newToken, post, resendKept, setToken, showError } from "./api.js";
-import { h, paragraphs } from "./lib/dom.js";
+import { textCard } from "./ui.js";
 import { pageKind } from "./pages/registry.js";
 
 const app = document.getElementById("app");
@@ -42,7 +42,7 @@ function show(...nodes) {
 
 function messagePage(title, texts) {
   setHeader(null);
-  show(h("div", { class: "card" }, h("h1", {}, title), ...paragraphs(texts)));
+  show(textCard(title, texts));
 }
 
 // Submit the current page; resolves with the server's answer (or throws ApiError for 4xx).

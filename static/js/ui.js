@@ -15,7 +15,7 @@ export async function send(ctx, data, error) {
   }
 }
 
-// A page that only says something (the study's end for those who declined or were refused).
-export function textPage(title, page) {
-  return h("div", { class: "card" }, h("h1", {}, title), ...paragraphs(page.content.paragraphs));
+// A card that only says something: a title and paragraphs.
+export function textCard(title, texts) {
+  return h("div", { class: "card" }, h("h1", {}, title), ...paragraphs(texts));
 }

@@ -1,4 +1,4 @@
 // The end for someone who did not consent: only the decline is stored.
-import { textPage } from "../ui.js";
+import { textCard } from "../ui.js";
 
-export const render = (page) => textPage("Thank you", page);
+export const render = (page) => textCard("Thank you", page.content.paragraphs);

@@ -1,4 +1,4 @@
 // The end for a browser the study cannot run in (no WebGL, or a phone where phones are not allowed).
-import { textPage } from "../ui.js";
+import { textCard } from "../ui.js";
 
-export const render = (page) => textPage("This browser cannot take part", page);
+export const render = (page) => textCard("This browser cannot take part", page.content.paragraphs);
