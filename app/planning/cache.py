@@ -7,6 +7,7 @@ when a participant asks for a demonstration; the server fills the cache before t
 
 from __future__ import annotations
 
+import gzip
 import hashlib
 import json
 import logging
@@ -40,7 +41,9 @@ def sequence_key(
 
 
 class SequenceCache:
-    """Planned sequences under `cache_dir/sequences/<robot>/`."""
+    """Planned sequences under `cache_dir/sequences/<robot>/`, gzip-compressed JSON (a pool of
+    a hundred sequences per robot would otherwise take megabytes); plain JSON files of earlier
+    versions are still read."""
 
     def __init__(self, cache_dir: Path) -> None:
         self.root = Path(cache_dir) / "sequences"
@@ -50,7 +53,7 @@ class SequenceCache:
     ) -> Path:
         """Where that sequence is (or would be) stored."""
         key = sequence_key(robot, condition, T, seed, params)
-        return self.root / robot.id / f"{condition}-T{T}-seed{seed}-{key[:20]}.json"
+        return self.root / robot.id / f"{condition}-T{T}-seed{seed}-{key[:20]}.json.gz"
 
     def contains(
         self,
@@ -61,7 +64,8 @@ class SequenceCache:
         params: PlannerParams | None = None,
     ) -> bool:
         """Whether the sequence is already planned."""
-        return self._path_for(robot, condition, T, seed, params).is_file()
+        path = self._path_for(robot, condition, T, seed, params)
+        return path.is_file() or _legacy(path).is_file()
 
     def _path_for(
         self, robot: Robot, condition: Condition, T: int, seed: int, params: PlannerParams | None
@@ -79,18 +83,28 @@ class SequenceCache:
         """The stored sequence, planning and storing it first if needed."""
         params = params or planner_params_for(robot)
         path = self._path_for(robot, condition, T, seed, params)
-        if path.is_file():
-            try:
-                return DemonstrationSequence.from_dict(json.loads(path.read_text()))
-            except (ValueError, KeyError, TypeError) as exc:
-                log.warning("re-planning %s: cached file unreadable (%s)", path, exc)
+        for stored, read in ((path, _read_gzip), (_legacy(path), Path.read_bytes)):
+            if stored.is_file():
+                try:
+                    return DemonstrationSequence.from_dict(json.loads(read(stored)))
+                except (OSError, EOFError, ValueError, KeyError, TypeError) as exc:
+                    log.warning("re-planning %s: cached file unreadable (%s)", stored, exc)
         belief = self.get(robot, "belief", T, seed, params) if condition == "static" else None
         seq = plan_sequence(robot, condition, T, seed=seed, params=params, belief_sequence=belief)
         path.parent.mkdir(parents=True, exist_ok=True)
         # Write then rename, so a reader never sees half a file and concurrent planners of the
         # same key (which produce identical content) cannot corrupt it.
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            json.dump(seq.to_dict(), fh)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(gzip.compress(json.dumps(seq.to_dict()).encode(), mtime=0))
         os.replace(tmp, path)
         return seq
+
+
+def _legacy(path: Path) -> Path:
+    """Where an uncompressed earlier version stored the same sequence."""
+    return path.with_suffix("")
+
+
+def _read_gzip(path: Path) -> bytes:
+    return gzip.decompress(path.read_bytes())

@@ -1,20 +1,31 @@
-"""Everything a participant's request needs, computed once before the server accepts anyone.
+"""Everything a participant's request needs, computed before the server accepts anyone, and
+the random pool behind it.
 
 For each robot of the study: the true workspace and query points, the collaboration layout
-checked against the truth, and every demonstration sequence a participant can be assigned
-(belief and static, and the seeded pool of random sequences), each demonstration rendered into
-a `.viser` recording on disk. Planning goes through the planner's on-disk cache and recordings
-are named by a hash of their content, so a restart with an unchanged study only reads files.
-Nothing here runs inside a request.
+checked against the truth, the robot's model (its meshes, written once), and every
+demonstration sequence a participant can be assigned, each demonstration recorded into a small
+file on disk. The belief and static sequences, a pre-study's designed trajectories and the
+first random sequence of each robot are prepared before `prepare_study` returns; the rest of
+the random pool is planned in the background by worker processes, and a participant is only
+ever assigned a sequence that is ready (`PreparedStudy.ready_seeds`). Planning goes through
+the planner's on-disk caches and recordings are named by a hash of their content, so a restart
+with an unchanged study only reads files. Nothing here runs inside a request.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
-from dataclasses import dataclass
+import logging
+import multiprocessing
+import os
+import sys
+import threading
+import time
+from collections.abc import Iterator, Mapping
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -23,25 +34,87 @@ from tqdm import tqdm
 
 from app.errors import ConfigError
 from app.game.state import Layout
-from app.planning.demonstration import Condition, Demonstration
-from app.planning.designed import DesignedTrajectory, plan_designed
+from app.planning.cache import SequenceCache
+from app.planning.demonstration import Demonstration
+from app.planning.designed import DesignedCache, DesignedTrajectory, designed_key
 from app.planning.params import planner_params_for
-from app.planning.sequence import DemonstrationSequence
 from app.robots.model import Robot, load_robot
 from app.robots.outline import arm_outline
 from app.robots.truth import QueryPoint, query_points, reachability
 from app.study.config import StudyConfig, StudyRobotConfig
-from app.viewer import screen_up, viewer_style
+from app.viewer import Recorder, recording_duration, screen_up, viewer_style
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]
 
-PlanFn = Callable[[Robot, Condition, int, int], DemonstrationSequence]
-"""(robot, condition, T, seed) -> the planned sequence."""
-DesignFn = Callable[[Robot, DesignedTrajectory, int, str], Demonstration]
-"""(robot, designed trajectory, its index, its config field) -> the planned demonstration."""
-RecordFn = Callable[[Robot, Demonstration], tuple[bytes, float]]
-"""(robot, demonstration) -> (the .viser recording, its playback length in s)."""
+logger = logging.getLogger(__name__)
+
+Key = tuple[str, int]
+"""(condition, seed): a sequence of a robot; seed 0 for belief, static and designed."""
+
+
+@dataclass(frozen=True)
+class RobotStatus:
+    """How many of a robot's sequences are ready."""
+
+    sequences: int
+    expected: int
+    random_ready: int
+
+
+@dataclass(frozen=True)
+class PrepareStatus:
+    """What is ready and what is still being prepared.
+
+    Attributes:
+        done: nothing is left to prepare (or preparing stopped on an error).
+        error: why the background preparation stopped, if it did.
+        seconds: how long the background preparation took, once done.
+        robots: per robot, its ready and expected sequences.
+    """
+
+    done: bool
+    error: str | None
+    seconds: float | None
+    robots: Mapping[str, RobotStatus]
+
+
+class SequenceStore(Mapping[Key, "tuple[PreparedDemonstration, ...]"]):
+    """A robot's ready sequences. Adding one swaps in a new dict, so a request iterating the
+    store while the background adds to it reads a consistent snapshot without a lock."""
+
+    def __init__(self) -> None:
+        self._data: dict[Key, tuple[PreparedDemonstration, ...]] = {}
+        self._lock = threading.Lock()
+
+    def add(self, key: Key, value: tuple[PreparedDemonstration, ...]) -> None:
+        with self._lock:
+            self._data = {**self._data, key: value}
+
+    def __getitem__(self, key: Key) -> tuple[PreparedDemonstration, ...]:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[Key]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+
+@dataclass
+class Background:
+    """The random pool's preparation behind a running server."""
+
+    done: bool = False
+    error: str | None = None
+    seconds: float | None = None
+    thread: threading.Thread | None = field(default=None, repr=False)
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until the pool is prepared (or `timeout` s passed); whether it is done."""
+        if self.thread is not None:
+            self.thread.join(timeout)
+        return self.done
 
 
 @dataclass(frozen=True)
@@ -96,11 +169,19 @@ class PreparedRobot:
     arm: tuple[tuple[float, float], ...]
     view_up: tuple[int, int]
     sequences: Mapping[tuple[str, int], tuple[PreparedDemonstration, ...]]
+    """The sequences ready to show; a random pool still being prepared grows while the server
+    runs (see `PreparedStudy.status`)."""
+    model: str = ""
+    """File name of the robot's model (glTF binary) under the recordings folder."""
 
     @property
     def name(self) -> str:
         """The name participants read, e.g. "Robot A"."""
         return self.robot.config.name
+
+    def ready_seeds(self) -> list[int]:
+        """The random-pool seeds whose sequences are ready, ascending."""
+        return sorted(seed for cond, seed in list(self.sequences) if cond == "random")
 
     def sequence(self, condition: str, seed: int) -> tuple[PreparedDemonstration, ...]:
         """The demonstrations of an assignment (for `designed`: every designed trajectory, in
@@ -110,11 +191,34 @@ class PreparedRobot:
 
 @dataclass(frozen=True)
 class PreparedStudy:
-    """The study's robots, keyed by id, and where their recordings are."""
+    """The study's robots, keyed by id, where their recordings are, and how far the random
+    pool still being prepared in the background has got."""
 
     config: StudyConfig
     robots: Mapping[str, PreparedRobot]
     recordings_dir: Path
+    background: Background | None = None
+
+    def ready_seeds(self, robot_id: str) -> list[int]:
+        """The random-pool seeds of `robot_id` a participant can be assigned now."""
+        return self.robots[robot_id].ready_seeds()
+
+    def status(self) -> PrepareStatus:
+        """What is ready and what is still being prepared."""
+        b = self.background
+        return PrepareStatus(
+            done=b is None or b.done,
+            error=None if b is None else b.error,
+            seconds=None if b is None else b.seconds,
+            robots={
+                rid: RobotStatus(
+                    sequences=len(r.sequences),
+                    expected=_expected(self.config, r.config),
+                    random_ready=len(r.ready_seeds()),
+                )
+                for rid, r in self.robots.items()
+            },
+        )
 
     @property
     def n_recordings(self) -> int:
@@ -166,92 +270,258 @@ def collaboration_objects(
     return tuple(out)
 
 
-def _recording_name(robot: Robot, demo: Demonstration, renderer_version: str) -> str:
-    blob = json.dumps(
-        {"robot": robot.id, "demo": demo.to_dict(), "renderer": renderer_version},
-        sort_keys=True,
-        default=float,
-    ).encode()
-    return hashlib.sha256(blob).hexdigest()[:32] + ".viser"
+def _expected(config: StudyConfig, rcfg: StudyRobotConfig) -> int:
+    if config.kind != "main":
+        return 1 if rcfg.designed else 0
+    return sum(
+        config.design.random_pool_size if c == "random" else 1 for c in config.design.conditions
+    )
 
 
-@contextmanager
-def _progress(total: int, desc: str, show: bool) -> Iterator[tqdm[None]]:
-    bar: tqdm[None] = tqdm(total=total, desc=desc, unit="seq", disable=not show, leave=True)
-    try:
-        yield bar
-    finally:
-        bar.close()
+def _digest(*parts: object) -> str:
+    blob = json.dumps(parts, sort_keys=True, default=float).encode()
+    return hashlib.sha256(blob).hexdigest()[:32]
 
 
-def _default_design(
-    robot: Robot, spec: DesignedTrajectory, index: int, field: str
-) -> Demonstration:
-    return plan_designed(robot, planner_params_for(robot), spec, index=index, field=field)
+def model_name(robot: Robot, renderer_version: str) -> str:
+    """File name of `robot`'s model: a hash of the robot, its URDF and the renderer."""
+    return (
+        _digest(
+            robot.config.model_dump(mode="json", exclude={"source_path"}),
+            hashlib.sha256(robot.urdf_path.read_bytes()).hexdigest(),
+            renderer_version,
+        )
+        + ".glb"
+    )
+
+
+def recording_name(robot: Robot, demo: Demonstration, renderer_version: str) -> str:
+    """File name (as served) of `demo`'s recording; stored as that name plus `.gz`."""
+    return _digest(robot.id, demo.to_dict(), renderer_version) + ".json"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One sequence to prepare: belief (with static, which is planned against it), one random
+    seed, or a pre-study's designed trajectories."""
+
+    robot_id: str
+    kind: str
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """What a worker process needs to prepare a job (all picklable)."""
+
+    config_dir: Path
+    cache_dir: Path
+    recordings_dir: Path
+    renderer_version: str
+    T: int
+    designed: Mapping[str, tuple[DesignedTrajectory, ...]]
+    fields: Mapping[str, str]
+
+
+Result = dict[Key, tuple["PreparedDemonstration", ...]]
+
+
+@cache
+def _robot(robot_id: str, config_dir: Path) -> Robot:
+    return load_robot(robot_id, config_dir)
+
+
+@cache
+def _recorder(robot_id: str, config_dir: Path) -> Recorder:
+    return Recorder(_robot(robot_id, config_dir))
+
+
+def _write(path: Path, data: bytes) -> None:
+    # write then rename: a reader (or a second server on the same cache) never sees half a file
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    tmp.replace(path)
 
 
 def _prepared(
-    robot: Robot,
-    demo: Demonstration,
-    k: int,
-    *,
-    recordings_dir: Path,
-    record: RecordFn,
-    renderer_version: str,
-    design_id: str | None = None,
+    inputs: Inputs, robot: Robot, demo: Demonstration, k: int, design_id: str | None = None
 ) -> PreparedDemonstration:
     """Record `demo` (unless already on disk) and describe it as shown."""
-    name = _recording_name(robot, demo, renderer_version)
-    path = recordings_dir / name
-    meta = path.with_suffix(".json")
-    if path.is_file() and meta.is_file():
-        duration = float(json.loads(meta.read_text())["duration_s"])
-    else:
-        data, duration = record(robot, demo)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_bytes(data)
-        tmp.replace(path)
-        meta.write_text(json.dumps({"duration_s": duration}))
+    name = recording_name(robot, demo, inputs.renderer_version)
+    path = inputs.recordings_dir / f"{name}.gz"
+    if not path.is_file():
+        rec = _recorder(robot.id, inputs.config_dir)
+        _write(path, rec.render(demo, model=model_name(robot, inputs.renderer_version)))
     return PreparedDemonstration(
         index=k,
         recording=name,
-        duration_s=duration,
+        duration_s=recording_duration(demo, viewer_style(robot)),
         target=(float(demo.target[0]), float(demo.target[1])),
         hand_path=tuple((round(float(x), 5), round(float(y), 5)) for x, y in demo.ee_path),
         design_id=design_id,
     )
 
 
+def _designed_path(cache_dir: Path, robot: Robot, spec: DesignedTrajectory) -> Path:
+    key = designed_key(robot, planner_params_for(robot), spec)
+    return DesignedCache(cache_dir).root / robot.id / f"{spec.id}-{key[:20]}.json"
+
+
+def _planned(inputs: Inputs, job: Job) -> bool:
+    """Whether the job's plans are already in the planner's caches."""
+    robot = _robot(job.robot_id, inputs.config_dir)
+    seqs = SequenceCache(inputs.cache_dir)
+    if job.kind == "belief":
+        return seqs.contains(robot, "belief", inputs.T) and seqs.contains(robot, "static", inputs.T)
+    if job.kind == "random":
+        return seqs.contains(robot, "random", inputs.T, job.seed)
+    if job.kind == "static":
+        return seqs.contains(robot, "static", inputs.T)
+    return all(
+        _designed_path(inputs.cache_dir, robot, s).is_file() for s in inputs.designed[job.robot_id]
+    )
+
+
+def run_job(inputs: Inputs, job: Job) -> Result:
+    """Plan (through the caches) and record one job's sequences. Runs in a worker process,
+    or in the server's own when everything is cached."""
+    robot = _robot(job.robot_id, inputs.config_dir)
+    out: Result = {}
+    if job.kind == "designed":
+        designed = DesignedCache(inputs.cache_dir)
+        field = inputs.fields[job.robot_id]
+        out[("designed", 0)] = tuple(
+            _prepared(
+                inputs,
+                robot,
+                designed.get(robot, spec, index=k, field=f"{field}.designed.{k}"),
+                k,
+                design_id=spec.id,
+            )
+            for k, spec in enumerate(inputs.designed[job.robot_id])
+        )
+        return out
+    seqs = SequenceCache(inputs.cache_dir)
+    conditions = ("belief", "static") if job.kind == "belief" else (job.kind,)
+    for cond in conditions:
+        seed = job.seed if cond == "random" else 0
+        seq = seqs.get(robot, cond, inputs.T, seed)  # type: ignore[arg-type]
+        if len(seq.demos) != inputs.T:
+            raise ConfigError(
+                f"the planner gave {len(seq.demos)} demonstrations for {robot.id} "
+                f"{cond} seed {seed}, the study needs design.demonstrations = {inputs.T}"
+            )
+        out[(cond, seed)] = tuple(
+            _prepared(inputs, robot, demo, k) for k, demo in enumerate(seq.demos)
+        )
+    return out
+
+
+def _jobs(config: StudyConfig, robots: list[Robot]) -> tuple[list[Job], list[Job]]:
+    """(before opening, in the background). The longest plans first, so two workers finish the
+    first batch together: robots with more joints first, belief (the slowest) before random."""
+    first: list[Job] = []
+    rest: list[Job] = []
+    by_size = sorted(robots, key=lambda r: -r.n_joints)
+    if config.kind != "main":
+        return [Job(r.id, "designed") for r in by_size if config.robot(r.id).designed], []
+    conds = config.design.conditions
+    for r in by_size:
+        if "belief" in conds:
+            first.append(Job(r.id, "belief"))
+        elif "static" in conds:
+            first.append(Job(r.id, "static"))
+    if "random" in conds:
+        first += [Job(r.id, "random", 0) for r in by_size]
+        rest = [
+            Job(r.id, "random", s)
+            for s in range(1, config.design.random_pool_size)
+            for r in by_size
+        ]
+    return first, rest
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    # One BLAS thread per worker (inherited from the environment): planning runs many tiny
+    # dense steps, which OpenBLAS's threads slow down on a small shared machine. Spawned, not
+    # forked, since the server process may already run threads.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def _store(robots: Mapping[str, PreparedRobot], job: Job, result: Result) -> None:
+    store = robots[job.robot_id].sequences
+    assert isinstance(store, SequenceStore)
+    for key, seq in result.items():
+        store.add(key, seq)
+
+
+def _background(
+    pool: Executor,
+    inputs: Inputs,
+    jobs: list[Job],
+    robots: Mapping[str, PreparedRobot],
+    state: Background,
+    workers: int,
+    show_progress: bool,
+) -> None:
+    """Feed the pool a few jobs at a time (so stopping the server waits for at most those)."""
+    start = time.perf_counter()
+    pending: dict[Future[Result], Job] = {}
+    queue = list(jobs)
+    try:
+        while queue or pending:
+            while queue and len(pending) < 2 * workers:
+                job = queue.pop(0)
+                pending[pool.submit(run_job, inputs, job)] = job
+            fut = next(iter(pending))
+            job = pending.pop(fut)
+            _store(robots, job, fut.result())
+    except Exception as exc:  # kept for /healthz: the pool stops, the server keeps serving
+        state.error = f"{type(exc).__name__}: {exc}"
+        logger.exception("preparing the random pool stopped")
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+        state.seconds = time.perf_counter() - start
+        state.done = True
+    if show_progress and state.error is None:
+        sys.stderr.write(f"random pool ready ({len(jobs)} sequences in {state.seconds:.0f} s)\n")
+
+
 def prepare_study(
     config: StudyConfig,
     *,
     config_dir: Path,
-    recordings_dir: Path,
-    plan: PlanFn,
-    record: RecordFn,
+    cache_dir: Path,
     renderer_version: str,
     show_progress: bool = True,
-    design: DesignFn = _default_design,
+    workers: int = 0,
+    background: bool = True,
 ) -> PreparedStudy:
-    """Plan and record every demonstration of the study (from caches where possible).
+    """Prepare the study: return once every robot has its belief and static sequences (or its
+    designed trajectories) and one random sequence; the rest of the random pool follows in
+    the background (or before returning, without `background`).
 
     Args:
         config: the study.
         config_dir: the study_config/ folder the robots are read from.
-        recordings_dir: where `.viser` recordings are written (created if missing).
-        plan: the planner (through its cache).
-        record: the viewer's renderer.
+        cache_dir: the planner's cache; recordings and models go to `cache_dir/recordings`.
         renderer_version: part of each recording's name, so a new renderer re-records.
-        show_progress: print a progress bar per robot.
-        design: plans a pre-study's designed trajectory (through a cache).
+        show_progress: print a progress bar while the first sequences are prepared.
+        workers: worker processes that plan and record; 0: one per CPU core. Processes start
+            only when something is not cached yet.
+        background: prepare the rest of the random pool after returning.
 
     Raises:
         ConfigError: a robot the study names does not exist, its layout does not fit, or a
-            designed trajectory cannot be planned.
+            sequence before opening cannot be planned.
     """
+    recordings_dir = cache_dir / "recordings"
     recordings_dir.mkdir(parents=True, exist_ok=True)
-    T = config.design.demonstrations
     robots: dict[str, PreparedRobot] = {}
+    loaded: list[Robot] = []
+    fields: dict[str, str] = {}
     for i, rcfg in enumerate(config.robots):
         field = f"{config.source_path or 'study config'}: field 'robots.{i}"
         try:
@@ -261,50 +531,11 @@ def prepare_study(
         truth = reachability(robot).reachable
         objects = collaboration_objects(robot, truth, rcfg, f"{field}.collaboration'")
         layout = Layout.on_map([o.cell for o in objects], truth) if objects else None
-        jobs: list[tuple[Condition, int]] = []
-        if config.kind == "main":
-            for cond in config.design.conditions:
-                seeds = range(config.design.random_pool_size) if cond == "random" else range(1)
-                jobs += [(cond, s) for s in seeds]
-        sequences: dict[tuple[str, int], tuple[PreparedDemonstration, ...]] = {}
-        n_jobs = len(jobs) if config.kind == "main" else len(rcfg.designed)
-        with _progress(n_jobs, f"{robot.id}: planning and recording", show_progress) as bar:
-            for cond, seed in jobs:
-                seq = plan(robot, cond, T, seed)
-                if len(seq.demos) != T:
-                    raise ConfigError(
-                        f"the planner gave {len(seq.demos)} demonstrations for {robot.id} "
-                        f"{cond} seed {seed}, the study needs design.demonstrations = {T}"
-                    )
-                sequences[(cond, seed)] = tuple(
-                    _prepared(
-                        robot,
-                        demo,
-                        k,
-                        recordings_dir=recordings_dir,
-                        record=record,
-                        renderer_version=renderer_version,
-                    )
-                    for k, demo in enumerate(seq.demos)
-                )
-                bar.update(1)
-            designed = []
-            for k, spec in enumerate(rcfg.designed):
-                demo = design(robot, spec, k, f"{field}.designed.{k}")
-                designed.append(
-                    _prepared(
-                        robot,
-                        demo,
-                        k,
-                        recordings_dir=recordings_dir,
-                        record=record,
-                        renderer_version=renderer_version,
-                        design_id=spec.id,
-                    )
-                )
-                bar.update(1)
-            if designed:
-                sequences[("designed", 0)] = tuple(designed)
+        model = model_name(robot, renderer_version)
+        if not (recordings_dir / model).is_file():
+            _write(recordings_dir / model, Recorder(robot).model())
+        fields[robot.id] = field
+        loaded.append(robot)
         robots[robot.id] = PreparedRobot(
             robot=robot,
             config=rcfg,
@@ -314,6 +545,62 @@ def prepare_study(
             layout=layout,
             arm=arm_outline(robot),
             view_up=screen_up(viewer_style(robot)),
-            sequences=sequences,
+            sequences=SequenceStore(),
+            model=model,
         )
-    return PreparedStudy(config=config, robots=robots, recordings_dir=recordings_dir)
+    inputs = Inputs(
+        config_dir=config_dir,
+        cache_dir=cache_dir,
+        recordings_dir=recordings_dir,
+        renderer_version=renderer_version,
+        T=config.design.demonstrations,
+        designed={r.id: tuple(r.designed) for r in config.robots},
+        fields=fields,
+    )
+    first, rest = _jobs(config, loaded)
+    if not background:
+        first, rest = first + rest, []
+    # What is cached is read here: a restart starts no worker for it.
+    todo = [j for j in first if not _planned(inputs, j)]
+    for job in first:
+        if job not in todo:
+            _store(robots, job, run_job(inputs, job))
+    later = [j for j in rest if not _planned(inputs, j)]
+    for job in rest:
+        if job not in later:
+            _store(robots, job, run_job(inputs, job))
+    n = workers or os.cpu_count() or 1
+    pool = _pool(n) if todo or later else None
+    if todo:
+        assert pool is not None
+        bar = tqdm(
+            total=len(todo),
+            desc="planning and recording",
+            unit="seq",
+            disable=not show_progress,
+        )
+        try:
+            futures = {pool.submit(run_job, inputs, job): job for job in todo}
+            for fut, job in futures.items():
+                _store(robots, job, fut.result())
+                bar.update(1)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        finally:
+            bar.close()
+    state: Background | None = None
+    if pool is not None and later:
+        state = Background()
+        state.thread = threading.Thread(
+            target=_background,
+            args=(pool, inputs, later, robots, state, n, show_progress),
+            name="prepare-random-pool",
+            daemon=True,
+        )
+        state.thread.start()
+    elif pool is not None:
+        pool.shutdown(wait=True)
+    return PreparedStudy(
+        config=config, robots=robots, recordings_dir=recordings_dir, background=state
+    )

@@ -20,16 +20,10 @@ from app.db.migrate import upgrade
 from app.db.models import Study, utcnow
 from app.db.session import make_engine, make_sessionmaker, transaction
 from app.errors import ConfigError
-from app.planning.cache import SequenceCache
-from app.planning.demonstration import Condition, Demonstration
-from app.planning.designed import DesignedCache, DesignedTrajectory
-from app.planning.sequence import DemonstrationSequence
-from app.robots.model import Robot
 from app.settings import Settings
 from app.study.config import StudyConfig, load_study_config
 from app.study.flow import StudyContext, log
 from app.study.prepare import PreparedStudy, prepare_study
-from app.viewer import recording_duration, render_demonstration, viewer_style
 
 logger = logging.getLogger(__name__)
 
@@ -67,10 +61,6 @@ def renderer_version(config_dir: Path) -> str:
     if style.is_file():
         h.update(style.read_bytes())
     return h.hexdigest()[:16]
-
-
-def _record(robot: Robot, demo: Demonstration) -> tuple[bytes, float]:
-    return render_demonstration(robot, demo), recording_duration(demo, viewer_style(robot))
 
 
 def _study_row(sessions: sessionmaker[Session], config: StudyConfig) -> int:
@@ -115,25 +105,13 @@ def build_runtime(settings: Settings) -> StudyRuntime:
                 "set your platform's real completion code before going live"
             )
     cache_dir = settings.cache_dir
-    cache = SequenceCache(cache_dir)
-
-    def plan(robot: Robot, condition: Condition, T: int, seed: int) -> DemonstrationSequence:
-        return cache.get(robot, condition, T, seed)
-
-    designed = DesignedCache(cache_dir)
-
-    def design(robot: Robot, spec: DesignedTrajectory, index: int, field: str) -> Demonstration:
-        return designed.get(robot, spec, index=index, field=field)
-
     prepared = prepare_study(
         config,
         config_dir=settings.config_dir,
-        recordings_dir=cache_dir / "recordings",
-        plan=plan,
-        record=_record,
+        cache_dir=cache_dir,
         renderer_version=renderer_version(settings.config_dir),
         show_progress=settings.show_progress,
-        design=design,
+        workers=settings.prepare_workers,
     )
     upgrade(settings.database_url)
     engine = make_engine(

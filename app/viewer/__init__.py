@@ -1,26 +1,34 @@
-"""The demonstration viewer: demonstrations recorded as `.viser` animations of the real robot
-model, played by the browser client that ships inside viser.
+"""The demonstration viewer: each robot's model written once as a glTF binary, each
+demonstration recorded as a small motion file, both played by the study's own browser player
+(`static/viewer/`).
 
-The web layer calls `render_demonstration` once per demonstration (the bytes are the file to
-serve), serves `client_index_html()` as a static page, and opens it as
-`index.html?playbackPath=<url of the recording>`.
+The web layer writes `render_model` once per robot and `render_demonstration` once per
+demonstration (the bytes are the files to serve), and opens a recording in the player page as
+`/viewer/index.html?playbackPath=<url of the recording>`.
 """
 
-from app.viewer.client import client_index_html
 from app.viewer.config import RobotViewerConfig, load_viewer_config, viewer_style
 from app.viewer.orientation import screen_up
-from app.viewer.recording import Recording, RecordingFormatError, read_recording
-from app.viewer.render import recording_duration, render_demonstration
+from app.viewer.render import (
+    FORMAT,
+    Recorder,
+    RecordingFormatError,
+    read_motion,
+    recording_duration,
+    render_demonstration,
+    render_model,
+)
 
 __all__ = [
-    "Recording",
+    "FORMAT",
+    "Recorder",
     "RecordingFormatError",
     "RobotViewerConfig",
-    "client_index_html",
     "load_viewer_config",
-    "read_recording",
+    "read_motion",
     "recording_duration",
     "render_demonstration",
+    "render_model",
     "screen_up",
     "viewer_style",
 ]

@@ -107,6 +107,12 @@ class TrailConfig(_Strict):
     drop_line: bool = Field(
         default=False, description="A line from the hand down to its trail point."
     )
+    head_radius: float | None = Field(
+        default=None,
+        gt=0.0,
+        description="A disc of this radius (m) on the surface under the hand, so a hand that is "
+        "small on screen is easy to follow; none when absent.",
+    )
 
 
 class RobotViewerConfig(_Strict):

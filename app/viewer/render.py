@@ -1,29 +1,35 @@
-"""Rendering a demonstration into a `.viser` recording the browser client plays back.
+"""Recording a demonstration: a small motion file the study's own browser player plays.
+
+A recording is gzip-compressed JSON (format `FORMAT`) that names its robot's model (the glTF
+binary of `app.viewer.scene.robot_model`, written once per robot and shared by all its
+recordings) and carries only what changes: the moving joints' values and the hand's position
+at every frame, the target, the trail's style and the camera. Nothing here runs a server.
 
 Timeline of a recording (s): [0, hold_start] the robot still at the start configuration;
 (hold_start, hold_start + duration] one frame every 1/fps (rounded so the motion lasts exactly
 `demo.duration`), the joints linearly interpolated between the demonstration's equally spaced
 waypoints; then `hold_end` still at the last configuration, during which the trail fades out.
-The client loops back to 0 after the end.
+The player plays it once and stops on the last frame.
 
-Frames: the URDF root frame ("root") is placed in the viewer's world by the robot file's
-`base_pose`; the scene, the trail and the target are built in the root frame, the camera in
+Frames: the URDF root frame is placed in the viewer's world by the robot file's `base_pose`;
+the model, the hand, the trail's surface and the target are in the root frame, the camera in
 the world frame.
 """
 
 from __future__ import annotations
 
+import gzip
+import json
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import viser
 import viser.transforms as vtf
 import yourdfpy
-from viser.extras import ViserUrdf
-from viser.infra import StateSerializer
 
+from app.errors import CalibrateError
 from app.planning.demonstration import Demonstration
 from app.robots.model import Robot
 from app.robots.urdf import load_urdf
@@ -31,21 +37,21 @@ from app.viewer.camera import CameraPose, direction, frame_points
 from app.viewer.config import RobotViewerConfig, viewer_style
 from app.viewer.scene import (
     LIFT,
-    add_outline,
-    add_surface,
-    add_target,
     grid_corners,
     plane_rotation,
+    robot_model,
     surface_height,
     surface_rect,
 )
-from app.viewer.server import recording_server
-from app.viewer.trail import HandTrail
 
 FloatArray = npt.NDArray[np.float64]
 
-ROOT_NODE = "/base"
-"""Scene node of the URDF root frame; everything of the demonstration hangs under it."""
+FORMAT = "calibrate-motion/1"
+"""Names the recording format; the player refuses any other."""
+
+
+class RecordingFormatError(CalibrateError):
+    """Bytes that are not a readable recording."""
 
 
 def motion_frames(duration: float, fps: int) -> int:
@@ -103,44 +109,6 @@ class _FullConfiguration:
         return full
 
 
-class _ArmPoser:
-    """Sets the URDF's scene frames for a configuration, touching only the moving joints.
-
-    `ViserUrdf.update_cfg` recomputes every joint frame (81 on the PR2) each call, which
-    dominates recording time although only the arm moves. After one full update at the start
-    pose, only frames of the moving joints (and joints mimicking them) can change, so those are
-    the only ones recomputed. This reaches into ViserUrdf's two private lists; if a viser
-    release renames them, it falls back to the full update.
-    """
-
-    def __init__(self, vurdf: ViserUrdf, urdf: yourdfpy.URDF, moving: tuple[str, ...]) -> None:
-        self._vurdf = vurdf
-        self._urdf = urdf
-        frames = getattr(vurdf, "_joint_frames", None)
-        joints = getattr(vurdf, "_joint_map_values", None)
-        self._pairs: list[tuple[Any, Any]] | None = None
-        if isinstance(frames, list) and isinstance(joints, list) and len(frames) == len(joints):
-            self._pairs = [
-                (joint, frame)
-                for joint, frame in zip(joints, frames, strict=True)
-                if isinstance(joint, yourdfpy.Joint)
-                and (
-                    joint.name in moving
-                    or (joint.mimic is not None and joint.mimic.joint in moving)
-                )
-            ]
-
-    def pose(self, cfg: FloatArray) -> None:
-        if self._pairs is None:
-            self._vurdf.update_cfg(cfg)
-            return
-        self._urdf.update_cfg(cfg)
-        for joint, frame in self._pairs:
-            T = self._urdf.get_transform(joint.child, joint.parent)
-            frame.wxyz = vtf.SO3.from_matrix(T[:3, :3]).wxyz
-            frame.position = T[:3, 3]
-
-
 def _base_transform(robot: Robot) -> tuple[FloatArray, FloatArray]:
     """Rotation (3, 3) and translation (3,) of the root frame in the world frame."""
     bp = robot.config.base_pose
@@ -196,24 +164,176 @@ def camera_pose(
     )
 
 
-class _Clock:
-    """Advances a recording to absolute times, so rounding never accumulates over frames."""
-
-    def __init__(self, recorder: StateSerializer) -> None:
-        self._recorder = recorder
-        self._now = 0.0
-
-    def advance_to(self, t: float) -> None:
-        step = max(0.0, t - self._now)
-        self._recorder.insert_sleep(step)
-        self._now += step
+def _round(a: FloatArray, decimals: int) -> list[Any]:
+    out: list[Any] = np.round(np.asarray(a, dtype=np.float64), decimals).tolist()
+    return out
 
 
-def _set_camera(server: viser.ViserServer, pose: CameraPose) -> None:
-    server.initial_camera.up = pose.up
-    server.initial_camera.fov = pose.fov
-    server.initial_camera.position = pose.position
-    server.initial_camera.look_at = pose.look_at
+@dataclass(frozen=True)
+class RigJoint:
+    """A URDF joint whose child link's node a recording moves.
+
+    Attributes:
+        node: the child link, the model's node to pose.
+        kind: "revolute" (also continuous) or "prismatic".
+        origin: the joint's origin in its parent link, (4, 4).
+        axis: the joint's axis in its origin frame, (3,).
+    """
+
+    node: str
+    kind: str
+    origin: FloatArray
+    axis: FloatArray
+
+
+def rig(
+    urdf: yourdfpy.URDF, moving: tuple[str, ...]
+) -> tuple[list[RigJoint], FloatArray, FloatArray]:
+    """The joints a recording moves (the robot's moving joints and any joint mimicking one).
+
+    Returns:
+        The joints, and the (J, n) multiplier and (J,) offset that give their values from the
+        moving joints' values q (n,): value = multiplier @ q + offset.
+    """
+    joints: list[RigJoint] = []
+    rows: list[FloatArray] = []
+    offsets: list[float] = []
+    for joint in urdf.robot.joints:
+        source = joint.name if joint.name in moving else None
+        multiplier, offset = 1.0, 0.0
+        if joint.mimic is not None and joint.mimic.joint in moving:
+            source = joint.mimic.joint
+            multiplier, offset = float(joint.mimic.multiplier), float(joint.mimic.offset)
+        if source is None:
+            continue
+        if joint.type not in ("revolute", "continuous", "prismatic"):
+            raise ValueError(f"joint {joint.name!r} of type {joint.type!r} cannot be animated")
+        origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=np.float64)
+        axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), np.float64)
+        joints.append(
+            RigJoint(
+                node=joint.child,
+                kind="prismatic" if joint.type == "prismatic" else "revolute",
+                origin=origin,
+                axis=axis / np.linalg.norm(axis),
+            )
+        )
+        row = np.zeros(len(moving))
+        row[moving.index(source)] = multiplier
+        rows.append(row)
+        offsets.append(offset)
+    return joints, np.asarray(rows).reshape(len(joints), len(moving)), np.asarray(offsets)
+
+
+def load_model_urdf(robot: Robot) -> tuple[yourdfpy.URDF, _FullConfiguration]:
+    """The robot's URDF with its meshes, and the map to its full configuration."""
+    urdf = load_urdf(robot.urdf_path, load_meshes=True)
+    return urdf, _FullConfiguration(robot, urdf)
+
+
+def render_model(robot: Robot, style: RobotViewerConfig | None = None) -> bytes:
+    """The glTF binary every recording of `robot` is played on (its meshes at the neutral
+    pose, the surface and the grid's outline); see `app.viewer.scene.robot_model`."""
+    style = viewer_style(robot) if style is None else style
+    urdf, full = load_model_urdf(robot)
+    return robot_model(robot, urdf, full(robot.neutral), style)
+
+
+def _neutral_bounds(robot: Robot, urdf: yourdfpy.URDF, full: _FullConfiguration) -> FloatArray:
+    urdf.update_cfg(full(robot.neutral))
+    return np.asarray(urdf.scene.bounds, dtype=np.float64)
+
+
+class Recorder:
+    """Renders `robot`'s demonstrations; loads the robot's URDF and meshes once."""
+
+    def __init__(self, robot: Robot, style: RobotViewerConfig | None = None) -> None:
+        self.robot = robot
+        self.style = viewer_style(robot) if style is None else style
+        self._urdf, self._full = load_model_urdf(robot)
+        self.camera = camera_pose(robot, self.style, _neutral_bounds(robot, self._urdf, self._full))
+        self._rig, self._mult, self._offset = rig(self._urdf, robot.chain.joint_names)
+
+    def model(self) -> bytes:
+        """The robot's model (see `render_model`)."""
+        return robot_model(self.robot, self._urdf, self._full(self.robot.neutral), self.style)
+
+    def render(self, demo: Demonstration, *, model: str, trail: bool | None = None) -> bytes:
+        """The recording of `demo`, played on the model file named `model` (a name next to
+        the recording, or a URL relative to it)."""
+        robot, style = self.robot, self.style
+        q = _check(robot, demo)
+        show_trail = style.trail.enabled if trail is None else trail
+        n_motion = motion_frames(demo.duration, style.fps)
+        dt = demo.duration / n_motion
+        q_frames = sample_trajectory(
+            q, demo.duration, dt * np.arange(n_motion + 1, dtype=np.float64)
+        )
+        hands = robot.chain.positions(q_frames)
+        values = q_frames @ self._mult.T + self._offset
+        R_base, t_base = _base_transform(robot)
+        R_plane = plane_rotation(robot)
+        top = surface_height(robot, style.surface)
+        target = robot.from_plane(
+            np.asarray(demo.target, dtype=np.float64)[None], top + style.target.height / 2
+        )[0]
+        cam = self.camera
+        body: dict[str, Any] = {
+            "format": FORMAT,
+            "robot": robot.id,
+            "model": model,
+            "duration": recording_duration(demo, style),
+            "hold_start": style.hold_start,
+            "dt": dt,
+            "camera": {
+                "position": _round(cam.position, 5),
+                "look_at": _round(cam.look_at, 5),
+                "up": _round(cam.up, 6),
+                "fov_deg": math.degrees(cam.fov),
+                "aspect": style.camera.aspect,
+            },
+            "base": {
+                "position": _round(t_base, 6),
+                "wxyz": _round(np.asarray(vtf.SO3.from_matrix(R_base).wxyz), 8),
+            },
+            "rig": [
+                {
+                    "node": j.node,
+                    "kind": j.kind,
+                    "origin": _round(j.origin.reshape(-1), 8),
+                    "axis": _round(j.axis, 8),
+                }
+                for j in self._rig
+            ],
+            # 0.1 mrad and 0.1 mm: far below a pixel, and what keeps a recording small
+            "q": _round(values, 4),
+            "hand": _round(hands, 4),
+            "surface": {
+                "point": _round(robot.from_plane(np.zeros((1, 2)), top + 2 * LIFT)[0], 6),
+                "normal": _round(R_plane[:, 2], 8),
+                "color": list(style.surface.color),
+            },
+            "target": {
+                "position": _round(target, 5),
+                "axis": _round(R_plane[:, 2], 8),
+                "radius": style.target.radius,
+                "height": style.target.height,
+                "color": list(style.target.color),
+            },
+            "trail": (
+                {
+                    "seconds": style.trail.seconds,
+                    "thickness": style.trail.thickness,
+                    "color": list(style.trail.color),
+                    "drop_line": style.trail.drop_line,
+                    "head_radius": style.trail.head_radius,
+                }
+                if show_trail
+                else None
+            ),
+        }
+        raw = json.dumps(body, separators=(",", ":")).encode()
+        return gzip.compress(raw, compresslevel=9, mtime=0)
 
 
 def render_demonstration(
@@ -221,84 +341,40 @@ def render_demonstration(
     demo: Demonstration,
     style: RobotViewerConfig | None = None,
     *,
+    model: str = "model.glb",
     trail: bool | None = None,
 ) -> bytes:
-    """A `.viser` recording of `robot` performing `demo`, for the browser client's playback.
+    """A recording of `robot` performing `demo`, for the study's browser player.
 
     Args:
-        robot: the robot that moves (its URDF and meshes are loaded for the recording).
+        robot: the robot that moves.
         demo: the demonstration; `demo.q` (N, n) for `robot.chain.joint_names`, equally spaced
             over `demo.duration` s; `demo.target` (2,) in plane coordinates (m).
         style: the robot's viewer table; default: read from the study config folder the robot
             was loaded from (`params/viewer.toml`).
+        model: the name of the robot's model file (`render_model`) next to the recording.
         trail: draw the fading hand trail; default: the style's `trail.enabled`.
 
     Returns:
-        The recording's bytes (write them to a `.viser` file or serve them as they are).
+        The recording's bytes (gzip-compressed JSON; serve them with `Content-Encoding: gzip`).
 
     Raises:
         ValueError: when `demo` does not fit `robot`.
         ConfigError: when the viewer file or the URDF cannot be loaded.
     """
-    q = _check(robot, demo)
-    style = viewer_style(robot) if style is None else style
-    show_trail = style.trail.enabled if trail is None else trail
-    urdf = load_urdf(robot.urdf_path, load_meshes=True)
-    full = _FullConfiguration(robot, urdf)
+    return Recorder(robot, style).render(demo, model=model, trail=trail)
 
-    urdf.update_cfg(full(robot.neutral))
-    bounds = np.asarray(urdf.scene.bounds, dtype=np.float64)
-    camera = camera_pose(robot, style, bounds)
 
-    n_motion = motion_frames(demo.duration, style.fps)
-    dt = demo.duration / n_motion
-    q_frames = sample_trajectory(q, demo.duration, dt * np.arange(n_motion + 1, dtype=np.float64))
-    hands = robot.chain.positions(q_frames)
-    top = surface_height(robot, style.surface)
-    under = robot.from_plane(robot.to_plane(hands)[:, :2], top + 2 * LIFT)
+def read_motion(data: bytes) -> dict[str, Any]:
+    """Decode a recording (for checks and tests).
 
-    with recording_server() as server:
-        scene = server.scene
-        R_base, t_base = _base_transform(robot)
-        scene.add_frame(
-            ROOT_NODE,
-            show_axes=False,
-            wxyz=vtf.SO3.from_matrix(R_base).wxyz,
-            position=t_base,
-        )
-        vurdf = ViserUrdf(server, urdf, root_node_name=f"{ROOT_NODE}/robot")
-        poser = _ArmPoser(vurdf, urdf, robot.chain.joint_names)
-        vurdf.update_cfg(full(q_frames[0]))
-        add_surface(scene, f"{ROOT_NODE}/surface", robot, style.surface)
-        add_outline(scene, f"{ROOT_NODE}/outline", robot, style.surface)
-        add_target(scene, f"{ROOT_NODE}/target", robot, style.surface, style.target, demo.target)
-        hand_trail = (
-            HandTrail(scene, f"{ROOT_NODE}/trail", style.trail, style.surface.color)
-            if show_trail
-            else None
-        )
-        t = style.hold_start
-        if hand_trail is not None:
-            # Dated at the motion's start, added now so the drop line is there from time 0.
-            hand_trail.add(t, under[0], hands[0])
-        _set_camera(server, camera)
-
-        recorder = server.get_scene_serializer()
-        clock = _Clock(recorder)
-        clock.advance_to(style.hold_start)
-        for k in range(1, n_motion + 1):
-            t = style.hold_start + k * dt
-            clock.advance_to(t)
-            poser.pose(full(q_frames[k]))
-            if hand_trail is not None:
-                hand_trail.add(t, under[k], hands[k])
-                hand_trail.show(t)
-        end = recording_duration(demo, style)
-        if hand_trail is not None and style.hold_end > 0.0:
-            n_end = motion_frames(style.hold_end, style.fps)
-            for k in range(1, n_end + 1):
-                t_end = t + k * style.hold_end / n_end
-                clock.advance_to(t_end)
-                hand_trail.show(t_end)
-        clock.advance_to(end)
-        return recorder.serialize()
+    Raises:
+        RecordingFormatError: when `data` is not a recording of this format.
+    """
+    try:
+        body = json.loads(gzip.decompress(data))
+    except (OSError, EOFError, ValueError) as exc:
+        raise RecordingFormatError(f"not a readable recording: {exc}") from exc
+    if not isinstance(body, dict) or body.get("format") != FORMAT:
+        raise RecordingFormatError(f"not a {FORMAT} recording")
+    return body

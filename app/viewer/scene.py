@@ -1,21 +1,24 @@
-"""The still parts of a demonstration's scene: the surface, the grid's outline, the target.
+"""The still parts of a demonstration's scene: the robot, the surface, the grid's outline.
 
 Everything is placed in the robot's root frame (the URDF root link), relative to the study
 plane: "height" is along the plane's normal, negative below it. The surface's top lies
 `below_plane` (default: the robot's `plane.hover_height`) under the plane, which for the PR2
 puts the table top 10 cm under the gripper's hover plane and for the 2-link arms puts a board
 just under the arm.
+
+The robot and its surroundings are one glTF binary per robot (`robot_model`), written once and
+shared by every recording of that robot; a recording carries only what moves.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-import viser
-import viser.transforms as vtf
+import trimesh
+import yourdfpy
 
 from app.robots.model import Robot
-from app.viewer.config import SurfaceConfig, TargetConfig
+from app.viewer.config import RobotViewerConfig, SurfaceConfig
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -25,6 +28,8 @@ LIFT = 0.001
 _LEG_SIDE = 0.04
 _FLOOR_SIZE = 6.0
 _FLOOR_COLOR = (205, 205, 210)
+_UNCOLOURED = (176, 178, 184)
+"""Colour of URDF meshes that name no material (most of the PR2's)."""
 
 
 def plane_rotation(robot: Robot) -> FloatArray:
@@ -54,11 +59,21 @@ def grid_corners(robot: Robot, height: float) -> FloatArray:
     return robot.from_plane(xy, height)
 
 
-def _wxyz(rotation: FloatArray) -> FloatArray:
-    return np.asarray(vtf.SO3.from_matrix(rotation).wxyz, dtype=np.float64)
+def _box(
+    extents: tuple[float, float, float],
+    rotation: FloatArray,
+    centre: FloatArray,
+    rgb: tuple[int, ...],
+) -> trimesh.Trimesh:
+    T = np.eye(4)
+    T[:3, :3] = rotation
+    T[:3, 3] = centre
+    box = trimesh.creation.box(extents=extents, transform=T)
+    box.visual.face_colors = (*rgb, 255)
+    return box
 
 
-def add_surface(scene: viser.SceneApi, name: str, robot: Robot, surface: SurfaceConfig) -> None:
+def surface_meshes(robot: Robot, surface: SurfaceConfig) -> dict[str, trimesh.Trimesh]:
     """The board or table top; a table also gets legs down to the root frame's floor (z = 0)
     and the floor, which is what makes the PR2's scene read as a room rather than a void."""
     top = surface_height(robot, surface)
@@ -66,17 +81,10 @@ def add_surface(scene: viser.SceneApi, name: str, robot: Robot, surface: Surface
     R = plane_rotation(robot)
     centre = robot.from_plane(
         np.array([[(x0 + x1) / 2, (y0 + y1) / 2]]), top - surface.thickness / 2
-    )
-    scene.add_box(
-        f"{name}/top",
-        color=surface.color,
-        dimensions=(x1 - x0, y1 - y0, surface.thickness),
-        wxyz=_wxyz(R),
-        position=centre[0],
-        cast_shadow=False,
-    )
+    )[0]
+    out = {"surface_top": _box((x1 - x0, y1 - y0, surface.thickness), R, centre, surface.color)}
     if surface.kind != "table":
-        return
+        return out
     inset = _LEG_SIDE
     legs_xy = np.array(
         [
@@ -91,51 +99,57 @@ def add_surface(scene: viser.SceneApi, name: str, robot: Robot, surface: Surface
         length = float(foot[2])
         if length <= 0.0:  # a surface at or below the floor needs no legs
             continue
-        scene.add_box(
-            f"{name}/leg{k}",
-            color=surface.color,
-            dimensions=(_LEG_SIDE, _LEG_SIDE, length),
-            position=(float(foot[0]), float(foot[1]), length / 2),
-            cast_shadow=False,
+        out[f"surface_leg{k}"] = _box(
+            (_LEG_SIDE, _LEG_SIDE, length),
+            np.eye(3),
+            np.array([foot[0], foot[1], length / 2]),
+            surface.color,
         )
-    # An opaque floor rather than viser's grid: the grid is drawn over the robot's meshes.
-    scene.add_box(
-        f"{name}/floor",
-        color=_FLOOR_COLOR,
-        dimensions=(_FLOOR_SIZE, _FLOOR_SIZE, 0.01),
-        position=(0.0, 0.0, -0.005),
-        cast_shadow=False,
+    out["floor"] = _box(
+        (_FLOOR_SIZE, _FLOOR_SIZE, 0.01), np.eye(3), np.array([0.0, 0.0, -0.005]), _FLOOR_COLOR
     )
+    return out
 
 
-def add_outline(scene: viser.SceneApi, name: str, robot: Robot, surface: SurfaceConfig) -> None:
-    """The grid's outer edge drawn on the surface: the region the estimation page asks about."""
+def outline_meshes(robot: Robot, surface: SurfaceConfig) -> dict[str, trimesh.Trimesh]:
+    """The grid's outer edge drawn on the surface: the region the estimation page asks about,
+    as four flat strips `outline_thickness` wide."""
     if surface.outline_color is None:
-        return
+        return {}
+    w = surface.outline_thickness
     c = grid_corners(robot, surface_height(robot, surface) + LIFT)
-    segments = np.stack([c, np.roll(c, -1, axis=0)], axis=1)
-    scene.add_line_segments(
-        name, segments, colors=surface.outline_color, thickness=surface.outline_thickness
-    )
+    normal = plane_rotation(robot)[:, 2]
+    out: dict[str, trimesh.Trimesh] = {}
+    for k in range(4):
+        a, b = c[k], c[(k + 1) % 4]
+        along = (b - a) / np.linalg.norm(b - a)
+        R = np.column_stack([along, np.cross(normal, along), normal])
+        out[f"outline{k}"] = _box(
+            (float(np.linalg.norm(b - a)) + w, w, LIFT), R, (a + b) / 2, surface.outline_color
+        )
+    return out
 
 
-def add_target(
-    scene: viser.SceneApi,
-    name: str,
-    robot: Robot,
-    surface: SurfaceConfig,
-    target: TargetConfig,
-    xy: FloatArray,
-) -> None:
-    """An upright cylinder standing on the surface at plane point `xy` (2,)."""
-    top = surface_height(robot, surface)
-    centre = robot.from_plane(np.asarray(xy, dtype=np.float64)[None], top + target.height / 2)
-    scene.add_cylinder(
-        name,
-        radius=target.radius,
-        height=target.height,
-        color=target.color,
-        wxyz=_wxyz(plane_rotation(robot)),
-        position=centre[0],
-        radial_segments=24,
-    )
+def robot_model(
+    robot: Robot, urdf: yourdfpy.URDF, neutral: FloatArray, style: RobotViewerConfig
+) -> bytes:
+    """The glTF binary of `robot` at the full configuration `neutral` with its surface and the
+    grid's outline, every node in the URDF's root frame.
+
+    Nodes keep the URDF's link names, so a recording poses the arm by setting the transforms of
+    its moving links' nodes.
+    """
+    urdf.update_cfg(neutral)
+    scene: trimesh.Scene = urdf.scene.copy()
+    for geometry in scene.geometry.values():
+        visual = getattr(geometry, "visual", None)
+        if isinstance(visual, trimesh.visual.ColorVisuals) and visual.kind is None:
+            visual.face_colors = (*_UNCOLOURED, 255)
+    base = scene.graph.base_frame
+    for name, mesh in {
+        **surface_meshes(robot, style.surface),
+        **outline_meshes(robot, style.surface),
+    }.items():
+        scene.add_geometry(mesh, node_name=name, geom_name=name, parent_node_name=base)
+    data: bytes = scene.export(file_type="glb")  # type: ignore[no-untyped-call]
+    return data

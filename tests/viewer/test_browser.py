@@ -1,14 +1,15 @@
-"""End to end: viser's client page, served as a static file with a recording next to it, plays
-the recording in headless Chromium and draws the robot. Screenshots go to test-output/viewer/.
+"""End to end: the study's player, served with one recording and model per robot, in headless
+Chromium. It draws the robot, the target and the trail; its first frame is on screen at full
+opacity before it says it is ready; one play plays once and stops on the last frame, which
+stays still; it shows nothing but the scene. Screenshots go to test-output/viewer/.
 """
 
 from __future__ import annotations
 
 import functools
+import gzip
 import io
-import shutil
 import threading
-import time
 from collections.abc import Iterator
 from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -19,12 +20,13 @@ import numpy.typing as npt
 import pytest
 from matplotlib.colors import rgb_to_hsv
 from PIL import Image
-from playwright.sync_api import Browser, Page, expect, sync_playwright
+from playwright.sync_api import Browser, Page, sync_playwright
 
 from app.robots.model import load_robot
-from app.viewer import client_index_html, render_demonstration, viewer_style
+from app.viewer import Recorder, viewer_style
 from tests.viewer.conftest import ROBOT_IDS, straight_demo
 
+REPO = Path(__file__).resolve().parents[2]
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [
     "--no-sandbox",
@@ -33,13 +35,14 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
-OUT = Path(__file__).resolve().parents[2] / "test-output" / "viewer"
+OUT = REPO / "test-output" / "viewer"
 
-SIGNATURE_HUE = {"robot_a": 37.0, "robot_b": 157.0, "pr2": 105.0}
-"""Hue (deg) of a part only the robot has, as the client renders it: Robot A's orange second
+SIGNATURE_HUE = {"robot_a": 37.0, "robot_b": 157.0, "pr2": 120.0}
+"""Hue (deg) of a part only the robot has, as the player renders it: Robot A's orange second
 link, Robot B's green first link, the PR2's green shoulders and head (the trail is purple, the
 target red, the surfaces grey or beige)."""
 TARGET_HUE = 0.0
+TRAIL_HUE = 280.0
 
 
 class _QuietHandler(SimpleHTTPRequestHandler):
@@ -49,26 +52,30 @@ class _QuietHandler(SimpleHTTPRequestHandler):
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, dict[str, float]]]:
-    """A throwaway static site on 127.0.0.1: the client page and one recording per robot.
+    """A throwaway static site on 127.0.0.1: the repository's static/ and, per robot, a
+    recording (stored uncompressed, as a plain file server cannot mark it gzip) and its model.
 
-    Yields the base URL and, per robot, the recording time to look at (s).
+    Yields the base URL and, per robot, the motion's length (s).
     """
     root = tmp_path_factory.mktemp("site")
-    shutil.copy(client_index_html(), root / "index.html")
-    shot_time: dict[str, float] = {}
+    (root / "static").symlink_to(REPO / "static")
+    (root / "rec").mkdir()
+    motion: dict[str, float] = {}
     for rid in ROBOT_IDS:
         robot = load_robot(rid)
         demo = straight_demo(robot)
-        (root / f"{rid}.viser").write_bytes(render_demonstration(robot, demo))
-        # Most of the way through the motion: the trail is long, the target not yet covered.
-        shot_time[rid] = viewer_style(robot).hold_start + 0.75 * demo.duration
+        rec = Recorder(robot)
+        (root / "rec" / f"{rid}.glb").write_bytes(rec.model())
+        data = gzip.decompress(rec.render(demo, model=f"{rid}.glb"))
+        (root / "rec" / f"{rid}.json").write_bytes(data)
+        motion[rid] = demo.duration
     httpd = ThreadingHTTPServer(
         ("127.0.0.1", 0), functools.partial(_QuietHandler, directory=str(root))
     )
     thread = threading.Thread(target=httpd.serve_forever, daemon=True)
     thread.start()
     try:
-        yield f"http://127.0.0.1:{httpd.server_address[1]}", shot_time
+        yield f"http://127.0.0.1:{httpd.server_address[1]}", motion
     finally:
         httpd.shutdown()
         httpd.server_close()
@@ -88,7 +95,7 @@ def browser() -> Iterator[Browser]:
             b.close()
 
 
-def _fraction_of_hue(rgb: npt.NDArray[np.uint8], hue: float, tolerance: float = 10.0) -> float:
+def fraction_of_hue(rgb: npt.NDArray[np.uint8], hue: float, tolerance: float = 10.0) -> float:
     """Share of pixels of a clearly coloured hue (deg), in an (H, W, 3) image."""
     hsv = rgb_to_hsv(rgb.astype(np.float64) / 255.0)
     distance = np.abs((hsv[..., 0] * 360.0 - hue + 180.0) % 360.0 - 180.0)
@@ -96,56 +103,102 @@ def _fraction_of_hue(rgb: npt.NDArray[np.uint8], hue: float, tolerance: float = 
     return float(hit.mean())
 
 
-def _canvas_pixels(page: Page) -> npt.NDArray[np.uint8]:
-    png = page.locator("canvas").first.screenshot()
+def canvas_pixels(page: Page, selector: str = "#viewer canvas") -> npt.NDArray[np.uint8]:
+    """The canvas as the page shows it, (H, W, 3)."""
+    png = page.locator(selector).first.screenshot()
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
 
 
-def _scrub_to(page: Page, seconds: float) -> None:
-    """Pause the playback and jump to `seconds`."""
-    time_box = page.locator("input.mantine-NumberInput-input")
-    time_box.wait_for(timeout=30_000)  # the playback bar appears once the file is decoded
-    # Typing into the time box while it plays races its re-renders (the text gets mixed with
-    # the running time), so pause first: space toggles playback when no field has focus.
-    page.keyboard.press("Space")
-    before = time_box.input_value()
-    page.wait_for_timeout(300)
-    assert time_box.input_value() == before, "playback did not pause"
-    time_box.fill(f"{seconds:.1f}")
-    expect(time_box).to_have_value(f"{seconds:.1f}")
-    time_box.blur()
+def _open(page: Page, base: str, rid: str) -> None:
+    page.goto(f"{base}/static/viewer/index.html?playbackPath=/rec/{rid}.json")
+    page.wait_for_selector("#viewer[data-state=ready]", timeout=60_000)
+
+
+def _pose(page: Page, t: float) -> list[float]:
+    """Show the recording at `t` s; the hand's screen position (-1..1 inside the view)."""
+    hand: list[float] = page.evaluate(
+        "t => { const p = document.querySelector('#viewer').calibratePlayer;"
+        " p.poseAt(t); p.draw(); return p.handOnScreen(); }",
+        t,
+    )
+    return hand
 
 
 @pytest.mark.parametrize("robot_id", ROBOT_IDS)
-def test_client_plays_the_recording_and_draws_the_robot(
+def test_player_draws_the_robot_target_and_trail(
     site: tuple[str, dict[str, float]], browser: Browser, robot_id: str
 ) -> None:
-    base, shot_time = site
+    base, motion = site
     page = browser.new_page(viewport={"width": 800, "height": 540})
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     try:
-        page.goto(f"{base}/index.html?playbackPath=/{robot_id}.viser")
-        _scrub_to(page, shot_time[robot_id])
-        # Software WebGL (as here) makes the client show a notice over the scene.
-        for button in page.locator(".mantine-Notification-closeButton").all():
-            button.click()
-
-        deadline = time.monotonic() + 20.0
-        pixels = _canvas_pixels(page)
-        while (
-            _fraction_of_hue(pixels, SIGNATURE_HUE[robot_id]) < 0.002
-            and time.monotonic() < deadline
-        ):
-            page.wait_for_timeout(250)
-            pixels = _canvas_pixels(page)
+        _open(page, base, robot_id)
+        hold = viewer_style(load_robot(robot_id)).hold_start
+        # Most of the way through the motion: the trail is long, the target not yet covered.
+        hand = _pose(page, hold + 0.75 * motion[robot_id])
+        pixels = canvas_pixels(page)
         OUT.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(OUT / f"{robot_id}.png"))
     finally:
         page.close()
-
     grey = pixels.astype(np.float64).mean(axis=2)
     assert grey.std() > 8.0, "the canvas is (nearly) blank"
-    assert _fraction_of_hue(pixels, SIGNATURE_HUE[robot_id]) >= 0.002
-    assert _fraction_of_hue(pixels, TARGET_HUE) > 0.0002, "the target is not in view"
+    assert fraction_of_hue(pixels, SIGNATURE_HUE[robot_id]) >= 0.002
+    assert fraction_of_hue(pixels, TARGET_HUE) > 0.0002, "the target is not in view"
+    assert fraction_of_hue(pixels, TRAIL_HUE, tolerance=25.0) > 0.0002, "no trail"
+    assert max(abs(hand[0]), abs(hand[1])) < 0.95
     assert not errors, errors
+
+
+def test_ready_means_drawn_and_one_play_stops_still_on_the_last_frame(
+    site: tuple[str, dict[str, float]], browser: Browser
+) -> None:
+    base, _ = site
+    page = browser.new_page(viewport={"width": 800, "height": 540})
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    try:
+        _open(page, base, "robot_b")
+        # Ready: the first frame is on screen, fully opaque, before any play.
+        opacity = page.evaluate(
+            "() => getComputedStyle(document.querySelector('#viewer canvas')).opacity"
+        )
+        assert opacity == "1"
+        first = canvas_pixels(page)
+        assert first.astype(np.float64).mean(axis=2).std() > 8.0
+        assert fraction_of_hue(first, SIGNATURE_HUE["robot_b"]) >= 0.002
+        # The player draws only the scene: no controls, banners or notices of its own.
+        assert page.evaluate("() => document.querySelector('#viewer').children.length") == 1
+        duration = page.evaluate("() => document.querySelector('#viewer').calibratePlayer.duration")
+        page.click("#play")
+        page.wait_for_selector("#viewer[data-state=ended]", timeout=60_000)
+        assert float(page.get_attribute("#viewer", "data-time") or 0) == pytest.approx(duration)
+        end = canvas_pixels(page)
+        page.wait_for_timeout(1500)
+        later = canvas_pixels(page)
+        assert page.get_attribute("#viewer", "data-state") == "ended"
+        assert page.get_attribute("#viewer", "data-plays") == "1"
+        assert float(page.get_attribute("#viewer", "data-time") or 0) == pytest.approx(duration)
+        np.testing.assert_array_equal(end, later)  # stopped: no loop, no change
+        # A replay plays from the start again, once.
+        page.click("#play")
+        page.wait_for_selector("#viewer[data-plays='2']")
+        page.wait_for_selector("#viewer[data-state=ended]", timeout=60_000)
+    finally:
+        page.close()
+    assert not errors, errors
+
+
+def test_a_recording_of_another_format_is_refused(
+    site: tuple[str, dict[str, float]], browser: Browser
+) -> None:
+    base, _ = site
+    page = browser.new_page()
+    try:
+        page.goto(f"{base}/static/viewer/index.html?playbackPath=/rec/robot_a.glb")
+        page.wait_for_function(
+            "() => /could not be loaded/.test(document.querySelector('#status').textContent)"
+        )
+    finally:
+        page.close()

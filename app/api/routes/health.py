@@ -22,14 +22,29 @@ class DatabaseHealth(BaseModel):
     head: str | None
 
 
+class RobotPreparation(BaseModel):
+    """One robot's sequences: how many are ready to be assigned, of how many."""
+
+    ready: int
+    expected: int
+    random_ready: int
+
+
 class PlannerHealth(BaseModel):
-    """What was prepared before the server opened."""
+    """What is prepared, and what is still being prepared behind the running server."""
 
     ok: bool
     cache_dir: str
     robots: list[str]
     sequences: int
     recordings: int
+    pool_ready: bool
+    """Every sequence of the study is ready (the random pool is prepared in the background)."""
+    preparing_seconds: float | None
+    """How long the background preparation took, once done."""
+    error: str | None
+    """Why the background preparation stopped, if it did."""
+    preparation: dict[str, RobotPreparation]
 
 
 class Health(BaseModel):
@@ -44,7 +59,8 @@ class Health(BaseModel):
 
 @router.get("/healthz")
 def read_health(*, runtime: RuntimeDep) -> Health:
-    """The server is up, its database reachable and migrated, and its study prepared."""
+    """The server is up, its database reachable and migrated, and its study prepared enough to
+    accept participants (`planner.pool_ready` says whether the random pool is complete)."""
     try:
         with runtime.engine.connect() as conn:
             conn.execute(text("SELECT 1"))
@@ -60,14 +76,23 @@ def read_health(*, runtime: RuntimeDep) -> Health:
         for r in prepared.robots.values()
         for s in r.sequences.values()
         for d in s
-        if not (prepared.recordings_dir / d.recording).is_file()
+        if not (prepared.recordings_dir / f"{d.recording}.gz").is_file()
     ]
+    status = prepared.status()
+    preparation = {
+        rid: RobotPreparation(ready=r.sequences, expected=r.expected, random_ready=r.random_ready)
+        for rid, r in status.robots.items()
+    }
     planner = PlannerHealth(
-        ok=not missing,
+        ok=not missing and status.error is None,
         cache_dir=str(runtime.cache_dir),
         robots=list(prepared.robots),
         sequences=sum(len(r.sequences) for r in prepared.robots.values()),
         recordings=recordings,
+        pool_ready=status.done and all(r.ready >= r.expected for r in preparation.values()),
+        preparing_seconds=status.seconds,
+        error=status.error,
+        preparation=preparation,
     )
     ok = db_ok and revision == head and planner.ok
     return Health(

@@ -1,78 +1,14 @@
-// Watch the robot's demonstrations one after another in viser's own player, each to the end.
+// Watch the robot's demonstrations one after another in the study's player, each to the end.
 //
-// A play is logged when it starts; when the recording's full length has passed (timed from
-// the moment the player page has loaded the pre-fetched recording) its end is logged, and the
-// server checks that end against the logged start. Replays are allowed and logged the same way.
+// A play is logged only once its scene is loaded and its first frame fully on screen; the
+// player then plays the motion once and stops on its last frame, its end is logged, and the
+// server checks that end against the logged start. A replay is a new play, logged the same way.
 import { ApiError, newSubmissionId, post } from "../api.js";
+import { loadPlayer } from "/static/viewer/player.js";
 import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
 import { send } from "../ui.js";
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-
-function onLoad(iframe) {
-  return new Promise((resolve) => iframe.addEventListener("load", resolve, { once: true }));
-}
-
-// The player's own pause, scrub and speed controls would let what is shown and what is timed
-// drift apart, and its notices distract: both are hidden, so each recording plays once through
-// at normal speed. The player page is served by this server, so it can be styled and read.
-const PLAYER_STYLE = `
-  .mantine-Paper-root:has(.mantine-Slider-root), .mantine-Notifications-root { display: none !important; }
-`;
-
-function playerDocument(iframe) {
-  try { return iframe.contentDocument; } catch (err) { return null; }
-}
-
-function stylePlayer(iframe) {
-  const doc = playerDocument(iframe);
-  if (!doc || !doc.head) return;
-  const style = doc.createElement("style");
-  style.textContent = PLAYER_STYLE;
-  doc.head.append(style);
-}
-
-// The player's clock (s), from its time field; null until the recording has loaded.
-function playerTime(iframe) {
-  const doc = playerDocument(iframe);
-  const input = doc && doc.querySelector(".mantine-NumberInput-input");
-  if (!input) return null;
-  const t = parseFloat(input.value);
-  return Number.isFinite(t) ? t : null;
-}
-
-function pausePlayer(iframe) {
-  const doc = playerDocument(iframe);
-  const bar = doc && doc.querySelector(".mantine-Paper-root:has(.mantine-Slider-root)");
-  const button = bar && bar.querySelector("button");
-  if (button) button.click();
-}
-
-// Resolves once the recording has played through once (by the player's own clock, so a slow
-// load or a pause is not counted), or, should the clock be unreadable, once its length has
-// passed since the player loaded.
-async function playedThrough(iframe, duration, onProgress) {
-  const loaded = performance.now();
-  let last = 0;
-  let furthest = 0;
-  for (;;) {
-    const t = playerTime(iframe);
-    if (t === null) {
-      const waited = (performance.now() - loaded) / 1000;
-      if (waited > 10) {
-        onProgress(Math.min(1, (waited - 10) / duration));
-        if (waited - 10 >= duration + 0.25) return false;
-      }
-    } else {
-      const wrapped = t + 0.2 < last && furthest > 0.5 * duration;
-      furthest = Math.max(furthest, t);
-      last = t;
-      onProgress(Math.min(1, t / duration));
-      if (wrapped || t >= duration - 0.12) return true;
-    }
-    await sleep(50);
-  }
-}
 
 export const wide = true;
 
@@ -137,19 +73,17 @@ export function render(page, ctx) {
     renderList(index);
     const d = demos[index];
     try {
-      frame.replaceChildren(h("div", { class: "viewer-overlay" }, h("p", {}, `Loading motion ${index + 1}…`)));
-      await fetch(d.recording_url, { cache: "force-cache" });
-      // The server's index of the demonstration (a pre-study trial lists only its own one).
-      const start = await post(`/api/participant/demonstrations/${d.index}/plays`, { submission_id: newSubmissionId() });
-      const url = `${c.viewer_url}?playbackPath=${encodeURIComponent(d.recording_url)}`;
-      const iframe = h("iframe", { src: url, title: `Motion ${index + 1} of the robot`, id: "viewer" });
+      const iframe = h("div", { title: `Motion ${index + 1} of the robot`, id: "viewer", style: "position:absolute;inset:0" });
+      const loading = h("div", { class: "viewer-overlay" }, h("p", {}, `Loading motion ${index + 1}…`));
+      frame.replaceChildren(iframe, loading);
+      const player = await loadPlayer(iframe, d.recording_url);
       const bar = h("div");
       const progress = h("div", { class: "play-progress", style: "position:absolute;left:0;right:0;bottom:0;margin:0;border-radius:0" }, bar);
       frame.replaceChildren(iframe, progress);
-      await onLoad(iframe);
-      stylePlayer(iframe);
-      const byClock = await playedThrough(iframe, d.duration_s, (f) => { bar.style.width = `${100 * f}%`; });
-      if (byClock) pausePlayer(iframe);
+      // The scene is on screen: the watch time starts now. The server's index of the
+      // demonstration (a pre-study trial lists only its own one).
+      const start = await post(`/api/participant/demonstrations/${d.index}/plays`, { submission_id: newSubmissionId() });
+      await player.play((f) => { bar.style.width = `${100 * f}%`; });
       await endPlay(d.index, start.number);
       d.watched = true;
       d.plays += 1;
