@@ -119,10 +119,8 @@ def do_calibration(page: Page, position: int) -> None:
         if i == 0:
             # Once the player's clock runs, the recording is loaded and the robot drawn.
             page.wait_for_function(
-                "() => { const f = document.querySelector('#viewer');"
-                " const i = f && f.contentDocument &&"
-                " f.contentDocument.querySelector('.mantine-NumberInput-input');"
-                " return i && parseFloat(i.value) > 1; }",
+                "() => { const v = document.querySelector('#viewer');"
+                " return v && v.dataset.state === 'playing' && parseFloat(v.dataset.time) > 1; }",
                 timeout=30_000,
             )
             shot(page, f"1{position}_calibration_viewer")

@@ -97,3 +97,99 @@ def test_pr2_estimation_canvas_is_turned_like_the_video(
     assert len(painted) > 0
     assert mask[rc[0, 0], rc[0, 1]]
     assert np.abs(painted - rc[0]).max() <= 2  # a small brush: only cells around the point
+
+
+# Instruments the participant's page: when a play is posted (the watch clock starts), what the
+# player shows at that moment; and at every animation frame of a play, where the PR2's hand is
+# on screen. Only reads the page.
+WATCH_PROBE = """
+(() => {
+  const view = () => document.querySelector('#viewer');
+  const drawn = (canvas) => {
+    const small = document.createElement('canvas');
+    small.width = 96; small.height = 64;
+    const c = small.getContext('2d');
+    c.drawImage(canvas, 0, 0, 96, 64);
+    const d = c.getImageData(0, 0, 96, 64).data;
+    let sum = 0, sq = 0;
+    for (let i = 0; i < d.length; i += 4) {
+      const g = (d[i] + d[i + 1] + d[i + 2]) / 3;
+      sum += g; sq += g * g;
+    }
+    const n = d.length / 4;
+    return Math.sqrt(sq / n - (sum / n) ** 2);
+  };
+  window.__starts = [];
+  window.__hands = [];
+  const realFetch = window.fetch;
+  window.fetch = (url, opts) => {
+    if (opts && opts.method === 'POST' && /\\/plays$/.test(String(url))) {
+      const v = view();
+      const canvas = v && v.querySelector('canvas');
+      const frame = document.querySelector('#viewer-frame');
+      window.__starts.push({
+        state: v ? v.dataset.state : null,
+        time: v ? parseFloat(v.dataset.time) : null,
+        opacity: canvas ? getComputedStyle(canvas).opacity : null,
+        contrast: canvas ? drawn(canvas) : 0,
+        covered: frame ? frame.querySelectorAll('.viewer-overlay').length : -1,
+      });
+    }
+    return realFetch(url, opts);
+  };
+  const sample = () => {
+    const v = view();
+    const p = v && v.calibratePlayer;
+    if (p && v.dataset.state === 'playing') window.__hands.push([p.time, ...p.handOnScreen()]);
+    requestAnimationFrame(sample);
+  };
+  requestAnimationFrame(sample);
+})();
+"""
+
+
+def test_pr2_motion_is_seen_whole_hand_in_view_and_stays_still_after(
+    page: Page, live_server: str, runtime: StudyRuntime
+) -> None:
+    page.add_init_script(WATCH_PROBE)
+    page.goto(f"{live_server}/?PROLIFIC_PID=e2e-pr2-watch")
+    do_browser_check(page)
+    do_consent(page)
+    do_demographics(page)
+    do_instructions(page)
+    wait_kind(page, "calibration")
+    content = api_page(page, live_server)["content"]
+    duration = content["demonstrations"][0]["duration_s"]
+    page.click("#play-next")
+    page.wait_for_selector("#viewer[data-state=playing]", timeout=60_000)
+    page.wait_for_function(
+        f"() => parseFloat(document.querySelector('#viewer').dataset.time) > 0.3 * {duration}"
+    )
+    shot(page, "28_pr2_motion_early")
+    page.wait_for_selector(".motion:nth-child(1).watched", timeout=60_000)
+    shot(page, "29_pr2_motion_end")
+
+    # The play was posted with the scene loaded, fully opaque, uncovered and drawn, at its
+    # first frame: the watched time is time the robot was on screen.
+    (start,) = page.evaluate("window.__starts")
+    assert start["state"] == "ready" and start["time"] == 0.0
+    assert start["opacity"] == "1" and start["covered"] == 0
+    assert start["contrast"] > 8.0, start
+
+    # The hand stays in the frame from the first motion frame to the last.
+    hands = np.asarray(page.evaluate("window.__hands"), dtype=np.float64)
+    assert len(hands) > 10
+    assert hands[:, 0].min() < 0.5 and hands[:, 0].max() > duration - 1.0
+    assert np.abs(hands[:, 1:]).max() < 0.95
+
+    # Finished: the player stopped on its last frame and stays there.
+    viewer = page.locator("#viewer")
+    assert viewer.get_attribute("data-state") == "ended"
+    assert float(viewer.get_attribute("data-time") or 0) == pytest.approx(duration, abs=1e-3)
+    before = viewer.locator("canvas").screenshot()
+    page.wait_for_timeout(1500)
+    assert viewer.locator("canvas").screenshot() == before
+    assert viewer.get_attribute("data-plays") == "1"
+    # No viewer controls or notices: the frame holds the canvas and the study's own overlay.
+    assert page.locator("#viewer-frame iframe").count() == 0
+    assert page.locator("#viewer > *").count() == 1

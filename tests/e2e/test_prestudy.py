@@ -46,10 +46,8 @@ def do_trial(page: Page, base: str, trial: int) -> None:
     page.click("#play-next")
     page.wait_for_selector("#viewer")
     page.wait_for_function(
-        "() => { const f = document.querySelector('#viewer');"
-        " const i = f && f.contentDocument &&"
-        " f.contentDocument.querySelector('.mantine-NumberInput-input');"
-        " return i && parseFloat(i.value) > 1; }",
+        "() => { const v = document.querySelector('#viewer');"
+        " return v && v.dataset.state === 'playing' && parseFloat(v.dataset.time) > 1; }",
         timeout=30_000,
     )
     shot(page, f"6{trial}_prestudy_trial_viewer")
