@@ -15,9 +15,6 @@ from __future__ import annotations
 import copy
 import os
 import secrets
-import socket
-import threading
-import time
 import tomllib
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -26,7 +23,6 @@ from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 from fastapi import FastAPI
 from sqlalchemy import Connection, create_engine
 from sqlalchemy.engine import make_url
@@ -35,6 +31,7 @@ from app.main import create_app
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.settings import Settings
 from app.study.runtime import StudyRuntime, build_runtime
+from tests.server import serving
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_STUDY = DEFAULT_CONFIG_DIR / "study.toml"
@@ -208,31 +205,11 @@ def app(runtime: StudyRuntime) -> FastAPI:
     return create_app(runtime=runtime)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
 @pytest.fixture
 def live_server(app: FastAPI) -> Iterator[str]:
     """The real server (uvicorn on 127.0.0.1, a free port) for `app`; yields its URL."""
-    port = _free_port()
-    server = uvicorn.Server(
-        uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", access_log=False)
-    )
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    for _ in range(200):
-        if server.started:
-            break
-        time.sleep(0.05)
-    else:
-        raise RuntimeError("the test server did not start")
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=10)
+    with serving(app) as url:
+        yield url
 
 
 @pytest.fixture

@@ -4,23 +4,19 @@ have taken the study on (made once per session, copied for each test), clients l
 from __future__ import annotations
 
 import shutil
-import socket
-import threading
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
-import uvicorn
-from fastapi import FastAPI
 
 from app.bots import run_bots
 from app.main import create_app
 from app.settings import Settings
 from app.study.runtime import StudyRuntime, build_runtime
 from tests.conftest import dump_toml, small_study_data
+from tests.server import start_server as serve
 
 PASSWORD = "correct horse battery staple 42"
 N_BOTS = 4
@@ -40,35 +36,6 @@ def settings_for(folder: Path, cache: Path, **extra: Any) -> Settings:
         admin_password=PASSWORD,
         **extra,
     )
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
-def serve(app: FastAPI) -> tuple[str, Callable[[], None]]:
-    """Run `app` on a free port; returns its URL and a function that stops it."""
-    port = _free_port()
-    server = uvicorn.Server(
-        uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", access_log=False)
-    )
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    for _ in range(200):
-        if server.started:
-            break
-        time.sleep(0.05)
-    else:
-        raise RuntimeError("the test server did not start")
-
-    def stop() -> None:
-        server.should_exit = True
-        thread.join(timeout=10)
-
-    return f"http://127.0.0.1:{port}", stop
 
 
 @pytest.fixture(scope="session")

@@ -23,7 +23,7 @@ from app.main import create_app
 from app.settings import Settings
 from app.study.runtime import StudyRuntime
 from tests.admin.conftest import PASSWORD, client_for
-from tests.api.participant import Participant
+from tests.participant import Participant
 
 PUBLIC = {("GET", "/admin/login"), ("POST", "/api/admin/session")}
 """The only admin routes anyone may call: the login page and the login."""

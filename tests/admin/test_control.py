@@ -13,7 +13,7 @@ from app.db.session import transaction
 from app.study.errors import EntryRefusedError
 from app.study.runtime import StudyRuntime
 from tests.admin.conftest import client_for, login
-from tests.api.participant import Participant
+from tests.participant import Participant
 
 
 def test_switches_decide_the_pool_of_a_newcomer_and_every_change_is_logged(

@@ -9,7 +9,7 @@ from typing import Any
 import httpx
 import pytest
 
-from tests.api.participant import GOOD_BROWSER, Participant, sid
+from tests.participant import GOOD_BROWSER, Participant, sid
 
 
 def _refused(r: httpx.Response, status: int, *words: str) -> None:

@@ -23,7 +23,7 @@ from app.db.models import (
 )
 from app.db.models import Participant as ParticipantRow
 from app.study.runtime import StudyRuntime
-from tests.api.participant import Participant, sid
+from tests.participant import Participant, sid
 
 
 def _count(runtime: StudyRuntime, model: Any, *where: Any) -> int:
@@ -175,7 +175,7 @@ def test_declining_consent_keeps_only_the_decline(
 
 
 def test_browsers_without_webgl_and_phones_are_refused(client: httpx.Client) -> None:
-    from tests.api.participant import GOOD_BROWSER
+    from tests.participant import GOOD_BROWSER
 
     no_gl = Participant(client)
     no_gl.enter()

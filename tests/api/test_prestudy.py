@@ -20,9 +20,9 @@ from app.errors import ConfigError
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.study.config import parse_study_config
 from app.study.runtime import StudyRuntime
-from tests.api.participant import GOOD_BROWSER, sid
-from tests.api.participant import Participant as Client
 from tests.conftest import StudyData
+from tests.participant import GOOD_BROWSER, sid
+from tests.participant import Participant as Client
 
 TRIALS = 3
 

@@ -7,15 +7,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import httpx
 import pytest
 
 from app.__main__ import main
 from app.errors import ConfigError
-from app.main import create_app
 from app.study.runtime import StudyRuntime
-from tests.api.participant import Participant
 from tests.conftest import dump_toml, small_study_data
+from tests.participant import Participant, serve_study
 
 
 def test_an_invalid_study_file_stops_the_server_naming_the_field(
@@ -69,46 +67,25 @@ def _mturk_data() -> dict[str, Any]:
 def test_an_mturk_worker_is_sent_back_to_mturk(
     make_runtime: Callable[..., StudyRuntime], tmp_path: Path
 ) -> None:
-    import threading
-    import time
-
-    import uvicorn
-
-    from tests.conftest import _free_port
-
     rt = make_runtime(_mturk_data(), name="mturk")
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(runtime=rt), port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    while not server.started:
-        time.sleep(0.05)
-    try:
-        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as client:
-            preview = Participant(
-                client, {"assignmentId": "ASSIGNMENT_ID_NOT_AVAILABLE", "hitId": "H"}
-            )
-            r = preview.enter()
-            assert r.status_code == 403 and "preview" in r.json()["detail"]
-            anon = Participant(client)
-            assert anon.enter().status_code == 403
-            worker = Participant(
-                client,
-                {
-                    "workerId": "W42",
-                    "assignmentId": "A42",
-                    "hitId": "H1",
-                    "turkSubmitTo": "https://workersandbox.mturk.com",
-                },
-            )
-            assert worker.enter().status_code == 200
-            done = worker.go_to("complete")["content"]
-            assert (
-                done["mturk_submit_url"] == "https://workersandbox.mturk.com/mturk/externalSubmit"
-            )
-            assert done["mturk_assignment_id"] == "A42"
-            assert len(done["completion_code"]) == 10  # a per-participant code
-            assert done["redirect_url"] is None
-    finally:
-        server.should_exit = True
-        thread.join(timeout=10)
+    with serve_study(rt) as client:
+        preview = Participant(client, {"assignmentId": "ASSIGNMENT_ID_NOT_AVAILABLE", "hitId": "H"})
+        r = preview.enter()
+        assert r.status_code == 403 and "preview" in r.json()["detail"]
+        anon = Participant(client)
+        assert anon.enter().status_code == 403
+        worker = Participant(
+            client,
+            {
+                "workerId": "W42",
+                "assignmentId": "A42",
+                "hitId": "H1",
+                "turkSubmitTo": "https://workersandbox.mturk.com",
+            },
+        )
+        assert worker.enter().status_code == 200
+        done = worker.go_to("complete")["content"]
+        assert done["mturk_submit_url"] == "https://workersandbox.mturk.com/mturk/externalSubmit"
+        assert done["mturk_assignment_id"] == "A42"
+        assert len(done["completion_code"]) == 10  # a per-participant code
+        assert done["redirect_url"] is None

@@ -1,4 +1,11 @@
-"""A test participant over HTTP: enter, read the page, answer it well, or answer it badly."""
+"""The one way tests drive a participant: over the study's HTTP API, as a browser does.
+
+`Participant(client)` takes an `httpx.Client` of the served app: the `client` fixture's, or
+`serve_study(runtime)`'s for tests that only need participants stored in a runtime's
+database. Every page is answered well unless the test gives its own answer for a
+page kind (`answers={"trial": ...}`); plays and the game go through their own endpoints, so
+what is stored is exactly what a real participant leaves.
+"""
 
 from __future__ import annotations
 
@@ -6,9 +13,19 @@ import base64
 import secrets
 import time
 import uuid
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from typing import Any
 
 import httpx
+
+from app.main import create_app
+from app.study.runtime import StudyRuntime
+from tests.server import serving
+
+Page = dict[str, Any]
+Answer = Callable[[Page], dict[str, Any]]
+"""A page's answer from the page as served (`kind`, `key`, `content`, `robot`)."""
 
 GOOD_BROWSER = {
     "webgl": True,
@@ -25,12 +42,38 @@ def sid() -> str:
     return uuid.uuid4().hex
 
 
-class Participant:
-    """One participant of the live test server."""
+@contextmanager
+def serve_study(runtime: StudyRuntime) -> Iterator[httpx.Client]:
+    """An HTTP client of the app over `runtime`, served for the block (its shutdown writes
+    deferred bookkeeping before the block ends)."""
+    with serving(create_app(runtime=runtime)) as url, httpx.Client(base_url=url, timeout=60) as c:
+        yield c
 
-    def __init__(self, client: httpx.Client, params: dict[str, str] | None = None) -> None:
+
+def band_drawing(content: dict[str, Any], row: int | None = None) -> dict[str, Any]:
+    """A drawing answer painting grid row `row` (default: the middle one) with one stroke."""
+    rows, cols = content["grid"]["shape"]
+    r = rows // 2 if row is None else row
+    mask = ["1" * cols if k == r else "0" * cols for k in range(rows)]
+    x0, x1, y0, y1 = content["grid"]["extent"]
+    y = y0 + (r + 0.5) * (y1 - y0) / rows
+    stroke = {"tool": "paint", "radius": 0.004, "points": [[x0, y], [x1, y]]}
+    return {"mask": mask, "strokes": [stroke]}
+
+
+class Participant:
+    """One participant of the study behind `client`."""
+
+    def __init__(
+        self,
+        client: httpx.Client,
+        params: dict[str, str] | None = None,
+        *,
+        answers: Mapping[str, Answer] | None = None,
+    ) -> None:
         self.client = client
         self.params = params or {}
+        self.answers = dict(answers or {})
         self.token = base64.urlsafe_b64encode(secrets.token_bytes(32)).rstrip(b"=").decode()
 
     @property
@@ -43,11 +86,11 @@ class Participant:
         body = {"token": self.token, "params": self.params, **extra}
         return self.client.post("/api/participants", json=body)
 
-    def page(self) -> dict[str, Any]:
+    def page(self) -> Page:
         """The current page (must be served)."""
         r = self.client.get("/api/participant/page", headers=self.headers)
         assert r.status_code == 200, r.text
-        data: dict[str, Any] = r.json()
+        data: Page = r.json()
         return data
 
     def post(self, path: str, body: dict[str, Any]) -> httpx.Response:
@@ -62,9 +105,20 @@ class Participant:
         body = {"submission_id": submission_id or sid(), "data": data}
         return self.post(f"/api/participant/pages/{key}", body)
 
-    def good_answer(self, page: dict[str, Any]) -> dict[str, Any]:
-        """A valid answer for `page` (plays the demonstrations and the game as needed)."""
+    def good_answer(self, page: Page) -> dict[str, Any]:
+        """The answer for `page` (the test's own for its kind, or a valid one); plays the
+        demonstrations and the game as the page needs."""
         kind, c = page["kind"], page["content"]
+        if kind == "calibration":
+            for d in c["demonstrations"]:
+                self.watch(d["index"], d["duration_s"] * c["min_watch_fraction"])
+        elif kind == "trial" and not c["demonstration"]["watched"]:
+            d = c["demonstration"]
+            self.watch(d["index"], d["duration_s"] * c["min_watch_fraction"])
+        elif kind == "collaboration":
+            self.play_game()
+        if kind in self.answers:
+            return self.answers[kind](page)
         if kind == "browser_check":
             return GOOD_BROWSER
         if kind == "consent":
@@ -73,22 +127,12 @@ class Participant:
             return {"age": 34, "gender": "woman", "robotics_experience": "some"}
         if kind == "instructions":
             return {"choice": 0}
-        if kind == "calibration":
-            for d in c["demonstrations"]:
-                self.watch(d["index"], d["duration_s"] * c["min_watch_fraction"])
+        if kind in ("calibration", "collaboration"):
             return {}
-        if kind == "estimation":
-            if c["mode"] == "query_points":
-                return {"points": [q["id"] for q in c["query_points"]][:5]}
-            rows, cols = c["grid"]["shape"]
-            mask = ["1" * cols if r == rows // 2 else "0" * cols for r in range(rows)]
-            x0, x1, y0, y1 = c["grid"]["extent"]
-            y = (y0 + y1) / 2
-            stroke = {"tool": "paint", "radius": 0.004, "points": [[x0, y], [x1, y]]}
-            return {"mask": mask, "strokes": [stroke]}
-        if kind == "collaboration":
-            self.play_game()
-            return {}
+        if kind == "estimation" and c["mode"] == "query_points":
+            return {"points": [q["id"] for q in c["query_points"]][:5]}
+        if kind in ("estimation", "trial"):
+            return band_drawing(c)
         if kind == "ratings":
             out = {i["key"]: 4 for i in c["items"]}
             if "attention" in out:
@@ -127,7 +171,7 @@ class Participant:
             assert r.status_code == 200, r.text
             moves.append(r.json())
 
-    def advance(self) -> dict[str, Any]:
+    def advance(self) -> Page:
         """Answer the current page well; the next page."""
         page = self.page()
         r = self.submit(self.good_answer(page), key=page["key"])
@@ -135,13 +179,19 @@ class Participant:
         assert r.json()["advanced"], r.json()
         return self.page()
 
-    def go_to(self, kind: str, *, robot_position: int | None = None) -> dict[str, Any]:
+    def go_to(self, kind: str, *, robot_position: int | None = None) -> Page:
         """Answer pages well until the current one is of `kind` (at that robot position)."""
         page = self.page()
-        for _ in range(100):
+        for _ in range(200):
             pos = page["robot"]["position"] if page["robot"] else None
             if page["kind"] == kind and (robot_position is None or pos == robot_position):
                 return page
             assert page["kind"] != "complete", f"reached the end before {kind}"
             page = self.advance()
         raise AssertionError(f"never reached {kind}")
+
+    def take_study(self) -> Page:
+        """Enter and answer every page; the completion page."""
+        r = self.enter()
+        assert r.status_code == 200, r.text
+        return self.go_to("complete")
