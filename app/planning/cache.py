@@ -14,6 +14,7 @@ import logging
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from app.planning.demonstration import Condition
 from app.planning.params import PlannerParams, planner_params_for
@@ -41,9 +42,9 @@ def sequence_key(
 
 
 class SequenceCache:
-    """Planned sequences under `cache_dir/sequences/<robot>/`, gzip-compressed JSON (a pool of
-    a hundred sequences per robot would otherwise take megabytes); plain JSON files of earlier
-    versions are still read."""
+    """Planned sequences under `cache_dir/sequences/<robot>/`, gzip-compressed JSON with
+    `SIGNIFICANT_DIGITS` digits per number; plain JSON files of earlier versions are still
+    read."""
 
     def __init__(self, cache_dir: Path) -> None:
         self.root = Path(cache_dir) / "sequences"
@@ -94,11 +95,30 @@ class SequenceCache:
         path.parent.mkdir(parents=True, exist_ok=True)
         # Write then rename, so a reader never sees half a file and concurrent planners of the
         # same key (which produce identical content) cannot corrupt it.
+        stored = _significant(seq.to_dict())
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         with os.fdopen(fd, "wb") as fh:
-            fh.write(gzip.compress(json.dumps(seq.to_dict()).encode(), mtime=0))
+            fh.write(gzip.compress(json.dumps(stored).encode(), mtime=0))
         os.replace(tmp, path)
-        return seq
+        # What is stored is what a restart reads: hand out the same, so recordings named by
+        # their content are the same before and after a restart.
+        return DemonstrationSequence.from_dict(stored)
+
+
+SIGNIFICANT_DIGITS = 9
+"""Digits kept of every stored number: a nanoradian on a joint, a nanometre on the hand, far
+below the planner's own tolerances, and what lets a pool of a hundred sequences per robot
+compress to a few megabytes (full 17-digit floats barely compress)."""
+
+
+def _significant(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return float(f"{obj:.{SIGNIFICANT_DIGITS}g}")
+    if isinstance(obj, dict):
+        return {k: _significant(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_significant(v) for v in obj]
+    return obj
 
 
 def _legacy(path: Path) -> Path:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 from pathlib import Path
 
@@ -154,4 +155,4 @@ def test_cache_replans_a_corrupt_file(tmp_path: Path) -> None:
     path.write_text("{not json")
     again = cache.get(robot, "random", 1, seed=0, params=p)
     assert len(again.demos) == 1
-    assert json.loads(path.read_text())["robot_id"] == "robot_b"
+    assert json.loads(gzip.decompress(path.read_bytes()))["robot_id"] == "robot_b"

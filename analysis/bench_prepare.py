@@ -1,0 +1,194 @@
+"""From an empty cache: how soon the study server accepts its first participant, how soon its
+whole demonstration pool is ready, and how big the cache is.
+
+    python -m analysis.bench_prepare [--study-config PATH] [--workers N] [--json FILE]
+
+Starts `python -m app` as a subprocess on a free port with a new database and cache in a
+temporary folder, as a new user would, and measures from the moment it is started:
+
+- first participant: until a participant's entry is accepted and their consent assigns them
+  their robots and conditions (the server's own HTTP API, as the browser uses it);
+- full pool: until `/healthz` reports every sequence of the study ready (`planner.pool_ready`);
+- cache: the bytes under the cache folder (recordings and models, planned sequences).
+
+Targets on a quiet 2-core machine (the default study): first participant within 60 s, full
+pool within 5 minutes, cache at most a tenth of the 101 MB the per-file-server recordings
+took. Timings on a machine busy with other work are longer; the load averages are reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import secrets
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from analysis._cli import run_cli
+
+PASSWORD = "bench-prepare-admin-password"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def _size(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def _first_participant(client: httpx.Client) -> bool:
+    """Enter and consent one (bot) participant; whether the server accepted both."""
+    token = secrets.token_urlsafe(24)
+    auth = {"Authorization": f"Bearer {token}"}
+    r = client.post("/api/participants", json={"token": token, "params": {}, "bot": True})
+    if r.status_code != 200:
+        return False
+    for _ in range(4):
+        page = client.get("/api/participant/page", headers=auth).json()
+        if page["kind"] == "browser_check":
+            data: dict[str, Any] = {
+                "webgl": True,
+                "webgl2": True,
+                "renderer": "bench",
+                "is_phone": False,
+                "screen_width": 1920,
+                "screen_height": 1080,
+                "viewport_width": 1400,
+                "viewport_height": 900,
+            }
+        elif page["kind"] == "consent":
+            data = {"agree": True}
+        else:
+            # past consent: the participant has their assignments
+            return page["kind"] not in ("closed", "refused")
+        body = {"submission_id": secrets.token_hex(16), "data": data, "visible_ms": 1000}
+        r = client.post(f"/api/participant/pages/{page['key']}", json=body, headers=auth)
+        if r.status_code != 200:
+            raise RuntimeError(f"{page['kind']}: {r.status_code} {r.text[:300]}")
+    return False
+
+
+def bench(study_config: Path | None, workers: int, timeout: float) -> dict[str, Any]:
+    """Run the server from an empty cache; the figures (s, bytes)."""
+    with tempfile.TemporaryDirectory(prefix="bench_prepare_") as tmp:
+        root = Path(tmp)
+        cache = root / "cache"
+        port = _free_port()
+        cmd = [
+            sys.executable,
+            "-m",
+            "app",
+            "--port",
+            str(port),
+            "--cache-dir",
+            str(cache),
+            "--database-url",
+            f"sqlite:///{root / 'bench.db'}",
+        ]
+        if study_config is not None:
+            cmd += ["--study-config", str(study_config)]
+        env = {
+            **os.environ,
+            "CALIBRATE_ADMIN_PASSWORD": PASSWORD,
+            "CALIBRATE_SHOW_PROGRESS": "false",
+            "CALIBRATE_PREPARE_WORKERS": str(workers),
+        }
+        load_before = os.getloadavg()
+        log = (root / "server.log").open("wb")
+        start = time.perf_counter()
+        server = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+        first: float | None = None
+        full: float | None = None
+        health: dict[str, Any] = {}
+        try:
+            with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as client:
+                while time.perf_counter() - start < timeout:
+                    if server.poll() is not None:
+                        log.close()
+                        raise RuntimeError(
+                            "the server stopped:\n" + (root / "server.log").read_text()[-3000:]
+                        )
+                    try:
+                        if first is None and _first_participant(client):
+                            first = time.perf_counter() - start
+                        if first is not None:
+                            health = client.get("/healthz").json()
+                            if health["planner"]["pool_ready"]:
+                                full = time.perf_counter() - start
+                                break
+                    except httpx.TransportError:
+                        pass  # not listening yet
+                    time.sleep(0.25 if first is None else 1.0)
+        finally:
+            server.terminate()
+            try:
+                server.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                server.kill()
+                server.wait()
+            log.close()
+        recordings = cache / "recordings"
+        planner = health.get("planner", {})
+        return {
+            "first_participant_s": first,
+            "full_pool_s": full,
+            "cache_bytes": _size(cache),
+            "recordings_bytes": _size(recordings) if recordings.is_dir() else 0,
+            "sequences_bytes": _size(cache / "sequences") if (cache / "sequences").is_dir() else 0,
+            "recordings": planner.get("recordings"),
+            "sequences": planner.get("sequences"),
+            "workers": workers or os.cpu_count(),
+            "cpus": os.cpu_count(),
+            "load_before": list(load_before),
+            "load_after": list(os.getloadavg()),
+            "timed_out": full is None,
+        }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(prog="python -m analysis.bench_prepare", description=__doc__)
+    parser.add_argument("--study-config", type=Path, help="study file (default: the default)")
+    parser.add_argument(
+        "--workers", type=int, default=0, help="planning processes (default: one per core)"
+    )
+    parser.add_argument("--timeout", type=float, default=1800.0, help="give up after (s)")
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args()
+    if args.workers < 0:
+        parser.error("--workers must be >= 0")
+    out = bench(args.study_config, args.workers, args.timeout)
+
+    def fmt(v: float | None) -> str:
+        return "not reached" if v is None else f"{v:.1f} s"
+
+    print(f"first participant accepted: {fmt(out['first_participant_s'])} (target <= 60 s)")
+    print(f"full pool ready:            {fmt(out['full_pool_s'])} (target <= 300 s)")
+    print(
+        f"cache: {out['cache_bytes'] / 1e6:.1f} MB ({out['recordings']} recordings "
+        f"{out['recordings_bytes'] / 1e6:.1f} MB, sequences {out['sequences_bytes'] / 1e6:.1f} "
+        "MB; target <= 10.1 MB)"
+    )
+    print(
+        f"{out['workers']} workers on {out['cpus']} CPUs; load average before "
+        f"{out['load_before'][0]:.2f}, after {out['load_after'][0]:.2f}"
+    )
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=2))
+    return 1 if out["timed_out"] else 0
+
+
+if __name__ == "__main__":
+    run_cli(main)
