@@ -48,6 +48,19 @@ class SmoothField:
 
     def value_and_grad(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The smoothed map at plane points (M, 2) in metres, and its gradient (M, 2) per metre."""
+        value, grad, _ = self._derivatives(points, 1)
+        return value, grad
+
+    def value_grad_hessian(self, points: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The smoothed map at plane points (M, 2) in metres, its gradient (M, 2) per metre and
+        its Hessian (M, 2, 2) per square metre."""
+        value, grad, hess = self._derivatives(points, 2)
+        assert hess is not None
+        return value, grad, hess
+
+    def _derivatives(
+        self, points: FloatArray, order: int
+    ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
         u = self.grid.to_cell_units(points) + self.margin  # (col, row) in padded cells
         R = int(np.ceil(3 * self.sigma))
         rows, cols = self.padded.shape
@@ -64,16 +77,29 @@ class SmoothField:
         s2 = self.sigma**2
         # The Gaussian is separable: 2K exponentials per point instead of K^2.
         w = np.exp(-(d**2) / (2 * s2)) / np.sqrt(2 * np.pi * s2)
-        dw = w * (-d / s2)
-        m = self.padded[idx[:, 1, :, None], idx[:, 0, None, :]]  # (M, K rows, K cols)
-        wx, wy = w[:, 0], w[:, 1]
-        mx = np.einsum("mrc,mc->mr", m, wx)
-        value = np.einsum("mr,mr->m", mx, wy)
-        gx = np.einsum("mrc,mc,mr->m", m, dw[:, 0], wy)
-        gy = np.einsum("mr,mr->m", mx, dw[:, 1])
-        g = np.stack([gx, gy], axis=1)
-        g[~inside] = 0.0
-        return value, g / self.grid.cell_size
+        kernels = [w, w * (-d / s2)]
+        if order >= 2:
+            kernels.append(w * (d**2 / s2 - 1.0) / s2)
+        # the K x K neighbourhood of each point, read from the flat map in one gather
+        flat = idx[:, 1, :, None] * cols + idx[:, 0, None, :]
+        m = self.padded.ravel()[flat]  # (M, K rows, K cols)
+        # (row kernels) m (column kernels) in two small batched products: entry [a, b] is the
+        # a-th y-derivative and b-th x-derivative (x along columns, y along rows)
+        left = np.stack([k[:, 1] for k in kernels], axis=1)  # (M, order + 1, K)
+        right = np.stack([k[:, 0] for k in kernels], axis=2)  # (M, K, order + 1)
+        vg = left @ (m @ right)
+        value = vg[:, 0, 0]
+        scale = 1.0 / self.grid.cell_size
+        grad = vg[:, [0, 1], [1, 0]] * scale
+        grad[~inside] = 0.0
+        if order < 2:
+            return value, grad, None
+        hess = np.empty((len(value), 2, 2))
+        hess[:, 0, 0] = vg[:, 0, 2]
+        hess[:, 1, 1] = vg[:, 2, 0]
+        hess[:, 0, 1] = hess[:, 1, 0] = vg[:, 1, 1]
+        hess[~inside] = 0.0
+        return value, grad, hess * scale**2
 
     def value(self, points: FloatArray) -> FloatArray:
         """The smoothed map at plane points (M, 2) in metres."""

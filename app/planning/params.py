@@ -58,15 +58,36 @@ class PlannerParams(BaseModel):
         description="Algorithm 3 stops when the mismatch improves less (cells).",
     )
     endpoint_tolerance: float = Field(gt=0.0, description="Largest accepted end-point error (m).")
-    solver: Literal["slsqp", "augmented_lagrangian"] = Field(
-        default="slsqp",
-        description="SLSQP for small problems; augmented Lagrangian + L-BFGS-B when there are "
-        "many constraints (the PR2's plane), where SLSQP's dense steps get slow.",
+    solver: Literal["newton", "slsqp", "augmented_lagrangian"] = Field(
+        default="newton",
+        description="newton: augmented Lagrangian with projected Gauss-Newton steps on the "
+        "block-tridiagonal Hessian (one banded solve per step); slsqp: SciPy's SQP, dense, for "
+        "small problems; augmented_lagrangian: the same outer loop with L-BFGS-B inside.",
     )
     max_iterations: int = Field(
         default=200,
         ge=1,
-        description="SLSQP iterations, or L-BFGS-B iterations per augmented-Lagrangian step.",
+        description="SLSQP iterations, or (L-BFGS-B or Newton) iterations per "
+        "augmented-Lagrangian step.",
+    )
+    newton_penalty: float = Field(
+        default=1e4,
+        gt=0.0,
+        description="newton: initial augmented-Lagrangian penalty (1/m²); Newton steps do not "
+        "slow down with a stiff penalty as L-BFGS-B does, so it starts high.",
+    )
+    newton_constraint_tolerance: float = Field(
+        default=1e-3,
+        gt=0.0,
+        le=1.0,
+        description="newton: the outer loop stops when every constraint is met to this "
+        "fraction of the tolerances (end point, plane).",
+    )
+    newton_tolerance: float = Field(
+        default=1e-10,
+        gt=0.0,
+        description="newton: an inner solve stops when a step lowers the augmented Lagrangian "
+        "by less than this times (1 + its value).",
     )
     ftol: float = Field(
         default=1e-5,

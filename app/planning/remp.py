@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg import solveh_banded
 from scipy.optimize import minimize
 
 from app import __version__
@@ -30,7 +31,7 @@ from app.robots.model import Robot
 from app.robots.truth import reach_points, reachability
 
 FloatArray = npt.NDArray[np.float64]
-PLANNER_VERSION = f"{__version__}+remp.3"
+PLANNER_VERSION = f"{__version__}+remp.4"
 """Part of every cache key: bump when planning output changes for the same inputs."""
 
 
@@ -136,6 +137,74 @@ class RempProblem:
         total = float(c_expr.sum()) + s + float(lam @ c) + 0.5 * rho * float(c @ c)
         return total, grad + g_c.ravel(), c
 
+    def newton_value(self, x: FloatArray, lam: FloatArray, rho: float) -> float:
+        """The augmented Lagrangian alone, from hand positions (no Jacobians): a line search's
+        trial points need nothing more."""
+        task = self.robot.hand_plane(x.reshape(self.params.N - 1, self.robot.n_joints))
+        gap = self.gap.value(task[:, :2])
+        s, _ = self.smoothness(x)
+        if self.robot.task_dim == 3:
+            c = np.concatenate([task[-1, :2] - self.target, task[:, 2]])
+        else:
+            c = task[-1, :2] - self.target
+        cost = float((self.alpha * np.exp(self.params.beta * gap)).sum())
+        return cost + s + float(lam @ c) + 0.5 * rho * float(c @ c)
+
+    def newton_terms(
+        self, x: FloatArray, lam: FloatArray, rho: float
+    ) -> tuple[float, FloatArray, FloatArray]:
+        """The augmented Lagrangian, its gradient, and the diagonal blocks of its Hessian.
+
+        The Hessian is block tridiagonal over waypoints: the smoothness term couples waypoint i
+        only with i +- 1, and as the same joint (a constant -2 / lam, left out here); every
+        other term belongs to one waypoint. Each block holds the expressiveness term's
+        curvature through the smoothed map (exact in the plane, mapped by the Jacobian), each
+        constraint's as rho J^T J, and the
+        kinematics' curvature weighted by the gradient in task space (the multipliers
+        included, `Robot.task_curvature`).
+
+        Returns:
+            value, gradient (K n,), blocks (K, n, n) for the K = N - 1 free waypoints.
+        """
+        value, J = self.kinematics(x)
+        K, n = self.params.N - 1, self.robot.n_joints
+        beta = self.params.beta
+        gap, g_gap, h_gap = self.gap.value_grad_hessian(value[:, :2])
+        c_expr = self.alpha * np.exp(beta * gap)
+        Jxy = J[:, :2]
+        weights = np.zeros((K, self.robot.task_dim))  # d cost / d task value
+        weights[:, :2] = (c_expr * beta)[:, None] * g_gap
+        # d2/dxy2 of alpha exp(beta gap), mapped to joints through the Jacobian
+        h_xy = (c_expr * beta)[:, None, None] * (
+            beta * (g_gap[:, :, None] * g_gap[:, None, :]) + h_gap
+        )
+        blocks = Jxy.transpose(0, 2, 1) @ h_xy @ Jxy
+        s, gs = self.smoothness(x)
+        if self.robot.task_dim == 3:
+            c = np.concatenate([value[-1, :2] - self.target, value[:, 2]])
+            mult = lam + rho * c
+            Jz = J[:, 2]
+            weights[:, 2] = mult[2:]
+            blocks += rho * (Jz[:, :, None] * Jz[:, None, :])
+        else:
+            c = value[-1, :2] - self.target
+            mult = lam + rho * c
+        weights[-1, :2] += mult[:2]
+        blocks[-1] += rho * (Jxy[-1].T @ Jxy[-1])
+        grad = np.einsum("im,imn->in", weights, J)
+        blocks += self.robot.task_curvature(x.reshape(K, n), weights)
+        # The kinematics' curvature can be negative; with each waypoint's own terms made
+        # positive semi-definite (eigenvalues clipped at 0), the smoothness term, positive
+        # definite with the start pinned, keeps every Newton system positive definite.
+        vals, vecs = np.linalg.eigh(blocks)
+        blocks = (vecs * np.maximum(vals, 0.0)[:, None, :]) @ vecs.transpose(0, 2, 1)
+        w = 2.0 / self.params.lam
+        idx = np.arange(n)
+        blocks[:, idx, idx] += 2.0 * w
+        blocks[-1, idx, idx] -= w
+        total = float(c_expr.sum()) + s + float(lam @ c) + 0.5 * rho * float(c @ c)
+        return total, grad.ravel() + gs, blocks
+
     def constraints(self, x: FloatArray) -> FloatArray:
         """Equality constraints (all zero when met): end point on target, then plane heights."""
         value, _ = self.kinematics(x)
@@ -200,6 +269,8 @@ def check_solution(problem: RempProblem, q: FloatArray) -> tuple[float, float, f
 
 def solve(problem: RempProblem, x0: FloatArray | None = None) -> SolveReport:
     """Solve with the robot's configured method and check every constraint."""
+    if problem.params.solver == "newton":
+        return solve_newton(problem, x0)
     if problem.params.solver == "slsqp":
         return solve_slsqp(problem, x0)
     return solve_augmented_lagrangian(problem, x0)
@@ -275,6 +346,143 @@ def solve_augmented_lagrangian(problem: RempProblem, x0: FloatArray | None = Non
         )
         x = result.x
         c = problem.augmented_lagrangian(x, lam, rho)[2]
+        violation = float(np.abs(c).max())
+        lam = lam + rho * c
+        if violation <= target_violation:
+            message = "constraints met"
+            break
+        if violation > 0.25 * previous:
+            rho = min(rho * 10, 1e9)
+        previous = violation
+    return _report(problem, x, time.perf_counter() - t0, message)
+
+
+class _BlockTridiagonal:
+    """The Newton systems of `solve_newton` in LAPACK's symmetric band storage.
+
+    Variables are waypoint-major (waypoint i, joint j at i n + j), so the blocks on the diagonal
+    fill bands 0..n-1 and the smoothness coupling of waypoint i with i + 1 is band n: the
+    bandwidth is n, and a solve costs O(K n^3) instead of a dense O((K n)^3).
+    """
+
+    def __init__(self, K: int, n: int, coupling: float) -> None:
+        self.K, self.n = K, n
+        a, b = np.triu_indices(n)
+        blocks = np.arange(K)[:, None]
+        self._block_ij = (a, b)
+        self._rows = np.broadcast_to(n + a - b, (K, len(a))).ravel()
+        self._cols = (blocks * n + b).ravel()
+        self.base = np.zeros((n + 1, K * n))
+        self.base[0, n:] = coupling  # a[i n + j, (i + 1) n + j]
+        # band row r of column c holds a[c - n + r, c]
+        self._partner = np.arange(K * n)[None, :] - n + np.arange(n + 1)[:, None]
+        self._valid = self._partner >= 0
+        self._partner = np.where(self._valid, self._partner, 0)
+
+    def solve(
+        self, blocks: FloatArray, rhs: FloatArray, free: npt.NDArray[np.bool_], damping: float
+    ) -> FloatArray:
+        """Solve (H + damping I) d = rhs with the fixed variables (~free) held at d = 0."""
+        ab = self.base.copy()
+        ab[self._rows, self._cols] = blocks[:, self._block_ij[0], self._block_ij[1]].ravel()
+        ab[self.n] += damping
+        if not free.all():
+            m = free.astype(np.float64)
+            ab *= m[None, :] * np.where(self._valid, m[self._partner], 0.0)
+            ab[self.n] += 1.0 - m
+            rhs = rhs * m
+        return np.asarray(solveh_banded(ab, rhs, check_finite=False))
+
+    def descent(
+        self,
+        blocks: FloatArray,
+        grad: FloatArray,
+        free: npt.NDArray[np.bool_],
+        damping: float,
+    ) -> tuple[FloatArray, float]:
+        """A Newton step, the damping raised until the damped Hessian is positive definite."""
+        while True:
+            try:
+                return self.solve(blocks, -grad, free, damping), damping
+            except np.linalg.LinAlgError:
+                damping = max(10.0 * damping, 1e-6)
+
+
+def _onto_plane(
+    problem: RempProblem, x: FloatArray, lo: FloatArray, hi: FloatArray, steps: int = 5
+) -> FloatArray:
+    """Waypoints moved onto the study plane by least-norm Gauss-Newton steps on the height.
+
+    The straight line in joint space between two hover postures leaves the plane in between;
+    starting the Newton solve there, the plane penalty's huge curvature dominates its first
+    steps. The end point stays where it was (only the height is corrected).
+    """
+    K, n = problem.params.N - 1, problem.robot.n_joints
+    q = x.reshape(K, n).copy()
+    for _ in range(steps):
+        value, J = problem.robot.task(q)
+        h, Jz = value[:, 2], J[:, 2]
+        q = np.clip(q - (h / np.maximum((Jz**2).sum(axis=1), 1e-12))[:, None] * Jz, lo[:n], hi[:n])
+    return q.ravel()
+
+
+def solve_newton(problem: RempProblem, x0: FloatArray | None = None) -> SolveReport:
+    """Augmented Lagrangian with projected Gauss-Newton inner steps, then check constraints.
+
+    The problem's Hessian is block tridiagonal (`RempProblem.newton_terms`), so each inner
+    step is one banded Cholesky solve: the smoothness term's long chain of coupled waypoints,
+    which makes first-order methods crawl, costs a Newton step nothing extra. Joint limits
+    are bounds: variables at a bound whose gradient pushes outwards are held there for the
+    step, and every trial point is projected into the box (Bertsekas' projected Newton).
+    The multipliers of the equality constraints (end point, plane) are updated between inner
+    solves, with the penalty raised when the violation falls too slowly, as in
+    `solve_augmented_lagrangian`.
+    """
+    robot, params = problem.robot, problem.params
+    K, n = params.N - 1, robot.n_joints
+    lo, hi = np.tile(robot.chain.lower, K), np.tile(robot.chain.upper, K)
+    x = np.clip(problem.initial_guess() if x0 is None else x0, lo, hi)
+    if robot.task_dim == 3:
+        x = _onto_plane(problem, x, lo, hi)
+    n_con = 2 + (K if robot.task_dim == 3 else 0)
+    lam = np.zeros(n_con)
+    rho = params.newton_penalty
+    # Newton's outer iterations are cheap, so the constraints are met far inside tolerance
+    target_violation = params.newton_constraint_tolerance * min(
+        params.endpoint_tolerance, robot.config.plane.plane_tolerance
+    )
+    system = _BlockTridiagonal(K, n, -2.0 / params.lam)
+    # Levenberg-Marquardt damping: the blocks leave out the smoothed maps' own curvature and
+    # clip the kinematics' negative curvature, so steps that need cutting back raise it
+    damping = 1e-9
+    t0 = time.perf_counter()
+    previous = np.inf
+    message = "outer iteration limit reached"
+    for _ in range(params.max_outer_iterations):
+        value, grad, blocks = problem.newton_terms(x, lam, rho)
+        damping = 1e-9
+        for _ in range(params.max_iterations):
+            at_bound = ((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0))
+            step, damping = system.descent(blocks, grad, ~at_bound, damping)
+            t, accepted = 1.0, False
+            while t > 1e-10:
+                trial = np.clip(x + t * step, lo, hi)
+                v_new = problem.newton_value(trial, lam, rho)
+                # Armijo on the projected step
+                if v_new <= value + 1e-4 * float(grad @ (trial - x)):
+                    accepted = True
+                    break
+                t *= 0.5
+            damping = max(damping / 3.0, 1e-9) if t == 1.0 else min(damping * 8.0, 1e6)
+            if not accepted:
+                break
+            decrease = value - v_new
+            moved = float(np.abs(trial - x).max())
+            x = trial
+            value, grad, blocks = problem.newton_terms(x, lam, rho)
+            if decrease <= params.newton_tolerance * (1.0 + abs(value)) or moved < 1e-12:
+                break
+        c = problem.constraints(x)
         violation = float(np.abs(c).max())
         lam = lam + rho * c
         if violation <= target_violation:

@@ -149,6 +149,10 @@ class Chain:
 
     def position_jacobian(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """End-effector positions (B, 3) and their Jacobian d p / d q, shape (B, 3, n)."""
+        p, J, _ = self._jacobian_and_axes(q)
+        return p, J
+
+    def _jacobian_and_axes(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         z, origins, p = self._rotations_and_origins(q)
         r = p[:, None, :] - origins
         # z x r, written out: np.cross spends most of its time on axis bookkeeping
@@ -161,10 +165,32 @@ class Chain:
             axis=1,
         )  # (B, 3, n)
         if np.all(self.kinds == REVOLUTE):
-            return p, rev
+            return p, rev, z
         prismatic = self.kinds == PRISMATIC
         rev[:, :, prismatic] = np.transpose(z, (0, 2, 1))[:, :, prismatic]
-        return p, rev
+        return p, rev, z
+
+    def position_curvature(self, q: FloatArray, weights: FloatArray) -> FloatArray:
+        """sum_d weights_d d2 p_d / dq2: the end effector's second derivatives, weighted.
+
+        d2 p / dq_j dq_k = z_j x J_k for j <= k when joint j is revolute (turning about z_j
+        turns every later column), 0 when it is prismatic (a translation turns nothing).
+
+        Args:
+            q: configurations, shape (B, n).
+            weights: a root-frame vector per configuration, shape (B, 3).
+
+        Returns:
+            symmetric, shape (B, n, n).
+        """
+        _, J, z = self._jacobian_and_axes(q)  # (B, 3, n), (B, n, 3)
+        w = np.asarray(weights, dtype=np.float64)
+        # w . (z_j x J_k) = J_k . (w x z_j)
+        wz = np.cross(w[:, None, :], z)  # (B, n, 3)
+        wz[:, self.kinds == PRISMATIC] = 0.0
+        M = wz @ J  # M[j, k] = (w x z_j) . J_k
+        upper = np.triu(M)
+        return upper + np.transpose(np.triu(M, 1), (0, 2, 1))
 
     def within_limits(self, q: FloatArray, tol: float = 1e-9) -> npt.NDArray[np.bool_]:
         """Whether each configuration respects every limit, shape (B,)."""

@@ -94,6 +94,13 @@ class Robot:
         rows = basis[:m]
         return (p - origin) @ rows.T, rows @ J
 
+    def task_curvature(self, q: FloatArray, weights: FloatArray) -> FloatArray:
+        """sum_m weights_m d2 task_m / dq2 for `q` (B, n) and task-space weights (B, task_dim):
+        the second-order term of a cost's Hessian in joint space, shape (B, n, n)."""
+        _, basis = self._plane_frame
+        w = np.asarray(weights, dtype=np.float64) @ basis[: self.task_dim]
+        return self.chain.position_curvature(q, w)
+
 
 def build_robot(config: RobotConfig) -> Robot:
     """Load the URDF named by `config` and extract its chain."""

@@ -9,7 +9,15 @@ from app.belief.model import BeliefModel, estimate
 from app.errors import InfeasibleProblemError, StartOutsideLimitsError, TargetUnreachableError
 from app.planning.fields import SmoothField
 from app.planning.params import load_planner_params
-from app.planning.remp import RempProblem, goal_configuration, plan_trajectory
+from app.planning.remp import (
+    RempProblem,
+    _BlockTridiagonal,
+    goal_configuration,
+    plan_trajectory,
+    solve_augmented_lagrangian,
+    solve_newton,
+    solve_slsqp,
+)
 from app.robots.model import load_robot
 from app.robots.truth import reachability
 
@@ -75,6 +83,75 @@ def test_augmented_lagrangian_gradient(robot_id: str) -> None:
     np.testing.assert_allclose(c, problem.constraints(x))
     fd = _fd(lambda z: problem.augmented_lagrangian(z, lam, 50.0)[0], x)
     np.testing.assert_allclose(grad, fd, atol=1e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize("robot_id", ROBOTS)
+def test_newton_terms_are_the_augmented_lagrangian_and_its_gradient(robot_id: str) -> None:
+    problem, x = _problem(robot_id, seed=3)
+    lam = np.random.default_rng(1).normal(size=len(problem.constraints(x)))
+    value, grad, blocks = problem.newton_terms(x, lam, 50.0)
+    al_value, al_grad, _ = problem.augmented_lagrangian(x, lam, 50.0)
+    assert value == pytest.approx(al_value, rel=1e-12)
+    assert problem.newton_value(x, lam, 50.0) == pytest.approx(al_value, rel=1e-12)
+    np.testing.assert_allclose(grad, al_grad, atol=1e-12, rtol=1e-10)
+    # every block is symmetric positive definite (the solver relies on it)
+    np.testing.assert_allclose(blocks, blocks.transpose(0, 2, 1), atol=1e-12)
+    assert np.linalg.eigvalsh(blocks).min() > 0
+
+
+def test_the_task_curvature_is_the_jacobians_derivative() -> None:
+    for robot_id in ROBOTS:
+        robot = load_robot(robot_id)
+        rng = np.random.default_rng(4)
+        q = rng.uniform(robot.chain.lower, robot.chain.upper, size=(4, robot.n_joints))
+        w = rng.normal(size=(4, robot.task_dim))
+        got = robot.task_curvature(q, w)
+        for k in range(robot.n_joints):
+            e = np.zeros(robot.n_joints)
+            e[k] = 1e-6
+            dJ = (robot.task(q + e)[1] - robot.task(q - e)[1]) / 2e-6
+            np.testing.assert_allclose(
+                got[:, :, k], np.einsum("bm,bmj->bj", w, dJ), atol=1e-7, err_msg=robot_id
+            )
+
+
+def test_the_banded_solve_is_the_dense_one() -> None:
+    K, n, coupling = 5, 3, -2.0
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(K, n, n))
+    blocks = a @ a.transpose(0, 2, 1) + 6.0 * np.eye(n)
+    dense = np.zeros((K * n, K * n))
+    for i in range(K):
+        dense[i * n : (i + 1) * n, i * n : (i + 1) * n] = blocks[i]
+    for i in range(K * n - n):
+        dense[i, i + n] = dense[i + n, i] = coupling
+    rhs = rng.normal(size=K * n)
+    system = _BlockTridiagonal(K, n, coupling)
+    free = np.ones(K * n, dtype=bool)
+    np.testing.assert_allclose(
+        system.solve(blocks, rhs, free, 0.5), np.linalg.solve(dense + 0.5 * np.eye(K * n), rhs)
+    )
+    # variables held fixed: zero step there, the rest solves the reduced system
+    free[[1, 7, 8]] = False
+    got = system.solve(blocks, rhs, free, 0.0)
+    assert (got[~free] == 0).all()
+    f = np.flatnonzero(free)
+    np.testing.assert_allclose(got[f], np.linalg.solve(dense[np.ix_(f, f)], rhs[f]))
+
+
+@pytest.mark.parametrize("robot_id", ROBOTS)
+def test_newton_meets_the_constraints_at_the_reference_solvers_cost(robot_id: str) -> None:
+    problem, _ = _problem(robot_id, seed=6)
+    newton = solve_newton(problem)
+    other = solve_slsqp(problem) if problem.robot.task_dim == 2 else None
+    if other is None:
+        other = solve_augmented_lagrangian(problem)
+    assert newton.ok and other.ok
+    assert newton.max_limit_violation == 0.0
+    # far inside the tolerance: the outer loop runs to 1/1000 of it
+    assert newton.endpoint_error <= 1e-3 * problem.params.endpoint_tolerance
+    # a local optimum as good as SciPy's (the problem is not convex: either may find the lower)
+    assert newton.cost <= other.cost * 1.02
 
 
 @pytest.mark.parametrize("robot_id", ROBOTS)
