@@ -20,52 +20,47 @@ down_revision: str | None = '0003'
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
-_ESTIMATE_COLUMNS = "assignment_id, mode, selected_points, mask, strokes, iou, n_selected, created_at"
-_TRIAL_COLUMNS = (
-    "assignment_id, trial, demonstration_id, seen, seen_designs, mask, strokes, iou, "
-    "n_selected, created_at"
+_JSON = ('selected_points', 'mask', 'strokes', 'seen', 'seen_designs')
+_ESTIMATE = ('assignment_id', 'mode', 'selected_points', 'mask', 'strokes', 'iou', 'n_selected')
+_TRIAL = (
+    'assignment_id', 'trial', 'demonstration_id', 'seen', 'seen_designs', 'mask', 'strokes',
+    'iou', 'n_selected',
 )
+_INDEXES = (
+    ('uq_drawing_trial', ['assignment_id', 'trial'], 'trial IS NOT NULL'),
+    ('uq_drawing_estimate', ['assignment_id'], 'trial IS NULL'),
+)
+_ESTIMATE_COLUMNS = ", ".join((*_ESTIMATE, 'created_at'))
+_TRIAL_COLUMNS = ", ".join((*_TRIAL, 'created_at'))
 
 
-def _timestamps() -> sa.Column[object]:
-    return sa.Column('created_at', app.db.models.UTCDateTime(), nullable=False)
+def _table(name: str, columns: Sequence[str], nullable: Sequence[str], *extra: object) -> None:
+    """Create table `name` with an id, `columns` (of their one type each) and created_at."""
+    types = {'mode': sa.String(length=16), 'iou': sa.Float(), **{c: sa.JSON() for c in _JSON}}
+    cols = [sa.Column(c, types.get(c, sa.Integer()), nullable=c in nullable) for c in columns]
+    targets = {'assignment_id': 'assignments.id', 'demonstration_id': 'demonstrations_shown.id'}
+    fks = [sa.ForeignKeyConstraint([c], [t]) for c, t in targets.items() if c in columns]
+    op.create_table(
+        name,
+        sa.Column('id', sa.Integer(), nullable=False),
+        *cols,
+        sa.Column('created_at', app.db.models.UTCDateTime(), nullable=False),
+        *fks,
+        sa.PrimaryKeyConstraint('id'),
+        *extra,
+    )
 
 
 def upgrade() -> None:
-    op.create_table(
-        'drawings',
-        sa.Column('id', sa.Integer(), nullable=False),
-        sa.Column('assignment_id', sa.Integer(), nullable=False),
-        sa.Column('trial', sa.Integer(), nullable=True),
-        sa.Column('demonstration_id', sa.Integer(), nullable=True),
-        sa.Column('mode', sa.String(length=16), nullable=False),
-        sa.Column('selected_points', sa.JSON(), nullable=True),
-        sa.Column('mask', sa.JSON(), nullable=True),
-        sa.Column('strokes', sa.JSON(), nullable=True),
-        sa.Column('seen', sa.JSON(), nullable=True),
-        sa.Column('seen_designs', sa.JSON(), nullable=True),
-        sa.Column('iou', sa.Float(), nullable=False),
-        sa.Column('n_selected', sa.Integer(), nullable=False),
-        _timestamps(),
-        sa.ForeignKeyConstraint(['assignment_id'], ['assignments.id']),
-        sa.ForeignKeyConstraint(['demonstration_id'], ['demonstrations_shown.id']),
-        sa.PrimaryKeyConstraint('id'),
-    )
+    columns = ('assignment_id', 'trial', 'demonstration_id', 'mode', *_JSON, 'iou', 'n_selected')
+    _table('drawings', columns, ('trial', 'demonstration_id', *_JSON))
     with op.batch_alter_table('drawings', schema=None) as batch_op:
-        batch_op.create_index(
-            'uq_drawing_trial',
-            ['assignment_id', 'trial'],
-            unique=True,
-            sqlite_where=sa.text('trial IS NOT NULL'),
-            postgresql_where=sa.text('trial IS NOT NULL'),
-        )
-        batch_op.create_index(
-            'uq_drawing_estimate',
-            ['assignment_id'],
-            unique=True,
-            sqlite_where=sa.text('trial IS NULL'),
-            postgresql_where=sa.text('trial IS NULL'),
-        )
+        # one estimate per assignment, one drawing per trial: partial unique indexes
+        for name, columns, where in _INDEXES:
+            batch_op.create_index(
+                name, columns, unique=True,
+                sqlite_where=sa.text(where), postgresql_where=sa.text(where),
+            )
     op.execute(
         f"INSERT INTO drawings ({_ESTIMATE_COLUMNS}) "
         f"SELECT {_ESTIMATE_COLUMNS} FROM estimates ORDER BY id"
@@ -79,39 +74,9 @@ def upgrade() -> None:
 
 
 def downgrade() -> None:
-    op.create_table(
-        'estimates',
-        sa.Column('id', sa.Integer(), nullable=False),
-        sa.Column('assignment_id', sa.Integer(), nullable=False),
-        sa.Column('mode', sa.String(length=16), nullable=False),
-        sa.Column('selected_points', sa.JSON(), nullable=True),
-        sa.Column('mask', sa.JSON(), nullable=True),
-        sa.Column('strokes', sa.JSON(), nullable=True),
-        sa.Column('iou', sa.Float(), nullable=False),
-        sa.Column('n_selected', sa.Integer(), nullable=False),
-        _timestamps(),
-        sa.ForeignKeyConstraint(['assignment_id'], ['assignments.id']),
-        sa.PrimaryKeyConstraint('id'),
-        sa.UniqueConstraint('assignment_id'),
-    )
-    op.create_table(
-        'trial_drawings',
-        sa.Column('id', sa.Integer(), nullable=False),
-        sa.Column('assignment_id', sa.Integer(), nullable=False),
-        sa.Column('trial', sa.Integer(), nullable=False),
-        sa.Column('demonstration_id', sa.Integer(), nullable=False),
-        sa.Column('seen', sa.JSON(), nullable=False),
-        sa.Column('seen_designs', sa.JSON(), nullable=False),
-        sa.Column('mask', sa.JSON(), nullable=False),
-        sa.Column('strokes', sa.JSON(), nullable=False),
-        sa.Column('iou', sa.Float(), nullable=False),
-        sa.Column('n_selected', sa.Integer(), nullable=False),
-        _timestamps(),
-        sa.ForeignKeyConstraint(['assignment_id'], ['assignments.id']),
-        sa.ForeignKeyConstraint(['demonstration_id'], ['demonstrations_shown.id']),
-        sa.PrimaryKeyConstraint('id'),
-        sa.UniqueConstraint('assignment_id', 'trial', name='uq_trial_drawing'),
-    )
+    _table('estimates', _ESTIMATE, _JSON, sa.UniqueConstraint('assignment_id'))
+    unique = sa.UniqueConstraint('assignment_id', 'trial', name='uq_trial_drawing')
+    _table('trial_drawings', _TRIAL, (), unique)
     op.execute(
         f"INSERT INTO estimates ({_ESTIMATE_COLUMNS}) "
         f"SELECT {_ESTIMATE_COLUMNS} FROM drawings WHERE trial IS NULL ORDER BY id"
@@ -121,6 +86,6 @@ def downgrade() -> None:
         f"SELECT {_TRIAL_COLUMNS} FROM drawings WHERE trial IS NOT NULL ORDER BY id"
     )
     with op.batch_alter_table('drawings', schema=None) as batch_op:
-        batch_op.drop_index('uq_drawing_estimate')
-        batch_op.drop_index('uq_drawing_trial')
+        for name, _, _ in _INDEXES:
+            batch_op.drop_index(name)
     op.drop_table('drawings')

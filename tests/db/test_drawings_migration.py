@@ -1,9 +1,11 @@
-"""Migration 0004 carries a study's estimates and trial drawings into the one drawings table."""
+"""Migration 0004 carries a study's estimates and trial drawings into the one drawings table
+(on SQLite and PostgreSQL)."""
 
 from __future__ import annotations
 
 import datetime as dt
-from pathlib import Path
+import json
+from collections.abc import Callable
 from typing import Any
 
 import pytest
@@ -58,13 +60,14 @@ def _study_at_0003(url: str) -> Engine:
 
 
 def _json(value: Any) -> str:
-    import json
-
     return json.dumps(value)
 
 
-def test_upgrade_moves_every_estimate_and_trial_drawing_intact(tmp_path: Path) -> None:
-    url = f"sqlite:///{tmp_path / 'old.db'}"
+@pytest.mark.both_databases
+def test_upgrade_moves_every_estimate_and_trial_drawing_intact(
+    new_database_url: Callable[[str], str],
+) -> None:
+    url = new_database_url("old")
     engine = _study_at_0003(url)
     command.upgrade(alembic_config(url), "0004")
     tables = set(inspect(engine).get_table_names())
@@ -86,8 +89,11 @@ def test_upgrade_moves_every_estimate_and_trial_drawing_intact(tmp_path: Path) -
     engine.dispose()
 
 
-def test_one_estimate_per_assignment_and_one_drawing_per_trial(tmp_path: Path) -> None:
-    url = f"sqlite:///{tmp_path / 'old.db'}"
+@pytest.mark.both_databases
+def test_one_estimate_per_assignment_and_one_drawing_per_trial(
+    new_database_url: Callable[[str], str],
+) -> None:
+    url = new_database_url("old")
     engine = _study_at_0003(url)
     command.upgrade(alembic_config(url), "0004")
     base = {"mode": "drawing", "iou": 0.1, "n_selected": 1, "created_at": WHEN}
@@ -99,8 +105,9 @@ def test_one_estimate_per_assignment_and_one_drawing_per_trial(tmp_path: Path) -
     engine.dispose()
 
 
-def test_downgrade_splits_the_table_back(tmp_path: Path) -> None:
-    url = f"sqlite:///{tmp_path / 'old.db'}"
+@pytest.mark.both_databases
+def test_downgrade_splits_the_table_back(new_database_url: Callable[[str], str]) -> None:
+    url = new_database_url("old")
     engine = _study_at_0003(url)
     cfg = alembic_config(url)
     command.upgrade(cfg, "0004")
@@ -114,6 +121,7 @@ def test_downgrade_splits_the_table_back(tmp_path: Path) -> None:
             text("SELECT assignment_id, trial, demonstration_id, seen_designs FROM trial_drawings")
         ).all()
     assert [(a, m) for a, m, _, _ in estimates] == [(1, "query_points"), (2, "drawing")]
-    assert estimates[1][3] == _json(MASK)
+    mask = estimates[1][3]  # SQLite hands JSON back as text, PostgreSQL decoded
+    assert (json.loads(mask) if isinstance(mask, str) else mask) == MASK
     assert [(a, t, d) for a, t, d, _ in trials] == [(3, 1, 1), (3, 2, 2)]
     engine.dispose()
