@@ -1,0 +1,26 @@
+"""Telling software rendering from a GPU by the WebGL renderer string a browser reports.
+
+Software rasterisers draw the demonstrations at a few frames per second on a typical laptop
+CPU, so a study may want to screen them out (the browser check records the string either way).
+The names are those the rasterisers report through `WEBGL_debug_renderer_info`, e.g.
+"ANGLE (Google, Vulkan 1.3.0 (SwiftShader Device (Subzero) (0x0000C0DE)), SwiftShader driver)"
+(Chrome without a GPU), "llvmpipe (LLVM 15.0.7, 256 bits)" (Mesa), "Microsoft Basic Render
+Driver" (Windows without a driver).
+"""
+
+from __future__ import annotations
+
+import re
+
+_SOFTWARE = re.compile(
+    r"swiftshader|llvmpipe|softpipe|lavapipe|software rasterizer|microsoft basic render"
+    r"|mesa offscreen|apple software renderer",
+    re.IGNORECASE,
+)
+
+
+def is_software_renderer(renderer: str | None) -> bool:
+    """Whether `renderer` (the WebGL renderer string, None when unknown) names a software
+    rasteriser. An unknown renderer is not counted as software: browsers that hide it (e.g.
+    Firefox with resistFingerprinting) are usually on a GPU."""
+    return renderer is not None and _SOFTWARE.search(renderer) is not None
