@@ -4,8 +4,9 @@ the login page for pages), a read-only database session, the study viewed, who i
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
-from typing import Annotated
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Annotated, TypeVar
 from urllib.parse import quote
 
 from fastapi import Depends, HTTPException, Query, Request
@@ -24,26 +25,36 @@ from app.settings import Settings
 from app.study.runtime import StudyRuntime
 
 _STATE_LOCK = threading.Lock()
+T = TypeVar("T")
 NO_STORE = {"Cache-Control": "no-store"}
+
+
+def _app_once(request: Request, name: str, make: Callable[[], T]) -> T:
+    """`request.app.state.<name>`, made by `make` on first use (once, whichever thread asks)."""
+    state = request.app.state
+    value: T | None = getattr(state, name, None)
+    if value is None:
+        with _STATE_LOCK:
+            value = getattr(state, name, None)
+            if value is None:
+                value = make()
+                setattr(state, name, value)
+    return value
 
 
 def get_admin_auth(request: Request) -> AdminAuth:
     """The app's dashboard auth, made from its settings on first use."""
-    state = request.app.state
-    auth: AdminAuth | None = getattr(state, "admin_auth", None)
-    if auth is None:
-        with _STATE_LOCK:
-            auth = getattr(state, "admin_auth", None)
-            if auth is None:
-                s: Settings = state.settings
-                auth = AdminAuth(
-                    s.admin_password,
-                    session_seconds=s.admin_session_hours * 3600,
-                    max_failures=s.admin_max_failures,
-                    lockout_seconds=s.admin_lockout_seconds,
-                )
-                state.admin_auth = auth
-    return auth
+    s: Settings = request.app.state.settings
+    return _app_once(
+        request,
+        "admin_auth",
+        lambda: AdminAuth(
+            s.admin_password,
+            session_seconds=s.admin_session_hours * 3600,
+            max_failures=s.admin_max_failures,
+            lockout_seconds=s.admin_lockout_seconds,
+        ),
+    )
 
 
 AdminAuthDep = Annotated[AdminAuth, Depends(get_admin_auth)]
@@ -76,16 +87,12 @@ def require_admin_page(request: Request, auth: AdminAuthDep) -> AdminSession:
 
 
 def _read_engine(request: Request, runtime: RuntimeDep) -> Engine:
-    state = request.app.state
-    engine: Engine | None = getattr(state, "admin_read_engine", None)
-    if engine is None:
-        with _STATE_LOCK:
-            engine = getattr(state, "admin_read_engine", None)
-            if engine is None:
-                s = runtime.settings
-                engine = make_read_engine(s.database_url, busy_timeout_ms=s.sqlite_busy_timeout_ms)
-                state.admin_read_engine = engine
-    return engine
+    s = runtime.settings
+    return _app_once(
+        request,
+        "admin_read_engine",
+        lambda: make_read_engine(s.database_url, busy_timeout_ms=s.sqlite_busy_timeout_ms),
+    )
 
 
 def get_read_session(request: Request, runtime: RuntimeDep) -> Iterator[Session]:
@@ -164,3 +171,28 @@ def get_study_info(session: ReadSessionDep, study_id: StudyIdDep, runtime: Runti
 
 
 StudyDep = Annotated[StudyInfo, Depends(get_study_info)]
+
+
+@dataclass(frozen=True)
+class StudyView:
+    """What a results page looks at: the study's data, its robots' maps, the study, who counts."""
+
+    data: StudyData
+    maps: dict[str, RobotMap]
+    study: StudyInfo
+    inclusion: Inclusion
+
+    @property
+    def robot_names(self) -> dict[str, str]:
+        """Each robot's name as participants read it."""
+        return {k: m.name for k, m in self.maps.items()}
+
+
+def get_view(
+    data: StudyDataDep, maps: MapsDep, study: StudyDep, inclusion: InclusionDep
+) -> StudyView:
+    """The study viewed, with its maps and the inclusion switches of the request."""
+    return StudyView(data=data, maps=maps, study=study, inclusion=inclusion)
+
+
+ViewDep = Annotated[StudyView, Depends(get_view)]

@@ -26,23 +26,7 @@ from pydantic import Field, computed_field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db.models import (
-    Assignment,
-    CheckAnswer,
-    Demographics,
-    DemonstrationPlay,
-    DemonstrationShown,
-    Drawing,
-    Event,
-    Exclusion,
-    Game,
-    Move,
-    PageVisit,
-    Participant,
-    Rating,
-    Study,
-    utcnow,
-)
+from app.db import models as db
 from app.errors import CalibrateError
 from app.results.study import StudyDesign, design_from_snapshot
 from app.workspace.mask import BoolGrid, decode_mask
@@ -486,13 +470,13 @@ class StudyData:
         return None
 
 
-def find_study(session: Session, study: str | int | None) -> Study:
+def find_study(session: Session, study: str | int | None) -> db.Study:
     """A study by row id or config key; with None, the only study (or the newest one started).
 
     Raises:
         StudyNotFoundError: no such study (the message lists those there are).
     """
-    rows = list(session.scalars(select(Study).order_by(Study.id)))
+    rows = list(session.scalars(select(db.Study).order_by(db.Study.id)))
     if not rows:
         raise StudyNotFoundError("the database holds no study yet (start the server once)")
     if study is None:
@@ -534,64 +518,64 @@ def load_study(
     Raises:
         StudyNotFoundError: no study with this row id.
     """
-    study = session.get(Study, study_id)
+    study = session.get(db.Study, study_id)
     if study is None:
         raise StudyNotFoundError(f"no study with id {study_id}")
-    now = now or utcnow()
+    now = now or db.utcnow()
     design = design_from_snapshot(study.config, f"study {study.key}")
     cutoff = dt.timedelta(minutes=design.cutoff_minutes)
 
-    in_study = Participant.study_id == study_id
+    in_study = db.Participant.study_id == study_id
     if public_id is not None:
-        in_study = in_study & (Participant.public_id == public_id)
-    people = list(session.scalars(select(Participant).where(in_study).order_by(Participant.id)))
+        in_study = in_study & (db.Participant.public_id == public_id)
+    people = list(
+        session.scalars(select(db.Participant).where(in_study).order_by(db.Participant.id))
+    )
 
-    def rows(model: Any, *joins: Any) -> list[Any]:
+    def grouped(model: Any, key: str, *path: Any) -> dict[int, list[Any]]:
+        """The study's rows of `model` by `key`; `path`: the tables that lead to participants,
+        each with its join condition."""
         q = select(model)
-        for j in joins:
-            q = q.join(j[0], j[1])
-        return list(session.scalars(q.where(in_study).order_by(model.id)))
+        for table, on in path:
+            q = q.join(table, on)
+        return _grouped(list(session.scalars(q.where(in_study).order_by(model.id))), key)
+
+    def up(model: Any, parent: Any, column: str) -> tuple[Any, Any]:
+        return parent, parent.id == getattr(model, column)
+
+    to_people = up(db.Assignment, db.Participant, "participant_id")
 
     def of_participant(model: Any) -> dict[int, list[Any]]:
-        return _grouped(
-            rows(model, (Participant, Participant.id == model.participant_id)), "participant_id"
-        )
+        return grouped(model, "participant_id", up(model, db.Participant, "participant_id"))
 
-    via_participant = (Participant, Participant.id == Assignment.participant_id)
+    def of_assignment(model: Any) -> dict[int, list[Any]]:
+        return grouped(model, "assignment_id", up(model, db.Assignment, "assignment_id"), to_people)
 
-    def of_assignment(model: Any, *joins: Any) -> dict[int, list[Any]]:
-        chain = (*joins, (Assignment, Assignment.id == model.assignment_id), via_participant)
-        return _grouped(rows(model, *chain), "assignment_id")
-
-    demos_by = of_assignment(DemonstrationShown)
-    plays_by = _grouped(
-        rows(
-            DemonstrationPlay,
-            (DemonstrationShown, DemonstrationShown.id == DemonstrationPlay.demonstration_id),
-            (Assignment, Assignment.id == DemonstrationShown.assignment_id),
-            via_participant,
-        ),
+    demos_by = of_assignment(db.DemonstrationShown)
+    plays_by = grouped(
+        db.DemonstrationPlay,
         "demonstration_id",
+        up(db.DemonstrationPlay, db.DemonstrationShown, "demonstration_id"),
+        up(db.DemonstrationShown, db.Assignment, "assignment_id"),
+        to_people,
     )
-    drawings_by = of_assignment(Drawing)
-    games_by = of_assignment(Game)
-    moves_by = _grouped(
-        rows(
-            Move,
-            (Game, Game.id == Move.game_id),
-            (Assignment, Assignment.id == Game.assignment_id),
-            via_participant,
-        ),
+    drawings_by = of_assignment(db.Drawing)
+    games_by = of_assignment(db.Game)
+    moves_by = grouped(
+        db.Move,
         "game_id",
+        up(db.Move, db.Game, "game_id"),
+        up(db.Game, db.Assignment, "assignment_id"),
+        to_people,
     )
-    ratings_by = of_assignment(Rating)
-    assignments_by = _grouped(rows(Assignment, via_participant), "participant_id")
-    visits_by = of_participant(PageVisit)
-    checks_by = of_participant(CheckAnswer)
-    exclusions_by = of_participant(Exclusion)
-    demographics_by = of_participant(Demographics)
+    ratings_by = of_assignment(db.Rating)
+    assignments_by = grouped(db.Assignment, "participant_id", to_people)
+    visits_by = of_participant(db.PageVisit)
+    checks_by = of_participant(db.CheckAnswer)
+    exclusions_by = of_participant(db.Exclusion)
+    demographics_by = of_participant(db.Demographics)
 
-    def drawing(d: Drawing) -> DrawingRecord:
+    def drawing(d: db.Drawing) -> DrawingRecord:
         return record(
             DrawingRecord,
             d,
@@ -599,7 +583,7 @@ def load_study(
             seen_designs=tuple(str(x) for x in d.seen_designs or () if x is not None),
         )
 
-    def game(g: Game) -> GameRecord:
+    def game(g: db.Game) -> GameRecord:
         reach = {str(o.get("id")): bool(o.get("reachable")) for o in g.layout}
         moves = tuple(
             record(MoveRecord, m, reachable=reach.get(m.object_id) if m.object_id else None)
@@ -607,7 +591,7 @@ def load_study(
         )
         return record(GameRecord, g, moves=moves)
 
-    def robot(a: Assignment, visits: Sequence[VisitRecord]) -> RobotRecord:
+    def robot(a: db.Assignment, visits: Sequence[VisitRecord]) -> RobotRecord:
         drawings = sorted(drawings_by.get(a.id, []), key=lambda d: (d.trial is None, d.trial))
         games = games_by.get(a.id)
         seconds = {v.page_key: v.seconds for v in visits}
@@ -637,7 +621,7 @@ def load_study(
             seconds={k: seconds.get(f"robot{a.position}.{k}") for k in ROBOT_PAGES},
         )
 
-    def person(p: Participant) -> ParticipantRecord:
+    def person(p: db.Participant) -> ParticipantRecord:
         history = tuple(record(ExclusionRecord, x) for x in exclusions_by.get(p.id, []))
         active = [x for x in history if x.revoked_at is None]
         demographics = demographics_by.get(p.id)
@@ -686,10 +670,10 @@ def load_events(
     session: Session, study_id: int, *, participant_id: int | None = None
 ) -> list[EventRecord]:
     """The study's event log in order (or one participant's part of it)."""
-    q = select(Event).where(Event.study_id == study_id)
+    q = select(db.Event).where(db.Event.study_id == study_id)
     if participant_id is not None:
-        q = q.where(Event.participant_id == participant_id)
+        q = q.where(db.Event.participant_id == participant_id)
     return [
         record(EventRecord, e, data=dict(e.data or {}))
-        for e in session.scalars(q.order_by(Event.id))
+        for e in session.scalars(q.order_by(db.Event.id))
     ]

@@ -354,6 +354,8 @@ class Exporter:
         return out.getvalue()
 
     # -- one generator per table ------------------------------------------------------------
+    # A column named like an attribute of the record a row is about takes its value; the
+    # others are given.
 
     def _robot_rows(self) -> Iterator[tuple[ParticipantRecord, RobotRecord, Row]]:
         """Every participant x robot, with the columns of `_ROBOT`."""
@@ -372,38 +374,23 @@ class Exporter:
             d = p.demographics
             comp = [c for c in p.checks if c.kind == "comprehension"]
             att = [c for c in p.checks if c.kind == "attention"]
-            yield {
-                "participant_id": p.public_id,
-                "pool": p.pool,
-                "platform": p.platform,
-                "is_bot": p.is_bot,
-                "external_id": p.external_id,
-                "state": p.state,
-                "status": p.status,
-                "excluded": p.exclusion is not None,
-                "exclusion_reason": p.exclusion.reason if p.exclusion else None,
-                "included": self.inclusion.admits(p),
-                "current_page": p.current_page,
-                "started_at": p.started_at,
-                "consented_at": p.consented_at,
-                "declined_at": p.declined_at,
-                "completed_at": p.completed_at,
-                "last_seen_at": p.last_seen_at,
-                "seconds_total": p.seconds_total,
-                "robot_order": ";".join(p.robot_order),
-                "age": d.age if d else None,
-                "gender": d.gender if d else None,
-                "gender_self_described": d.gender_self_described if d else None,
-                "robotics_experience": d.robotics_experience if d else None,
-                "comprehension_attempts": len(comp) if comp else None,
-                "attention_passed": all(c.correct for c in att) if att else None,
-                "completion_code": p.completion_code,
-            }
+            yield _row(
+                "participants",
+                p,
+                d,
+                participant_id=p.public_id,
+                excluded=p.exclusion is not None,
+                exclusion_reason=p.exclusion.reason if p.exclusion else None,
+                included=self.inclusion.admits(p),
+                robot_order=";".join(p.robot_order),
+                comprehension_attempts=len(comp) if comp else None,
+                attention_passed=all(c.correct for c in att) if att else None,
+            )
 
     def _measures(self) -> Iterator[Row]:
         keys = [m.key for m in study_measures(self.data.design)]
         keys = [keys[0], "n_selected", keys[1], "n_steps", "replays", *keys[2:]]
-        for p, r, _ in self._robot_rows():
+        for p, r, ctx in self._robot_rows():
             for key in keys:
                 value: float | None
                 if key == "n_selected":
@@ -416,75 +403,54 @@ class Exporter:
                     value = measure_value(r, key)
                 if value is None:
                     continue
-                yield {
-                    "participant_id": p.public_id,
-                    "pool": p.pool,
-                    "is_bot": p.is_bot,
-                    "state": p.state,
-                    "excluded": p.exclusion is not None,
-                    "included": self.inclusion.admits(p),
-                    "robot_id": r.robot_id,
-                    "robot_position": r.position,
-                    "robot_order": ";".join(p.robot_order),
-                    "condition": r.condition,
-                    "estimation_mode": r.estimation_mode,
-                    "measure": key,
-                    "value": value,
+                yield _row(
+                    "measures",
+                    p,
+                    r,
+                    **ctx,
+                    excluded=p.exclusion is not None,
+                    included=self.inclusion.admits(p),
+                    robot_order=";".join(p.robot_order),
+                    measure=key,
+                    value=value,
                     **{f"seconds_{k}": r.seconds[k] for k in ROBOT_PAGES},
-                    "seconds_total": p.seconds_total,
-                }
+                )
 
     def _assignments(self) -> Iterator[Row]:
         for p, r, ctx in self._robot_rows():
-            yield {
-                **ctx,
-                "sequence_seed": r.sequence_seed,
-                "estimation_mode": r.estimation_mode,
-                "assigned_at": p.consented_at,
-            }
+            yield _row("assignments", r, **ctx, assigned_at=p.consented_at)
 
     def _demonstrations(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
             for d in r.demonstrations:
-                yield {
+                yield _row(
+                    "demonstrations",
+                    d,
                     **ctx,
-                    "demo_index": d.index,
-                    "recording": d.recording,
-                    "duration_s": d.duration_s,
-                    "target_x": d.target[0],
-                    "target_y": d.target[1],
-                    "plays": len(d.plays),
-                    "watched_at": d.watched_at,
-                }
+                    demo_index=d.index,
+                    target_x=d.target[0],
+                    target_y=d.target[1],
+                    plays=len(d.plays),
+                )
 
     def _plays(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
             for d in r.demonstrations:
                 for pl in d.plays:
-                    yield {
+                    yield _row(
+                        "plays",
+                        pl,
                         **ctx,
-                        "demo_index": d.index,
-                        "play_number": pl.number,
-                        "started_at": pl.started_at,
-                        "ended_at": pl.ended_at,
-                        "seconds": _seconds(pl.started_at, pl.ended_at),
-                        "watched_to_end": pl.watched_to_end,
-                    }
+                        demo_index=d.index,
+                        play_number=pl.number,
+                        seconds=_seconds(pl.started_at, pl.ended_at),
+                    )
 
     def _estimates(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
-            e = r.estimate
-            if e is None:
-                continue
-            yield {
-                **ctx,
-                "mode": e.mode,
-                "iou": e.iou,
-                "n_selected": e.n_selected,
-                "n_strokes": e.n_strokes,
-                "selected_points": _joined(e.selected_points),
-                "created_at": e.created_at,
-            }
+            if r.estimate is not None:
+                e = r.estimate
+                yield _row("estimates", e, **ctx, selected_points=_joined(e.selected_points))
 
     def _query_points(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
@@ -494,14 +460,7 @@ class Exporter:
                 continue
             chosen = set(e.selected_points)
             for q in rmap.query_points:
-                yield {
-                    **ctx,
-                    "point_id": q.id,
-                    "x": q.x,
-                    "y": q.y,
-                    "reachable": q.reachable,
-                    "selected": q.id in chosen,
-                }
+                yield _row("query_points", q, **ctx, point_id=q.id, selected=q.id in chosen)
 
     def _mask_cells(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
@@ -528,89 +487,71 @@ class Exporter:
     def _trial_drawings(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
             for t in r.trials:
-                yield {
-                    **ctx,
-                    "trial": t.trial,
-                    "design_id": t.design_id,
-                    "seen_designs": _joined(t.seen_designs),
-                    "iou": t.iou,
-                    "n_selected": t.n_selected,
-                    "n_strokes": t.n_strokes,
-                    "created_at": t.created_at,
-                }
+                yield _row("trial_drawings", t, **ctx, seen_designs=_joined(t.seen_designs))
 
     def _games(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
-            g = r.game
-            if g is None:
-                continue
-            yield {
-                **ctx,
-                "total_reward": g.total_reward,
-                "n_steps": g.n_steps,
-                "started_at": g.started_at,
-                "finished_at": g.finished_at,
-                "seconds": _seconds(g.started_at, g.finished_at),
-            }
+            if (g := r.game) is not None:
+                yield _row("games", g, **ctx, seconds=_seconds(g.started_at, g.finished_at))
 
     def _moves(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
             for m in r.game.moves if r.game else ():
-                yield {
-                    **ctx,
-                    "step": m.step,
-                    "actor": m.actor,
-                    "object_id": m.object_id,
-                    "object_reachable": m.reachable,
-                    "step_reward": m.step_reward,
-                    "created_at": m.created_at,
-                }
+                yield _row("moves", m, **ctx, object_reachable=m.reachable)
 
     def _ratings(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
             for x in r.ratings:
-                yield {**ctx, "item": x.item, "statement": x.statement, "value": x.value}
+                yield _row("ratings", x, **ctx)
 
     def _page_visits(self) -> Iterator[Row]:
         for p in self.data.participants:
             by_pos = {r.position: r.robot_id for r in p.robots}
             for v in p.visits:
                 pos = _position(v.page_key)
-                yield {
-                    "participant_id": p.public_id,
-                    "page_key": v.page_key,
-                    "page_kind": v.page_kind,
-                    "robot_position": pos,
-                    "robot_id": by_pos.get(pos) if pos is not None else None,
-                    "entered_at": v.entered_at,
-                    "submitted_at": v.submitted_at,
-                    "seconds": v.seconds,
-                    "loads": v.loads,
-                    "client_visible_ms": v.client_visible_ms,
-                }
+                yield _row(
+                    "page_visits",
+                    v,
+                    participant_id=p.public_id,
+                    robot_position=pos,
+                    robot_id=by_pos.get(pos) if pos is not None else None,
+                )
 
     def _checks(self) -> Iterator[Row]:
         for p in self.data.participants:
             for c in p.checks:
-                yield {
-                    "participant_id": p.public_id,
-                    "kind": c.kind,
-                    "page_key": c.page_key,
-                    "attempt": c.attempt,
-                    "answer": c.answer,
-                    "correct": c.correct,
-                    "created_at": c.created_at,
-                }
+                yield _row("checks", c, participant_id=p.public_id)
 
     def _exclusions(self) -> Iterator[Row]:
         for p in self.data.participants:
             for x in p.exclusions:
-                yield {
-                    "participant_id": p.public_id,
-                    "reason": x.reason,
-                    "created_at": x.created_at,
-                    "revoked_at": x.revoked_at,
-                }
+                yield _row("exclusions", x, participant_id=p.public_id)
+
+
+def _row(table: str, *records: object, **given: Any) -> Row:
+    """A row of `table`: each column `given`, or else the attribute of that name of the first
+    of `records` that has it (a record that is None has none).
+
+    Raises:
+        AttributeError: a column neither given nor an attribute of a record.
+        ValueError: a given value for a column the table does not have.
+    """
+    extra = set(given) - set(COLUMNS[table])
+    if extra:
+        raise ValueError(f"{table}.csv has no column {', '.join(sorted(extra))}")
+    row: Row = {}
+    for column in COLUMNS[table]:
+        if column in given:
+            row[column] = given[column]
+            continue
+        owner = next((r for r in records if r is not None and hasattr(r, column)), None)
+        if owner is None and any(r is None for r in records):
+            row[column] = None  # a record that is missing (no demographics yet)
+            continue
+        if owner is None:
+            raise AttributeError(f"{table}.csv: no value for column {column!r}")
+        row[column] = getattr(owner, column)
+    return row
 
 
 def _position(page_key: str) -> int | None:

@@ -40,59 +40,20 @@ def statistics_rows(results: Results) -> list[dict[str, Any]]:
     """Every reported number, one dict per row with the keys of `STAT_COLUMNS`."""
     out: list[dict[str, Any]] = []
 
-    def row(**values: Any) -> None:
-        out.append({k: values.get(k) for k in STAT_COLUMNS})
+    def row(result: object, **given: Any) -> None:
+        # A column named like an attribute of the test's result takes its value.
+        out.append({k: given[k] if k in given else getattr(result, k, None) for k in STAT_COLUMNS})
 
     for scope in results.scopes:
         for mr in scope.measures:
-            key = mr.measure.key
+            at = {"scope": scope.scope, "measure": mr.measure.key}
             for c, s in mr.by_condition.items():
-                row(
-                    scope=scope.scope,
-                    measure=key,
-                    kind="summary",
-                    condition=c,
-                    n=s.n,
-                    mean=s.mean,
-                    sd=s.sd,
-                    se=s.se,
-                )
-            kw = mr.kruskal
-            row(
-                scope=scope.scope,
-                measure=key,
-                kind="kruskal",
-                n=sum(kw.n.values()),
-                statistic=kw.statistic,
-                df=kw.df,
-                p=kw.p,
-                note=kw.note,
-            )
+                row(s, **at, kind="summary", condition=c)
+            row(mr.kruskal, **at, kind="kruskal", n=sum(mr.kruskal.n.values()))
             for pr in mr.pairs:
-                row(
-                    scope=scope.scope,
-                    measure=key,
-                    kind="mannwhitney",
-                    group_a=pr.a,
-                    group_b=pr.b,
-                    n=pr.n_a + pr.n_b,
-                    n_a=pr.n_a,
-                    n_b=pr.n_b,
-                    statistic=pr.statistic,
-                    p=pr.p,
-                    p_holm=pr.p_holm,
-                    note=pr.note,
-                )
+                row(pr, **at, kind="mannwhitney", group_a=pr.a, group_b=pr.b, n=pr.n_a + pr.n_b)
         cor = scope.correlation
-        row(
-            scope=scope.scope,
-            measure="iou~reward",
-            kind="pearson",
-            n=cor.n,
-            statistic=cor.r,
-            p=cor.p,
-            note=cor.note,
-        )
+        row(cor, scope=scope.scope, measure="iou~reward", kind="pearson", statistic=cor.r)
     return out
 
 

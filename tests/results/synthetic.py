@@ -20,23 +20,7 @@ from typing import Any
 import numpy as np
 
 from app.belief.model import iou
-from app.db.models import (
-    Assignment,
-    CheckAnswer,
-    Demographics,
-    DemonstrationPlay,
-    DemonstrationShown,
-    Drawing,
-    Event,
-    Exclusion,
-    Game,
-    Move,
-    PageVisit,
-    Participant,
-    Rating,
-    Study,
-    utcnow,
-)
+from app.db import models as db
 from app.results.study import RobotMap, StudyDesign
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.study.config import StudyConfig, load_study_config
@@ -58,9 +42,43 @@ def default_config(drawing: tuple[str, ...] = ("robot_b",)) -> dict[str, Any]:
     return data
 
 
-def add_study(session: Any, config: Mapping[str, Any], key: str | None = None) -> Study:
+def add_visit(
+    session: Any, participant_id: int, key: str, kind: str, at: dt.datetime, seconds: float
+) -> None:
+    """A page reached at `at` and submitted `seconds` later."""
+    session.add(
+        db.PageVisit(
+            participant_id=participant_id,
+            page_key=key,
+            page_kind=kind,
+            entered_at=at,
+            submitted_at=at + dt.timedelta(seconds=seconds),
+            seconds_on_page=seconds,
+            loads=1,
+        )
+    )
+
+
+def add_demonstration(
+    session: Any, assignment_id: int, index: int, watched_at: dt.datetime, duration_s: float = 6.0
+) -> db.DemonstrationShown:
+    """A demonstration shown and watched to the end at `watched_at` (a random recording name)."""
+    d = db.DemonstrationShown(
+        assignment_id=assignment_id,
+        index=index,
+        recording=f"{secrets.token_hex(16)}.viser",
+        duration_s=duration_s,
+        target_x=0.1,
+        target_y=0.1,
+        watched_at=watched_at,
+    )
+    session.add(d)
+    return d
+
+
+def add_study(session: Any, config: Mapping[str, Any], key: str | None = None) -> db.Study:
     """A `studies` row for `config`."""
-    study = Study(
+    study = db.Study(
         key=key or str(config["id"]),
         title=str(config.get("title", "")),
         config_sha256="0" * 64,
@@ -132,7 +150,7 @@ def _game(
 
 def populate(
     session: Any,
-    study: Study,
+    study: db.Study,
     design: StudyDesign,
     maps: Mapping[str, RobotMap],
     *,
@@ -146,7 +164,7 @@ def populate(
 ) -> Made:
     """Write synthetic participants; the excluded ones are taken from the completed."""
     rng = np.random.default_rng(seed)
-    now = now or utcnow()
+    now = now or db.utcnow()
     config = study.config
     objects = {r["id"]: r["collaboration"]["objects"] for r in config["robots"]}
     plan = ["browser_check", "consent", "demographics", "instructions"]
@@ -165,7 +183,7 @@ def populate(
         started = now - dt.timedelta(hours=6) + dt.timedelta(minutes=3 * idx)
         if kind == "dropped":
             started = now - dt.timedelta(hours=5)
-        p = Participant(
+        p = db.Participant(
             public_id=secrets.token_hex(16),
             study_id=study.id,
             token_sha256=hashlib.sha256(secrets.token_bytes(16)).hexdigest(),
@@ -190,7 +208,7 @@ def populate(
             continue
         p.consented_at = t + dt.timedelta(seconds=30)
         session.add(
-            Demographics(
+            db.Demographics(
                 participant_id=p.id,
                 age=int(rng.integers(19, 70)),
                 gender=str(rng.choice(["woman", "man", "non_binary"])),
@@ -198,7 +216,7 @@ def populate(
             )
         )
         session.add(
-            CheckAnswer(
+            db.CheckAnswer(
                 participant_id=p.id,
                 kind="comprehension",
                 page_key="instructions",
@@ -209,17 +227,7 @@ def populate(
         )
         for key in plan[:4]:
             dur = float(rng.uniform(5, 60))
-            session.add(
-                PageVisit(
-                    participant_id=p.id,
-                    page_key=key,
-                    page_kind=key,
-                    entered_at=t,
-                    submitted_at=t + dt.timedelta(seconds=dur),
-                    seconds_on_page=dur,
-                    loads=1,
-                )
-            )
+            add_visit(session, p.id, key, key, t, dur)
             t += dt.timedelta(seconds=dur)
         order = list(design.robots)
         rng.shuffle(order)
@@ -231,7 +239,7 @@ def populate(
                 key=lambda c: (counter[(rid, c)], ties[design.conditions.index(c)]),
             )
             counter[(rid, cond)] += 1
-            a = Assignment(
+            a = db.Assignment(
                 participant_id=p.id,
                 position=pos,
                 robot_id=rid,
@@ -243,19 +251,10 @@ def populate(
             session.add(a)
             session.flush()
             for i in range(design.demonstrations):
-                d = DemonstrationShown(
-                    assignment_id=a.id,
-                    index=i,
-                    recording=f"{secrets.token_hex(16)}.viser",
-                    duration_s=6.0,
-                    target_x=0.1,
-                    target_y=0.1,
-                    watched_at=t + dt.timedelta(seconds=7 * (i + 1)),
-                )
-                session.add(d)
+                d = add_demonstration(session, a.id, i, t + dt.timedelta(seconds=7 * (i + 1)))
                 session.flush()
                 session.add(
-                    DemonstrationPlay(
+                    db.DemonstrationPlay(
                         demonstration_id=d.id,
                         number=1,
                         started_at=t + dt.timedelta(seconds=7 * i),
@@ -268,7 +267,7 @@ def populate(
             if a.estimation_mode == "drawing":
                 mask = encode_mask(believed)
                 session.add(
-                    Drawing(
+                    db.Drawing(
                         assignment_id=a.id,
                         mode="drawing",
                         mask=mask,
@@ -282,7 +281,7 @@ def populate(
                 cells, _ = rmap.grid.cell_index(np.array([(q.x, q.y) for q in qs]))
                 picked = [bool(believed[c[0], c[1]]) != bool(rng.random() < 0.08) for c in cells]
                 session.add(
-                    Drawing(
+                    db.Drawing(
                         assignment_id=a.id,
                         mode="query_points",
                         selected_points=[q.id for q, s in zip(qs, picked, strict=True) if s],
@@ -291,7 +290,7 @@ def populate(
                     )
                 )
             layout, moves, total = _game(rmap, objects[rid], believed, rng)
-            g = Game(
+            g = db.Game(
                 assignment_id=a.id,
                 layout=layout,
                 seed=int(rng.integers(0, 2**31)),
@@ -304,24 +303,18 @@ def populate(
             session.flush()
             for step_no, actor, obj, reward in moves:
                 session.add(
-                    Move(game_id=g.id, step=step_no, actor=actor, object_id=obj, step_reward=reward)
+                    db.Move(
+                        game_id=g.id, step=step_no, actor=actor, object_id=obj, step_reward=reward
+                    )
                 )
             for item in design.likert:
                 v = int(np.clip(round(rng.normal(LIKERT_MEAN.get(cond, 4.5), 1.2)), 1, 7))
-                session.add(Rating(assignment_id=a.id, item=item.key, statement=item.text, value=v))
+                session.add(
+                    db.Rating(assignment_id=a.id, item=item.key, statement=item.text, value=v)
+                )
             for page in PAGES:
                 dur = float(rng.uniform(15, 90))
-                session.add(
-                    PageVisit(
-                        participant_id=p.id,
-                        page_key=f"robot{pos}.{page}",
-                        page_kind=page,
-                        entered_at=t,
-                        submitted_at=t + dt.timedelta(seconds=dur),
-                        seconds_on_page=dur,
-                        loads=1,
-                    )
-                )
+                add_visit(session, p.id, f"robot{pos}.{page}", page, t, dur)
                 t += dt.timedelta(seconds=dur)
         p.last_seen_at = t
         if kind == "dropped":
@@ -330,10 +323,10 @@ def populate(
         p.completed_at = t + dt.timedelta(seconds=15)
         p.last_seen_at = p.completed_at
         p.completion_code = "SYNTH"
-        session.add(Event(study_id=study.id, participant_id=p.id, kind="completed", data={}))
+        session.add(db.Event(study_id=study.id, participant_id=p.id, kind="completed", data={}))
     for public_id in made.completed[:n_excluded]:
-        p = session.query(Participant).filter_by(public_id=public_id).one()
-        session.add(Exclusion(participant_id=p.id, reason="synthetic: failed attention check"))
+        p = session.query(db.Participant).filter_by(public_id=public_id).one()
+        session.add(db.Exclusion(participant_id=p.id, reason="synthetic: failed attention check"))
         made.excluded.append(public_id)
     session.flush()
     return made

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from app.db.migrate import upgrade
-from app.db.models import Assignment, DemonstrationShown, Drawing, Participant, utcnow
+from app.db.models import Assignment, Drawing, Participant, utcnow
 from app.db.session import make_engine, make_sessionmaker, transaction
 from app.results.compute import compute_heatmaps
 from app.results.data import Inclusion, load_study
@@ -17,7 +17,7 @@ from app.results.export import Exporter
 from app.results.figures import figure_bytes, heatmap_figure
 from app.results.study import robot_maps
 from app.workspace.mask import encode_mask
-from tests.results.synthetic import add_study
+from tests.results.synthetic import add_demonstration, add_study
 
 DESIGNS = ("direct", "detour", "wander")
 OUT = Path(__file__).resolve().parents[2] / "test-output" / "results"
@@ -72,17 +72,7 @@ def test_prestudy_drawings_make_one_heatmap_per_trial(tmp_path: Path) -> None:
             order = [DESIGNS[(k + i) % len(DESIGNS)] for i in range(len(DESIGNS))]
             shown = []
             for i in range(len(DESIGNS)):
-                d = DemonstrationShown(
-                    assignment_id=a.id,
-                    index=i,
-                    recording=f"{secrets.token_hex(16)}.viser",
-                    duration_s=5.0,
-                    target_x=0.1,
-                    target_y=0.1,
-                    watched_at=now,
-                )
-                s.add(d)
-                shown.append(d)
+                shown.append(add_demonstration(s, a.id, i, now, duration_s=5.0))
             s.flush()
             for trial in range(1, len(DESIGNS) + 1):
                 mask = rng.random((rows, cols)) < 0.1 * trial

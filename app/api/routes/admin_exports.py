@@ -8,14 +8,7 @@ from fastapi import APIRouter, Depends, HTTPException, Path, Response
 from fastapi.responses import StreamingResponse
 
 from app.admin.present import ExportsPage, exports_page
-from app.api.admin_deps import (
-    InclusionDep,
-    MapsDep,
-    ReadSessionDep,
-    StudyDataDep,
-    StudyDep,
-    require_admin,
-)
+from app.api.admin_deps import ReadSessionDep, StudyDataDep, StudyDep, ViewDep, require_admin
 from app.db.models import utcnow
 from app.results.compute import compute_results
 from app.results.data import load_events
@@ -43,25 +36,23 @@ def read_exports(*, study: StudyDep) -> ExportsPage:
 
 
 @router.get("/statistics.csv")
-def read_statistics_csv(
-    *, data: StudyDataDep, maps: MapsDep, study: StudyDep, inclusion: InclusionDep
-) -> Response:
+def read_statistics_csv(*, view: ViewDep) -> Response:
     """The statistics table the report writes, for the participants the results count."""
-    results = compute_results(data, inclusion, {k: m.name for k, m in maps.items()})
+    results = compute_results(view.data, view.inclusion, view.robot_names)
     return Response(
         statistics_csv(results),
         media_type="text/csv; charset=utf-8",
-        headers=_name(study.key, "statistics", "csv"),
+        headers=_name(view.study.key, "statistics", "csv"),
     )
 
 
 @router.get("/tables.zip")
-def read_tables_zip(*, data: StudyDataDep, maps: MapsDep, study: StudyDep) -> Response:
+def read_tables_zip(*, view: ViewDep) -> Response:
     """Every CSV in one zip archive."""
     return Response(
-        Exporter(data, maps).zip_bytes(),
+        Exporter(view.data, view.maps).zip_bytes(),
         media_type="application/zip",
-        headers=_name(study.key, "tables", "zip"),
+        headers=_name(view.study.key, "tables", "zip"),
     )
 
 
@@ -83,16 +74,14 @@ def read_dump(*, session: ReadSessionDep, data: StudyDataDep, study: StudyDep) -
 
 
 @router.get("/{table}.csv", responses={404: {}})
-def read_table_csv(
-    *, data: StudyDataDep, maps: MapsDep, study: StudyDep, table: Table
-) -> StreamingResponse:
+def read_table_csv(*, view: ViewDep, table: Table) -> StreamingResponse:
     """One table as CSV (streamed: the drawn cells can run to millions of rows)."""
     if table not in COLUMNS:
         raise HTTPException(
             status_code=404, detail=f"no export {table!r}; exports: {', '.join(COLUMNS)}"
         )
     return StreamingResponse(
-        Exporter(data, maps).iter_csv(table),
+        Exporter(view.data, view.maps).iter_csv(table),
         media_type="text/csv; charset=utf-8",
-        headers=_name(study.key, table, "csv"),
+        headers=_name(view.study.key, table, "csv"),
     )

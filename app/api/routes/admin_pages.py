@@ -7,6 +7,7 @@ Every page but the login page needs a dashboard session: without one the browser
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
@@ -45,22 +46,10 @@ def read_login_page(request: Request) -> HTMLResponse:
     return _page(request, "login", "Log in")
 
 
-@router.get("")
-def read_overview_page(request: Request) -> HTMLResponse:
-    """Participants by state, the cells, completion and times, refreshed live."""
-    return _page(request, "overview", "Overview")
-
-
 @router.get("/")
 def read_overview_page_slash() -> RedirectResponse:
     """`/admin/` is `/admin`."""
     return RedirectResponse("/admin", status_code=308)
-
-
-@router.get("/participants")
-def read_participants_page(request: Request) -> HTMLResponse:
-    """The filterable participants table."""
-    return _page(request, "participants", "Participants")
 
 
 @router.get("/participants/{public_id}")
@@ -70,25 +59,24 @@ def read_participant_page(request: Request, public_id: PublicId) -> HTMLResponse
     return _page(request, "participant", "Participant")
 
 
-@router.get("/drawings")
-def read_drawings_page(request: Request) -> HTMLResponse:
-    """Heatmaps of every estimate per robot x condition."""
-    return _page(request, "drawings", "Drawings")
+PAGES = {
+    "": ("overview", "Overview"),
+    "/participants": ("participants", "Participants"),
+    "/drawings": ("drawings", "Drawings"),
+    "/results": ("results", "Results"),
+    "/control": ("control", "Study control"),
+    "/exports": ("exports", "Exports"),
+}
+"""The pages without parameters: path under `/admin` -> (page, title)."""
 
 
-@router.get("/results")
-def read_results_page(request: Request) -> HTMLResponse:
-    """Bar charts and the paper's tests."""
-    return _page(request, "results", "Results")
+def _route(page: str, title: str) -> Callable[[Request], HTMLResponse]:
+    def read_page(request: Request) -> HTMLResponse:
+        return _page(request, page, title)
+
+    read_page.__name__ = f"read_{page}_page"
+    return read_page
 
 
-@router.get("/control")
-def read_control_page(request: Request) -> HTMLResponse:
-    """Recruitment, pilot mode, and the studies in the database."""
-    return _page(request, "control", "Study control")
-
-
-@router.get("/exports")
-def read_exports_page(request: Request) -> HTMLResponse:
-    """The downloads."""
-    return _page(request, "exports", "Exports")
+for _path, (_name, _title) in PAGES.items():
+    router.add_api_route(_path, _route(_name, _title), methods=["GET"])

@@ -15,15 +15,7 @@ from app.admin.present import (
     extend,
     results_page,
 )
-from app.api.admin_deps import (
-    NO_STORE,
-    InclusionDep,
-    MapsDep,
-    ReadSessionDep,
-    StudyDataDep,
-    StudyDep,
-    require_admin,
-)
+from app.api.admin_deps import NO_STORE, ReadSessionDep, ViewDep, require_admin
 from app.api.deps import RuntimeDep
 from app.results.compute import compute_heatmaps, compute_overview, compute_results
 from app.results.figures import (
@@ -45,75 +37,59 @@ def _image(data: bytes, fmt: ImageFormat) -> Response:
 
 
 @router.get("/overview")
-def read_overview(
-    *,
-    session: ReadSessionDep,
-    runtime: RuntimeDep,
-    data: StudyDataDep,
-    maps: MapsDep,
-    study: StudyDep,
-    inclusion: InclusionDep,
-) -> OverviewPage:
+def read_overview(*, session: ReadSessionDep, runtime: RuntimeDep, view: ViewDep) -> OverviewPage:
     """Participants by state, the robot x condition cells, completion rate, median times."""
-    names = {k: m.name for k, m in maps.items()}
-    ov = compute_overview(data, inclusion, runtime.settings.admin_target_per_cell, names)
-    controls = read_controls(session, data.study_id)
+    target = runtime.settings.admin_target_per_cell
+    ov = compute_overview(view.data, view.inclusion, target, view.robot_names)
+    controls = read_controls(session, view.data.study_id)
     return extend(
         OverviewPage,
         ov,
-        study=study,
+        study=view.study,
         recruitment_open=controls.recruitment_open,
         pilot_mode=controls.pilot_mode,
     )
 
 
 @router.get("/results")
-def read_results(
-    *, data: StudyDataDep, maps: MapsDep, study: StudyDep, inclusion: InclusionDep
-) -> ResultsPage:
+def read_results(*, view: ViewDep) -> ResultsPage:
     """Every measure by condition, per robot and over all robots, with the paper's tests."""
-    results = compute_results(data, inclusion, {k: m.name for k, m in maps.items()})
-    return results_page(results, study)
+    results = compute_results(view.data, view.inclusion, view.robot_names)
+    return results_page(results, view.study)
 
 
 @router.get("/figures/results.{fmt}")
-def read_results_figure(
-    *, data: StudyDataDep, maps: MapsDep, inclusion: InclusionDep, fmt: Fmt
-) -> Response:
+def read_results_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     """The bar charts (mean ± SE by condition, n on every bar), as PNG or SVG."""
-    results = compute_results(data, inclusion, {k: m.name for k, m in maps.items()})
+    results = compute_results(view.data, view.inclusion, view.robot_names)
     return _image(figure_bytes(results_figure(results), fmt), fmt)
 
 
 @router.get("/figures/iou-vs-reward.{fmt}")
-def read_correlation_figure(
-    *, data: StudyDataDep, maps: MapsDep, inclusion: InclusionDep, fmt: Fmt
-) -> Response:
+def read_correlation_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     """Estimate IoU against team reward with Pearson r, as PNG or SVG."""
-    results = compute_results(data, inclusion, {k: m.name for k, m in maps.items()})
+    results = compute_results(view.data, view.inclusion, view.robot_names)
     return _image(figure_bytes(correlation_figure(results), fmt), fmt)
 
 
 @router.get("/drawings")
-def read_drawings(
-    *, data: StudyDataDep, maps: MapsDep, study: StudyDep, inclusion: InclusionDep
-) -> DrawingsPage:
+def read_drawings(*, view: ViewDep) -> DrawingsPage:
     """Per robot x condition (x demonstration step), how many estimates and their mean IoU."""
-    heat = compute_heatmaps(data, inclusion, maps)
-    modes = {rid: data.design.estimation.get(rid, "query_points") for rid in data.design.robots}
-    return drawings_page(heat, modes, maps, study, inclusion)
+    design = view.data.design
+    heat = compute_heatmaps(view.data, view.inclusion, view.maps)
+    modes = {rid: design.estimation.get(rid, "query_points") for rid in design.robots}
+    return drawings_page(heat, modes, view.maps, view.study, view.inclusion)
 
 
 @router.get("/figures/drawings/{robot_id}.{fmt}", responses={404: {}})
-def read_drawings_figure(
-    *, data: StudyDataDep, maps: MapsDep, inclusion: InclusionDep, robot_id: RobotId, fmt: Fmt
-) -> Response:
+def read_drawings_figure(*, view: ViewDep, robot_id: RobotId, fmt: Fmt) -> Response:
     """One robot's heatmaps, a panel per condition, over its true workspace."""
-    if robot_id not in maps:
+    if robot_id not in view.maps:
         raise HTTPException(
             status_code=404,
-            detail=f"no robot {robot_id!r} in this study; robots: {', '.join(maps)}",
+            detail=f"no robot {robot_id!r} in this study; robots: {', '.join(view.maps)}",
         )
-    heat = [h for h in compute_heatmaps(data, inclusion, maps) if h.robot_id == robot_id]
-    fig = heatmap_figure(heat, maps[robot_id], data.design.conditions)
+    heat = compute_heatmaps(view.data, view.inclusion, view.maps)
+    mine = [h for h in heat if h.robot_id == robot_id]
+    fig = heatmap_figure(mine, view.maps[robot_id], view.data.design.conditions)
     return _image(figure_bytes(fig, fmt), fmt)
