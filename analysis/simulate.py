@@ -6,7 +6,7 @@ estimate; its IoU with the truth and the team's mean reward in the table-clearin
 (SPEC §7) are averaged over the people.
 
 python -m analysis.simulate [--quick] [--robots ...] [--max-T 10] [--users 100] [--games 5000]
-                            [--out DIR]
+                            [--combine nearest|sum] [--human-params FILE] [--out DIR]
 
 Protocol (choices, see the module's functions):
 - belief and static: one planned sequence per robot (planner seed 0), watched by every
@@ -22,10 +22,22 @@ Protocol (choices, see the module's functions):
 - `--games` games per (robot, condition, T), dealt round-robin to the people; the same random
   layouts (half of the objects reachable) are used for every condition and T of a robot.
 - Standard errors are across people (a person's games share one estimate).
+- The simulated human's parameters are each robot's (`human_params` in its robot file), or
+  those of `--human-params FILE` (a file in `study_config/params/simulated_human.toml`'s
+  schema, e.g. one `analysis.fit_belief` wrote); `--combine` overrides how trajectories
+  combine (SPEC §6: `nearest`, the default of the shipped file, or the literal `sum`).
+- Mixing: for every robot, condition and T, each person's chain is rerun from every start of
+  `MIXING_STARTS` (the estimate's own `field` start, all-0, all-1, fair coins) with the same
+  burn-in, and at T = 4 also with `LONG_BURN_IN_FACTOR` times the burn-in. `run.json` records
+  the mean IoU from each start, the spread of a person's IoU across starts, how many people
+  end in the same map from every start, how many distinct maps the people draw, and the
+  expected share of cells a further sweep would flip. Chains that agree from opposite starts
+  and flip nothing are not stuck: the field has (almost) all its mass on one map.
 
 Outputs in --out: `simulation.csv` (one row per robot, condition, T and person),
 `summary.json` (a list of {robot, condition, T, iou_mean, iou_se, reward_mean, reward_se}),
-`run.json` (settings and timings), `iou.png` and `reward.png`.
+`run.json` (settings, parameters, timings and mixing), `iou.png`, `reward.png` and `mixing.png`
+(the mean IoU from each start of the mixing check).
 """
 
 from __future__ import annotations
@@ -67,7 +79,14 @@ from app.game.runner import expected_return
 from app.game.state import Layout
 from app.human.estimate import DEFAULT_BURN_IN, SimulatedHuman
 from app.human.evidence import path_distances, unary_energy
-from app.human.params import human_params_for
+from app.human.field import conditional_probability
+from app.human.gibbs import InitKind
+from app.human.params import (
+    CombineRule,
+    HumanParams,
+    human_params_for,
+    human_params_from,
+)
 from app.planning.cache import SequenceCache
 from app.planning.demonstration import CONDITIONS, Condition
 from app.planning.params import planner_params_for
@@ -90,6 +109,11 @@ STUDY_SEED = 0
 RANDOM_RETRY_STRIDE = 100_000
 """A random-condition person whose waypoints cannot be planned gets seed + this, and so on."""
 MAX_RETRIES = 5
+MIXING_STARTS: tuple[InitKind, ...] = ("field", "zeros", "ones", "random")
+"""Starts of the mixing check's chains; `field` is the one the estimates use."""
+MIXING_LONG_T = 4
+"""T at which the mixing check also runs long chains (the study's T)."""
+LONG_BURN_IN_FACTOR = 10
 
 
 @dataclass(frozen=True)
@@ -106,6 +130,8 @@ class Settings:
     jobs: int = 1
     cache_dir: Path | None = None
     candidates: int | None = None
+    combine: CombineRule | None = None
+    human_params: Path | None = None
 
     def __post_init__(self) -> None:
         for name in ("max_t", "users", "games", "jobs"):
@@ -239,23 +265,46 @@ def distances_by_condition(
     return out
 
 
+def human_params(robot: Robot, settings: Settings) -> HumanParams:
+    """The simulated human's parameters for `robot` under the run's settings."""
+    if settings.human_params is None:
+        params = human_params_for(robot)
+    else:
+        params = human_params_from(robot.id, settings.human_params)
+    if settings.combine is not None:
+        params = params.model_copy(update={"combine": settings.combine})
+    return params
+
+
+def unary_after(human: SimulatedHuman, distances: FloatArray, T: int) -> FloatArray:
+    """U(x) after the first T demonstrations.
+
+    Args:
+        human: the simulated-human model.
+        distances: (max_T, rows, cols) shared by everyone, or (users, max_T, rows, cols).
+        T: how many trajectories they watched.
+
+    Returns:
+        (rows, cols) or (users, rows, cols).
+    """
+    return unary_energy(distances[..., :T, :, :], human.params)
+
+
 def evaluate(
     truth: BoolArray,
     human: SimulatedHuman,
-    distances: FloatArray,
-    T: int,
+    unary: FloatArray,
     layouts: npt.NDArray[np.int_],
     settings: Settings,
     game: GameParams,
     rng: np.random.Generator,
 ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.int_]]:
-    """IoU and mean reward of each simulated person after the first T demonstrations.
+    """IoU and mean reward of each simulated person after watching the demonstrations.
 
     Args:
         truth: the robot's reachable cells, (rows, cols).
         human: the simulated-human model.
-        distances: (max_T, rows, cols) shared by everyone, or (users, max_T, rows, cols).
-        T: how many trajectories they watched.
+        unary: from `unary_after`, (rows, cols) or (users, rows, cols).
         layouts: object cells of every game as flat indices, (games, n_objects).
         settings: users and burn-in.
         game: game parameters.
@@ -265,7 +314,6 @@ def evaluate(
         IoU (users,), mean reward (users,), games played (users,).
     """
     U = settings.users
-    unary = unary_energy(distances[..., :T, :, :], human.params)
     est = human.estimates(
         unary, rng=rng, n_users=U if unary.ndim == 2 else None, burn_in=settings.burn_in
     )
@@ -277,6 +325,58 @@ def evaluate(
     n = np.bincount(player, minlength=U)
     sums = np.bincount(player, weights=returns, minlength=U)
     return ious, sums / np.maximum(n, 1), n
+
+
+def mixing(
+    truth: BoolArray,
+    human: SimulatedHuman,
+    unary: FloatArray,
+    settings: Settings,
+    rng: np.random.Generator,
+    burn_in: int,
+) -> dict[str, Any]:
+    """Every person's chain rerun from each of `MIXING_STARTS`; how much the start matters.
+
+    Args:
+        truth: the robot's reachable cells, (rows, cols).
+        human: the simulated-human model.
+        unary: from `unary_after`, (rows, cols) or (users, rows, cols).
+        settings: users.
+        rng: randomness of the chains.
+        burn_in: sweeps of every chain.
+
+    Returns:
+        a JSON-ready record: `iou_mean` per start; the standard deviation of IoU across
+        people (mean over starts), against which to judge the spread; over people, the mean
+        and largest spread (max - min) of a person's IoU across starts; the share of people
+        whose map is the same from every start; distinct maps among the people (the `field`
+        start); the mean over
+        cells of min(p, 1 - p) for the exact conditional p at the `field` chains' last state
+        (the expected share of cells a further sweep flips).
+    """
+    U = settings.users
+    n = U if unary.ndim == 2 else None
+    ests = np.stack(
+        [
+            human.estimates(unary, rng=rng, n_users=n, burn_in=burn_in, init=start)
+            for start in MIXING_STARTS
+        ]
+    )  # (starts, users, rows, cols)
+    ious = np.array([[iou(e, truth) for e in per_start] for per_start in ests])
+    spread = ious.max(axis=0) - ious.min(axis=0)
+    same = (ests == ests[:1]).all(axis=(0, 2, 3))
+    field = ests[0]
+    p = conditional_probability(field, unary, human.params.sigma_N)
+    return {
+        "burn_in": burn_in,
+        "iou_mean": {s: float(v) for s, v in zip(MIXING_STARTS, ious.mean(axis=1), strict=True)},
+        "iou_sd_across_people": float(ious.std(axis=1, ddof=1).mean()) if U > 1 else 0.0,
+        "iou_spread_mean": float(spread.mean()),
+        "iou_spread_max": float(spread.max()),
+        "same_map_from_every_start": float(same.mean()),
+        "distinct_maps": len(np.unique(field.reshape(U, -1), axis=0)),
+        "flip_share": float(np.minimum(p, 1.0 - p).mean()),
+    }
 
 
 def _se(x: FloatArray) -> float:
@@ -358,6 +458,30 @@ def plot(
     plt.close(fig)
 
 
+START_STYLES = {"field": "-", "zeros": ":", "ones": "--", "random": "-."}
+
+
+def plot_mixing(timings: dict[str, Any], path: Path, robot_names: dict[str, str]) -> None:
+    """One panel per robot: mean IoU against T from each start of the mixing check."""
+    robots = list(timings)
+    fig, axes = plt.subplots(1, len(robots), figsize=(4.2 * len(robots), 3.6), squeeze=False)
+    for ax, robot in zip(axes[0], robots, strict=True):
+        for condition, by_t in timings[robot]["mixing"].items():
+            T = sorted(int(t) for t in by_t)
+            for start in MIXING_STARTS:
+                m = [by_t[str(t)]["iou_mean"][start] for t in T]
+                label = f"{condition}, from {start}" if condition == "belief" else None
+                ax.plot(T, m, START_STYLES[start], color=COLOURS[condition], lw=1.2, label=label)
+        ax.set_title(robot_names.get(robot, robot))
+        ax.set_xlabel("number of trajectories T")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("mean IoU, by the chains' start")
+    axes[0][-1].legend(fontsize=7, loc="best", title="colour: condition", title_fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
 def write_csv(rows: Sequence[Row], path: Path) -> None:
     """The tidy per-person table."""
     fields = list(Row.__dataclass_fields__)
@@ -383,25 +507,45 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
         planned = time.perf_counter()
         for ri, robot in enumerate(robots):
             truth = reachability(robot).reachable
-            human = SimulatedHuman(robot.grid, human_params_for(robot))
+            human = SimulatedHuman(robot.grid, human_params(robot, settings))
             distances = distances_by_condition(robot, results)
             layouts = random_layouts(
                 truth, game.n_objects, settings.games, _rng(settings.seed, ri, 99)
             )
             t0 = time.perf_counter()
+            mix: dict[str, dict[str, Any]] = {}
             for ci, condition in enumerate(CONDITIONS):
+                mix[condition] = {}
                 for T in range(1, settings.max_t + 1):
                     progress.set_postfix_str(f"{robot.id}: {condition}, T = {T}")
+                    unary = unary_after(human, distances[condition], T)
                     ious, rewards, n = evaluate(
                         truth,
                         human,
-                        distances[condition],
-                        T,
+                        unary,
                         layouts,
                         settings,
                         game,
                         _rng(settings.seed, ri, ci, T),
                     )
+                    check = mixing(
+                        truth,
+                        human,
+                        unary,
+                        settings,
+                        _rng(settings.seed, ri, ci, T, 7),
+                        settings.burn_in,
+                    )
+                    if T == MIXING_LONG_T:
+                        check["long"] = mixing(
+                            truth,
+                            human,
+                            unary,
+                            settings,
+                            _rng(settings.seed, ri, ci, T, 8),
+                            LONG_BURN_IN_FACTOR * max(settings.burn_in, 1),
+                        )
+                    mix[condition][str(T)] = check
                     rows.extend(
                         Row(robot.id, condition, T, u, float(ious[u]), float(rewards[u]), int(n[u]))
                         for u in range(settings.users)
@@ -413,6 +557,7 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
                     c: sum(r.seconds for r in mine if r.task.condition == c) for c in CONDITIONS
                 },
                 "evaluation_seconds": time.perf_counter() - t0,
+                "mixing": mix,
                 "retried_random_seeds": {
                     str(r.task.seed): r.seed for r in mine if r.seed != r.task.seed
                 },
@@ -423,6 +568,7 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
     names = {r.id: r.config.name for r in robots}
     plot(summary, "iou", "IoU of estimate and truth", out / "iou.png", names, 1.0, "perfect")
     ceiling = perfect_estimate_reward(game)
+    plot_mixing(timings, out / "mixing.png", names)
     plot(
         summary,
         "reward",
@@ -437,7 +583,7 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
             k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(settings).items()
         },
         "game": game.model_dump(),
-        "human": {r.id: human_params_for(r).model_dump() for r in robots},
+        "human": {r.id: human_params(r, settings).model_dump() for r in robots},
         "seconds": {"total": time.perf_counter() - started, "planning": planned - started},
         "robots": timings,
     }
@@ -472,6 +618,16 @@ def main() -> int:
     )
     parser.add_argument("--no-cache", action="store_true", help="plan everything afresh")
     parser.add_argument(
+        "--combine",
+        choices=["nearest", "sum"],
+        help="how the simulated human combines trajectories (default: the parameter file's)",
+    )
+    parser.add_argument(
+        "--human-params",
+        type=Path,
+        help="simulated-human parameter file, one table per robot (default: each robot's)",
+    )
+    parser.add_argument(
         "--candidates",
         type=int,
         help="candidate (start, target) pairs of the belief planner (default: its config; "
@@ -494,6 +650,8 @@ def main() -> int:
         jobs=args.jobs,
         cache_dir=None if args.no_cache else (args.cache_dir or AppSettings().cache_dir),
         candidates=args.candidates,
+        combine=args.combine,
+        human_params=args.human_params,
     )
     if q and settings.candidates is None:
         settings = replace(settings, candidates=max(QUICK_CANDIDATES, settings.max_t))

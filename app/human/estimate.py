@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from app.human.evidence import check_grid, path_distances, unary_energy
-from app.human.gibbs import gibbs_sample
+from app.human.gibbs import InitKind, gibbs_sample
 from app.human.params import HumanParams
 from app.workspace.grid import Grid
 
@@ -51,6 +51,7 @@ class SimulatedHuman:
         rng: np.random.Generator,
         n_users: int | None = None,
         burn_in: int = DEFAULT_BURN_IN,
+        init: InitKind = "field",
     ) -> BoolArray:
         """Binary estimates of a batch of simulated people.
 
@@ -60,6 +61,8 @@ class SimulatedHuman:
             rng: the source of randomness.
             n_users: B for a shared `unary` (default 1).
             burn_in: Gibbs sweeps before the state is read.
+            init: the chains' start (`app.human.gibbs.gibbs_sample`); a mixing check runs
+                the same people from several.
 
         Returns:
             shape (B, rows, cols).
@@ -67,7 +70,13 @@ class SimulatedHuman:
         if np.shape(unary)[-2:] != self.grid.shape:
             raise ValueError(f"unary of shape {np.shape(unary)} is not on grid {self.grid.shape}")
         run = gibbs_sample(
-            unary, self.params.sigma_N, rng=rng, n_chains=n_users, burn_in=burn_in, sweeps=1
+            unary,
+            self.params.sigma_N,
+            rng=rng,
+            n_chains=n_users,
+            burn_in=burn_in,
+            sweeps=1,
+            init=init,
         )
         return run.state
 

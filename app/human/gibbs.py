@@ -17,7 +17,8 @@ from app.human.field import neighbour_count, neighbour_sum, pair_weight, sigmoid
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
-InitKind = Literal["field", "zeros", "ones"]
+InitKind = Literal["field", "zeros", "ones", "random"]
+INIT_KINDS: tuple[InitKind, ...] = ("field", "zeros", "ones", "random")
 
 
 @dataclass(frozen=True)
@@ -54,11 +55,13 @@ def _initial_state(
             return np.zeros(unary.shape, dtype=bool)
         if init == "ones":
             return np.ones(unary.shape, dtype=bool)
+        if init == "random":
+            return rng.random(unary.shape) < 0.5
         if init == "field":
             # each cell from its unary term alone: close to the mode when the evidence
             # dominates the smoothing, which shortens the burn-in
             return rng.random(unary.shape) < sigmoid(-unary)
-        raise ValueError(f"init must be 'field', 'zeros', 'ones' or a map, got {init!r}")
+        raise ValueError(f"init must be one of {', '.join(INIT_KINDS)} or a map, got {init!r}")
     state = np.asarray(init, dtype=bool)
     if state.shape != unary.shape:
         state = np.broadcast_to(state, unary.shape)
@@ -85,8 +88,8 @@ def gibbs_sample(
         n_chains: B; required to match a batched `unary`, default 1 for a shared one.
         burn_in: sweeps discarded first (>= 0).
         sweeps: sweeps recorded after the burn-in (>= 1); the last one gives `state`.
-        init: `field` (each cell drawn from its unary term alone), `zeros`, `ones`, or a map
-            broadcastable to (B, rows, cols).
+        init: `field` (each cell drawn from its unary term alone), `zeros`, `ones`, `random`
+            (each cell a fair coin), or a map broadcastable to (B, rows, cols).
 
     Returns:
         the chains' last samples and their marginal estimates.

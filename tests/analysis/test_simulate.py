@@ -47,13 +47,38 @@ def test_tiny_run_writes_every_output_and_is_reproducible(tmp_path: Path) -> Non
     assert (
         sum(int(r["n_games"]) for r in rows if r["T"] == "1" and r["condition"] == "belief") == 90
     )
-    for name in ("iou.png", "reward.png"):
+    run = json.loads((tmp_path / "a" / "run.json").read_text())
+    assert run["human"]["robot_b"]["combine"] == "nearest"
+    mixing = run["robots"]["robot_b"]["mixing"]
+    assert set(mixing) == {"belief", "static", "random"} and set(mixing["belief"]) == {"1", "2"}
+    check = mixing["belief"]["2"]
+    assert set(check["iou_mean"]) == {"field", "zeros", "ones", "random"}
+    assert 0.0 <= check["iou_spread_mean"] <= check["iou_spread_max"] <= 1.0
+    assert 1 <= check["distinct_maps"] <= 3 and 0.0 <= check["flip_share"] <= 0.5
+    for name in ("iou.png", "reward.png", "mixing.png"):
         img = np.asarray(Image.open(tmp_path / "a" / name).convert("RGB"))
         assert img.shape[0] > 200 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
     # a second run reads the planned sequences from the cache and gives the same numbers
     second = _run(*TINY, "--cache-dir", cache, "--out", str(tmp_path / "b"))
     assert second.returncode == 0, second.stderr
     assert json.loads((tmp_path / "b" / "summary.json").read_text()) == summary
+
+
+def test_the_sum_rule_from_a_parameter_file_or_the_switch(tmp_path: Path) -> None:
+    cache = str(tmp_path / "cache")
+    params = tmp_path / "human.toml"
+    params.write_text("[robot_b]\nsigma_d = 0.03\ntau_d = 0.02\ncombine = 'sum'\n")
+    d = {k: str(tmp_path / k) for k in "fsn"}
+    by_file = _run(*TINY, "--cache-dir", cache, "--human-params", str(params), "--out", d["f"])
+    by_switch = _run(*TINY, "--cache-dir", cache, "--combine", "sum", "--out", d["s"])
+    nearest = _run(*TINY, "--cache-dir", cache, "--out", d["n"])
+    for proc in (by_file, by_switch, nearest):
+        assert proc.returncode == 0, proc.stderr
+    out = {k: json.loads(Path(v, "summary.json").read_text()) for k, v in d.items()}
+    run = json.loads(Path(d["f"], "run.json").read_text())
+    assert run["human"]["robot_b"]["combine"] == "sum"
+    # the file holds Table II's 2-link values, so it is the switch's run exactly
+    assert out["f"] == out["s"] and out["s"] != out["n"]
 
 
 def test_bad_options_are_clear_errors(tmp_path: Path) -> None:
