@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator, Mapping
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -457,6 +457,43 @@ def _store(robots: Mapping[str, PreparedRobot], job: Job, result: Result) -> Non
         store.add(key, seq)
 
 
+def _claim(inputs: Inputs, job: Job) -> Path | None:
+    """Take the job for this process (a file holding our pid), unless another live process
+    (a second server process on the same cache) has it; the claim file, or None."""
+    folder = inputs.cache_dir / "claims"
+    folder.mkdir(parents=True, exist_ok=True)
+    ident = _digest(job.robot_id, job.kind, job.seed, inputs.T, inputs.renderer_version)
+    path = folder / f"{job.robot_id}-{job.kind}-{job.seed}-{ident[:12]}.pid"
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            if _alive(path):
+                return None
+            path.unlink(missing_ok=True)  # its process is gone: take it over
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(str(os.getpid()))
+        return path
+    return None
+
+
+def _alive(claim: Path) -> bool:
+    try:
+        pid = int(claim.read_text() or "0")
+    except (OSError, ValueError):
+        return True  # being written right now
+    if pid <= 0:
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def _background(
     pool: Executor,
     inputs: Inputs,
@@ -466,23 +503,47 @@ def _background(
     workers: int,
     show_progress: bool,
 ) -> None:
-    """Feed the pool a few jobs at a time (so stopping the server waits for at most those)."""
+    """Feed the pool a few jobs at a time (so stopping the server waits for at most those).
+    A job another server process has claimed is not planned twice: it is read from the cache
+    once that process has stored it."""
     start = time.perf_counter()
-    pending: dict[Future[Result], Job] = {}
+    pending: dict[Future[Result], tuple[Job, Path]] = {}
+    waiting: list[Job] = []
     queue = list(jobs)
     try:
-        while queue or pending:
+        while queue or pending or waiting:
             while queue and len(pending) < 2 * workers:
                 job = queue.pop(0)
-                pending[pool.submit(run_job, inputs, job)] = job
-            fut = next(iter(pending))
-            job = pending.pop(fut)
-            _store(robots, job, fut.result())
+                claim = None if _planned(inputs, job) else _claim(inputs, job)
+                if claim is not None:
+                    pending[pool.submit(run_job, inputs, job)] = (job, claim)
+                elif _planned(inputs, job):
+                    _store(robots, job, run_job(inputs, job))
+                else:
+                    waiting.append(job)
+            if pending:
+                finished, _ = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    job, claim = pending.pop(fut)
+                    _store(robots, job, fut.result())
+                    claim.unlink(missing_ok=True)
+            elif waiting:
+                time.sleep(1.0)
+            still: list[Job] = []
+            for job in waiting:
+                if _planned(inputs, job):
+                    _store(robots, job, run_job(inputs, job))
+                else:
+                    # retried: if the claiming process died, this one takes the job over
+                    (queue if not queue else still).append(job)
+            waiting = still
     except Exception as exc:  # kept for /healthz: the pool stops, the server keeps serving
         state.error = f"{type(exc).__name__}: {exc}"
         logger.exception("preparing the random pool stopped")
     finally:
         pool.shutdown(wait=False, cancel_futures=True)
+        for _, claim in pending.values():
+            claim.unlink(missing_ok=True)
         state.seconds = time.perf_counter() - start
         state.done = True
     if show_progress and state.error is None:

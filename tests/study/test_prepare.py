@@ -6,7 +6,10 @@ restart served from the cache without starting a worker, and `/healthz` saying h
 from __future__ import annotations
 
 import gzip
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import httpx
@@ -14,7 +17,7 @@ import pytest
 
 import app.study.prepare as prepare_module
 from app.study.config import StudyConfig, load_study_config
-from app.study.prepare import PreparedStudy, prepare_study
+from app.study.prepare import Inputs, Job, PreparedStudy, _claim, prepare_study
 from app.study.runtime import StudyRuntime, renderer_version
 from app.viewer import read_motion
 from tests.conftest import DEFAULT_STUDY, dump_toml, small_study_data
@@ -114,3 +117,29 @@ def test_healthz_reports_what_is_prepared(live_server: str, runtime: StudyRuntim
         assert robot["ready"] == robot["expected"] == 2 + POOL
         assert robot["random_ready"] == POOL
     assert planner["pool_ready"] is True
+
+
+def test_a_job_claimed_by_a_live_process_is_left_to_it(tmp_path: Path) -> None:
+    inputs = Inputs(
+        config_dir=CONFIG_DIR,
+        cache_dir=tmp_path,
+        recordings_dir=tmp_path / "recordings",
+        renderer_version="v",
+        T=2,
+        designed={},
+        fields={},
+    )
+    job = Job("robot_a", "random", 5)
+    mine = _claim(inputs, job)
+    assert mine is not None and mine.read_text() == str(os.getpid())
+    assert _claim(inputs, job) is None  # held by a live process (this one)
+    # A claim whose process has gone is taken over.
+    done = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    mine.write_text(done.stdout.strip())
+    again = _claim(inputs, job)
+    assert again == mine and again.read_text() == str(os.getpid())
