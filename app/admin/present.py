@@ -209,7 +209,7 @@ class DrawingRobot:
 
 @dataclass(frozen=True)
 class DrawingsPage:
-    """The drawings page."""
+    """The drawings page: each robot's heatmaps of the participants the switches admit."""
 
     study: StudyInfo
     include_pilots: bool

@@ -141,10 +141,7 @@ class ScopeResult:
 
     def measure(self, key: str) -> MeasureResult:
         """The result of measure `key`."""
-        for m in self.measures:
-            if m.measure.key == key:
-                return m
-        raise KeyError(key)
+        return {m.key: m for m in self.measures}[key]
 
 
 @dataclass(frozen=True)
@@ -172,10 +169,7 @@ class Results:
 
     def scope(self, key: str) -> ScopeResult:
         """The result of one robot, or of "all"."""
-        for s in self.scopes:
-            if s.scope == key:
-                return s
-        raise KeyError(key)
+        return {s.scope: s for s in self.scopes}[key]
 
 
 def observations(data: StudyData, inclusion: Inclusion) -> list[Observation]:

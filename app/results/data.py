@@ -551,23 +551,21 @@ def load_study(
     def of_assignment(model: Any) -> dict[int, list[Any]]:
         return grouped(model, "assignment_id", up(model, db.Assignment, "assignment_id"), to_people)
 
+    def of_child(model: Any, parent: Any, key: str) -> dict[int, list[Any]]:
+        """Rows of `model` by `key`, the id of their `parent`, a row of an assignment."""
+        return grouped(
+            model,
+            key,
+            up(model, parent, key),
+            up(parent, db.Assignment, "assignment_id"),
+            to_people,
+        )
+
     demos_by = of_assignment(db.DemonstrationShown)
-    plays_by = grouped(
-        db.DemonstrationPlay,
-        "demonstration_id",
-        up(db.DemonstrationPlay, db.DemonstrationShown, "demonstration_id"),
-        up(db.DemonstrationShown, db.Assignment, "assignment_id"),
-        to_people,
-    )
+    plays_by = of_child(db.DemonstrationPlay, db.DemonstrationShown, "demonstration_id")
     drawings_by = of_assignment(db.Drawing)
     games_by = of_assignment(db.Game)
-    moves_by = grouped(
-        db.Move,
-        "game_id",
-        up(db.Move, db.Game, "game_id"),
-        up(db.Game, db.Assignment, "assignment_id"),
-        to_people,
-    )
+    moves_by = of_child(db.Move, db.Game, "game_id")
     ratings_by = of_assignment(db.Rating)
     assignments_by = grouped(db.Assignment, "participant_id", to_people)
     visits_by = of_participant(db.PageVisit)

@@ -177,15 +177,20 @@ def test_wrong_passwords_are_refused_and_then_held_back(
         assert bad.status_code == 422
 
 
-def test_the_lockout_ends_after_its_delay_and_a_login_clears_it() -> None:
-    clock = FakeClock()
-    auth = AdminAuth(
+def _auth(clock: FakeClock, *, session_seconds: float, max_failures: int) -> AdminAuth:
+    """Dashboard auth with the test password, a one-minute lock-out and a stepped clock."""
+    return AdminAuth(
         Settings(admin_password=PASSWORD).admin_password,
-        session_seconds=3600,
-        max_failures=3,
+        session_seconds=session_seconds,
+        max_failures=max_failures,
         lockout_seconds=60,
         clock=clock,
     )
+
+
+def test_the_lockout_ends_after_its_delay_and_a_login_clears_it() -> None:
+    clock = FakeClock()
+    auth = _auth(clock, session_seconds=3600, max_failures=3)
     for _ in range(3):
         with pytest.raises(WrongPasswordError):
             auth.login("nope", "10.0.0.1")
@@ -211,13 +216,7 @@ def test_the_lockout_ends_after_its_delay_and_a_login_clears_it() -> None:
 
 def test_sessions_expire_and_an_unset_password_lets_nobody_in() -> None:
     clock = FakeClock()
-    auth = AdminAuth(
-        Settings(admin_password=PASSWORD).admin_password,
-        session_seconds=100,
-        max_failures=5,
-        lockout_seconds=60,
-        clock=clock,
-    )
+    auth = _auth(clock, session_seconds=100, max_failures=5)
     token = auth.login(PASSWORD, "c")
     assert auth.session(token) is not None
     assert auth.session(token + "x") is None
