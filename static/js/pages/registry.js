@@ -1,7 +1,8 @@
 // Every page kind the browser can show: the one place main.js looks a page's kind up.
 //
 // The server sends the current page as `{ key, kind, step, steps, robot, content }`; `kind` is
-// the server's page kind (app/study/pages/), and this registry maps it to the JS module of the
+// the server's page kind (a key of PAGES in app/study/pages/registry.py, or the key of a
+// terminal page: declined, refused_browser), and this registry maps it to the JS module of the
 // same name, `static/js/pages/<kind>.js`. A page module exports:
 //
 //   render(page, ctx) -> Node   the page's content. `ctx` is
@@ -17,7 +18,9 @@
 // Adding a page kind on the browser side: write `static/js/pages/<kind>.js` exporting `render`
 // (forms submit with `send` from ../ui.js, build elements with `h` from ../lib/dom.js, and
 // never use innerHTML), then import it below and add it to PAGE_KINDS under the server's kind
-// name. Nothing else changes: main.js only ever asks `pageKind(kind)`.
+// name. Nothing else changes: main.js only ever asks `pageKind(kind)`. The server side of a
+// new kind is described in app/study/pages/__init__.py; tests/static/test_page_registry.py
+// checks that both sides name the same kinds.
 import * as browser_check from "./browser_check.js";
 import * as consent from "./consent.js";
 import * as demographics from "./demographics.js";
