@@ -27,8 +27,8 @@ def test_a_phone_is_refused_at_the_browser_check(browser: Browser, live_server: 
     try:
         page.goto(f"{live_server}/?PROLIFIC_PID=e2e-phone")
         page.wait_for_function("document.body.dataset.page === 'browser_check'")
-        assert page.locator(".checklist .bad").inner_text() == "✗"
-        assert "looks like a phone" in page.locator(".checklist").inner_text()
+        phone = page.locator(".checklist li", has_text="looks like a phone")
+        assert phone.locator(".bad").inner_text() == "✗"
         page.get_by_role("button", name="Continue").click()
         page.wait_for_function("document.body.dataset.page === 'refused_browser'")
         assert page.locator("h1").inner_text() == "This browser cannot take part"
