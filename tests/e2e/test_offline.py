@@ -18,29 +18,23 @@ from sqlalchemy import func, select
 
 from app.db.models import CheckAnswer, Participant, Submission
 from app.study.runtime import StudyRuntime
-from tests.conftest import REPO
+from tests.e2e.test_participant import (
+    do_browser_check,
+    do_consent,
+    do_demographics,
+    shot,
+    wait_kind,
+)
 
-SHOTS = REPO / "test-output" / "e2e"
 KEPT = "() => Object.entries(localStorage).filter(([k]) => k.endsWith(':pending'))"
-
-
-def wait_kind(page: Page, kind: str) -> None:
-    page.wait_for_function(f"document.body.dataset.page === {json.dumps(kind)}", timeout=30_000)
-    page.wait_for_selector("main .card")
 
 
 def to_instructions(page: Page, link: str) -> None:
     """Enter from `link` and answer every page before the instructions, online."""
     page.goto(link)
-    wait_kind(page, "browser_check")
-    page.get_by_role("button", name="Continue").click()
-    wait_kind(page, "consent")
-    page.get_by_role("button", name="I agree").click()
-    wait_kind(page, "demographics")
-    page.fill("#age", "34")
-    page.get_by_label("Woman").check()
-    page.get_by_label("None").check()
-    page.get_by_role("button", name="Continue").click()
+    do_browser_check(page)
+    do_consent(page)
+    do_demographics(page)
     wait_kind(page, "instructions")
 
 
@@ -80,7 +74,7 @@ def test_an_answer_given_offline_is_sent_after_a_reload(
     link = f"{live_server}/?PROLIFIC_PID=offline-reload"
     to_instructions(page, link)
     client_id = answer_offline(page.context, page)
-    page.screenshot(path=str(SHOTS / "70_offline_answer_kept.png"), full_page=True)
+    shot(page, "70_offline_answer_kept")
     assert stored(runtime, "offline-reload", client_id)[:2] == (0, 0)
     # Reloading while still offline cannot load the page; the answer stays in storage.
     try:
