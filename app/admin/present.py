@@ -13,7 +13,7 @@ import dataclasses
 import datetime as dt
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 from urllib.parse import quote, urlencode
 
 from sqlalchemy import func, select
@@ -27,9 +27,11 @@ from app.results.data import (
     DemographicsRecord,
     EventRecord,
     ExclusionRecord,
+    Hidden,
     Inclusion,
     ParticipantRecord,
     RobotRecord,
+    UnderInclusion,
     VisitRecord,
 )
 from app.results.study import RobotMap
@@ -208,12 +210,11 @@ class DrawingRobot:
 
 
 @dataclass(frozen=True)
-class DrawingsPage:
+class DrawingsPage(UnderInclusion):
     """The drawings page: each robot's heatmaps of the participants the switches admit."""
 
     study: StudyInfo
-    include_pilots: bool
-    include_excluded: bool
+    inclusion: Annotated[Inclusion, Hidden]
     robots: tuple[DrawingRobot, ...]
 
 
@@ -228,8 +229,7 @@ def drawings_page(
     q = query(study.id, inclusion)
     return DrawingsPage(
         study=study,
-        include_pilots=inclusion.include_pilots,
-        include_excluded=inclusion.include_excluded,
+        inclusion=inclusion,
         robots=tuple(
             DrawingRobot(
                 robot_id=rid,

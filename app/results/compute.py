@@ -35,6 +35,7 @@ from app.results.data import (
     RobotRecord,
     State,
     StudyData,
+    UnderInclusion,
 )
 from app.results.stats import (
     Correlation,
@@ -145,7 +146,7 @@ class ScopeResult:
 
 
 @dataclass(frozen=True)
-class Results:
+class Results(UnderInclusion):
     """Every scope's results for the participants admitted by `inclusion`."""
 
     design: Annotated[StudyDesign, Hidden]
@@ -154,18 +155,6 @@ class Results:
     conditions: tuple[str, ...]
     measures: tuple[Measure, ...]
     scopes: tuple[ScopeResult, ...]
-
-    @computed_field  # type: ignore[prop-decorator]
-    @property
-    def include_pilots(self) -> bool:
-        """Whether pilots and bots count."""
-        return self.inclusion.include_pilots
-
-    @computed_field  # type: ignore[prop-decorator]
-    @property
-    def include_excluded(self) -> bool:
-        """Whether excluded participants count."""
-        return self.inclusion.include_excluded
 
     def scope(self, key: str) -> ScopeResult:
         """The result of one robot, or of "all"."""

@@ -98,6 +98,24 @@ DEFAULT_INCLUSION = Inclusion()
 """Completed, live, not excluded: what the results show unless asked otherwise."""
 
 
+class UnderInclusion:
+    """A result counted under `inclusion`: its JSON names the switches that were on."""
+
+    inclusion: Inclusion
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def include_pilots(self) -> bool:
+        """Whether pilots and bots count."""
+        return self.inclusion.include_pilots
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def include_excluded(self) -> bool:
+        """Whether excluded participants count."""
+        return self.inclusion.include_excluded
+
+
 @dataclass(frozen=True)
 class ExclusionRecord:
     """An exclusion decision (in force when `revoked_at` is None)."""
