@@ -580,35 +580,15 @@ def prepare_study(
     """
     recordings_dir = cache_dir / "recordings"
     recordings_dir.mkdir(parents=True, exist_ok=True)
-    robots: dict[str, PreparedRobot] = {}
     loaded: list[Robot] = []
     fields: dict[str, str] = {}
     for i, rcfg in enumerate(config.robots):
         field = f"{config.source_path or 'study config'}: field 'robots.{i}"
         try:
-            robot = load_robot(rcfg.id, config_dir)
+            loaded.append(load_robot(rcfg.id, config_dir))
         except ConfigError as exc:
             raise ConfigError(f"{field}.id': {exc}") from exc
-        truth = reachability(robot).reachable
-        objects = collaboration_objects(robot, truth, rcfg, f"{field}.collaboration'")
-        layout = Layout.on_map([o.cell for o in objects], truth) if objects else None
-        model = model_name(robot, renderer_version)
-        if not (recordings_dir / model).is_file():
-            _write(recordings_dir / model, Recorder(robot).model())
-        fields[robot.id] = field
-        loaded.append(robot)
-        robots[robot.id] = PreparedRobot(
-            robot=robot,
-            config=rcfg,
-            truth=truth,
-            query_points=query_points(robot),
-            objects=objects,
-            layout=layout,
-            arm=arm_outline(robot),
-            view_up=screen_up(viewer_style(robot)),
-            sequences=SequenceStore(),
-            model=model,
-        )
+        fields[rcfg.id] = field
     inputs = Inputs(
         config_dir=config_dir,
         cache_dir=cache_dir,
@@ -621,36 +601,49 @@ def prepare_study(
     first, rest = _jobs(config, loaded)
     if not background:
         first, rest = first + rest, []
-    # What is cached is read here: a restart starts no worker for it.
+    # What is cached is read below: a restart starts no worker for it. What is not goes to
+    # the workers first, so they plan while this process works out the rest.
     todo = [j for j in first if not _planned(inputs, j)]
-    for job in first:
-        if job not in todo:
-            _store(robots, job, run_job(inputs, job))
     later = [j for j in rest if not _planned(inputs, j)]
-    for job in rest:
-        if job not in later:
-            _store(robots, job, run_job(inputs, job))
     n = workers or os.cpu_count() or 1
     pool = _pool(n) if todo or later else None
-    if todo:
-        assert pool is not None
-        bar = tqdm(
-            total=len(todo),
-            desc="planning and recording",
-            unit="seq",
-            disable=not show_progress,
-        )
-        try:
-            futures = {pool.submit(run_job, inputs, job): job for job in todo}
+    futures = {pool.submit(run_job, inputs, job): job for job in todo} if pool else {}
+    state: Background | None = None
+    try:
+        robots: dict[str, PreparedRobot] = {}
+        for robot, rcfg in zip(loaded, config.robots, strict=True):
+            field = fields[robot.id]
+            truth = reachability(robot).reachable
+            objects = collaboration_objects(robot, truth, rcfg, f"{field}.collaboration'")
+            layout = Layout.on_map([o.cell for o in objects], truth) if objects else None
+            model = model_name(robot, renderer_version)
+            if not (recordings_dir / model).is_file():
+                _write(recordings_dir / model, Recorder(robot).model())
+            robots[robot.id] = PreparedRobot(
+                robot=robot,
+                config=rcfg,
+                truth=truth,
+                query_points=query_points(robot),
+                objects=objects,
+                layout=layout,
+                arm=arm_outline(robot),
+                view_up=screen_up(viewer_style(robot)),
+                sequences=SequenceStore(),
+                model=model,
+            )
+        for job in first + rest:
+            if job not in todo and job not in later:
+                _store(robots, job, run_job(inputs, job))
+        with tqdm(
+            total=len(todo), desc="planning and recording", unit="seq", disable=not show_progress
+        ) as bar:
             for fut, job in futures.items():
                 _store(robots, job, fut.result())
                 bar.update(1)
-        except BaseException:
+    except BaseException:
+        if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        finally:
-            bar.close()
-    state: Background | None = None
+        raise
     if pool is not None and later:
         state = Background()
         state.thread = threading.Thread(
