@@ -55,6 +55,7 @@ from sqlalchemy import select
 from tqdm import tqdm
 
 from analysis._cli import run_cli
+from app.bots import GOOD_BROWSER
 from app.db.models import DemonstrationShown, Participant
 from app.db.session import transaction
 from app.errors import ConfigError
@@ -79,6 +80,7 @@ from app.study.flow import (
     submit_page,
 )
 from app.study.runtime import StudyRuntime, build_runtime
+from app.workspace.mask import encode_mask
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -165,16 +167,6 @@ class Enrolled:
     paths: tuple[FloatArray, ...]
 
 
-GOOD_BROWSER = {
-    "webgl": True,
-    "is_phone": False,
-    "screen_width": 1920,
-    "screen_height": 1080,
-    "viewport_width": 1400,
-    "viewport_height": 900,
-}
-
-
 def _submit(rt: StudyRuntime, token_hash: str, key: str | None, data: dict[str, Any]) -> str:
     """Submit the current page (one transaction, as one request); the next page's key."""
     with transaction(rt.sessions) as s:
@@ -221,8 +213,7 @@ def drawing_answer(rt: StudyRuntime, mask: BoolArray) -> dict[str, Any]:
     centres = grid.centres()[mask]
     points = [[round(float(x), 5), round(float(y), 5)] for x, y in centres] or [list(grid.origin)]
     stroke = {"tool": "paint", "radius": grid.cell_size / 2, "points": points}
-    rows = ["".join("1" if v else "0" for v in row) for row in mask]
-    return {"mask": rows, "strokes": [stroke]}
+    return {"mask": encode_mask(mask), "strokes": [stroke]}
 
 
 def take_trials(rt: StudyRuntime, person: Enrolled, masks: BoolArray) -> None:
