@@ -33,6 +33,7 @@ from app.results.data import (
     RobotRecord,
     UnderInclusion,
     VisitRecord,
+    record,
 )
 from app.results.study import RobotMap
 
@@ -153,19 +154,14 @@ def participant_page(
     maps: Mapping[str, RobotMap],
     study_id: int,
 ) -> ParticipantPage:
-    """Everything about one participant, with the links of their robots."""
-    return ParticipantPage(
+    """Everything about one participant, with the links of their robots (the page's other
+    fields are the record's of the same name)."""
+    return record(
+        ParticipantPage,
+        p,
         participant=p,
-        user_agent=p.user_agent,
-        consented_at=p.consented_at,
-        declined_at=p.declined_at,
-        completion_code=p.completion_code,
-        demographics=p.demographics,
-        checks=p.checks,
-        visits=p.visits,
         events=tuple(events),
         robots=tuple(robot_with_links(r, p.public_id, study_id, maps) for r in p.robots),
-        exclusions=p.exclusions,
     )
 
 
