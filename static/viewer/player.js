@@ -4,8 +4,9 @@
 // `loadPlayer` resolves only once the model and the recording are loaded, the scene is
 // compiled and its first frame is on screen at full opacity, so a watch clock started after it
 // never counts time in which the participant could not see the robot. `play()` plays the
-// motion once from the start and stops on its last frame; every call is a new play. The player
-// draws nothing but the scene: no controls, banners or notices.
+// motion once from the start and stops on its last frame (time in a hidden tab does not count);
+// every call is a new play. The player draws nothing but the scene: no controls, banners or
+// notices.
 import * as THREE from "./vendor/three.module.min.js";
 import { GLTFLoader } from "./vendor/GLTFLoader.js";
 
@@ -272,7 +273,15 @@ class Player {
     this.container.dataset.plays = String(this.plays);
     this._playing = new Promise((resolve) => {
       let start = null;
+      // Time in a hidden tab is not watched: the motion resumes where it was when it left.
+      let hiddenAt = null;
+      const onVisibility = () => {
+        if (document.hidden) hiddenAt = performance.now();
+        else if (hiddenAt !== null && start !== null) { start += performance.now() - hiddenAt; hiddenAt = null; }
+      };
+      document.addEventListener("visibilitychange", onVisibility);
       const step = (now) => {
+        if (hiddenAt !== null) { requestAnimationFrame(step); return; }
         if (start === null) start = now;
         const t = Math.min(this.duration, (now - start) / 1000);
         this.poseAt(t);
@@ -280,6 +289,7 @@ class Player {
         onProgress(t / this.duration);
         if (t < this.duration) { requestAnimationFrame(step); return; }
         this._playing = null;
+        document.removeEventListener("visibilitychange", onVisibility);
         this.container.dataset.state = "ended";
         resolve({ seconds: (now - start) / 1000 });
       };

@@ -202,3 +202,36 @@ def test_a_recording_of_another_format_is_refused(
         )
     finally:
         page.close()
+
+
+def test_time_in_a_hidden_tab_is_not_played(
+    site: tuple[str, dict[str, float]], browser: Browser
+) -> None:
+    base, _ = site
+    page = browser.new_page(viewport={"width": 640, "height": 420})
+    try:
+        _open(page, base, "robot_a")
+        wall: float = page.evaluate(
+            """async () => {
+              const p = document.querySelector('#viewer').calibratePlayer;
+              const setHidden = (h) => {
+                Object.defineProperty(document, 'hidden', { value: h, configurable: true });
+                document.dispatchEvent(new Event('visibilitychange'));
+              };
+              const t0 = performance.now();
+              const done = p.play();
+              await new Promise((r) => setTimeout(r, 500));
+              setHidden(true);
+              await new Promise((r) => setTimeout(r, 2000));
+              const frozen = p.time;
+              await new Promise((r) => setTimeout(r, 300));
+              if (p.time !== frozen) throw new Error('the motion ran on while hidden');
+              setHidden(false);
+              await done;
+              return (performance.now() - t0) / 1000;
+            }"""
+        )
+        duration = page.evaluate("() => document.querySelector('#viewer').calibratePlayer.duration")
+    finally:
+        page.close()
+    assert wall >= duration + 1.9
