@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import base64
+import contextlib
 import itertools
 import secrets
 import sys
@@ -28,6 +29,8 @@ from typing import Any, Literal
 
 import httpx
 
+RETRY_SECONDS = 180.0
+"""How long a bot keeps retrying a request the server cannot take (a restart takes a while)."""
 Case = Literal["diligent", "retrier", "sloppy"]
 CASES: tuple[Case, ...] = ("diligent", "retrier", "sloppy")
 """diligent answers right away; retrier sends every answer twice (idempotency); sloppy first
@@ -70,6 +73,7 @@ class Bot:
         self.case = case
         self.watch_fraction = watch_fraction
         self.token = _token()
+        self.reached = False
 
     # -- requests -------------------------------------------------------------------------
 
@@ -77,17 +81,26 @@ class Bot:
         self, method: str, path: str, body: dict[str, Any] | None, *, auth: bool = True
     ) -> httpx.Response:
         headers = {"Authorization": f"Bearer {self.token}"} if auth else {}
-        for attempt in range(6):
+        # Busy (503) or unreachable (a restart): retry as the browser does, with back-off and
+        # the same body (so the same submission id), for up to RETRY_SECONDS.
+        delay, waited = 0.5, 0.0
+        while True:
             try:
                 r = self.http.request(method, path, json=body, headers=headers)
-            except httpx.TransportError:
-                time.sleep(0.5 * 2**attempt)
-                continue
-            if r.status_code == 503:  # busy: retry as the browser would
-                time.sleep(0.5 * 2**attempt)
-                continue
-            return r
-        raise UnexpectedResponseError(f"{method} {path}: no answer after retries")
+            except httpx.TransportError as exc:
+                if not self.reached:  # a server never reached is not restarting: no wait
+                    raise UnexpectedResponseError(f"{method} {path}: no server there") from exc
+            else:
+                self.reached = True
+                if r.status_code != 503:
+                    return r
+                with contextlib.suppress(ValueError):
+                    delay = max(delay, float(r.headers.get("retry-after", delay)))
+            if waited >= RETRY_SECONDS:
+                raise UnexpectedResponseError(f"{method} {path}: no answer after {waited:.0f} s")
+            time.sleep(delay)
+            waited += delay
+            delay = min(2 * delay, 8.0)
 
     def ok(self, method: str, path: str, body: dict[str, Any] | None = None) -> dict[str, Any]:
         """A request that must succeed."""

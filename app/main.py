@@ -13,6 +13,7 @@ from sqlalchemy.exc import TimeoutError as PoolTimeoutError
 from uvicorn.middleware.proxy_headers import ProxyHeadersMiddleware
 
 from app import __version__
+from app.admin.auth import AdminAuth
 from app.api.database import DatabaseBusyError, RequestDatabase
 from app.api.errors import install_error_handlers
 from app.api.limits import BodySizeLimit
@@ -66,6 +67,14 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
     app.state.settings = settings
     app.state.runtime = runtime
     app.state.database = database
+    # Dashboard logins live in the study database, so every worker process shares them.
+    app.state.admin_auth = AdminAuth(
+        settings.admin_password,
+        session_seconds=settings.admin_session_hours * 3600,
+        max_failures=settings.admin_max_failures,
+        lockout_seconds=settings.admin_lockout_seconds,
+        sessions=runtime.sessions,
+    )
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
     if settings.trusted_proxies:
         # Only then are X-Forwarded-For/-Proto believed (and only from those addresses), so

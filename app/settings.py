@@ -63,11 +63,12 @@ class Settings(BaseSettings):
         le=64,
         description="Worker threads for participants' reads (each holds one pooled connection).",
     )
-    db_write_threads: int = Field(
-        default=4,
+    db_write_threads: int | None = Field(
+        default=None,
         ge=1,
         le=64,
-        description="Worker threads for participants' writes (SQLite runs one at a time anyway).",
+        description="Worker threads for participants' writes; default 1 on SQLite (which "
+        "writes one at a time: more threads only wait), 8 elsewhere.",
     )
     db_pool_size: int | None = Field(
         default=None,
@@ -129,9 +130,16 @@ class Settings(BaseSettings):
         return self
 
     @property
+    def write_threads(self) -> int:
+        """Worker threads for participants' writes."""
+        if self.db_write_threads is not None:
+            return self.db_write_threads
+        return 1 if self.database_url.startswith("sqlite") else 8
+
+    @property
     def pool_size(self) -> int:
         """Pooled connections per process."""
-        return self.db_pool_size or self.db_read_threads + self.db_write_threads + 8
+        return self.db_pool_size or self.db_read_threads + self.write_threads + 8
 
     @property
     def study_config_path(self) -> Path:

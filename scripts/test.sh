@@ -13,6 +13,17 @@ if ! command -v chromium >/dev/null 2>&1; then
 fi
 
 python3 -m pip install -q -e '.[test]'
+
+# A real PostgreSQL server for the tests marked `both_databases` (Debian's `postgresql`,
+# installed by scripts/postgres.sh when missing), unless one is given.
+if [ -z "${CALIBRATE_TEST_POSTGRES_URL:-}" ]; then
+  pg_dir=$(mktemp -d /tmp/calibrate-test-pg.XXXXXX)
+  pg_port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+  CALIBRATE_TEST_POSTGRES_URL=$(bash scripts/postgres.sh start "$pg_dir" "$pg_port")
+  export CALIBRATE_TEST_POSTGRES_URL
+  trap 'bash scripts/postgres.sh stop "$pg_dir" || true; rm -rf "$pg_dir"' EXIT
+fi
+
 python3 -m ruff check .
 python3 -m mypy
 # pytest exits 5 when it collected no test: that is a failure here, not a pass.

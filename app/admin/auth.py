@@ -3,13 +3,15 @@
 - The password is compared in constant time (`hmac.compare_digest` over SHA-256 digests, so
   neither its content nor its length leaks through timing).
 - A login yields a random session token for an HttpOnly, SameSite=Strict cookie; the server
-  keeps only the token's SHA-256 with its expiry, so logout ends the session for good. Sessions
-  live in memory: a server restart logs everyone out, which a single-process study server can
-  afford.
+  keeps only the token's SHA-256 with its expiry, so logout ends the session for good.
+- Sessions and the lock-out live in the study database (`dashboard_sessions`,
+  `login_failures`): every server process sees the same ones, and a restart logs nobody out.
+  Without a database (a tool, a test) they live in a private in-memory one.
 - After `max_failures` wrong passwords in a row from one client, that client's logins are
   refused, right password or not, for `lockout_seconds`; each further wrong password after the
   delay starts another one. A right password clears the count.
-- Time comes from an injectable monotonic clock, so tests step it instead of sleeping.
+- Time is seconds since the epoch from an injectable clock (processes share the wall clock),
+  so tests step it instead of sleeping.
 """
 
 from __future__ import annotations
@@ -17,18 +19,22 @@ from __future__ import annotations
 import hashlib
 import hmac
 import secrets
-import threading
 import time
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from pydantic import SecretStr
+from sqlalchemy import create_engine, delete
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.pool import StaticPool
 
+from app.db.models import Base, DashboardSession, LoginFailure
+from app.db.session import read_transaction, transaction
 from app.errors import CalibrateError
 
 COOKIE_NAME = "calibrate_admin"
-_MAX_TRACKED_CLIENTS = 10_000
+_FORGET_AFTER_S = 24 * 3600  # failures quiet this long are dropped (and so is their count)
 
 
 class AdminAuthError(CalibrateError):
@@ -58,6 +64,10 @@ def _digest(value: str) -> bytes:
     return hashlib.sha256(value.encode()).digest()
 
 
+def _key(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
 @dataclass(frozen=True)
 class AdminSession:
     """A logged-in dashboard session (`expires_at` on the auth's clock)."""
@@ -66,14 +76,17 @@ class AdminSession:
     expires_at: float
 
 
-@dataclass
-class _Failures:
-    count: int = 0
-    locked_until: float = 0.0
+def _private_database() -> sessionmaker[Session]:
+    engine = create_engine(
+        "sqlite://", poolclass=StaticPool, connect_args={"check_same_thread": False}
+    )
+    tables = [Base.metadata.tables[m.__tablename__] for m in (DashboardSession, LoginFailure)]
+    Base.metadata.create_all(engine, tables=tables)
+    return sessionmaker(engine, expire_on_commit=False)
 
 
 class AdminAuth:
-    """The dashboard's password check, sessions and lock-out (thread-safe)."""
+    """The dashboard's password check, sessions and lock-out (thread- and process-safe)."""
 
     def __init__(
         self,
@@ -82,16 +95,15 @@ class AdminAuth:
         session_seconds: float,
         max_failures: int,
         lockout_seconds: float,
-        clock: Callable[[], float] = time.monotonic,
+        clock: Callable[[], float] = time.time,
+        sessions: sessionmaker[Session] | None = None,
     ) -> None:
         self._password = _digest(password.get_secret_value()) if password else None
         self.session_seconds = session_seconds
         self.max_failures = max_failures
         self.lockout_seconds = lockout_seconds
         self.clock = clock
-        self._sessions: dict[str, AdminSession] = {}
-        self._failures: OrderedDict[str, _Failures] = OrderedDict()
-        self._lock = threading.Lock()
+        self._db = sessions or _private_database()
 
     @property
     def configured(self) -> bool:
@@ -108,57 +120,65 @@ class AdminAuth:
         """
         if self._password is None:
             raise NotConfiguredError("no admin password is configured (CALIBRATE_ADMIN_PASSWORD)")
+        client = client[:64]
         now = self.clock()
-        with self._lock:
-            f = self._failures.get(client)
+        with read_transaction(self._db) as s:
+            f = s.get(LoginFailure, client)
             if f is not None and now < f.locked_until:
                 raise LockedOutError(f.locked_until - now)
         # Compare digests: equal lengths, and compare_digest takes the same time for any input.
-        ok = hmac.compare_digest(_digest(password), self._password)
-        with self._lock:
-            if not ok:
-                f = self._failures.setdefault(client, _Failures())
-                self._failures.move_to_end(client)
-                f.count += 1
-                if f.count >= self.max_failures:
-                    f.locked_until = now + self.lockout_seconds
-                while len(self._failures) > _MAX_TRACKED_CLIENTS:
-                    self._failures.popitem(last=False)
-                raise WrongPasswordError("wrong password")
-            self._failures.pop(client, None)
-            token = secrets.token_urlsafe(32)
-            key = hashlib.sha256(token.encode()).hexdigest()
-            self._sessions[key] = AdminSession(key, now + self.session_seconds)
-            self._prune(now)
-            return token
+        if not hmac.compare_digest(_digest(password), self._password):
+            self._count_failure(client, now)
+            raise WrongPasswordError("wrong password")
+        token = secrets.token_urlsafe(32)
+        with transaction(self._db) as s:
+            s.execute(delete(LoginFailure).where(LoginFailure.client == client))
+            s.execute(delete(DashboardSession).where(DashboardSession.expires_at <= now))
+            s.add(DashboardSession(token_sha256=_key(token), expires_at=now + self.session_seconds))
+        return token
+
+    def _count_failure(self, client: str, now: float) -> None:
+        # Two processes may record a client's first failure at once: the loser counts again.
+        for attempt in range(2):
+            try:
+                with transaction(self._db) as s:
+                    s.execute(
+                        delete(LoginFailure).where(
+                            LoginFailure.updated_at < now - _FORGET_AFTER_S,
+                            LoginFailure.locked_until < now,
+                        )
+                    )
+                    f = s.get(LoginFailure, client, with_for_update=True)
+                    if f is None:
+                        f = LoginFailure(client=client, count=0, locked_until=0.0)
+                        s.add(f)
+                    f.count += 1
+                    f.updated_at = now
+                    if f.count >= self.max_failures:
+                        f.locked_until = now + self.lockout_seconds
+                return
+            except IntegrityError:
+                if attempt:
+                    raise
 
     def session(self, token: str | None) -> AdminSession | None:
         """The live session of a cookie's token, or None (unknown, expired or logged out)."""
         if not token or len(token) > 256:
             return None
-        key = hashlib.sha256(token.encode()).hexdigest()
         now = self.clock()
-        with self._lock:
-            s = self._sessions.get(key)
-            if s is None:
+        with read_transaction(self._db) as s:
+            row = s.get(DashboardSession, _key(token))
+            if row is None or now >= row.expires_at:
                 return None
-            if now >= s.expires_at:
-                del self._sessions[key]
-                return None
-            return s
+            return AdminSession(row.token_sha256, row.expires_at)
 
     def logout(self, token: str | None) -> None:
         """End the session of `token` (nothing happens for an unknown token)."""
         if not token:
             return
-        key = hashlib.sha256(token.encode()).hexdigest()
-        with self._lock:
-            self._sessions.pop(key, None)
+        with transaction(self._db) as s:
+            s.execute(delete(DashboardSession).where(DashboardSession.token_sha256 == _key(token)))
 
     def seconds_left(self, s: AdminSession) -> float:
         """How long the session lasts from now (s)."""
         return max(0.0, s.expires_at - self.clock())
-
-    def _prune(self, now: float) -> None:
-        for key in [k for k, s in self._sessions.items() if now >= s.expires_at]:
-            del self._sessions[key]

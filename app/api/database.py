@@ -143,7 +143,7 @@ class RequestDatabase:
         s = runtime.settings
         self.runtime = runtime
         self.read_threads = s.db_read_threads
-        self.write_threads = s.db_write_threads
+        self.write_threads = s.write_threads
         self.wait_s = s.db_wait_seconds
         self.touch_interval_s = s.touch_interval_seconds
         self.touches = Touches()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 from alembic import command
@@ -9,6 +10,8 @@ from alembic.config import Config
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
 from sqlalchemy import Engine
+
+from app.db.session import read_connection
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -30,10 +33,16 @@ def upgrade(database_url: str) -> None:
 
 def current_revision(engine: Engine) -> str | None:
     """The revision the database is at (None before the first migration)."""
-    with engine.connect() as conn:
+    with read_connection(engine) as conn:
         return MigrationContext.configure(conn).get_current_revision()
 
 
+@functools.cache
+def _head() -> str | None:
+    return ScriptDirectory.from_config(alembic_config("sqlite://")).get_current_head()
+
+
 def head_revision(database_url: str) -> str | None:
-    """The newest revision in `migrations/`."""
-    return ScriptDirectory.from_config(alembic_config(database_url)).get_current_head()
+    """The newest revision in `migrations/` (read once: `/healthz` asks every few seconds)."""
+    del database_url  # the scripts are the same for every database
+    return _head()

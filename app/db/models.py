@@ -420,3 +420,30 @@ class StudyControl(Base):
     recruitment_open: Mapped[bool] = mapped_column(Boolean, default=True)
     pilot_mode: Mapped[bool] = mapped_column(Boolean, default=False)
     updated_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class DashboardSession(Base):
+    """A dashboard login, shared by every server process (only the token's SHA-256 is kept).
+
+    `expires_at` is in seconds since the epoch (the dashboard auth's clock).
+    """
+
+    __tablename__ = "dashboard_sessions"
+
+    token_sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
+    expires_at: Mapped[float] = mapped_column(Float)
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class LoginFailure(Base):
+    """Wrong dashboard passwords in a row from one client address, and its lock-out.
+
+    Times are in seconds since the epoch; `updated_at` lets old rows be pruned.
+    """
+
+    __tablename__ = "login_failures"
+
+    client: Mapped[str] = mapped_column(String(64), primary_key=True)
+    count: Mapped[int] = mapped_column(Integer)
+    locked_until: Mapped[float] = mapped_column(Float)
+    updated_at: Mapped[float] = mapped_column(Float)

@@ -48,12 +48,14 @@ class _FifoLock:
         self._next = 0  # the ticket the next arrival draws
         self._serving = 0  # the ticket that holds the lock (or may take it)
         self._abandoned: set[int] = set()  # tickets whose holder gave up waiting
+        self._held = False
 
     def acquire(self, timeout: float) -> bool:
         with self._cond:
             ticket = self._next
             self._next += 1
             if self._cond.wait_for(lambda: self._serving == ticket, timeout=timeout):
+                self._held = True
                 return True
             self._abandoned.add(ticket)
             self._skip_abandoned()
@@ -61,6 +63,9 @@ class _FifoLock:
 
     def release(self) -> None:
         with self._cond:
+            if not self._held:  # a second release must not let two writers in at once
+                return
+            self._held = False
             self._serving += 1
             self._skip_abandoned()
 
@@ -145,8 +150,9 @@ def make_engine(
         try:
             connection.exec_driver_sql("BEGIN IMMEDIATE")
         except BaseException:
-            connection.info.pop("calibrate_write_lock", None)
-            write_lock.release()
+            # SQLAlchemy may already have rolled back (and so released) for the failed BEGIN.
+            if connection.info.pop("calibrate_write_lock", False):
+                write_lock.release()
             raise
 
     def _on_end(connection: Connection) -> None:
@@ -197,3 +203,10 @@ def read_transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
 def is_read(session: Session) -> bool:
     """Whether `session` runs a read transaction (from `read_transaction`)."""
     return bool(session.info.get(READ))
+
+
+@contextmanager
+def read_connection(engine: Engine) -> Iterator[Connection]:
+    """A connection whose transaction only reads (no write lock, e.g. for a health check)."""
+    with engine.connect() as conn:
+        yield conn.execution_options(**{READ: True})

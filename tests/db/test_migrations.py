@@ -19,12 +19,11 @@ from app.db.models import Base, Event, Study
 from app.db.session import make_engine, make_sessionmaker, transaction
 
 
-def _url(tmp_path: Path, name: str = "t.db") -> str:
-    return f"sqlite:///{tmp_path / name}"
+pytestmark = pytest.mark.both_databases
 
 
-def test_models_and_migrations_agree(tmp_path: Path) -> None:
-    url = _url(tmp_path)
+def test_models_and_migrations_agree(database_url: str) -> None:
+    url = database_url
     upgrade(url)
     engine = create_engine(url)
     with engine.connect() as conn:
@@ -34,8 +33,8 @@ def test_models_and_migrations_agree(tmp_path: Path) -> None:
     assert diff == []
 
 
-def test_alembic_command_line_upgrades_the_configured_database(tmp_path: Path) -> None:
-    url = _url(tmp_path, "cli.db")
+def test_alembic_command_line_upgrades_the_configured_database(database_url: str) -> None:
+    url = database_url
     env = {**os.environ, "CALIBRATE_DATABASE_URL": url}
     done = subprocess.run(
         [sys.executable, "-m", "alembic", "upgrade", "head"],
@@ -52,12 +51,12 @@ def test_alembic_command_line_upgrades_the_configured_database(tmp_path: Path) -
     engine.dispose()
 
 
-def test_upgrade_is_idempotent_and_downgrade_removes_everything(tmp_path: Path) -> None:
+def test_upgrade_is_idempotent_and_downgrade_removes_everything(database_url: str) -> None:
     from alembic import command
 
     from app.db.migrate import alembic_config
 
-    url = _url(tmp_path)
+    url = database_url
     upgrade(url)
     upgrade(url)
     command.downgrade(alembic_config(url), "base")
@@ -66,8 +65,8 @@ def test_upgrade_is_idempotent_and_downgrade_removes_everything(tmp_path: Path) 
     engine.dispose()
 
 
-def test_the_event_log_is_append_only(tmp_path: Path) -> None:
-    url = _url(tmp_path)
+def test_the_event_log_is_append_only(database_url: str) -> None:
+    url = database_url
     upgrade(url)
     engine = make_engine(url)
     sessions = make_sessionmaker(engine)
@@ -89,7 +88,7 @@ def test_the_event_log_is_append_only(tmp_path: Path) -> None:
 
 
 def test_sqlite_runs_in_wal_mode_with_a_busy_timeout(tmp_path: Path) -> None:
-    url = _url(tmp_path)
+    url = f"sqlite:///{tmp_path / 't.db'}"
     upgrade(url)
     engine = make_engine(url, busy_timeout_ms=4321)
     with engine.connect() as conn:
@@ -99,8 +98,8 @@ def test_sqlite_runs_in_wal_mode_with_a_busy_timeout(tmp_path: Path) -> None:
     engine.dispose()
 
 
-def test_datetimes_come_back_in_utc(tmp_path: Path) -> None:
-    url = _url(tmp_path)
+def test_datetimes_come_back_in_utc(database_url: str) -> None:
+    url = database_url
     upgrade(url)
     engine = make_engine(url)
     sessions = make_sessionmaker(engine)

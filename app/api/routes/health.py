@@ -10,6 +10,7 @@ from sqlalchemy.exc import SQLAlchemyError
 from app import __version__
 from app.api.deps import RuntimeDep
 from app.db.migrate import current_revision, head_revision
+from app.db.session import read_connection
 
 router = APIRouter(tags=["health"])
 
@@ -62,7 +63,7 @@ def read_health(*, runtime: RuntimeDep) -> Health:
     """The server is up, its database reachable and migrated, and its study prepared enough to
     accept participants (`planner.pool_ready` says whether the random pool is complete)."""
     try:
-        with runtime.engine.connect() as conn:
+        with read_connection(runtime.engine) as conn:  # no write lock: it answers under load
             conn.execute(text("SELECT 1"))
         revision = current_revision(runtime.engine)
         db_ok = True

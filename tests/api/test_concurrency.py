@@ -1,0 +1,152 @@
+"""Bursts never wedge the server: simultaneous consents all land, a database that cannot be had
+in time is answered 503 with Retry-After (then the same answer is stored once), and reads,
+`/healthz` and the dashboard keep answering while writes queue."""
+
+from __future__ import annotations
+
+import sqlite3
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from typing import Any
+
+import httpx
+import psycopg
+import pytest
+from sqlalchemy import select
+from sqlalchemy.engine import make_url
+
+from app.db.models import Assignment, Participant
+from app.main import create_app
+from app.study.runtime import StudyRuntime
+from tests.server import serving
+
+pytestmark = pytest.mark.both_databases
+AGREE_PAGE = "consent"
+BROWSER = {
+    "webgl": True,
+    "webgl2": True,
+    "renderer": "test",
+    "is_phone": False,
+    "screen_width": 1920,
+    "screen_height": 1080,
+    "viewport_width": 1400,
+    "viewport_height": 900,
+}
+
+
+def _enter(c: httpx.Client, i: int) -> dict[str, str]:
+    token = f"tok{i:04d}".ljust(43, "x")
+    body = {"token": token, "params": {"PROLIFIC_PID": f"{i:024x}"}}
+    assert c.post("/api/participants", json=body).status_code == 200
+    headers = {"Authorization": f"Bearer {token}"}
+    sub = {"submission_id": f"b{i:031d}", "data": BROWSER}
+    r = c.post("/api/participant/pages/browser_check", json=sub, headers=headers)
+    assert r.status_code == 200, r.text
+    return headers
+
+
+def _consent(c: httpx.Client, headers: dict[str, str], i: int) -> httpx.Response:
+    sub = {"submission_id": f"c{i:031d}", "data": {"agree": True}}
+    return c.post(f"/api/participant/pages/{AGREE_PAGE}", json=sub, headers=headers)
+
+
+def test_sixty_simultaneous_consents_are_all_stored_and_balanced(
+    runtime: StudyRuntime, client: httpx.Client, live_server: str
+) -> None:
+    people = [_enter(client, i) for i in range(60)]
+    start = threading.Barrier(60)
+
+    def consent(i: int) -> int:
+        with httpx.Client(base_url=live_server, timeout=60) as c:
+            start.wait()
+            for _ in range(20):  # as the browser: a 503 is retried after its Retry-After
+                r = _consent(c, people[i], i)
+                if r.status_code != 503:
+                    return r.status_code
+                time.sleep(float(r.headers["retry-after"]))
+            return 503
+
+    t0 = time.monotonic()
+    with ThreadPoolExecutor(60) as pool:
+        statuses = list(pool.map(consent, range(60)))
+    assert statuses == [200] * 60
+    assert time.monotonic() - t0 < 60
+    with runtime.sessions() as s:
+        assert s.query(Participant).filter(Participant.consented_at.is_not(None)).count() == 60
+        cells = Counter(
+            tuple(r) for r in s.execute(select(Assignment.robot_id, Assignment.condition))
+        )
+    for robot in ("robot_a", "robot_b"):
+        counts = [cells[(robot, c)] for c in ("belief", "static", "random")]
+        assert sum(counts) == 60 and max(counts) - min(counts) <= 1, cells
+
+
+@contextmanager
+def _writes_blocked(url: str) -> Iterator[None]:
+    """Another client holds the database's write lock (SQLite) or the participants' rows."""
+    u = make_url(url)
+    if u.get_backend_name() == "sqlite":
+        conn = sqlite3.connect(str(u.database), isolation_level=None)
+        conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield
+        finally:
+            conn.execute("ROLLBACK")
+            conn.close()
+        return
+    dsn = u.set(drivername="postgresql").render_as_string(hide_password=False)
+    with psycopg.connect(dsn) as pg:
+        pg.execute("LOCK TABLE participants IN EXCLUSIVE MODE")  # reads still pass
+        yield
+        pg.rollback()
+
+
+def test_a_database_that_cannot_be_had_in_time_answers_503_and_reads_go_on(
+    make_runtime: Callable[..., StudyRuntime],
+) -> None:
+    runtime = make_runtime(
+        sqlite_busy_timeout_ms=8000, db_wait_seconds=0.5, admin_password="a-long-test-password"
+    )
+    app = create_app(runtime=runtime)
+    with serving(app) as url, httpx.Client(base_url=url, timeout=30) as c:
+        people = [_enter(c, i) for i in range(6)]
+        login = c.post("/api/admin/session", json={"password": "a-long-test-password"})
+        assert login.status_code == 200
+        with _writes_blocked(runtime.settings.database_url):
+
+            def consent(i: int) -> tuple[int, str | None, float]:
+                with httpx.Client(base_url=url, timeout=30) as ci:
+                    t0 = time.monotonic()
+                    r = _consent(ci, people[i], i)
+                    return r.status_code, r.headers.get("retry-after"), time.monotonic() - t0
+
+            with ThreadPoolExecutor(6) as pool:
+                waiting = [pool.submit(consent, i) for i in range(6)]
+                time.sleep(0.3)
+                # Meanwhile reads, the health check and the dashboard answer without waiting
+                # for the lock (a writer waits 8 s for it).
+                for probe in ("/healthz", "/api/admin/overview"):
+                    t0 = time.monotonic()
+                    assert c.get(probe).status_code == 200
+                    assert time.monotonic() - t0 < 5, probe
+                t0 = time.monotonic()
+                page = c.get("/api/participant/page", headers=people[0])
+                assert page.status_code == 200 and page.json()["key"] == AGREE_PAGE
+                assert time.monotonic() - t0 < 5
+                answers: list[Any] = [f.result() for f in waiting]
+        for status, retry_after, took in answers:
+            assert status == 503
+            assert retry_after is not None and int(retry_after) >= 1
+            assert took < 20
+        # Once the database is free the browser's retry (same submission id) is stored, once.
+        for i, headers in enumerate(people):
+            assert _consent(c, headers, i).status_code == 200
+            again = _consent(c, headers, i)
+            assert again.status_code == 200 and again.json()["advanced"]
+            assert c.get("/api/participant/page", headers=headers).json()["key"] != AGREE_PAGE
+    with runtime.sessions() as s:
+        assert s.query(Assignment).count() == 6 * 2

@@ -1,0 +1,100 @@
+"""Several server processes on one database, and a `kill -9` in the middle of a busy run."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import httpx
+import pytest
+from sqlalchemy import func, select
+
+from app.bots import BotResult, run_bots
+from app.db.models import Event, Move, Participant, Submission
+from app.study.flow import missing_answers
+from app.study.runtime import StudyRuntime
+from tests.processes import server_processes
+
+pytestmark = pytest.mark.both_databases
+PASSWORD = "a-long-test-password"
+
+
+def test_an_admin_login_made_through_one_process_works_on_another(runtime: StudyRuntime) -> None:
+    with server_processes() as start:
+        env = {"CALIBRATE_ADMIN_PASSWORD": PASSWORD, "CALIBRATE_ADMIN_MAX_FAILURES": "3"}
+        one, two = start(runtime, **env), start(runtime, **env)
+        with (
+            httpx.Client(base_url=one.url, timeout=30) as a,
+            httpx.Client(base_url=two.url, timeout=30) as b,
+        ):
+            assert a.post("/api/admin/session", json={"password": PASSWORD}).status_code == 200
+            cookie = {"Cookie": f"calibrate_admin={a.cookies['calibrate_admin']}"}
+            assert b.get("/api/admin/overview", headers=cookie).status_code == 200
+            # A restart logs nobody out.
+            one.stop()
+            one = start(runtime, **env)
+            with httpx.Client(base_url=one.url, timeout=30) as again:
+                assert again.get("/api/admin/overview", headers=cookie).status_code == 200
+                # Logging out through one process ends the session for all.
+                assert b.delete("/api/admin/session", headers=cookie).status_code == 200
+                assert again.get("/api/admin/overview", headers=cookie).status_code == 401
+                # The lock-out is shared too: three wrong passwords on one, refused on the other.
+                for _ in range(3):
+                    wrong = again.post("/api/admin/session", json={"password": "nope"})
+                    assert wrong.status_code == 401
+                held = b.post("/api/admin/session", json={"password": PASSWORD})
+                assert held.status_code == 429
+                assert int(held.headers["retry-after"]) >= 1
+
+
+def _busy_participants(runtime: StudyRuntime) -> int:
+    with runtime.sessions() as s:
+        return int(
+            s.scalar(
+                select(func.count())
+                .select_from(Participant)
+                .where(Participant.consented_at.is_not(None), Participant.status == "started")
+            )
+            or 0
+        )
+
+
+def test_a_kill_9_mid_run_loses_and_doubles_nothing(runtime: StudyRuntime) -> None:
+    with server_processes() as start:
+        server = start(runtime)
+        results: list[BotResult] = []
+        bots = threading.Thread(
+            target=lambda: results.extend(run_bots(server.url, 8, concurrency=8)), daemon=True
+        )
+        bots.start()
+        deadline = time.monotonic() + 120
+        while _busy_participants(runtime) < 6 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert _busy_participants(runtime) >= 6, "the bots did not get going"
+        server.kill()
+        restarted = start(runtime, port=server.port)
+        bots.join(timeout=600)
+        assert not bots.is_alive()
+        assert [(r.index, r.error) for r in results if not r.completed] == []
+        assert httpx.get(f"{restarted.url}/healthz", timeout=10).json()["status"] == "ok"
+    with runtime.sessions() as s:
+        people = s.scalars(select(Participant)).all()
+        assert len(people) == 8 and {p.status for p in people} == {"completed"}
+        for p in people:
+            assert missing_answers(s, runtime.context, p, before=p.page_plan[-1]) == []
+        twice = s.execute(
+            select(Event.participant_id, Event.page_key)
+            .where(Event.kind == "page_submitted")
+            .group_by(Event.participant_id, Event.page_key)
+            .having(func.count() > 1)
+        ).all()
+        assert twice == []
+        moves = [
+            tuple(r)
+            for r in s.execute(
+                select(Move.game_id, Move.object_id).where(Move.object_id.is_not(None))
+            )
+        ]
+        assert len(moves) == len(set(moves))
+        ids = [tuple(r) for r in s.execute(select(Submission.participant_id, Submission.client_id))]
+        assert len(ids) == len(set(ids))
