@@ -9,7 +9,8 @@ temporary folder, as a new user would, and measures from the moment it is starte
 - first participant: until a participant's entry is accepted and their consent assigns them
   their robots and conditions (the server's own HTTP API, as the browser uses it);
 - full pool: until `/healthz` reports every sequence of the study ready (`planner.pool_ready`);
-- cache: the bytes under the cache folder (recordings and models, planned sequences).
+- cache: the bytes under the cache folder (recordings and models, planned sequences);
+- then a restart on the cache it filled: the same two times (nothing left to plan).
 
 Targets on a quiet 2-core machine (the default study): first participant within 60 s, full
 pool within 5 minutes, cache at most a tenth of the 101 MB the per-file-server recordings
@@ -80,46 +81,43 @@ def _first_participant(client: httpx.Client) -> bool:
     return False
 
 
-def bench(study_config: Path | None, workers: int, timeout: float) -> dict[str, Any]:
-    """Run the server from an empty cache; the figures (s, bytes)."""
-    with tempfile.TemporaryDirectory(prefix="bench_prepare_") as tmp:
-        root = Path(tmp)
-        cache = root / "cache"
-        port = _free_port()
-        cmd = [
-            sys.executable,
-            "-m",
-            "app",
-            "--port",
-            str(port),
-            "--cache-dir",
-            str(cache),
-            "--database-url",
-            f"sqlite:///{root / 'bench.db'}",
-        ]
-        if study_config is not None:
-            cmd += ["--study-config", str(study_config)]
-        env = {
-            **os.environ,
-            "CALIBRATE_ADMIN_PASSWORD": PASSWORD,
-            "CALIBRATE_SHOW_PROGRESS": "false",
-            "CALIBRATE_PREPARE_WORKERS": str(workers),
-        }
-        load_before = os.getloadavg()
-        log = (root / "server.log").open("wb")
+def _serve(
+    root: Path, cache: Path, study_config: Path | None, workers: int, timeout: float
+) -> tuple[float | None, float | None, dict[str, Any]]:
+    """Start the server on `cache`; (s to the first participant, s to the full pool, the last
+    /healthz), timed from the start of the process."""
+    port = _free_port()
+    cmd = [
+        sys.executable,
+        "-m",
+        "app",
+        "--port",
+        str(port),
+        "--cache-dir",
+        str(cache),
+        "--database-url",
+        f"sqlite:///{root / 'bench.db'}",
+    ]
+    if study_config is not None:
+        cmd += ["--study-config", str(study_config)]
+    env = {
+        **os.environ,
+        "CALIBRATE_ADMIN_PASSWORD": PASSWORD,
+        "CALIBRATE_SHOW_PROGRESS": "false",
+        "CALIBRATE_PREPARE_WORKERS": str(workers),
+    }
+    log_path = root / "server.log"
+    first: float | None = None
+    full: float | None = None
+    health: dict[str, Any] = {}
+    with log_path.open("wb") as log:
         start = time.perf_counter()
         server = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
-        first: float | None = None
-        full: float | None = None
-        health: dict[str, Any] = {}
         try:
             with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as client:
                 while time.perf_counter() - start < timeout:
                     if server.poll() is not None:
-                        log.close()
-                        raise RuntimeError(
-                            "the server stopped:\n" + (root / "server.log").read_text()[-3000:]
-                        )
+                        raise RuntimeError("the server stopped:\n" + log_path.read_text()[-3000:])
                     try:
                         if first is None and _first_participant(client):
                             first = time.perf_counter() - start
@@ -138,21 +136,40 @@ def bench(study_config: Path | None, workers: int, timeout: float) -> dict[str, 
             except subprocess.TimeoutExpired:
                 server.kill()
                 server.wait()
-            log.close()
+    return first, full, health
+
+
+def bench(study_config: Path | None, workers: int, timeout: float) -> dict[str, Any]:
+    """Run the server from an empty cache, then once more on the cache it filled; the figures
+    (s, bytes)."""
+    with tempfile.TemporaryDirectory(prefix="bench_prepare_") as tmp:
+        root = Path(tmp)
+        cache = root / "cache"
+        load_before = os.getloadavg()
+        first, full, health = _serve(root, cache, study_config, workers, timeout)
+        load_after = os.getloadavg()
+        restart, restart_full, _ = (
+            _serve(root, cache, study_config, workers, timeout)
+            if full is not None
+            else (None, None, {})
+        )
         recordings = cache / "recordings"
+        sequences = cache / "sequences"
         planner = health.get("planner", {})
         return {
             "first_participant_s": first,
             "full_pool_s": full,
+            "restart_first_participant_s": restart,
+            "restart_full_pool_s": restart_full,
             "cache_bytes": _size(cache),
             "recordings_bytes": _size(recordings) if recordings.is_dir() else 0,
-            "sequences_bytes": _size(cache / "sequences") if (cache / "sequences").is_dir() else 0,
+            "sequences_bytes": _size(sequences) if sequences.is_dir() else 0,
             "recordings": planner.get("recordings"),
             "sequences": planner.get("sequences"),
             "workers": workers or os.cpu_count(),
             "cpus": os.cpu_count(),
             "load_before": list(load_before),
-            "load_after": list(os.getloadavg()),
+            "load_after": list(load_after),
             "timed_out": full is None,
         }
 
@@ -176,13 +193,17 @@ def main() -> int:
     print(f"first participant accepted: {fmt(out['first_participant_s'])} (target <= 60 s)")
     print(f"full pool ready:            {fmt(out['full_pool_s'])} (target <= 300 s)")
     print(
+        f"restart on that cache:      first participant {fmt(out['restart_first_participant_s'])}"
+        f", full pool {fmt(out['restart_full_pool_s'])}"
+    )
+    print(
         f"cache: {out['cache_bytes'] / 1e6:.1f} MB ({out['recordings']} recordings "
         f"{out['recordings_bytes'] / 1e6:.1f} MB, sequences {out['sequences_bytes'] / 1e6:.1f} "
         "MB; target <= 10.1 MB)"
     )
     print(
         f"{out['workers']} workers on {out['cpus']} CPUs; load average before "
-        f"{out['load_before'][0]:.2f}, after {out['load_after'][0]:.2f}"
+        f"{out['load_before'][0]:.2f}, after the first start {out['load_after'][0]:.2f}"
     )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
