@@ -14,7 +14,9 @@ temporary folder, as a new user would, and measures from the moment it is starte
 
 Targets on a quiet 2-core machine (the default study): first participant within 60 s, full
 pool within 5 minutes, cache at most a tenth of the 101 MB the per-file-server recordings
-took. Timings on a machine busy with other work are longer; the load averages are reported.
+took. Timings on a machine busy with other work are longer; the load averages and the CPU
+time the first start used (server and workers) are reported, so a run on a shared machine can
+be read against the cores it had.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import secrets
 import socket
 import subprocess
@@ -47,6 +50,12 @@ def _free_port() -> int:
 
 def _size(folder: Path) -> int:
     return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def _children_cpu() -> float:
+    """CPU seconds of finished child processes (and the processes they waited for)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _first_participant(client: httpx.Client) -> bool:
@@ -146,7 +155,9 @@ def bench(study_config: Path | None, workers: int, timeout: float) -> dict[str, 
         root = Path(tmp)
         cache = root / "cache"
         load_before = os.getloadavg()
+        cpu_before = _children_cpu()
         first, full, health = _serve(root, cache, study_config, workers, timeout)
+        cpu = _children_cpu() - cpu_before
         load_after = os.getloadavg()
         restart, restart_full, _ = (
             _serve(root, cache, study_config, workers, timeout)
@@ -166,6 +177,7 @@ def bench(study_config: Path | None, workers: int, timeout: float) -> dict[str, 
             "sequences_bytes": _size(sequences) if sequences.is_dir() else 0,
             "recordings": planner.get("recordings"),
             "sequences": planner.get("sequences"),
+            "server_cpu_s": cpu,
             "workers": workers or os.cpu_count(),
             "cpus": os.cpu_count(),
             "load_before": list(load_before),
@@ -202,6 +214,7 @@ def main() -> int:
         "MB; target <= 10.1 MB)"
     )
     print(
+        f"server and workers used {out['server_cpu_s']:.0f} CPU s; "
         f"{out['workers']} workers on {out['cpus']} CPUs; load average before "
         f"{out['load_before'][0]:.2f}, after the first start {out['load_after'][0]:.2f}"
     )
