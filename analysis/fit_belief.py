@@ -86,6 +86,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--robot", nargs="+", help="robot ids (default: every robot with drawings)")
     p.add_argument("--model", choices=("mrf", "bayes", "both"), default="both")
     p.add_argument("--method", choices=("pl", "grid"), default="pl", help="the MRF's estimator")
+    p.add_argument(
+        "--combine",
+        choices=("nearest", "sum"),
+        default="nearest",
+        help="how the MRF combines the trajectories seen (SPEC §6; sum: eq. S.1 read literally)",
+    )
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the parameter file to write")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument(
@@ -160,6 +166,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     options = FitOptions(
         model=args.model,
         method=args.method,
+        combine=args.combine,
         replicates=args.replicates,
         holdout=args.holdout,
         seed=args.seed,

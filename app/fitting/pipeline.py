@@ -29,7 +29,7 @@ from app.fitting.mrf import (
     grid_search,
 )
 from app.fitting.report import BayesReport, Estimate, HeldOut, MrfReport, RobotReport, TauPoint
-from app.human.params import DistanceKind, HumanParams
+from app.human.params import CombineRule, DistanceKind, HumanParams
 
 FloatArray = npt.NDArray[np.float64]
 ModelChoice = Literal["mrf", "bayes", "both"]
@@ -45,6 +45,7 @@ class FitOptions:
         model: which models.
         method: the MRF's estimator.
         distance: the MRF's distance unit.
+        combine: how the MRF combines the trajectories seen (SPEC §6).
         replicates: bootstrap replicates.
         holdout: fraction of participants held out for goodness of fit (0: none).
         prior: the belief model's b_0.
@@ -54,6 +55,7 @@ class FitOptions:
     model: ModelChoice = "both"
     method: Method = "pl"
     distance: DistanceKind = "euclidean"
+    combine: CombineRule = "nearest"
     replicates: int = DEFAULT_REPLICATES
     holdout: float = 0.2
     prior: float = 0.5
@@ -84,7 +86,7 @@ def fit_mrf_with_ci(
 ) -> MrfOutcome:
     """The MRF's parameters with bootstrap intervals."""
     t0 = time.perf_counter()
-    problem = MrfProblem.build(drawings, options.distance)
+    problem = MrfProblem.build(drawings, options.distance, options.combine)
     rng = np.random.default_rng(options.seed)
     if options.method == "pl":
         fit = fit_mrf(problem, on_step=progress)
@@ -110,6 +112,7 @@ def fit_mrf_with_ci(
         method=options.method,
         params=_estimates(point, reps, PARAM_NAMES),
         distance=options.distance,
+        combine=options.combine,
         mean_pl=mean_pl,
         tau_profile=profile,
         converged=converged,
@@ -158,7 +161,7 @@ def heldout_goodness(
     train, test = drawings.subset(train_ids), drawings.subset(test_ids)
     out: list[HeldOut] = []
     if options.model in ("mrf", "both"):
-        problem = MrfProblem.build(train, options.distance)
+        problem = MrfProblem.build(train, options.distance, options.combine)
         if options.method == "pl":
             params = fit_mrf(problem, on_step=progress).params
         else:

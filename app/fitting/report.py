@@ -35,6 +35,7 @@ class MrfReport(_Report):
         method: `pl` (maximum pseudo-likelihood) or `grid` (grid search of the same PL).
         params: sigma_N, eta, sigma_d, tau_d, C.
         distance: the distance unit of sigma_d and tau_d.
+        combine: how the trajectories seen combine (`nearest` or `sum`, SPEC §6).
         mean_pl: log pseudo-likelihood per cell at the estimate.
         tau_profile: the coarse profile over tau_d (pl only).
         converged: Newton's method converged at every tau_d (pl), or True (grid).
@@ -44,6 +45,7 @@ class MrfReport(_Report):
     method: Literal["pl", "grid"]
     params: dict[str, Estimate]
     distance: str
+    combine: str
     mean_pl: float
     tau_profile: list[TauPoint]
     converged: bool
