@@ -4,9 +4,10 @@
 
 belief and static are greedy sequences (the first T of a 6-sequence is the T-sequence), so one
 6-sequence per robot gives every T; random is averaged over several seeds. Solve times are
-those of the trajectories that were kept. Targets (2-core machine): 2-link median <= 100 ms,
-PR2 <= 1 s per trajectory; end-point error <= 1 mm (2-link), <= 5 mm (PR2); no limit
-violations; at T = 4, belief's IoU >= 1.2x static's.
+those of the trajectories that were kept. Targets (2-core machine, issue 15): 2-link median
+<= 30 ms, PR2 <= 150 ms per trajectory; end-point error <= 1 mm (2-link), <= 5 mm (PR2); no
+limit violations; at T = 4, belief's IoU >= 1.2x static's. The machine's load average is
+printed before and after, since other work on the cores moves every time.
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ def main() -> int:
         f"{'robot':<9} {'condition':<9} {'median ms':>10} {'max ms':>9} {'end err mm':>11} "
         f"{'limit viol':>10}  IoU after T = 1..{T_MAX}"
     )
+    print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print(header)
     for rid in robots:
         belief = None
@@ -114,6 +116,7 @@ def main() -> int:
             f"{rid}: IoU at T = 4, belief / static = {ratio:.2f} (target >= 1.2), "
             f"belief / random = {at4['belief'] / max(at4['random'], 1e-12):.2f}"
         )
+    print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2))
