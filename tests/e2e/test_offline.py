@@ -133,9 +133,10 @@ def test_coming_back_online_sends_the_answer_without_a_reload(
     link = f"{live_server}/?PROLIFIC_PID=offline-wait"
     to_instructions(page, link)
     client_id = answer_offline(page.context, page)
-    # By the fourth attempt the tab waits 6 to 10 s before the next one; going online wakes it.
-    page.wait_for_selector("#status-text:has-text('(attempt 4)')", timeout=30_000)
+    # After the fifth attempt the tab waits 12 to 20 s before the next one; going online wakes
+    # it, so the answer is in well before that.
+    page.wait_for_selector("#status-text:has-text('(attempt 5)')", timeout=40_000)
     page.context.set_offline(False)
-    page.wait_for_function("document.body.dataset.page === 'calibration'", timeout=5_000)
+    page.wait_for_function("document.body.dataset.page === 'calibration'", timeout=10_000)
     page.wait_for_selector("#status", state="hidden")
     assert stored(runtime, "offline-wait", client_id) == (1, 1, "robot1.calibration")
