@@ -55,6 +55,7 @@ from sqlalchemy import select
 from tqdm import tqdm
 
 from analysis._cli import run_cli
+from app.bots import GOOD_BROWSER
 from app.db.models import DemonstrationShown, Participant
 from app.db.session import transaction
 from app.errors import ConfigError
@@ -164,16 +165,6 @@ class Enrolled:
     token: str
     participant_id: int
     paths: tuple[FloatArray, ...]
-
-
-GOOD_BROWSER = {
-    "webgl": True,
-    "is_phone": False,
-    "screen_width": 1920,
-    "screen_height": 1080,
-    "viewport_width": 1400,
-    "viewport_height": 900,
-}
 
 
 def _submit(rt: StudyRuntime, token_hash: str, key: str | None, data: dict[str, Any]) -> str:

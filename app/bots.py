@@ -37,6 +37,17 @@ CASES: tuple[Case, ...] = ("diligent", "retrier", "sloppy")
 fails the comprehension question and answers the attention check wrongly."""
 
 
+GOOD_BROWSER: dict[str, Any] = {
+    "webgl": True,
+    "is_phone": False,
+    "screen_width": 1920,
+    "screen_height": 1080,
+    "viewport_width": 1400,
+    "viewport_height": 900,
+}
+"""A desktop browser with WebGL, as the browser check reports it."""
+
+
 class UnexpectedResponseError(Exception):
     """The server answered something the script did not expect."""
 
@@ -218,16 +229,7 @@ class Bot:
     def on_browser_check(self, page: dict[str, Any]) -> dict[str, Any]:
         """A desktop browser with WebGL."""
         self.bad(page, {"webgl": "maybe", "is_phone": False})
-        ok = {
-            "webgl": True,
-            "webgl2": True,
-            "renderer": "bot",
-            "is_phone": False,
-            "screen_width": 1920,
-            "screen_height": 1080,
-            "viewport_width": 1400,
-            "viewport_height": 900,
-        }
+        ok = {**GOOD_BROWSER, "webgl2": True, "renderer": "bot"}
         self.bad(page, {**ok, "extra": 1})
         return self.advance(page, ok)
 

@@ -19,22 +19,24 @@ from typing import Any
 
 import httpx
 
+from app.bots import GOOD_BROWSER
 from app.main import create_app
 from app.study.runtime import StudyRuntime
 from tests.server import serving
 
+__all__ = [
+    "GOOD_BROWSER",
+    "Answer",
+    "Page",
+    "Participant",
+    "band_drawing",
+    "serve_study",
+    "sid",
+]
+
 Page = dict[str, Any]
 Answer = Callable[[Page], dict[str, Any]]
 """A page's answer from the page as served (`kind`, `key`, `content`, `robot`)."""
-
-GOOD_BROWSER = {
-    "webgl": True,
-    "is_phone": False,
-    "screen_width": 1920,
-    "screen_height": 1080,
-    "viewport_width": 1400,
-    "viewport_height": 900,
-}
 
 
 def sid() -> str:

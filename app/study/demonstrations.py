@@ -108,6 +108,12 @@ def _demo(session: Session, ctx: StudyContext, p: Participant, index: int) -> De
     return shown[index]
 
 
+def _log_play(
+    session: Session, ctx: StudyContext, p: Participant, kind: str, **data: float
+) -> None:
+    log(session, kind, study_id=ctx.study_id, participant=p, page_key=current_page(p).key, **data)
+
+
 def start_play(
     session: Session, ctx: StudyContext, p: Participant, index: int, client_id: str
 ) -> PlayOut:
@@ -120,15 +126,7 @@ def start_play(
             raise NotReadyError(f"please watch motion {index} to the end first")
         number = 1 + _n_plays(session, demo)
         session.add(DemonstrationPlay(demonstration_id=demo.id, number=number))
-        log(
-            session,
-            "play_started",
-            study_id=ctx.study_id,
-            participant=p,
-            page_key=current_page(p).key,
-            index=index,
-            number=number,
-        )
+        _log_play(session, ctx, p, "play_started", index=index, number=number)
         return PlayOut(
             index=index,
             number=number,
@@ -168,16 +166,7 @@ def end_play(
         play.watched_to_end = True
         if demo.watched_at is None:
             demo.watched_at = now
-        log(
-            session,
-            "play_ended",
-            study_id=ctx.study_id,
-            participant=p,
-            page_key=current_page(p).key,
-            index=index,
-            number=number,
-            seconds=elapsed,
-        )
+        _log_play(session, ctx, p, "play_ended", index=index, number=number, seconds=elapsed)
         return PlayOut(index=index, number=number, duration_s=demo.duration_s, watched=True)
 
     return once(session, p, client_id, f"play-end:{index}:{number}", {}, action, PlayOut)

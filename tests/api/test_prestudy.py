@@ -69,10 +69,10 @@ def test_bots_take_the_prestudy_and_every_drawing_keeps_its_history(
                 .order_by(Drawing.trial)
             ).all()
             assert [d.trial for d in drawings] == list(range(1, TRIALS + 1))
-            for d in drawings:
-                assert d.seen == list(range(d.trial))
-                assert d.seen_designs == [x.design_id for x in shown[: d.trial]]
-                assert d.demonstration_id == shown[d.trial - 1].id
+            for trial, d in enumerate(drawings, start=1):
+                assert d.seen == list(range(trial))
+                assert d.seen_designs == [x.design_id for x in shown[:trial]]
+                assert d.demonstration_id == shown[trial - 1].id
             orders.add((a.robot_id, tuple(x.design_id for x in shown)))
         # each participant has their own random order of the designed trajectories
         assert len(orders) > 2

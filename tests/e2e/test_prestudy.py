@@ -92,4 +92,4 @@ def test_a_prestudy_participant_watches_and_draws_after_each_motion(
         drawings = s.scalars(select(Drawing).order_by(Drawing.trial)).all()
         assert [d.trial for d in drawings] == [1, 2]
         assert all(d.n_selected > 0 for d in drawings)
-        assert [len(d.seen) for d in drawings] == [1, 2]
+        assert [len(d.seen or ()) for d in drawings] == [1, 2]

@@ -15,9 +15,9 @@ from analysis.bench_fit import (
     drawing_answer,
     synthetic_drawings,
 )
-from app.db.models import DemonstrationShown, Participant
+from app.db.models import Participant
 from app.human.params import HumanParams
-from app.study.context import hash_token
+from app.study.flow import ensure_demonstrations, hash_token
 from app.study.runtime import StudyRuntime
 from tests.participant import Answer, serve_study
 from tests.participant import Participant as Client
@@ -30,11 +30,7 @@ def _enrolled(rt: StudyRuntime, person: Client) -> Enrolled:
             select(Participant).where(Participant.token_sha256 == hash_token(person.token))
         ).one()
         (asg,) = p.assignments
-        shown = s.scalars(
-            select(DemonstrationShown)
-            .where(DemonstrationShown.assignment_id == asg.id)
-            .order_by(DemonstrationShown.index)
-        ).all()
+        shown = ensure_demonstrations(s, rt.context, asg)
         paths = tuple(np.asarray(d.hand_path, dtype=np.float64) for d in shown)
         return Enrolled(token=person.token, participant_id=p.id, paths=paths)
 

@@ -17,19 +17,10 @@ from app.study.pages import (
 )
 from app.study.pages.base import PageType
 
+_BEFORE_ROBOTS = (browser_check, consent, demographics, instructions)
+_PER_ROBOT = (calibration, estimation, collaboration, ratings, trial)
+_AFTER_ROBOTS = (debrief, complete)
+
 PAGES: dict[str, PageType] = {
-    m.PAGE.kind: m.PAGE
-    for m in (
-        browser_check,
-        consent,
-        demographics,
-        instructions,
-        calibration,
-        estimation,
-        collaboration,
-        ratings,
-        trial,
-        debrief,
-        complete,
-    )
+    m.PAGE.kind: m.PAGE for m in (*_BEFORE_ROBOTS, *_PER_ROBOT, *_AFTER_ROBOTS)
 }
