@@ -53,6 +53,8 @@ from sqlalchemy import create_engine, func, select
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session
 
+from app.bots import band_drawing
+
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_STUDY = REPO / "study_config" / "study.toml"
 ADMIN_PASSWORD = "bench-" + secrets.token_hex(8)
@@ -307,22 +309,12 @@ class Person:
         raise GaveUpError("a play never counted as watched")
 
 
-def band_drawing(content: dict[str, Any], band: int = 0) -> dict[str, Any]:
-    """A drawing: two rows of the grid painted, with the stroke that painted them."""
-    rows, cols = content["grid"]["shape"]
-    x0, x1, y0, y1 = content["grid"]["extent"]
-    r0 = (rows // 2 - 1 + band) % (rows - 1)
-    mask = ["1" * cols if r in (r0, r0 + 1) else "0" * cols for r in range(rows)]
-    y = y0 + (r0 + 1) * (y1 - y0) / rows
-    stroke = {"tool": "paint", "radius": content["brush_radius"], "points": [[x0, y], [x1, y]]}
-    return {"mask": mask, "strokes": [stroke]}
-
-
 # ----------------------------------------------------------------------------- observers
 
 
 async def poll(http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, *, admin: bool) -> None:
-    """Poll `/healthz` every second and, logged in, the dashboard's overview every 2 s."""
+    """Poll `/healthz` every second and, logged in, the dashboard's overview every 5 s (as
+    its page refreshes)."""
     if admin:
         r = await http.post("/api/admin/session", json={"password": ADMIN_PASSWORD})
         if r.status_code != 200:
@@ -330,7 +322,7 @@ async def poll(http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, *, a
             admin = False
     tick = 0
     while not stop.is_set():
-        targets = ["/healthz"] + (["/api/admin/overview"] if admin and tick % 2 == 0 else [])
+        targets = ["/healthz"] + (["/api/admin/overview"] if admin and tick % 5 == 0 else [])
         for path in targets:
             t0 = time.perf_counter()
             try:

@@ -23,7 +23,16 @@ def start_server(app: FastAPI) -> tuple[str, Callable[[], None]]:
     """Run `app` on a free port; returns its URL and a function that stops it."""
     port = _free_port()
     server = uvicorn.Server(
-        uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", access_log=False)
+        # proxy_headers=False as `python -m app` runs it: forwarded headers are the app's
+        # business (`trusted_proxies`), not believed from any local process.
+        uvicorn.Config(
+            app,
+            host="127.0.0.1",
+            port=port,
+            log_level="warning",
+            access_log=False,
+            proxy_headers=False,
+        )
     )
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
