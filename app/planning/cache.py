@@ -7,6 +7,7 @@ when a participant asks for a demonstration; the server fills the cache before t
 
 from __future__ import annotations
 
+import functools
 import gzip
 import hashlib
 import json
@@ -31,7 +32,7 @@ def sequence_key(
     """A hex digest of every input that determines the planned sequence."""
     identity = {
         "robot": robot.config.model_dump(mode="json", exclude={"source_path"}),
-        "urdf_sha256": hashlib.sha256(robot.urdf_path.read_bytes()).hexdigest(),
+        "urdf_sha256": _file_sha256(robot.urdf_path, robot.urdf_path.stat().st_mtime_ns),
         "params": params.model_dump(mode="json"),
         "condition": condition,
         "T": T,
@@ -39,6 +40,12 @@ def sequence_key(
         "planner": PLANNER_VERSION,
     }
     return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
+
+
+@functools.lru_cache(maxsize=64)
+def _file_sha256(path: Path, mtime_ns: int) -> str:
+    """The file's digest, hashed again only when it changes (a pool looks it up per sequence)."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 class SequenceCache:

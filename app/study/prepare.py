@@ -27,6 +27,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExe
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -35,14 +36,14 @@ from tqdm import tqdm
 from app.errors import ConfigError
 from app.game.state import Layout
 from app.planning.cache import SequenceCache
-from app.planning.demonstration import Demonstration
+from app.planning.demonstration import Condition, Demonstration
 from app.planning.designed import DesignedCache, DesignedTrajectory, designed_key
-from app.planning.params import planner_params_for
+from app.planning.params import PlannerParams, planner_params_for
 from app.robots.model import Robot, load_robot
 from app.robots.outline import arm_outline
 from app.robots.truth import QueryPoint, query_points, reachability
 from app.study.config import StudyConfig, StudyRobotConfig
-from app.viewer import Recorder, recording_duration, screen_up, viewer_style
+from app.viewer import Recorder, RobotViewerConfig, recording_duration, screen_up, viewer_style
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]
@@ -332,6 +333,17 @@ def _robot(robot_id: str, config_dir: Path) -> Robot:
 
 
 @cache
+def _params(robot_id: str, config_dir: Path) -> PlannerParams:
+    # read once per process: reading the parameter file per sequence dominates a restart
+    return planner_params_for(_robot(robot_id, config_dir))
+
+
+@cache
+def _style(robot_id: str, config_dir: Path) -> RobotViewerConfig:
+    return viewer_style(_robot(robot_id, config_dir))
+
+
+@cache
 def _recorder(robot_id: str, config_dir: Path) -> Recorder:
     return Recorder(_robot(robot_id, config_dir))
 
@@ -355,31 +367,32 @@ def _prepared(
     return PreparedDemonstration(
         index=k,
         recording=name,
-        duration_s=recording_duration(demo, viewer_style(robot)),
+        duration_s=recording_duration(demo, _style(robot.id, inputs.config_dir)),
         target=(float(demo.target[0]), float(demo.target[1])),
         hand_path=tuple((round(float(x), 5), round(float(y), 5)) for x, y in demo.ee_path),
         design_id=design_id,
     )
 
 
-def _designed_path(cache_dir: Path, robot: Robot, spec: DesignedTrajectory) -> Path:
-    key = designed_key(robot, planner_params_for(robot), spec)
-    return DesignedCache(cache_dir).root / robot.id / f"{spec.id}-{key[:20]}.json"
+def _designed_path(inputs: Inputs, robot: Robot, spec: DesignedTrajectory) -> Path:
+    key = designed_key(robot, _params(robot.id, inputs.config_dir), spec)
+    return DesignedCache(inputs.cache_dir).root / robot.id / f"{spec.id}-{key[:20]}.json"
 
 
 def _planned(inputs: Inputs, job: Job) -> bool:
     """Whether the job's plans are already in the planner's caches."""
     robot = _robot(job.robot_id, inputs.config_dir)
     seqs = SequenceCache(inputs.cache_dir)
+    params = _params(job.robot_id, inputs.config_dir)
     if job.kind == "belief":
-        return seqs.contains(robot, "belief", inputs.T) and seqs.contains(robot, "static", inputs.T)
+        return seqs.contains(robot, "belief", inputs.T, params=params) and seqs.contains(
+            robot, "static", inputs.T, params=params
+        )
     if job.kind == "random":
-        return seqs.contains(robot, "random", inputs.T, job.seed)
+        return seqs.contains(robot, "random", inputs.T, job.seed, params)
     if job.kind == "static":
-        return seqs.contains(robot, "static", inputs.T)
-    return all(
-        _designed_path(inputs.cache_dir, robot, s).is_file() for s in inputs.designed[job.robot_id]
-    )
+        return seqs.contains(robot, "static", inputs.T, params=params)
+    return all(_designed_path(inputs, robot, s).is_file() for s in inputs.designed[job.robot_id])
 
 
 def run_job(inputs: Inputs, job: Job) -> Result:
@@ -394,7 +407,13 @@ def run_job(inputs: Inputs, job: Job) -> Result:
             _prepared(
                 inputs,
                 robot,
-                designed.get(robot, spec, index=k, field=f"{field}.designed.{k}"),
+                designed.get(
+                    robot,
+                    spec,
+                    index=k,
+                    params=_params(robot.id, inputs.config_dir),
+                    field=f"{field}.designed.{k}",
+                ),
                 k,
                 design_id=spec.id,
             )
@@ -402,10 +421,13 @@ def run_job(inputs: Inputs, job: Job) -> Result:
         )
         return out
     seqs = SequenceCache(inputs.cache_dir)
-    conditions = ("belief", "static") if job.kind == "belief" else (job.kind,)
+    params = _params(job.robot_id, inputs.config_dir)
+    conditions: tuple[Condition, ...] = (
+        ("belief", "static") if job.kind == "belief" else (cast(Condition, job.kind),)
+    )
     for cond in conditions:
         seed = job.seed if cond == "random" else 0
-        seq = seqs.get(robot, cond, inputs.T, seed)  # type: ignore[arg-type]
+        seq = seqs.get(robot, cond, inputs.T, seed, params)
         if len(seq.demos) != inputs.T:
             raise ConfigError(
                 f"the planner gave {len(seq.demos)} demonstrations for {robot.id} "
