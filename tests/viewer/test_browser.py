@@ -1,7 +1,8 @@
 """End to end: the study's player, served with one recording and model per robot, in headless
 Chromium. It draws the robot, the target and the trail; its first frame is on screen at full
 opacity before it says it is ready; one play plays once and stops on the last frame, which
-stays still; it shows nothing but the scene. Screenshots go to test-output/viewer/.
+stays still; it shows nothing but the scene. Screenshots of each robot's motion from start to
+end go to test-output/viewer/.
 """
 
 from __future__ import annotations
@@ -132,22 +133,24 @@ def test_player_draws_the_robot_target_and_trail(
     page = browser.new_page(viewport={"width": 800, "height": 540})
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
+    hold = viewer_style(load_robot(robot_id)).hold_start
+    OUT.mkdir(parents=True, exist_ok=True)
     try:
         _open(page, base, robot_id)
-        hold = viewer_style(load_robot(robot_id)).hold_start
-        # Most of the way through the motion: the trail is long, the target not yet covered.
-        hand = _pose(page, hold + 0.75 * motion[robot_id])
-        pixels = canvas_pixels(page)
-        OUT.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(OUT / f"{robot_id}.png"))
+        # Start to end: the robot is clearly drawn and its hand in view in every frame.
+        for k, f in enumerate((0.0, 0.25, 0.5, 0.75, 1.0)):
+            hand = _pose(page, hold + f * motion[robot_id])
+            pixels = canvas_pixels(page)
+            page.screenshot(path=str(OUT / f"{robot_id}_{k}.png"))
+            assert fraction_of_hue(pixels, SIGNATURE_HUE[robot_id]) >= 0.002, f
+            assert max(abs(hand[0]), abs(hand[1])) < 0.95, f
+            if f == 0.75:  # the trail is long, the target not yet covered
+                grey = pixels.astype(np.float64).mean(axis=2)
+                assert grey.std() > 8.0, "the canvas is (nearly) blank"
+                assert fraction_of_hue(pixels, TARGET_HUE) > 0.0002, "the target is not in view"
+                assert fraction_of_hue(pixels, TRAIL_HUE, tolerance=25.0) > 0.0002, "no trail"
     finally:
         page.close()
-    grey = pixels.astype(np.float64).mean(axis=2)
-    assert grey.std() > 8.0, "the canvas is (nearly) blank"
-    assert fraction_of_hue(pixels, SIGNATURE_HUE[robot_id]) >= 0.002
-    assert fraction_of_hue(pixels, TARGET_HUE) > 0.0002, "the target is not in view"
-    assert fraction_of_hue(pixels, TRAIL_HUE, tolerance=25.0) > 0.0002, "no trail"
-    assert max(abs(hand[0]), abs(hand[1])) < 0.95
     assert not errors, errors
 
 
