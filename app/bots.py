@@ -48,6 +48,17 @@ GOOD_BROWSER: dict[str, Any] = {
 """A desktop browser with WebGL, as the browser check reports it."""
 
 
+def band_drawing(content: dict[str, Any], band: int = 0) -> dict[str, Any]:
+    """A drawing answer: two rows of the grid painted (which two moves with `band`)."""
+    rows, cols = content["grid"]["shape"]
+    x0, x1, y0, y1 = content["grid"]["extent"]
+    r0 = (rows // 2 - 1 + band) % (rows - 1)
+    mask = ["1" * cols if r in (r0, r0 + 1) else "0" * cols for r in range(rows)]
+    y = y0 + (r0 + 1) * (y1 - y0) / rows
+    stroke = {"tool": "paint", "radius": content["brush_radius"], "points": [[x0, y], [x1, y]]}
+    return {"mask": mask, "strokes": [stroke]}
+
+
 class UnexpectedResponseError(Exception):
     """The server answered something the script did not expect."""
 
@@ -306,22 +317,11 @@ class Bot:
             time.sleep(0.3)
         raise UnexpectedResponseError("a play never counted as watched")
 
-    @staticmethod
-    def band_drawing(content: dict[str, Any], band: int = 0) -> dict[str, Any]:
-        """A drawing answer: two rows of the grid painted (which two moves with `band`)."""
-        rows, cols = content["grid"]["shape"]
-        x0, x1, y0, y1 = content["grid"]["extent"]
-        r0 = (rows // 2 - 1 + band) % (rows - 1)
-        mask = ["1" * cols if r in (r0, r0 + 1) else "0" * cols for r in range(rows)]
-        y = y0 + (r0 + 1) * (y1 - y0) / rows
-        stroke = {"tool": "paint", "radius": content["brush_radius"], "points": [[x0, y], [x1, y]]}
-        return {"mask": mask, "strokes": [stroke]}
-
     def on_trial(self, page: dict[str, Any]) -> dict[str, Any]:
         """A pre-study trial: draw too early (refused), watch the motion, then draw."""
         c = page["content"]
         d = c["demonstration"]
-        drawing = self.band_drawing(c, c["trial"])
+        drawing = band_drawing(c, c["trial"])
         if not d["watched"]:
             self.bad(page, drawing, 409)  # not watched yet
         other = {"submission_id": _sid()}
@@ -343,7 +343,7 @@ class Bot:
         rows, cols = c["grid"]["shape"]
         self.bad(page, {"mask": ["1" * cols] * (rows + 1), "strokes": []})
         self.bad(page, {"mask": ["1" * cols] * rows})  # strokes missing
-        drawing = self.band_drawing(c)
+        drawing = band_drawing(c)
         stroke = drawing["strokes"][0]
         self.bad(page, {**drawing, "strokes": [{**stroke, "points": [[1e6, 1e6]]}]})
         return self.advance(page, drawing)

@@ -19,7 +19,7 @@ from typing import Any
 
 import httpx
 
-from app.bots import GOOD_BROWSER
+from app.bots import GOOD_BROWSER, band_drawing
 from app.main import create_app
 from app.study.runtime import StudyRuntime
 from tests.server import serving
@@ -50,17 +50,6 @@ def serve_study(runtime: StudyRuntime) -> Iterator[httpx.Client]:
     deferred bookkeeping before the block ends)."""
     with serving(create_app(runtime=runtime)) as url, httpx.Client(base_url=url, timeout=60) as c:
         yield c
-
-
-def band_drawing(content: dict[str, Any], row: int | None = None) -> dict[str, Any]:
-    """A drawing answer painting grid row `row` (default: the middle one) with one stroke."""
-    rows, cols = content["grid"]["shape"]
-    r = rows // 2 if row is None else row
-    mask = ["1" * cols if k == r else "0" * cols for k in range(rows)]
-    x0, x1, y0, y1 = content["grid"]["extent"]
-    y = y0 + (r + 0.5) * (y1 - y0) / rows
-    stroke = {"tool": "paint", "radius": 0.004, "points": [[x0, y], [x1, y]]}
-    return {"mask": mask, "strokes": [stroke]}
 
 
 class Participant:

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass
 from typing import Literal
@@ -27,13 +28,22 @@ class PlatformEntry:
     """Who arrives, as the entry link says."""
 
     platform: PlatformName
-    pool: Literal["live", "pilot"]
+    pool: Literal["live", "pilot"] = "live"
     external_id: str | None = None
     study_id: str | None = None
     session_id: str | None = None
     assignment_id: str | None = None
     hit_id: str | None = None
     turk_submit_to: str | None = None
+
+    def participant_columns(self) -> dict[str, str | None]:
+        """The `participants` columns the entry fills (its platform's ids are `platform_*`)."""
+        ids = ("study_id", "session_id", "assignment_id", "hit_id")
+        return {
+            ("platform_" + k if k in ids else k): v
+            for k, v in dataclasses.asdict(self).items()
+            if k != "pool"
+        }
 
 
 def _id(params: dict[str, str], name: str, *, required: bool) -> str | None:
@@ -65,6 +75,16 @@ def _submit_to(config: StudyConfig, value: str | None) -> str | None:
     return f"https://{parts.hostname}"
 
 
+_LABELS = {"prolific": "Prolific", "mturk": "MTurk"}
+
+
+def _runs_on(config: StudyConfig, platform: str) -> None:
+    if config.recruitment.platform != platform:
+        raise EntryRefusedError(
+            f"this study runs on {config.recruitment.platform}, not {_LABELS[platform]}"
+        )
+
+
 def parse_entry(config: StudyConfig, params: dict[str, str], *, bot: bool) -> PlatformEntry:
     """The platform entry for the link's query parameters, or `EntryRefusedError`."""
     rec = config.recruitment
@@ -72,23 +92,19 @@ def parse_entry(config: StudyConfig, params: dict[str, str], *, bot: bool) -> Pl
     if bot and has_platform:
         raise EntryRefusedError("bots enter without crowd-platform parameters")
     if "PROLIFIC_PID" in params:
-        if rec.platform != "prolific":
-            raise EntryRefusedError(f"this study runs on {rec.platform}, not Prolific")
+        _runs_on(config, "prolific")
         return PlatformEntry(
             platform="prolific",
-            pool="live",
             external_id=_id(params, "PROLIFIC_PID", required=True),
             study_id=_id(params, "STUDY_ID", required=False),
             session_id=_id(params, "SESSION_ID", required=False),
         )
     if "workerId" in params or "assignmentId" in params:
-        if rec.platform != "mturk":
-            raise EntryRefusedError(f"this study runs on {rec.platform}, not MTurk")
+        _runs_on(config, "mturk")
         if is_mturk_preview(params):
             raise EntryRefusedError("this is a preview: accept the HIT to begin")
         return PlatformEntry(
             platform="mturk",
-            pool="live",
             external_id=_id(params, "workerId", required=True),
             assignment_id=_id(params, "assignmentId", required=True),
             hit_id=_id(params, "hitId", required=False),
