@@ -340,19 +340,21 @@ async def drive(
 ) -> tuple[list[Ledger], Recorder, float]:
     """Run `n` participants against `url`; returns their ledgers, the samples and the time."""
     rec = Recorder()
-    limits = httpx.Limits(max_connections=n + 10, max_keepalive_connections=n + 10)
     timeout = httpx.Timeout(request_timeout)
-    async with (
-        httpx.AsyncClient(base_url=url, limits=limits, timeout=timeout) as http,
-        httpx.AsyncClient(base_url=url, timeout=timeout) as observer,
-    ):
+    # One client per participant, as each has their own browser: one shared pool of hundreds
+    # of connections costs httpx more time per request than the server takes to answer.
+    clients = [httpx.AsyncClient(base_url=url, timeout=timeout) for _ in range(n)]
+    async with contextlib.AsyncExitStack() as stack:
+        for c in clients:
+            await stack.enter_async_context(c)
+        observer = await stack.enter_async_context(httpx.AsyncClient(base_url=url, timeout=timeout))
         stop = asyncio.Event()
         watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
         t0 = time.monotonic()
         deadline = t0 + timeout_min * 60
         people = [
-            Person(http, rec, i, think_s=think_s, deadline=deadline, rng=random.Random(i))
-            for i in range(n)
+            Person(c, rec, i, think_s=think_s, deadline=deadline, rng=random.Random(i))
+            for i, c in enumerate(clients)
         ]
 
         async def arrive(p: Person) -> Ledger:
@@ -645,7 +647,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1, help="server processes (default 1)")
     parser.add_argument("--url", help="a running server on 127.0.0.1 instead of starting one")
     parser.add_argument("--json", type=Path, help="write the figures to this file")
-    parser.add_argument("--think-seconds", type=float, default=2.0, help="mean pause (s)")
+    parser.add_argument(
+        "--think-seconds",
+        type=float,
+        default=5.0,
+        help="mean pause between a participant's actions (s; people take longer)",
+    )
     parser.add_argument("--ramp-seconds", type=float, default=30.0, help="arrivals spread (s)")
     parser.add_argument("--timeout-minutes", type=float, default=20.0, help="deadline (min)")
     parser.add_argument("--request-timeout", type=float, default=30.0, help="per request (s)")
@@ -654,6 +661,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--study-config", type=Path, default=DEFAULT_STUDY, help="base study")
     args = parser.parse_args(argv)
+    # A stop (timeout, kill) unwinds normally, so the server started here is stopped too.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     if args.participants < 1 or args.workers < 1:
         parser.error("--participants and --workers must be at least 1")
     if args.think_seconds < 0 or args.ramp_seconds < 0 or args.request_timeout <= 0:

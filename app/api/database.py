@@ -188,25 +188,25 @@ class RequestDatabase:
     async def read(self, fn: Callable[[Session], T]) -> T:
         """`fn` in one read transaction, or again as a write when it has to store something."""
 
-        def work() -> tuple[bool, T | None]:
+        def work() -> list[T]:  # [] when it must run again as a write
             with read_transaction(self.runtime.sessions) as session:
                 event.listen(session, "before_flush", _refuse_flush)
                 try:
                     result = fn(session)
                 except _NeedsWriteError:
-                    return False, None
+                    return []
                 touched = _touches(session)
                 if touched is None:
-                    return False, None
+                    return []
             self.touches.add(*touched)
-            return True, result
+            return [result]
 
-        done, result = await self._run(False, work)
+        done = await self._run(False, work)
         if not done:
             return await self.write(fn)
         if self.touches.due(self.touch_interval_s) and self._flushing is None:
             self._flushing = asyncio.get_running_loop().create_task(self.flush_touches())
-        return result  # type: ignore[return-value]  # done implies fn's result
+        return done[0]
 
     async def flush_touches(self) -> None:
         """Write the collected bookkeeping now (a failure keeps it for the next time)."""

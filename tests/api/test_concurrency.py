@@ -19,7 +19,7 @@ import pytest
 from sqlalchemy import select
 from sqlalchemy.engine import make_url
 
-from app.db.models import Assignment, Participant
+from app.db.models import Assignment, PageVisit, Participant
 from app.main import create_app
 from app.study.runtime import StudyRuntime
 from tests.server import serving
@@ -150,3 +150,31 @@ def test_a_database_that_cannot_be_had_in_time_answers_503_and_reads_go_on(
             assert c.get("/api/participant/page", headers=headers).json()["key"] != AGREE_PAGE
     with runtime.sessions() as s:
         assert s.query(Assignment).count() == 6 * 2
+
+
+def test_page_views_are_counted_without_a_write_per_view(
+    make_runtime: Callable[..., StudyRuntime],
+) -> None:
+    runtime = make_runtime(touch_interval_seconds=0.2)
+    with serving(create_app(runtime=runtime)) as url, httpx.Client(base_url=url) as c:
+        headers = _enter(c, 1)
+        with runtime.sessions() as s:
+            before = s.scalars(select(Participant)).one().last_seen_at
+        for _ in range(3):
+            assert c.get("/api/participant/page", headers=headers).json()["key"] == AGREE_PAGE
+        time.sleep(0.3)
+        c.get("/api/participant/page", headers=headers)  # the next read writes what was seen
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            with runtime.sessions() as s:
+                visit = s.scalars(select(PageVisit).where(PageVisit.page_key == AGREE_PAGE)).one()
+                seen = s.scalars(select(Participant)).one().last_seen_at
+            if visit.loads >= 3:
+                break
+            time.sleep(0.1)
+        assert visit.loads >= 3
+        assert seen > before
+    # What is still waiting when the server stops is written on the way out.
+    with runtime.sessions() as s:
+        visit = s.scalars(select(PageVisit).where(PageVisit.page_key == AGREE_PAGE)).one()
+        assert visit.loads == 4
