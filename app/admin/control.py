@@ -1,11 +1,9 @@
-"""The experimenter's switches over a study, and exclusions of participants.
+"""Exclusions of participants from the results, by an experimenter.
 
 Plain functions on a SQLAlchemy session (the caller's transaction); every change is logged to
-the append-only event log, so who was excluded when, and when recruitment was closed, can be
-read back.
-
-The switches themselves (`read_controls`, `set_controls`, `entry_pool`) live in
-`app.study.controls`, beside the entry that reads them; they are importable from here.
+the append-only event log, so who was excluded when, and why, can be read back. The study's
+switches (recruitment, pilot mode) live in `app.study.controls`, beside the entry that reads
+them.
 """
 
 from __future__ import annotations
@@ -14,19 +12,6 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.db.models import Event, Exclusion, Participant, utcnow
-from app.study.controls import Controls, Pool, entry_pool, read_controls, set_controls
-
-__all__ = [
-    "Controls",
-    "ExclusionError",
-    "Pool",
-    "active_exclusion",
-    "entry_pool",
-    "exclude",
-    "read_controls",
-    "reinclude",
-    "set_controls",
-]
 
 
 class ExclusionError(ValueError):

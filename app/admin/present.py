@@ -19,7 +19,6 @@ from urllib.parse import quote, urlencode
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from app.admin.control import Controls
 from app.db.models import Participant, Study
 from app.results.compute import Heatmap, Overview, Results
 from app.results.data import (
@@ -36,6 +35,7 @@ from app.results.data import (
     record,
 )
 from app.results.study import RobotMap
+from app.study.controls import Controls
 
 VIEWER_URL = "/viewer/index.html"
 RECORDINGS_URL = "/recordings"

@@ -7,9 +7,9 @@ from collections.abc import Callable
 import pytest
 from sqlalchemy import select
 
-from app.admin.control import entry_pool, read_controls, set_controls
 from app.db.models import Event
 from app.db.session import transaction
+from app.study.controls import entry_pool, read_controls, set_controls
 from app.study.errors import EntryRefusedError
 from app.study.runtime import StudyRuntime
 from tests.admin.conftest import client_for, login

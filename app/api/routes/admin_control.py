@@ -5,11 +5,11 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, Request
 from sqlalchemy.orm import Session
 
-from app.admin.control import Controls, read_controls, set_controls
 from app.admin.present import ControlsPage, all_studies, extend
 from app.admin.views import ControlsIn
 from app.api.admin_deps import ReadSessionDep, require_admin
 from app.api.deps import RuntimeDep, SessionDep
+from app.study.controls import Controls, read_controls, set_controls
 from app.study.runtime import StudyRuntime
 
 router = APIRouter(prefix="/api/admin", tags=["admin"], dependencies=[Depends(require_admin)])

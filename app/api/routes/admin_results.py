@@ -6,7 +6,6 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Response
 
-from app.admin.control import read_controls
 from app.admin.present import (
     DrawingsPage,
     OverviewPage,
@@ -25,6 +24,7 @@ from app.results.figures import (
     heatmap_figure,
     results_figure,
 )
+from app.study.controls import read_controls
 
 router = APIRouter(prefix="/api/admin", tags=["admin"], dependencies=[Depends(require_admin)])
 Fmt = Annotated[Literal["png", "svg"], Path(description="png or svg")]
