@@ -165,7 +165,7 @@ def submit_page(
                 current_page=page.key,
             )
         kind = _page_type(page)
-        if page.key in TERMINAL_KEYS or kind.answer is None:
+        if page.key in TERMINAL_KEYS or kind.answer is None or kind.store is None:
             raise WrongPageError("the study is over for you; there is nothing to submit")
         call = PageCall(session, ctx, p, page)
         message = kind.store(call, parse_answer(kind.answer, sub.data))

@@ -63,11 +63,11 @@ class PageType:
 
     Attributes:
         kind: the name in page keys and plans (`robot<k>.<kind>` for per-robot pages).
-        answer: the pydantic model of what the browser submits (unknown fields refused);
-            None for a page with nothing to submit.
+        answer: the pydantic model of what the browser submits (unknown fields refused).
         content: what the browser needs to show the page (one of `app.study.views`' contents).
         store: stores a validated answer, raising a `StudyError` to refuse it; returns a
             message when the page must be shown again (a wrong comprehension answer).
+            `answer` and `store` are None for a page with nothing to submit.
         missing: what is not stored of a submitted page, as short labels; the completion
             check asks every page before it.
         completes: submitting this page completes the study (after the completion check).
@@ -76,7 +76,7 @@ class PageType:
     kind: str
     answer: type[BaseModel] | None
     content: Callable[[PageCall], PageContent]
-    store: Callable[[PageCall, Any], str | None]
+    store: Callable[[PageCall, Any], str | None] | None
     missing: Callable[[PageCall], list[str]] = nothing_missing
     completes: bool = False
 

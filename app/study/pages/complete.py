@@ -6,12 +6,9 @@ The terminal pages of those who declined or whose browser was refused (`declined
 
 from __future__ import annotations
 
-from typing import Any
-
 from app.db.models import Participant
 from app.study.config import StudyConfig
 from app.study.context import completion_links, paragraphs
-from app.study.errors import WrongPageError
 from app.study.pages.base import PageCall, PageType
 from app.study.views import CompleteContent, TextContent
 
@@ -28,10 +25,6 @@ def content(call: PageCall) -> CompleteContent:
     )
 
 
-def store(call: PageCall, a: Any) -> str | None:
-    raise WrongPageError("the study is over for you; there is nothing to submit")
-
-
 def terminal_text(config: StudyConfig, p: Participant) -> TextContent:
     """What a participant who declined, or whose browser was refused, reads."""
     t = config.texts
@@ -44,4 +37,4 @@ def terminal_text(config: StudyConfig, p: Participant) -> TextContent:
     return TextContent(paragraphs=paragraphs(text))
 
 
-PAGE = PageType("complete", None, content, store)
+PAGE = PageType("complete", None, content, store=None)
