@@ -13,6 +13,8 @@ if ! command -v chromium >/dev/null 2>&1; then
 fi
 
 python3 -m pip install -q -e '.[test]'
+# axe-core, the accessibility checker the browser tests inject (tests/e2e/a11y/package.json).
+npm install --prefix tests/e2e/a11y --no-audit --no-fund --silent
 
 # A real PostgreSQL server for the tests marked `both_databases` (Debian's `postgresql`,
 # installed by scripts/postgres.sh when missing), unless one is given.

@@ -146,6 +146,12 @@ class BrowserConfig(_Strict):
 
     require_webgl: bool = True
     allow_phones: bool = False
+    min_window_width: int = Field(
+        default=1024, ge=320, le=4000, description="Smallest browser window (CSS px) to continue."
+    )
+    min_window_height: int = Field(
+        default=640, ge=320, le=4000, description="Smallest browser window (CSS px) to continue."
+    )
 
 
 class RecruitmentConfig(_Strict):

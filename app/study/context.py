@@ -74,8 +74,12 @@ def log(
 
 def browser_requirements(config: StudyConfig) -> BrowserRequirements:
     """What the browser check tests."""
+    b = config.browser
     return BrowserRequirements(
-        require_webgl=config.browser.require_webgl, allow_phones=config.browser.allow_phones
+        require_webgl=b.require_webgl,
+        allow_phones=b.allow_phones,
+        min_window_width=b.min_window_width,
+        min_window_height=b.min_window_height,
     )
 
 

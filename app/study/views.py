@@ -20,6 +20,8 @@ class BrowserRequirements(_Out):
 
     require_webgl: bool
     allow_phones: bool
+    min_window_width: int
+    min_window_height: int
 
 
 class StudyInfo(_Out):
