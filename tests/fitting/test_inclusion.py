@@ -1,7 +1,7 @@
 """The fits count the people the results count: an excluded bot's drawings, or a participant
 who dropped out, change nothing in a fit, and the report says what each rule left out.
 
-Everyone takes the bench pre-study through `app.study.flow` (as the HTTP API does); the
+Everyone takes the bench pre-study over HTTP with the tests' one participant driver; the
 experimenter excludes one bot with `app.admin.control.exclude`, as the dashboard does.
 """
 
@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from analysis.bench_fit import (
@@ -19,18 +21,19 @@ from analysis.bench_fit import (
     RECOVERY_TRUTH,
     SYNTHETIC_PARTICIPANTS,
     bench_runtime,
-    enrol,
-    populate,
-    take_trials,
+    drawing_answer,
 )
 from app.admin.control import exclude
-from app.db.models import Participant
+from app.db import models as db
 from app.db.session import transaction
 from app.fitting.database import DatabaseReadError, load_drawing_sets
 from app.fitting.drawings import DrawingSet
 from app.fitting.pipeline import FitOptions, fit_mrf_with_ci
 from app.results.data import Inclusion, find_study, load_study
 from app.results.db import open_results_database
+from app.study.flow import hash_token
+from tests.fitting.storage import stored_prestudy
+from tests.participant import Participant, serve_study
 
 DRAWINGS = 4
 PEOPLE = 6
@@ -40,27 +43,34 @@ PEOPLE = 6
 def databases(tmp_path_factory: pytest.TempPathFactory, planner_cache: Path) -> tuple[str, str]:
     """Six synthetic participants (`clean`), and a copy to which a bot with random drawings,
     excluded afterwards, and a participant who stopped after two trials were added."""
-    clean = tmp_path_factory.mktemp("clean")
-    rt = bench_runtime(clean, "robot_a", DRAWINGS, planner_cache)
-    try:
-        populate(rt, PEOPLE, RECOVERY_TRUTH, np.random.default_rng(0))
-    finally:
-        rt.engine.dispose()
-    mixed = tmp_path_factory.mktemp("mixed")
-    shutil.copy(clean / "bench.db", mixed / "bench.db")
+    clean_dir, mixed = tmp_path_factory.mktemp("clean"), tmp_path_factory.mktemp("mixed")
+    clean = stored_prestudy(
+        clean_dir, planner_cache, truth=RECOVERY_TRUTH, n_participants=PEOPLE, n_drawings=DRAWINGS
+    )
+    for f in clean_dir.glob("bench.db*"):  # with a WAL file, if one is left
+        shutil.copy(f, mixed / f.name)
     rt = bench_runtime(mixed, "robot_a", DRAWINGS, planner_cache)
+    rng = np.random.default_rng(1)
+    shape = next(iter(rt.prepared.robots.values())).robot.grid.shape
+
+    def at_random(_page: Any) -> dict[str, Any]:
+        return drawing_answer(rt, rng.random(shape) < 0.5)
+
     try:
-        rng = np.random.default_rng(1)
-        shape = next(iter(rt.prepared.robots.values())).robot.grid.shape
-        junk = enrol(rt)
-        take_trials(rt, junk, rng.random((DRAWINGS, *shape)) < 0.5)
+        with serve_study(rt) as client:
+            junk, stopped = (Participant(client, answers={"trial": at_random}) for _ in "ab")
+            for person in (junk, stopped):
+                assert person.enter(bot=True).status_code == 200
+            junk.go_to("complete")
+            stopped.go_to("trial")
+            stopped.advance()
+            stopped.advance()
         with transaction(rt.sessions) as s:
-            exclude(s, s.get_one(Participant, junk.participant_id), "drew at random")
-        stopped = enrol(rt)
-        take_trials(rt, stopped, rng.random((2, *shape)) < 0.5)
+            who = db.Participant.token_sha256 == hash_token(junk.token)
+            exclude(s, s.scalars(select(db.Participant).where(who)).one(), "drew at random")
     finally:
         rt.engine.dispose()
-    return f"sqlite:///{clean / 'bench.db'}", f"sqlite:///{mixed / 'bench.db'}"
+    return clean, f"sqlite:///{mixed / 'bench.db'}"
 
 
 def _same(a: DrawingSet, b: DrawingSet) -> None:
