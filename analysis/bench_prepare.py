@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import secrets
 import socket
 import subprocess
@@ -52,10 +51,48 @@ def _size(folder: Path) -> int:
     return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
 
 
-def _children_cpu() -> float:
-    """CPU seconds of finished child processes (and the processes they waited for)."""
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
+class _TreeCpu:
+    """CPU seconds used by a process and its descendants (the planning workers), sampled from
+    /proc (Linux; None elsewhere). A process's last sample counts, so sample it often."""
+
+    def __init__(self, root: int) -> None:
+        self.root = root
+        self.seen: dict[int, float] = {}
+        self.at_first: float | None = None
+        self.available = Path("/proc/self/stat").is_file()
+
+    @staticmethod
+    def _stat(pid: int) -> tuple[int, float] | None:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            return None
+        ticks = os.sysconf("SC_CLK_TCK")
+        return int(fields[1]), (int(fields[11]) + int(fields[12])) / ticks
+
+    def sample(self) -> None:
+        if not self.available:
+            return
+        parents: dict[int, tuple[int, float]] = {}
+        for entry in Path("/proc").iterdir():
+            if entry.name.isdigit():
+                stat = self._stat(int(entry.name))
+                if stat is not None:
+                    parents[int(entry.name)] = stat
+        tree = {self.root}
+        grew = True
+        while grew:
+            grew = False
+            for pid, (ppid, _) in parents.items():
+                if ppid in tree and pid not in tree:
+                    tree.add(pid)
+                    grew = True
+        for pid in tree:
+            if pid in parents:
+                self.seen[pid] = max(self.seen.get(pid, 0.0), parents[pid][1])
+
+    def total(self) -> float | None:
+        return sum(self.seen.values()) if self.available else None
 
 
 def _first_participant(client: httpx.Client) -> bool:
@@ -92,9 +129,9 @@ def _first_participant(client: httpx.Client) -> bool:
 
 def _serve(
     root: Path, cache: Path, study_config: Path | None, workers: int, timeout: float
-) -> tuple[float | None, float | None, dict[str, Any]]:
+) -> tuple[float | None, float | None, dict[str, Any], float | None]:
     """Start the server on `cache`; (s to the first participant, s to the full pool, the last
-    /healthz), timed from the start of the process."""
+    /healthz, CPU s of the server and its workers), timed from the start of the process."""
     port = _free_port()
     cmd = [
         sys.executable,
@@ -122,6 +159,7 @@ def _serve(
     with log_path.open("wb") as log:
         start = time.perf_counter()
         server = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+        cpu = _TreeCpu(server.pid)
         try:
             with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as client:
                 while time.perf_counter() - start < timeout:
@@ -130,6 +168,8 @@ def _serve(
                     try:
                         if first is None and _first_participant(client):
                             first = time.perf_counter() - start
+                            cpu.sample()
+                            cpu.at_first = cpu.total()
                         if first is not None:
                             health = client.get("/healthz").json()
                             if health["planner"]["pool_ready"]:
@@ -137,15 +177,18 @@ def _serve(
                                 break
                     except httpx.TransportError:
                         pass  # not listening yet
+                    cpu.sample()
                     time.sleep(0.25 if first is None else 1.0)
         finally:
+            cpu.sample()
             server.terminate()
             try:
                 server.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 server.kill()
                 server.wait()
-    return first, full, health
+    health["cpu_at_first_participant_s"] = cpu.at_first
+    return first, full, health, cpu.total()
 
 
 def bench(study_config: Path | None, workers: int, timeout: float) -> dict[str, Any]:
@@ -155,14 +198,12 @@ def bench(study_config: Path | None, workers: int, timeout: float) -> dict[str, 
         root = Path(tmp)
         cache = root / "cache"
         load_before = os.getloadavg()
-        cpu_before = _children_cpu()
-        first, full, health = _serve(root, cache, study_config, workers, timeout)
-        cpu = _children_cpu() - cpu_before
+        first, full, health, cpu = _serve(root, cache, study_config, workers, timeout)
         load_after = os.getloadavg()
-        restart, restart_full, _ = (
+        restart, restart_full, _, _ = (
             _serve(root, cache, study_config, workers, timeout)
             if full is not None
-            else (None, None, {})
+            else (None, None, {}, None)
         )
         recordings = cache / "recordings"
         sequences = cache / "sequences"
@@ -178,6 +219,7 @@ def bench(study_config: Path | None, workers: int, timeout: float) -> dict[str, 
             "recordings": planner.get("recordings"),
             "sequences": planner.get("sequences"),
             "server_cpu_s": cpu,
+            "server_cpu_at_first_participant_s": health.get("cpu_at_first_participant_s"),
             "workers": workers or os.cpu_count(),
             "cpus": os.cpu_count(),
             "load_before": list(load_before),
@@ -214,7 +256,9 @@ def main() -> int:
         "MB; target <= 10.1 MB)"
     )
     print(
-        f"server and workers used {out['server_cpu_s']:.0f} CPU s; "
+        f"the first start used {out['server_cpu_at_first_participant_s'] or 0:.0f} CPU s "
+        f"(server and workers) to its first participant, {out['server_cpu_s'] or 0:.0f} CPU s "
+        "to the full pool; "
         f"{out['workers']} workers on {out['cpus']} CPUs; load average before "
         f"{out['load_before'][0]:.2f}, after the first start {out['load_after'][0]:.2f}"
     )
