@@ -64,9 +64,7 @@ def test_bots_take_the_prestudy_and_every_drawing_keeps_its_history(
             ).all()
             assert len(shown) == TRIALS and all(d.hand_path and d.design_id for d in shown)
             drawings = s.scalars(
-                select(Drawing)
-                .where(Drawing.assignment_id == a.id)
-                .order_by(Drawing.trial)
+                select(Drawing).where(Drawing.assignment_id == a.id).order_by(Drawing.trial)
             ).all()
             assert [d.trial for d in drawings] == list(range(1, TRIALS + 1))
             for trial, d in enumerate(drawings, start=1):
