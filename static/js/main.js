@@ -2,6 +2,7 @@
 
 import { ApiError, get, newSubmissionId, newToken, post, resendKept, setToken, showError } from "./api.js";
 import { textCard } from "./ui.js";
+import { focusHeading } from "./lib/dom.js";
 import { pageKind } from "./pages/registry.js";
 
 const app = document.getElementById("app");
@@ -26,6 +27,13 @@ document.addEventListener("visibilitychange", () => {
 
 function setHeader(page) {
   document.getElementById("progress-bar").style.width = page ? `${Math.round((100 * page.step) / page.steps)}%` : "0";
+  const progress = document.getElementById("progress");
+  progress.hidden = !page;
+  if (page) {
+    progress.setAttribute("aria-valuemax", String(page.steps));
+    progress.setAttribute("aria-valuenow", String(page.step));
+    progress.setAttribute("aria-valuetext", `Page ${page.step} of ${page.steps}`);
+  }
   const badge = document.getElementById("robot-badge");
   if (page && page.robot) {
     badge.textContent = `Robot ${page.robot.position} of ${page.robot.count}: ${page.robot.name}`;
@@ -35,9 +43,12 @@ function setHeader(page) {
   }
 }
 
+// Each new page takes the keyboard focus to its heading: a screen reader reads it from the
+// top, and Tab goes on to the page's first control.
 function show(...nodes) {
   app.replaceChildren(...nodes);
   window.scrollTo(0, 0);
+  focusHeading(app);
 }
 
 function messagePage(title, texts) {

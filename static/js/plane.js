@@ -121,3 +121,57 @@ export function drawScale(view) {
   ctx.fillStyle = "#5b6475"; ctx.font = "12px system-ui, sans-serif"; ctx.textAlign = "left";
   ctx.fillText(metres >= 1 ? `${metres} m` : `${Math.round(metres * 100)} cm`, x + px + 6, y);
 }
+
+// Arrow-key navigation over things drawn on a canvas: of `items` (each with pixel coordinates
+// px, py), the nearest one lying in the arrow's direction from `from`, or null. Sideways
+// distance counts double, so a point straight ahead wins over a closer one off to the side.
+const ARROWS = { ArrowLeft: [-1, 0], ArrowRight: [1, 0], ArrowUp: [0, -1], ArrowDown: [0, 1] };
+
+export function arrowDirection(key) {
+  return Object.hasOwn(ARROWS, key) ? ARROWS[key] : null;
+}
+
+export function nextInDirection(items, from, key) {
+  const dir = arrowDirection(key);
+  if (!dir) return null;
+  let best = null; let bestScore = Infinity;
+  for (const item of items) {
+    if (item === from) continue;
+    const dx = item.px - from.px; const dy = item.py - from.py;
+    const ahead = dx * dir[0] + dy * dir[1];
+    if (ahead <= 0.5) continue;
+    const score = ahead + 2 * Math.abs(dx * dir[1] - dy * dir[0]);
+    if (score < bestScore) { best = item; bestScore = score; }
+  }
+  return best;
+}
+
+// A keyboard focus ring on the canvas around pixel (px, py).
+export function drawFocusRing(view, px, py, radius) {
+  const { ctx } = view;
+  ctx.save();
+  ctx.strokeStyle = "#1f2430"; ctx.lineWidth = 2; ctx.setLineDash([4, 3]);
+  ctx.beginPath(); ctx.arc(px, py, radius, 0, 2 * Math.PI); ctx.stroke();
+  ctx.restore();
+}
+
+// The largest canvas (CSS px, at most maxWidth x maxHeight) that leaves room on the screen for
+// the page's heading, text and side column, so nothing needs scrolling on a 1024 x 640 window.
+export function fitCanvas(maxWidth, maxHeight) {
+  const w = Math.max(360, Math.min(maxWidth, window.innerWidth - 460));
+  const h = Math.max(280, Math.min(maxHeight, window.innerHeight - 250));
+  return [w, h];
+}
+
+// Where plane point (x, y) is on the screen from the robot's base, in words (for screen readers).
+export function describeFromBase(view, arm, x, y) {
+  if (!arm.length) return "";
+  const [bx, by] = view.toPx(arm[0][0], arm[0][1]);
+  const [px, py] = view.toPx(x, y);
+  const cm = (d) => Math.round((100 * Math.abs(d)) / view.scale);
+  const dx = px - bx; const dy = py - by;
+  const across = cm(dx) === 0 ? "" : `${cm(dx)} cm ${dx > 0 ? "right" : "left"}`;
+  const along = cm(dy) === 0 ? "" : `${cm(dy)} cm ${dy < 0 ? "up" : "down"}`;
+  const parts = [across, along].filter(Boolean);
+  return parts.length ? `${parts.join(" and ")} of the robot base` : "at the robot base";
+}

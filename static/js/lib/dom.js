@@ -46,3 +46,24 @@ export function busy(button, fn) {
     try { await fn(event); } finally { if (button.isConnected) button.disabled = false; }
   };
 }
+
+// A visually hidden live region: what a screen reader says when something changed that only
+// a canvas shows (a cell painted, an object taken).
+export function liveRegion() {
+  const el = h("p", { class: "sr-only", "aria-live": "polite", "aria-atomic": "true" });
+  return {
+    el,
+    say(text) {
+      // The same text twice in a row is still announced.
+      el.textContent = el.textContent === text ? `${text}\u00a0` : text;
+    },
+  };
+}
+
+// Keyboard focus to a page's heading (after a page change), so it does not drop to the body.
+export function focusHeading(root) {
+  const heading = root.querySelector("h1");
+  if (!heading) return;
+  heading.setAttribute("tabindex", "-1");
+  heading.focus({ preventScroll: true });
+}

@@ -42,15 +42,46 @@ export function render(page, ctx) {
   const result = probe();
   const req = page.content.requirements;
   const row = (ok, text) => h("li", {}, h("span", { class: `mark ${ok ? "ok" : "bad"}` }, ok ? "✓" : "✗"), text);
+  // The window must be large enough for every page to fit without scrolling. It can change
+  // (maximise, zoom out), so this is checked live and only holds Continue back; a phone goes on
+  // to the server's refusal instead of being asked for a window it cannot have.
+  const minW = req.min_window_width; const minH = req.min_window_height;
+  const windowRow = h("li", { id: "window-check" });
+  const windowHelp = h("p", { class: "notice", id: "window-help", role: "status" });
+  const error = errorLine();
+  const go = h("button", { class: "primary", type: "button" }, "Continue");
+  const windowOk = () => (result.is_phone && !req.allow_phones) || (window.innerWidth >= minW && window.innerHeight >= minH);
+  let started = false;
+  function checkWindow() {
+    // A page that has moved on stops listening.
+    if (started && !go.isConnected) { window.removeEventListener("resize", checkWindow); return; }
+    const ok = windowOk();
+    const size = `${window.innerWidth} × ${window.innerHeight}`;
+    windowRow.replaceChildren(
+      h("span", { class: `mark ${ok ? "ok" : "bad"}` }, ok ? "✓" : "✗"),
+      ok ? `The browser window is large enough (${size}).` : `The browser window is too small: ${size}; the study needs at least ${minW} × ${minH}.`,
+    );
+    windowHelp.hidden = ok;
+    windowHelp.textContent = ok ? "" : "Please maximise the browser window (or make it larger), or zoom out with Ctrl and − (⌘ and − on a Mac). This check updates by itself; Continue becomes available once the window is large enough.";
+    go.disabled = !ok;
+  }
+  window.addEventListener("resize", checkWindow);
+  go.addEventListener("click", busy(go, async () => {
+    if (!windowOk()) { checkWindow(); return; }
+    result.viewport_width = window.innerWidth;
+    result.viewport_height = window.innerHeight;
+    await send(ctx, result, error);
+    if (go.isConnected) checkWindow();
+  }));
   const list = h(
     "ul",
     { class: "checklist" },
     row(result.webgl || !req.require_webgl, result.webgl ? "3-D graphics (WebGL) are available." : "3-D graphics (WebGL) are not available."),
     req.allow_phones ? null : row(!result.is_phone, result.is_phone ? "This looks like a phone." : "This is a desktop or laptop browser."),
+    windowRow,
   );
-  const error = errorLine();
-  const go = h("button", { class: "primary", type: "button" }, "Continue");
-  go.addEventListener("click", busy(go, () => send(ctx, result, error)));
+  checkWindow();
+  started = true;
   return h(
     "div",
     { class: "card" },
@@ -58,6 +89,7 @@ export function render(page, ctx) {
     ...paragraphs(page.content.paragraphs),
     h("h2", {}, "Browser check"),
     list,
+    windowHelp,
     error.el,
     actions(h("span", { class: "hint" }, `About ${ctx.info.estimated_minutes} minutes`), go),
   );

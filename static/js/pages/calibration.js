@@ -5,7 +5,7 @@
 // server checks that end against the logged start. A replay is a new play, logged the same way.
 import { ApiError, newSubmissionId, post } from "../api.js";
 import { loadPlayer } from "/static/viewer/player.js";
-import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
+import { h, paragraphs, actions, errorLine, busy, liveRegion } from "../lib/dom.js";
 import { send } from "../ui.js";
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
@@ -16,7 +16,10 @@ export function render(page, ctx) {
   const c = page.content;
   const demos = c.demonstrations.map((d) => ({ ...d }));
   const n = demos.length;
-  const frame = h("div", { class: "viewer-frame", id: "viewer-frame" });
+  // Focus rests on the frame while a motion plays (its button is gone), then moves to the next
+  // button, so it never drops to the page body.
+  const frame = h("div", { class: "viewer-frame", id: "viewer-frame", tabindex: -1, role: "region", "aria-label": "Robot motion player" });
+  const live = liveRegion();
   const list = h("ol", { class: "motions", id: "motions" });
   const error = errorLine();
   const go = h("button", { class: "primary", type: "button", id: "continue" }, "Continue");
@@ -40,18 +43,21 @@ export function render(page, ctx) {
   }
 
   // Over the stopped player (its last frame stays visible) or an empty frame.
-  function overlay(text, buttonLabel, index, iframe) {
+  function overlay(text, buttonLabel, index, iframe, focus) {
     const btn = h("button", { class: "primary", type: "button", id: "play-next" }, buttonLabel);
     btn.addEventListener("click", () => (index === null ? go.click() : play(index)));
     const panel = h("div", { class: iframe ? "viewer-overlay bottom" : "viewer-overlay" }, h("p", {}, text), btn);
     frame.replaceChildren(...(iframe ? [iframe, panel] : [panel]));
+    if (focus) btn.focus();
   }
 
-  function idle(afterIndex, iframe = null) {
+  function idle(afterIndex, iframe = null, focus = false) {
     const next = firstUnwatched();
-    if (next === -1) overlay(afterIndex === null ? "You have watched every motion." : `Motion ${afterIndex + 1} finished. You have watched every motion.`, "Continue", null, iframe);
-    else if (afterIndex === null) overlay(`Press play to watch motion ${next + 1} of ${n}.`, `Play motion ${next + 1}`, next, iframe);
-    else overlay(`Motion ${afterIndex + 1} finished.`, `Play motion ${next + 1}`, next, iframe);
+    let text;
+    if (next === -1) text = afterIndex === null ? "You have watched every motion." : `Motion ${afterIndex + 1} finished. You have watched every motion.`;
+    else text = afterIndex === null ? `Press play to watch motion ${next + 1} of ${n}.` : `Motion ${afterIndex + 1} finished.`;
+    overlay(text, next === -1 ? "Continue" : `Play motion ${next + 1}`, next === -1 ? null : next, iframe, focus);
+    if (afterIndex !== null) live.say(text);
   }
 
   async function endPlay(index, number) {
@@ -76,10 +82,13 @@ export function render(page, ctx) {
       const iframe = h("div", { title: `Motion ${index + 1} of the robot`, id: "viewer", style: "position:absolute;inset:0" });
       const loading = h("div", { class: "viewer-overlay" }, h("p", {}, `Loading motion ${index + 1}…`));
       frame.replaceChildren(iframe, loading);
+      frame.focus({ preventScroll: true });
+      live.say(`Loading motion ${index + 1}.`);
       const player = await loadPlayer(iframe, d.recording_url);
       const bar = h("div");
       const progress = h("div", { class: "play-progress", style: "position:absolute;left:0;right:0;bottom:0;margin:0;border-radius:0" }, bar);
       frame.replaceChildren(iframe, progress);
+      live.say(`Motion ${index + 1} is playing.`);
       // The scene is on screen: the watch time starts now. The server's index of the
       // demonstration (a pre-study trial lists only its own one).
       const start = await post(`/api/participant/demonstrations/${d.index}/plays`, { submission_id: newSubmissionId() });
@@ -89,13 +98,13 @@ export function render(page, ctx) {
       d.plays += 1;
       playing = false;
       renderList(null);
-      idle(index, iframe);
+      idle(index, iframe, true);
     } catch (err) {
       playing = false;
       if (await ctx.onWrongPage(err)) return;
       error.show(err instanceof ApiError ? err.message : `The motion could not be played (${err.message}). Please try again.`);
       renderList(null);
-      idle(null);
+      idle(null, null, true);
     }
   }
 
@@ -107,8 +116,7 @@ export function render(page, ctx) {
     { class: "card" },
     h("h1", {}, `Watch ${page.robot.name}`),
     ...paragraphs(c.paragraphs),
-    h("div", { class: "calibration" }, frame, h("div", {}, h("h2", { style: "margin-top:0" }, "Motions"), list)),
-    error.el,
-    actions(hint, go),
+    h("div", { class: "calibration" }, frame, h("div", { class: "calibration-side" }, h("h2", { style: "margin-top:0" }, "Motions"), list, error.el, actions(hint, go))),
+    live.el,
   );
 }

@@ -1,7 +1,10 @@
 // Clear the table with the robot: you take one object, then the robot takes one it can reach.
 import { ApiError, newSubmissionId, post } from "../api.js";
-import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
-import { makeView, viewBounds, drawTable, drawArm, drawScale } from "../plane.js";
+import { h, paragraphs, actions, errorLine, busy, liveRegion } from "../lib/dom.js";
+import {
+  makeView, viewBounds, drawTable, drawArm, drawScale, fitCanvas,
+  arrowDirection, nextInDirection, drawFocusRing, describeFromBase,
+} from "../plane.js";
 import { send } from "../ui.js";
 
 const LOOKS = [
@@ -23,11 +26,17 @@ export function render(page, ctx) {
   let busyMove = false;
   let hover = null;
   let reach = null;
-  const canvas = h("canvas", { class: "plane-canvas", id: "table" });
-  const view = makeView(canvas, viewBounds(c.grid, c.arm), 720, 520, c.view_up);
+  let focused = null;
+  const canvas = h("canvas", { class: "plane-canvas", id: "table", tabindex: 0, role: "application" });
+  const [maxW, maxH] = fitCanvas(720, 520);
+  const view = makeView(canvas, viewBounds(c.grid, c.arm), maxW, maxH, c.view_up);
+  const live = liveRegion();
+  const left = () => objects.filter((o) => !o.taken_by);
+  const describe = (o) => `The ${o.name} block, ${describeFromBase(view, c.arm, o.x, o.y)}.`;
+  const keysHelp = h("p", { class: "small muted", id: "keys-help" }, "With the keyboard: Tab to the table, choose a block with the arrow keys and press Space or Enter to take it.");
   const message = h("p", { class: "notice", id: "game-message", role: "status" });
   const score = h("p", { class: "score", id: "score" });
-  const log = h("ol", { class: "log", id: "game-log" });
+  const log = h("ol", { class: "log", id: "game-log", tabindex: 0, "aria-label": "Rounds played so far" });
   const trays = h("ul", { class: "legend", id: "trays" });
   const error = errorLine();
   const go = h("button", { class: "primary", type: "button", id: "continue" }, "Continue");
@@ -51,7 +60,12 @@ export function render(page, ctx) {
       ctx2.strokeStyle = reach && reach.id === o.id ? "#1f2430" : "rgba(0,0,0,0.35)";
       ctx2.lineWidth = reach && reach.id === o.id ? 3 : 1.5;
       ctx2.beginPath(); ctx2.roundRect(px - half, py - half, 2 * half, 2 * half, 4); ctx2.fill(); ctx2.stroke();
+      if (focused === o && document.activeElement === canvas) drawFocusRing(view, px, py, half * 1.45 + 3);
     }
+    const n = left().length;
+    canvas.setAttribute("aria-label", done
+      ? `The table, now clear. Team score ${total.toFixed(1)}.`
+      : `The table seen from above with ${n} block${n === 1 ? "" : "s"} left. Arrow keys choose a block, Space or Enter takes it.`);
     drawScale(view);
     score.textContent = `Team score: ${total.toFixed(1)}`;
     const tray = (who, label) => {
@@ -66,6 +80,7 @@ export function render(page, ctx) {
     const removed = m.robot_object ? 2 : 1;
     log.append(h("li", {}, `Round ${m.step}: you took the ${byId[m.human_object].name} block, ${robot}. ` +
       `${removed} block${removed > 1 ? "s" : ""} × ${c.reward_per_object} − ${c.cost_per_step} for the round = ${fmt(m.step_reward)}`));
+    log.scrollTop = log.scrollHeight;
   }
 
   function finish() {
@@ -103,8 +118,9 @@ export function render(page, ctx) {
       }
       total = m.total_reward;
       logStep(m);
+      if (focused && focused.taken_by) focused = null;
       draw();
-      if (m.done) { done = true; finish(); } else message.textContent += " Your turn: click a block.";
+      if (m.done) { done = true; finish(); go.focus(); } else message.textContent += ` Team score: ${total.toFixed(1)}. Your turn: choose a block.`;
     } catch (err) {
       if (await ctx.onWrongPage(err)) return;
       if (err instanceof ApiError && err.status === 409) { await ctx.reload(); return; }
@@ -121,11 +137,33 @@ export function render(page, ctx) {
     if (id !== hover) { hover = id; draw(); }
   });
   canvas.addEventListener("click", (e) => { const o = pick(e); if (o) take(o); });
+  const firstLeft = () => left().map((o) => ({ o, ...pxOf(o) })).sort((a, b) => a.py - b.py || a.px - b.px)[0]?.o || null;
+  function pxOf(o) { const [px, py] = view.toPx(o.x, o.y); return { px, py }; }
+  canvas.addEventListener("keydown", (e) => {
+    if (done) return;
+    if (arrowDirection(e.key)) {
+      e.preventDefault();
+      const all = left().map((o) => ({ o, ...pxOf(o) }));
+      const from = focused ? all.find((p) => p.o === focused) : null;
+      const next = from ? nextInDirection(all, from, e.key) : all[0];
+      if (next) { focused = next.o; draw(); live.say(describe(focused)); } else live.say("No block further that way.");
+    } else if (e.key === " " || e.key === "Enter") {
+      e.preventDefault();
+      if (!focused || focused.taken_by) { focused = firstLeft(); draw(); if (focused) live.say(describe(focused)); return; }
+      if (!busyMove) take(focused);
+    }
+  });
+  canvas.addEventListener("focus", () => {
+    if (!focused || focused.taken_by) focused = firstLeft();
+    draw();
+    if (focused && !done) live.say(`${left().length} blocks left. ${describe(focused)}`);
+  });
+  canvas.addEventListener("blur", () => draw());
 
   for (const m of c.moves) logStep(m);
   go.disabled = !done;
   if (done) finish();
-  else message.textContent = "Your turn: click a block to take it.";
+  else message.textContent = "Your turn: click a block (or choose one with the keyboard) to take it.";
   go.addEventListener("click", busy(go, () => send(ctx, {}, error)));
   draw();
   return h(
@@ -133,8 +171,10 @@ export function render(page, ctx) {
     { class: "card" },
     h("h1", {}, `Clear the table with ${page.robot.name}`),
     ...paragraphs(c.paragraphs),
-    h("div", { class: "plane-wrap" }, canvas, h("div", { class: "plane-side" }, score, message, trays, h("h2", {}, "Rounds"), log)),
-    error.el,
-    actions(go),
+    h("div", { class: "plane-wrap" }, canvas, h("div", { class: "plane-side-wrap" },
+      h("div", { class: "plane-side" }, score, message, trays, keysHelp, h("h2", {}, "Rounds"), log),
+      error.el,
+      actions(go))),
+    live.el,
   );
 }

@@ -12,7 +12,7 @@ export function render(page, ctx) {
     "div",
     { class: "card" },
     h("h1", {}, "Information and consent"),
-    h("div", { class: "scroll-box" }, ...paragraphs(page.content.paragraphs)),
+    h("div", { class: "scroll-box text-scroll", tabindex: 0, role: "region", "aria-label": "Information about the study" }, ...paragraphs(page.content.paragraphs)),
     error.el,
     actions(decline, agree),
   );

@@ -17,33 +17,33 @@ const EXPERIENCE = [
   ["professional", "Professional (robotics is my job or field of study)"],
 ];
 
-function radios(name, options) {
-  return h("div", { class: "choices", role: "radiogroup" }, options.map(([value, label]) =>
-    h("label", { class: "choice" }, h("input", { type: "radio", name, value }), h("span", {}, label))));
+// A named group of answers: a fieldset whose legend is the question.
+function radios(name, legend, options, columns) {
+  return h("fieldset", { class: "choice-group", id: `${name}-group` },
+    h("legend", {}, legend),
+    h("div", { class: `choices${columns ? " columns" : ""}` }, options.map(([value, label]) =>
+      h("label", { class: "choice" }, h("input", { type: "radio", name, value }), h("span", {}, label)))));
 }
 
 export function render(page, ctx) {
   const age = h("input", { type: "number", id: "age", name: "age", min: page.content.min_age, max: 120, inputmode: "numeric", required: true });
-  const genders = radios("gender", GENDERS);
+  const genders = radios("gender", "Your gender", GENDERS, true);
   const selfText = h("input", { type: "text", id: "gender-self", maxlength: 100, "aria-label": "Your gender" });
   selfText.hidden = true;
   genders.addEventListener("change", () => {
     const v = genders.querySelector("input:checked")?.value;
     selfText.hidden = v !== "self_describe";
   });
-  const experience = radios("robotics_experience", EXPERIENCE);
+  const experience = radios("robotics_experience", "Your experience with robots", EXPERIENCE, false);
   const error = errorLine();
   const go = h("button", { class: "primary", type: "submit" }, "Continue");
   const form = h(
     "form",
     { class: "card", novalidate: true },
     h("h1", {}, "About you"),
-    h("label", { for: "age" }, "Your age ", h("span", { class: "field-note" }, "(in years)")),
-    age,
-    h("label", {}, "Your gender"),
+    h("div", { class: "inline-field" }, h("label", { for: "age" }, "Your age ", h("span", { class: "field-note" }, "(in years)")), age),
     genders,
     selfText,
-    h("label", {}, "Your experience with robots"),
     experience,
     error.el,
     actions(go),

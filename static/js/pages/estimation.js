@@ -1,6 +1,9 @@
 // Where can the robot reach? Click query points, or paint the region on the grid.
-import { h, paragraphs, actions, errorLine, busy } from "../lib/dom.js";
-import { makeView, viewBounds, drawTable, drawGridLines, drawArm, drawScale } from "../plane.js";
+import { h, paragraphs, actions, errorLine, busy, liveRegion } from "../lib/dom.js";
+import {
+  makeView, viewBounds, drawTable, drawGridLines, drawArm, drawScale, fitCanvas,
+  arrowDirection, nextInDirection, drawFocusRing, describeFromBase,
+} from "../plane.js";
 import { send } from "../ui.js";
 
 const r5 = (v) => Math.round(v * 1e5) / 1e5;
@@ -19,17 +22,25 @@ export const wide = true;
 export function render(page, ctx) {
   const c = page.content;
   const grid = c.grid;
-  const canvas = h("canvas", { class: "plane-canvas", id: "plane" });
-  const view = makeView(canvas, viewBounds(grid, c.arm), 720, 540, c.view_up);
+  const canvas = h("canvas", { class: "plane-canvas", id: "plane", tabindex: 0, role: "application" });
+  const [maxW, maxH] = fitCanvas(720, 540);
+  const view = makeView(canvas, viewBounds(grid, c.arm), maxW, maxH, c.view_up);
   const error = errorLine();
   const counter = h("p", { class: "muted", id: "counter" });
   const side = h("div", { class: "plane-side" });
+  const live = liveRegion();
+  const keysHelp = h("p", { class: "small muted", id: "keys-help" });
   let draw;
   let answer;
 
   if (c.mode === "query_points") {
     const selected = new Set();
     let hover = null;
+    let focused = null;
+    const points = () => c.query_points.map((q) => { const [px, py] = view.toPx(q.x, q.y); return { q, px, py }; });
+    const describePoint = (q) => `Point ${c.query_points.indexOf(q) + 1} of ${c.query_points.length}, ${describeFromBase(view, c.arm, q.x, q.y)}: ${selected.has(q.id) ? "selected" : "not selected"}.`;
+    canvas.setAttribute("aria-label", `Table seen from above with ${c.query_points.length} points. Arrow keys move between points, Space or Enter selects or unselects the point.`);
+    keysHelp.textContent = "With the keyboard: Tab to the table, move between points with the arrow keys and press Space or Enter to select or unselect one.";
     const pick = (event) => {
       const [x, y] = view.eventToPlane(event);
       let best = null; let bestD = 16 / view.scale;
@@ -52,6 +63,7 @@ export function render(page, ctx) {
           view.ctx.strokeStyle = "#fff"; view.ctx.lineWidth = 2.2;
           view.ctx.beginPath(); view.ctx.moveTo(px - 4, py); view.ctx.lineTo(px - 1, py + 3.5); view.ctx.lineTo(px + 4.5, py - 3.5); view.ctx.stroke();
         }
+        if (focused === q && document.activeElement === canvas) drawFocusRing(view, px, py, 15);
       }
       drawScale(view);
       counter.textContent = `${selected.size} of ${c.query_points.length} points selected.`;
@@ -65,13 +77,37 @@ export function render(page, ctx) {
       const q = pick(e);
       if (!q) return;
       if (selected.has(q.id)) selected.delete(q.id); else selected.add(q.id);
+      focused = q;
       draw();
     });
+    canvas.addEventListener("keydown", (e) => {
+      if (!c.query_points.length) return;
+      if (arrowDirection(e.key)) {
+        e.preventDefault();
+        const all = points();
+        const from = focused ? all.find((p) => p.q === focused) : null;
+        const next = from ? nextInDirection(all, from, e.key) : all[0];
+        if (next) { focused = next.q; draw(); live.say(describePoint(focused)); } else live.say("No point further that way.");
+      } else if (e.key === " " || e.key === "Enter") {
+        e.preventDefault();
+        if (!focused) { focused = c.query_points[0]; draw(); live.say(describePoint(focused)); return; }
+        if (selected.has(focused.id)) selected.delete(focused.id); else selected.add(focused.id);
+        draw();
+        live.say(`${describePoint(focused)} ${selected.size} of ${c.query_points.length} points selected.`);
+      }
+    });
+    canvas.addEventListener("focus", () => {
+      if (!focused && c.query_points.length) focused = points().sort((a, b) => a.py - b.py || a.px - b.px)[0].q;
+      draw();
+      if (focused) live.say(describePoint(focused));
+    });
+    canvas.addEventListener("blur", () => draw());
     side.append(
       h("ul", { class: "legend" },
         h("li", {}, h("span", { class: "swatch", style: "background:#2f6fde;border-radius:50%" }), "the robot can reach this point"),
         h("li", {}, h("span", { class: "swatch", style: "background:#fff;border-radius:50%" }), "the robot cannot reach it")),
       counter,
+      keysHelp,
     );
     answer = () => ({ points: [...selected] });
   } else {
@@ -83,7 +119,19 @@ export function render(page, ctx) {
     let size = 2;
     let stroke = null;
     let cursor = null;
+    const [ex0, ex1, ey0, ey1] = grid.extent;
+    // The keyboard's cursor, in plane metres: the middle of the table to begin with.
+    let keyCursor = [(ex0 + ex1) / 2, (ey0 + ey1) / 2];
+    let keyStroke = null;
     const radius = () => c.brush_radius * size;
+    const painted = () => { let n = 0; for (const v of mask) n += v; return n; };
+    const cellAt = (x, y) => {
+      const s = grid.cell_size; const [gx, gy] = grid.origin;
+      const cc = Math.round((x - gx) / s); const r = Math.round((y - gy) / s);
+      return r >= 0 && r < rows && cc >= 0 && cc < cols ? mask[r * cols + cc] : 0;
+    };
+    canvas.setAttribute("aria-label", "Table seen from above, to paint where the robot can reach. Arrow keys move the brush, Space or Enter paints (or erases with the eraser) under it, Shift with an arrow paints while moving.");
+    keysHelp.textContent = "With the keyboard: Tab to the table, move the brush with the arrow keys and press Space or Enter to paint under it (hold Shift while pressing an arrow to paint as you move). The Brush and Eraser buttons switch between painting and erasing.";
     const apply = (ax, ay, bx, by, value, rad) => {
       const s = grid.cell_size; const [gx, gy] = grid.origin;
       const c0 = Math.max(0, Math.floor((Math.min(ax, bx) - rad - gx) / s));
@@ -109,14 +157,22 @@ export function render(page, ctx) {
         }
       }
       drawArm(view, c.arm);
-      if (cursor) {
-        const [px, py] = view.toPx(cursor[0], cursor[1]);
+      const shown = cursor || (document.activeElement === canvas ? keyCursor : null);
+      if (shown) {
+        const [px, py] = view.toPx(shown[0], shown[1]);
         view.ctx.beginPath(); view.ctx.arc(px, py, radius() * view.scale, 0, 2 * Math.PI);
         view.ctx.strokeStyle = tool === "paint" ? "#1d4a9e" : "#c0392b"; view.ctx.lineWidth = 1.5; view.ctx.stroke();
+        if (!cursor) drawFocusRing(view, px, py, Math.max(6, radius() * view.scale + 4));
       }
       drawScale(view);
-      let n = 0; for (const v of mask) n += v;
+      const n = painted();
       counter.textContent = n ? `${n} cells painted.` : "Nothing painted yet.";
+    };
+    const describeCursor = () => `Brush ${describeFromBase(view, c.arm, keyCursor[0], keyCursor[1])}, ${cellAt(...keyCursor) ? "painted" : "not painted"}. ${painted()} cells painted.`;
+    const extendStroke = (st, x, y) => {
+      const [lx, ly] = st.points[st.points.length - 1];
+      apply(lx, ly, x, y, st.tool === "paint" ? 1 : 0, st.radius);
+      st.points.push([r5(x), r5(y)]);
     };
     const begin = (x, y) => {
       stroke = { tool, radius: r5(radius()), points: [[r5(x), r5(y)]], t_ms: Math.round(performance.now() - t0) };
@@ -141,6 +197,35 @@ export function render(page, ctx) {
       }
       draw();
     });
+    canvas.addEventListener("keydown", (e) => {
+      const dir = arrowDirection(e.key);
+      if (dir) {
+        e.preventDefault();
+        // One cell of the grid per press, in the direction of the arrow on the screen.
+        const step = grid.cell_size * view.scale;
+        const [px, py] = view.toPx(...keyCursor);
+        const [nx, ny] = view.toPlane(px + dir[0] * step, py + dir[1] * step);
+        const pad = 0.5 * grid.cell_size;
+        const next = [Math.max(ex0 - pad, Math.min(ex1 + pad, nx)), Math.max(ey0 - pad, Math.min(ey1 + pad, ny))];
+        if (e.shiftKey) {
+          if (!keyStroke || keyStroke.tool !== tool || keyStroke.points.length >= MAX_STROKE_POINTS) { begin(...keyCursor); keyStroke = stroke; stroke = null; }
+          extendStroke(keyStroke, next[0], next[1]);
+        } else {
+          keyStroke = null;
+        }
+        keyCursor = next;
+        draw();
+        live.say(describeCursor());
+      } else if (e.key === " " || e.key === "Enter") {
+        e.preventDefault();
+        begin(...keyCursor); keyStroke = stroke; stroke = null;
+        draw();
+        live.say(`${tool === "paint" ? "Painted" : "Erased"} under the brush. ${describeCursor()}`);
+      }
+    });
+    canvas.addEventListener("keyup", (e) => { if (e.key === "Shift") keyStroke = null; });
+    canvas.addEventListener("focus", () => { draw(); live.say(describeCursor()); });
+    canvas.addEventListener("blur", () => { keyStroke = null; draw(); });
     const end = () => { stroke = null; };
     canvas.addEventListener("pointerup", end);
     canvas.addEventListener("pointercancel", end);
@@ -156,10 +241,11 @@ export function render(page, ctx) {
       return b;
     });
     side.append(
-      h("h2", { style: "margin-top:0" }, "Tool"), h("div", { class: "tools" }, toolButtons),
-      h("h2", {}, "Brush size"), h("div", { class: "tools" }, sizeButtons),
-      h("ul", { class: "legend" }, h("li", {}, h("span", { class: "swatch", style: "background:rgba(47,111,222,0.45)" }), "the robot can reach here")),
+      h("div", { class: "tools", role: "group", "aria-labelledby": "tool-label" }, h("span", { class: "tools-label", id: "tool-label" }, "Tool"), toolButtons),
+      h("div", { class: "tools", role: "group", "aria-labelledby": "size-label" }, h("span", { class: "tools-label", id: "size-label" }, "Brush size"), sizeButtons),
+      h("ul", { class: "legend", id: "legend" }, h("li", {}, h("span", { class: "swatch", style: "background:rgba(47,111,222,0.45)" }), "the robot can reach here")),
       counter,
+      keysHelp,
     );
     answer = () => {
       const out = [];
@@ -189,8 +275,7 @@ export function render(page, ctx) {
     { class: "card" },
     h("h1", {}, `Where can ${page.robot.name} reach?`),
     ...paragraphs(c.paragraphs),
-    h("div", { class: "plane-wrap" }, canvas, side),
-    error.el,
-    actions(go),
+    h("div", { class: "plane-wrap" }, canvas, h("div", { class: "plane-side-wrap" }, side, error.el, actions(go))),
+    live.el,
   );
 }

@@ -4,7 +4,7 @@ import { send } from "../ui.js";
 
 export function render(page, ctx) {
   const c = page.content;
-  const options = h("div", { class: "choices", role: "radiogroup" }, c.options.map((text, i) =>
+  const options = h("div", { class: "choices", role: "radiogroup", "aria-labelledby": "question" }, c.options.map((text, i) =>
     h("label", { class: "choice" }, h("input", { type: "radio", name: "choice", value: i }), h("span", {}, text))));
   const error = errorLine();
   const hint = h("p", { class: "notice", role: "alert" });
@@ -24,9 +24,9 @@ export function render(page, ctx) {
     "div",
     { class: "card" },
     h("h1", {}, "How the study works"),
-    ...paragraphs(c.paragraphs),
+    h("div", { class: "scroll-box text-scroll", tabindex: 0, role: "region", "aria-label": "How the study works" }, ...paragraphs(c.paragraphs)),
     h("h2", {}, "A quick check"),
-    h("p", {}, c.question),
+    h("p", { id: "question" }, c.question),
     options,
     hint,
     error.el,
