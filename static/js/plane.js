@@ -156,10 +156,17 @@ export function drawFocusRing(view, px, py, radius) {
 }
 
 // The largest canvas (CSS px, at most maxWidth x maxHeight) that leaves room on the screen for
-// the page's heading, text and side column, so nothing needs scrolling on a 1024 x 640 window.
-export function fitCanvas(maxWidth, maxHeight) {
+// the top bar, the page's heading, its paragraphs `texts` above the canvas (their lines
+// estimated from their length at the page's width) and the side column beside it, so nothing
+// needs scrolling on a 1024 x 640 window.
+export function fitCanvas(maxWidth, maxHeight, texts = []) {
+  const compact = window.innerHeight <= 780; // the style sheet's tighter spacing
+  const lineHeight = compact ? 23.2 : 26.4;
+  const charsPerLine = Math.max(40, (Math.min(window.innerWidth, 1080) - 130) / (compact ? 8.3 : 8.8));
+  const lines = texts.reduce((n, t) => n + Math.ceil(t.length / charsPerLine), 0);
+  const reserve = (compact ? 145 : 200) + lines * lineHeight + texts.length * (compact ? 9 : 15);
   const w = Math.max(360, Math.min(maxWidth, window.innerWidth - 460));
-  const h = Math.max(280, Math.min(maxHeight, window.innerHeight - 250));
+  const h = Math.max(260, Math.min(maxHeight, Math.floor(window.innerHeight - reserve)));
   return [w, h];
 }
 

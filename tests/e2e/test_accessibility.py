@@ -88,8 +88,10 @@ def outside_window(page: Page) -> list[str]:
             const r = el.getBoundingClientRect();
             if (r.width === 0 && r.height === 0) continue;
             if (r.left < -0.5 || r.top < -0.5 || r.right > W + 0.5 || r.bottom > H + 0.5) {
-              const name = el.id ? `#${el.id}` : `${el.tagName.toLowerCase()} "${(el.textContent || el.value || el.name || "").trim().slice(0, 30)}"`;
-              bad.push(`${name} at ${Math.round(r.left)},${Math.round(r.top)} to ${Math.round(r.right)},${Math.round(r.bottom)}`);
+              const text = (el.textContent || el.value || el.name || "").trim().slice(0, 30);
+              const name = el.id ? `#${el.id}` : `${el.tagName.toLowerCase()} "${text}"`;
+              const [x0, y0, x1, y1] = [r.left, r.top, r.right, r.bottom].map(Math.round);
+              bad.push(`${name} at ${x0},${y0} to ${x1},${y1}`);
             }
           }
           return bad;
@@ -293,9 +295,7 @@ def test_end_pages_are_accessible_and_on_screen(browser: Browser, live_server: s
     check_page(again, "60_already_taken")
     close(again)
 
-    phone = new_page(
-        browser, 1024, 640, is_mobile=True, has_touch=True, user_agent=PHONE_UA
-    )
+    phone = new_page(browser, 1024, 640, is_mobile=True, has_touch=True, user_agent=PHONE_UA)
     phone.goto(f"{live_server}/?PROLIFIC_PID=e2e-keys-phone")
     wait_kind(phone, "browser_check")
     press_on(phone, "button.primary")

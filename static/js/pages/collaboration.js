@@ -28,12 +28,12 @@ export function render(page, ctx) {
   let reach = null;
   let focused = null;
   const canvas = h("canvas", { class: "plane-canvas", id: "table", tabindex: 0, role: "application" });
-  const [maxW, maxH] = fitCanvas(720, 520);
+  const [maxW, maxH] = fitCanvas(720, 520, c.paragraphs);
   const view = makeView(canvas, viewBounds(c.grid, c.arm), maxW, maxH, c.view_up);
   const live = liveRegion();
   const left = () => objects.filter((o) => !o.taken_by);
   const describe = (o) => `The ${o.name} block, ${describeFromBase(view, c.arm, o.x, o.y)}.`;
-  const keysHelp = h("p", { class: "small muted", id: "keys-help" }, "With the keyboard: Tab to the table, choose a block with the arrow keys and press Space or Enter to take it.");
+  const keysHelp = h("p", { class: "small muted", id: "keys-help" }, "Keyboard: Tab to the table, choose a block with the arrow keys, take it with Space or Enter.");
   const message = h("p", { class: "notice", id: "game-message", role: "status" });
   const score = h("p", { class: "score", id: "score" });
   const log = h("ol", { class: "log", id: "game-log", tabindex: 0, "aria-label": "Rounds played so far" });

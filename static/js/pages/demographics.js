@@ -28,8 +28,10 @@ function radios(name, legend, options, columns) {
 export function render(page, ctx) {
   const age = h("input", { type: "number", id: "age", name: "age", min: page.content.min_age, max: 120, inputmode: "numeric", required: true });
   const genders = radios("gender", "Your gender", GENDERS, true);
-  const selfText = h("input", { type: "text", id: "gender-self", maxlength: 100, "aria-label": "Your gender" });
+  const selfText = h("input", { type: "text", id: "gender-self", maxlength: 100, "aria-label": "Your gender, in your words", placeholder: "Your gender, in your words" });
   selfText.hidden = true;
+  // In the free cell after the answers, so showing it moves nothing down.
+  genders.querySelector(".choices").append(selfText);
   genders.addEventListener("change", () => {
     const v = genders.querySelector("input:checked")?.value;
     selfText.hidden = v !== "self_describe";
@@ -43,7 +45,6 @@ export function render(page, ctx) {
     h("h1", {}, "About you"),
     h("div", { class: "inline-field" }, h("label", { for: "age" }, "Your age ", h("span", { class: "field-note" }, "(in years)")), age),
     genders,
-    selfText,
     experience,
     error.el,
     actions(go),

@@ -23,7 +23,7 @@ export function render(page, ctx) {
   const c = page.content;
   const grid = c.grid;
   const canvas = h("canvas", { class: "plane-canvas", id: "plane", tabindex: 0, role: "application" });
-  const [maxW, maxH] = fitCanvas(720, 540);
+  const [maxW, maxH] = fitCanvas(720, 540, c.paragraphs);
   const view = makeView(canvas, viewBounds(grid, c.arm), maxW, maxH, c.view_up);
   const error = errorLine();
   const counter = h("p", { class: "muted", id: "counter" });

@@ -9,7 +9,7 @@ export function render(page, ctx) {
   const rows = c.items.map((item) => h(
     "tr",
     { "data-item": item.key },
-    h("td", { class: "statement" }, item.text),
+    h("th", { class: "statement", scope: "row" }, item.text),
     c.labels.map((label, i) => h("td", {}, h("input", { type: "radio", name: item.key, value: i + 1, "aria-label": `${item.text}: ${label}` }))),
   ));
   const table = h(
