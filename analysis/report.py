@@ -1,7 +1,7 @@
 """Write the study's results offline: the dashboard's figures and statistics, from its code.
 
 python -m analysis.report --db DATABASE_URL [--study ID] --out DIR [--include-pilots]
-                          [--include-excluded]
+                          [--include-excluded] [--prediction SIMULATION_DIR]
 
 Reads the database only (never changes it) and writes to DIR:
   results.png / .svg           every measure by condition, per robot and all robots (mean ± SE, n)
@@ -9,6 +9,11 @@ Reads the database only (never changes it) and writes to DIR:
   drawings_<robot>.png / .svg  the share of participants marking each cell or point reachable
   statistics.csv               one row per reported number (README: "statistics.csv")
   statistics.md                the same as tables to read
+with `--prediction SIMULATION_DIR` (an `analysis.simulate --out` folder), also:
+  prediction.png / .svg        predicted vs observed IoU and reward per robot x condition (n)
+  prediction.csv               one row per robot x condition x measure, both sides' mean/SE/n
+  prediction.md                the same as tables, and whether the prediction planned with the
+                               planner file the participants' demonstrations were planned with
 
 `--study` takes a study's row id or its config id (default: the study started most recently).
 Like the dashboard, the results count completed live participants who are not excluded.
@@ -26,6 +31,13 @@ from app.results.compute import compute_heatmaps, compute_results
 from app.results.data import Inclusion, find_study, load_study
 from app.results.db import open_results_database
 from app.results.figures import figure_bytes, heatmap_figure, result_figures
+from app.results.prediction import (
+    compare,
+    comparison_csv,
+    comparison_figure,
+    comparison_markdown,
+    load_prediction,
+)
 from app.results.study import robot_maps
 from app.results.tables import statistics_csv, statistics_markdown
 from app.robots.config import DEFAULT_CONFIG_DIR
@@ -38,14 +50,17 @@ def write_report(
     study: str | None = None,
     inclusion: Inclusion | None = None,
     config_dir: Path = DEFAULT_CONFIG_DIR,
+    prediction: Path | None = None,
 ) -> list[Path]:
     """Write every figure and table of one study to `out`; returns the files written.
 
     Raises:
         DatabaseError: the database is missing or not migrated.
         StudyNotFoundError: no such study.
+        ConfigError: `prediction` is not a simulation output folder covering the study's T.
     """
     inclusion = inclusion or Inclusion()
+    predicted = load_prediction(prediction) if prediction is not None else None
     engine = open_results_database(url)
     try:
         with Session(engine) as s, s.begin():
@@ -60,6 +75,17 @@ def write_report(
     for rid, rmap in maps.items():
         mine = [h for h in heat if h.robot_id == rid]
         figures[f"drawings_{rid}"] = heatmap_figure(mine, rmap, data.design.conditions)
+    texts = [
+        ("statistics.csv", statistics_csv(results)),
+        ("statistics.md", statistics_markdown(results)),
+    ]
+    if predicted is not None:
+        comparison = compare(predicted, results, data, inclusion)
+        figures["prediction"] = comparison_figure(comparison, results.conditions)
+        texts += [
+            ("prediction.csv", comparison_csv(comparison)),
+            ("prediction.md", comparison_markdown(comparison)),
+        ]
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     for stem, fig in figures.items():
@@ -67,10 +93,7 @@ def write_report(
             path = out / f"{stem}.{fmt}"
             path.write_bytes(figure_bytes(fig, fmt))
             written.append(path)
-    for name, text in (
-        ("statistics.csv", statistics_csv(results)),
-        ("statistics.md", statistics_markdown(results)),
-    ):
+    for name, text in texts:
         path = out / name
         path.write_text(text, encoding="utf-8")
         written.append(path)
@@ -91,12 +114,22 @@ def main() -> int:
         "--include-excluded", action="store_true", help="count excluded participants too"
     )
     parser.add_argument("--config-dir", type=Path, default=DEFAULT_CONFIG_DIR)
+    parser.add_argument(
+        "--prediction",
+        type=Path,
+        help="an analysis.simulate output folder to compare with what participants did",
+    )
     args = parser.parse_args()
     inclusion = Inclusion(
         include_pilots=args.include_pilots, include_excluded=args.include_excluded
     )
     written = write_report(
-        args.db, args.out, study=args.study, inclusion=inclusion, config_dir=args.config_dir
+        args.db,
+        args.out,
+        study=args.study,
+        inclusion=inclusion,
+        config_dir=args.config_dir,
+        prediction=args.prediction,
     )
     for path in written:
         print(f"wrote {path}")

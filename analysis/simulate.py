@@ -6,7 +6,8 @@ estimate; its IoU with the truth and the team's mean reward in the table-clearin
 (SPEC §7) are averaged over the people.
 
 python -m analysis.simulate [--quick] [--robots ...] [--max-T 10] [--users 100] [--games 5000]
-                            [--combine nearest|sum] [--human-params FILE] [--out DIR]
+                            [--combine nearest|sum] [--human-params FILE]
+                            [--planner-params FILE] [--out DIR]
 
 Protocol (choices, see the module's functions):
 - belief and static: one planned sequence per robot (planner seed 0), watched by every
@@ -89,7 +90,8 @@ from app.human.params import (
 )
 from app.planning.cache import SequenceCache
 from app.planning.demonstration import CONDITIONS, Condition
-from app.planning.params import planner_params_for
+from app.planning.params import load_planner_params, planner_params_for
+from app.planning.provenance import planner_params_path, read_planner_params
 from app.planning.sequence import plan_sequence
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import Robot, load_robot
@@ -132,6 +134,7 @@ class Settings:
     candidates: int | None = None
     combine: CombineRule | None = None
     human_params: Path | None = None
+    planner_params: Path | None = None
 
     def __post_init__(self) -> None:
         for name in ("max_t", "users", "games", "jobs"):
@@ -177,6 +180,7 @@ class PlanTask:
     seed: int
     cache_dir: Path | None
     candidates: int | None
+    planner_params: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -193,7 +197,10 @@ def plan_task(task: PlanTask) -> PlanResult:
     """Plan one sequence; a random one whose waypoints cannot be planned is redrawn."""
     t0 = time.perf_counter()
     robot = load_robot(task.robot_id)
-    params = planner_params_for(robot)
+    if task.planner_params is None:
+        params = planner_params_for(robot)
+    else:
+        params = load_planner_params(robot.id, task.planner_params)
     if task.candidates is not None:
         params = params.model_copy(update={"n_candidates": task.candidates})
     seed = task.seed
@@ -223,7 +230,15 @@ def plan_tasks(settings: Settings) -> list[PlanTask]:
         conditions: list[tuple[Condition, int]] = [("belief", STUDY_SEED), ("static", STUDY_SEED)]
         conditions += [("random", u) for u in range(settings.users)]
         tasks += [
-            PlanTask(robot_id, c, settings.max_t, seed, settings.cache_dir, settings.candidates)
+            PlanTask(
+                robot_id,
+                c,
+                settings.max_t,
+                seed,
+                settings.cache_dir,
+                settings.candidates,
+                settings.planner_params,
+            )
             for c, seed in conditions
         ]
     return tasks
@@ -584,6 +599,14 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
         },
         "game": game.model_dump(),
         "human": {r.id: human_params(r, settings).model_dump() for r in robots},
+        "planner": {
+            r.id: asdict(
+                read_planner_params(
+                    r, planner_params_path(r, settings.planner_params), "--planner-params"
+                )[1]
+            )
+            for r in robots
+        },
         "seconds": {"total": time.perf_counter() - started, "planning": planned - started},
         "robots": timings,
     }
@@ -628,6 +651,12 @@ def main() -> int:
         help="simulated-human parameter file, one table per robot (default: each robot's)",
     )
     parser.add_argument(
+        "--planner-params",
+        type=Path,
+        help="planner parameter file, one table per robot, e.g. the remp.toml analysis."
+        "fit_belief wrote or the study's design.planner_params (default: each robot's)",
+    )
+    parser.add_argument(
         "--candidates",
         type=int,
         help="candidate (start, target) pairs of the belief planner (default: its config; "
@@ -652,6 +681,7 @@ def main() -> int:
         candidates=args.candidates,
         combine=args.combine,
         human_params=args.human_params,
+        planner_params=args.planner_params,
     )
     if q and settings.candidates is None:
         settings = replace(settings, candidates=max(QUICK_CANDIDATES, settings.max_t))

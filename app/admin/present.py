@@ -166,12 +166,24 @@ def participant_page(
 
 
 @dataclass(frozen=True)
+class PlannerParamsInfo:
+    """The planner parameter file a robot of the live study was planned with."""
+
+    robot_id: str
+    robot_name: str
+    file: str
+    sha256: str
+
+
+@dataclass(frozen=True)
 class OverviewPage(Overview):
-    """The study at a glance, with its switches."""
+    """The study at a glance, with its switches and (for the live study) the planner files
+    its demonstrations were planned with (empty for another study of the database)."""
 
     study: StudyInfo
     recruitment_open: bool
     pilot_mode: bool
+    planner_params: tuple[PlannerParamsInfo, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -175,6 +175,8 @@ class DemonstrationShown(Base):
     target_y: Mapped[float] = mapped_column(Float)
     design_id: Mapped[str | None] = mapped_column(String(32))
     hand_path: Mapped[list[Any] | None] = mapped_column(JSON)
+    planner_params_sha256: Mapped[str | None] = mapped_column(String(64))
+    """SHA-256 of the planner parameter file it was planned with (app.planning.provenance)."""
     watched_at: Mapped[dt.datetime | None]
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
 

@@ -172,6 +172,8 @@ class DemonstrationRecord:
     plays: Annotated[tuple[PlayRecord, ...], Hidden]
     viewer_url: str | None = None
     recording_url: str | None = None
+    planner_params_sha256: str | None = None
+    """SHA-256 of the planner parameter file it was planned with (None before migration 0006)."""
 
     @computed_field(alias="plays")  # type: ignore[prop-decorator]
     @property

@@ -110,6 +110,12 @@ class DesignConfig(_Strict):
         default=100, ge=1, le=10_000, description="Pre-planned sequences of the random condition."
     )
     robot_order: RobotOrder = "random"
+    planner_params: str | None = Field(
+        default=None,
+        description="The planner's parameter file for every robot of the study (relative to "
+        "the study file), e.g. the remp.toml analysis.fit_belief wrote; default: each robot "
+        "file's planner_params (app.planning.provenance).",
+    )
     cutoff_minutes: float = Field(
         default=60.0,
         gt=0,

@@ -39,6 +39,7 @@ def ensure_demonstrations(
         # the participant's own order (and selection) of the designed trajectories
         order = designed_order(len(seq), ctx.config.design.demonstrations, asg.sequence_seed)
         seq = tuple(seq[i] for i in order)
+    source = ctx.prepared.robots[asg.robot_id].planner_params
     for k, d in enumerate(seq):
         row = DemonstrationShown(
             assignment_id=asg.id,
@@ -49,6 +50,7 @@ def ensure_demonstrations(
             target_y=d.target[1],
             design_id=d.design_id,
             hand_path=[list(xy) for xy in d.hand_path] or None,
+            planner_params_sha256=source.sha256 if source else None,
         )
         session.add(row)
         shown.append(row)

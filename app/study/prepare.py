@@ -38,7 +38,13 @@ from app.game.state import Layout
 from app.planning.cache import SequenceCache
 from app.planning.demonstration import Condition, Demonstration
 from app.planning.designed import DesignedCache, DesignedTrajectory, designed_key
-from app.planning.params import PlannerParams, planner_params_for
+from app.planning.params import PlannerParams, load_planner_params, planner_params_for
+from app.planning.provenance import (
+    ParamsSource,
+    planner_params_path,
+    read_planner_params,
+    resolve_study_path,
+)
 from app.robots.model import Robot, load_robot
 from app.robots.outline import arm_outline
 from app.robots.truth import QueryPoint, query_points, reachability
@@ -174,6 +180,8 @@ class PreparedRobot:
     runs (see `PreparedStudy.status`)."""
     model: str = ""
     """File name of the robot's model (glTF binary) under the recordings folder."""
+    planner_params: ParamsSource | None = None
+    """The planner parameter file its demonstrations were planned with."""
 
     @property
     def name(self) -> str:
@@ -322,6 +330,8 @@ class Inputs:
     T: int
     designed: Mapping[str, tuple[DesignedTrajectory, ...]]
     fields: Mapping[str, str]
+    planner_params: Path | None = None
+    """The study's planner file (`design.planner_params`), or None for each robot's own."""
 
 
 Result = dict[Key, tuple["PreparedDemonstration", ...]]
@@ -333,8 +343,10 @@ def _robot(robot_id: str, config_dir: Path) -> Robot:
 
 
 @cache
-def _params(robot_id: str, config_dir: Path) -> PlannerParams:
+def _params(robot_id: str, config_dir: Path, study_params: Path | None = None) -> PlannerParams:
     # read once per process: reading the parameter file per sequence dominates a restart
+    if study_params is not None:
+        return load_planner_params(robot_id, study_params)
     return planner_params_for(_robot(robot_id, config_dir))
 
 
@@ -375,7 +387,7 @@ def _prepared(
 
 
 def _designed_path(inputs: Inputs, robot: Robot, spec: DesignedTrajectory) -> Path:
-    key = designed_key(robot, _params(robot.id, inputs.config_dir), spec)
+    key = designed_key(robot, _params(robot.id, inputs.config_dir, inputs.planner_params), spec)
     return DesignedCache(inputs.cache_dir).root / robot.id / f"{spec.id}-{key[:20]}.json"
 
 
@@ -383,7 +395,7 @@ def _planned(inputs: Inputs, job: Job) -> bool:
     """Whether the job's plans are already in the planner's caches."""
     robot = _robot(job.robot_id, inputs.config_dir)
     seqs = SequenceCache(inputs.cache_dir)
-    params = _params(job.robot_id, inputs.config_dir)
+    params = _params(job.robot_id, inputs.config_dir, inputs.planner_params)
     if job.kind == "belief":
         return seqs.contains(robot, "belief", inputs.T, params=params) and seqs.contains(
             robot, "static", inputs.T, params=params
@@ -411,7 +423,7 @@ def run_job(inputs: Inputs, job: Job) -> Result:
                     robot,
                     spec,
                     index=k,
-                    params=_params(robot.id, inputs.config_dir),
+                    params=_params(robot.id, inputs.config_dir, inputs.planner_params),
                     field=f"{field}.designed.{k}",
                 ),
                 k,
@@ -421,7 +433,7 @@ def run_job(inputs: Inputs, job: Job) -> Result:
         )
         return out
     seqs = SequenceCache(inputs.cache_dir)
-    params = _params(job.robot_id, inputs.config_dir)
+    params = _params(job.robot_id, inputs.config_dir, inputs.planner_params)
     conditions: tuple[Condition, ...] = (
         ("belief", "static") if job.kind == "belief" else (cast(Condition, job.kind),)
     )
@@ -604,12 +616,24 @@ def prepare_study(
     recordings_dir.mkdir(parents=True, exist_ok=True)
     loaded: list[Robot] = []
     fields: dict[str, str] = {}
+    sources: dict[str, ParamsSource] = {}
+    named = config.design.planner_params
+    study_params = resolve_study_path(named, config.source_path) if named else None
     for i, rcfg in enumerate(config.robots):
         field = f"{config.source_path or 'study config'}: field 'robots.{i}"
         try:
-            loaded.append(load_robot(rcfg.id, config_dir))
+            robot = load_robot(rcfg.id, config_dir)
         except ConfigError as exc:
             raise ConfigError(f"{field}.id': {exc}") from exc
+        setting = (
+            f"{config.source_path or 'study config'}: field 'design.planner_params'"
+            if study_params
+            else f"{robot.config.source_path}: field 'planner_params'"
+        )
+        _, sources[robot.id] = read_planner_params(
+            robot, planner_params_path(robot, study_params), setting
+        )
+        loaded.append(robot)
         fields[rcfg.id] = field
     inputs = Inputs(
         config_dir=config_dir,
@@ -619,6 +643,7 @@ def prepare_study(
         T=config.design.demonstrations,
         designed={r.id: tuple(r.designed) for r in config.robots},
         fields=fields,
+        planner_params=study_params,
     )
     first, rest = _jobs(config, loaded)
     if not background:
@@ -652,6 +677,7 @@ def prepare_study(
                 view_up=screen_up(viewer_style(robot)),
                 sequences=SequenceStore(),
                 model=model,
+                planner_params=sources[robot.id],
             )
         for job in first + rest:
             if job not in todo and job not in later:

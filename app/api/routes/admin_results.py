@@ -9,6 +9,7 @@ from fastapi import APIRouter, Depends, HTTPException, Path, Response
 from app.admin.present import (
     DrawingsPage,
     OverviewPage,
+    PlannerParamsInfo,
     ResultsPage,
     drawings_page,
     extend,
@@ -48,6 +49,18 @@ def read_overview(*, session: ReadSessionDep, runtime: RuntimeDep, view: ViewDep
         study=view.study,
         recruitment_open=controls.recruitment_open,
         pilot_mode=controls.pilot_mode,
+        planner_params=tuple(
+            PlannerParamsInfo(
+                robot_id=rid,
+                robot_name=r.name,
+                file=r.planner_params.file,
+                sha256=r.planner_params.sha256,
+            )
+            for rid, r in runtime.prepared.robots.items()
+            if r.planner_params is not None
+        )
+        if view.study.served
+        else (),
     )
 
 

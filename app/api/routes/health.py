@@ -31,6 +31,13 @@ class RobotPreparation(BaseModel):
     random_ready: int
 
 
+class PlannerParamsFile(BaseModel):
+    """The planner parameter file a robot's demonstrations were planned with."""
+
+    file: str
+    sha256: str
+
+
 class PlannerHealth(BaseModel):
     """What is prepared, and what is still being prepared behind the running server."""
 
@@ -46,6 +53,9 @@ class PlannerHealth(BaseModel):
     error: str | None
     """Why the background preparation stopped, if it did."""
     preparation: dict[str, RobotPreparation]
+    parameters: dict[str, PlannerParamsFile]
+    """Per robot, the planner file (the study's `design.planner_params` or the robot's) and
+    its SHA-256, as every demonstration shown records it."""
 
 
 class Health(BaseModel):
@@ -94,6 +104,11 @@ def read_health(*, runtime: RuntimeDep) -> Health:
         preparing_seconds=status.seconds,
         error=status.error,
         preparation=preparation,
+        parameters={
+            rid: PlannerParamsFile(file=r.planner_params.file, sha256=r.planner_params.sha256)
+            for rid, r in prepared.robots.items()
+            if r.planner_params is not None
+        },
     )
     ok = db_ok and revision == head and planner.ok
     return Health(

@@ -61,6 +61,17 @@ function recent(o) {
       h("td", {}, ago(p.last_seen_at))))));
 }
 
+function plannerParams(o) {
+  if (!o.planner_params.length) return null;
+  return h("section", { class: "card", id: "planner-params" }, h("h2", {}, "Planned with"),
+    h("table", {},
+      h("thead", {}, h("tr", {}, h("th", {}, "robot"), h("th", {}, "planner parameters"), h("th", {}, "SHA-256"))),
+      h("tbody", {}, ...o.planner_params.map((p) => h("tr", { "data-robot": p.robot_id },
+        h("th", {}, p.robot_name), h("td", { class: "mono" }, p.file),
+        h("td", { class: "mono", title: p.sha256 }, p.sha256.slice(0, 12)))))),
+    h("p", { class: "muted small" }, "The planner file each robot's demonstrations were planned with (the study's design.planner_params or the robot file's); every demonstration shown records its SHA-256."));
+}
+
 function render(o) {
   const notices = [];
   if (!o.recruitment_open) notices.push(h("div", { class: "notice bad" }, "Recruitment is closed: new participants are turned away. ", h("a", { href: "/admin/control" + query() }, "Study control")));
@@ -75,7 +86,8 @@ function render(o) {
       h("section", { class: "card" }, h("h2", {}, "Robot × condition cells"), cellTable(o),
         h("p", { class: "muted small" }, "Completed participants who count (not excluded), and those in progress who will likely fill the cell.")),
       h("section", { class: "card" }, h("h2", {}, "Recently active"), recent(o))),
-    h("section", { class: "card" }, h("h2", {}, "Median time per page"), pageTimes(o)));
+    h("section", { class: "card" }, h("h2", {}, "Median time per page"), pageTimes(o)),
+    plannerParams(o));
 }
 
 async function refresh() {
