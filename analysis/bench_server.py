@@ -69,6 +69,7 @@ class Sample:
     endpoint: str
     status: int | None  # None: a transport error (refused, reset, time-out)
     ms: float
+    timed_out: bool = False
 
 
 class Recorder:
@@ -77,8 +78,8 @@ class Recorder:
     def __init__(self) -> None:
         self.samples: list[Sample] = []
 
-    def add(self, endpoint: str, status: int | None, ms: float) -> None:
-        self.samples.append(Sample(endpoint, status, ms))
+    def add(self, endpoint: str, status: int | None, ms: float, *, timed_out: bool = False) -> None:
+        self.samples.append(Sample(endpoint, status, ms, timed_out))
 
 
 def _stats(ms: list[float]) -> dict[str, float]:
@@ -158,8 +159,9 @@ class Person:
                     json=body,
                     headers={"Authorization": f"Bearer {self.token}"},
                 )
-            except httpx.TransportError:
-                self.rec.add(endpoint, None, (time.perf_counter() - t0) * 1000)
+            except httpx.TransportError as exc:
+                timed_out = isinstance(exc, httpx.TimeoutException)
+                self.rec.add(endpoint, None, (time.perf_counter() - t0) * 1000, timed_out=timed_out)
             else:
                 self.rec.add(endpoint, r.status_code, (time.perf_counter() - t0) * 1000)
                 if r.status_code not in RETRIABLE:
@@ -605,6 +607,9 @@ def summarise(
         "requests": len(participant),
         "status_counts": dict(statuses),
         "transport_errors": sum(s.status is None for s in rec.samples),
+        # of which time-outs; the rest are connections closed or refused (a kept-alive
+        # connection the server closed just as the client reused it is retried at once)
+        "timeouts": sum(s.timed_out for s in rec.samples),
         "lost_or_doubled": int(check["lost_or_doubled"]),
         "database": database,
         "endpoints": endpoints,
@@ -624,7 +629,10 @@ def print_report(out: dict[str, Any], elapsed: float) -> None:
         f"all participant requests: p50 {out['p50_ms']} ms, p95 {out['p95_ms']} ms, "
         f"p99 {out['p99_ms']} ms, max {out['max_ms']} ms"
     )
-    print(f"statuses {out['status_counts']}, transport errors {out['transport_errors']}")
+    print(
+        f"statuses {out['status_counts']}, transport errors {out['transport_errors']} "
+        f"(time-outs {out['timeouts']})"
+    )
     print(f"{'endpoint':58s} {'n':>6s} {'p50':>7s} {'p95':>7s} {'p99':>7s} {'max':>7s}  statuses")
     for ep, e in out["endpoints"].items():
         print(

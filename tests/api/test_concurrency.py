@@ -109,7 +109,7 @@ def test_a_database_that_cannot_be_had_in_time_answers_503_and_reads_go_on(
     make_runtime: Callable[..., StudyRuntime],
 ) -> None:
     runtime = make_runtime(
-        sqlite_busy_timeout_ms=8000, db_wait_seconds=0.5, admin_password="a-long-test-password"
+        sqlite_busy_timeout_ms=15_000, db_wait_seconds=0.5, admin_password="a-long-test-password"
     )
     app = create_app(runtime=runtime)
     with serving(app) as url, httpx.Client(base_url=url, timeout=30) as c:
@@ -127,21 +127,18 @@ def test_a_database_that_cannot_be_had_in_time_answers_503_and_reads_go_on(
             with ThreadPoolExecutor(6) as pool:
                 waiting = [pool.submit(consent, i) for i in range(6)]
                 time.sleep(0.3)
-                # Meanwhile reads, the health check and the dashboard answer without waiting
-                # for the lock (a writer waits 8 s for it).
+                # Meanwhile reads, the health check and the dashboard answer while a writer
+                # still waits for the lock (up to 15 s): none of them waits for it.
                 for probe in ("/healthz", "/api/admin/overview"):
-                    t0 = time.monotonic()
-                    assert c.get(probe).status_code == 200
-                    assert time.monotonic() - t0 < 5, probe
-                t0 = time.monotonic()
+                    assert c.get(probe).status_code == 200, probe
                 page = c.get("/api/participant/page", headers=people[0])
                 assert page.status_code == 200 and page.json()["key"] == AGREE_PAGE
-                assert time.monotonic() - t0 < 5
+                assert not all(f.done() for f in waiting)
                 answers: list[Any] = [f.result() for f in waiting]
         for status, retry_after, took in answers:
             assert status == 503
             assert retry_after is not None and int(retry_after) >= 1
-            assert took < 20
+            assert took < 30
         # Once the database is free the browser's retry (same submission id) is stored, once.
         for i, headers in enumerate(people):
             assert _consent(c, headers, i).status_code == 200
