@@ -28,7 +28,8 @@ document.addEventListener("visibilitychange", () => {
 function setHeader(page) {
   document.getElementById("progress-bar").style.width = page ? `${Math.round((100 * page.step) / page.steps)}%` : "0";
   const progress = document.getElementById("progress");
-  progress.hidden = !page;
+  // An end that is not a completion has no progress to show.
+  progress.hidden = !page || page.kind === "declined" || page.kind === "refused_browser";
   if (page) {
     progress.setAttribute("aria-valuemax", String(page.steps));
     progress.setAttribute("aria-valuenow", String(page.step));
