@@ -18,7 +18,6 @@ from app.db.migrate import REPO_ROOT, current_revision, head_revision, upgrade
 from app.db.models import Base, Event, Study
 from app.db.session import make_engine, make_sessionmaker, transaction
 
-
 pytestmark = pytest.mark.both_databases
 
 
