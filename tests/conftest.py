@@ -217,4 +217,3 @@ def client(live_server: str) -> Iterator[httpx.Client]:
     """An HTTP client for the live test server."""
     with httpx.Client(base_url=live_server, timeout=30) as c:
         yield c
-
