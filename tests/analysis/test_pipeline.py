@@ -12,11 +12,13 @@ import io
 from pathlib import Path
 
 import httpx
+import pytest
 from sqlalchemy import create_engine, select
 
 from analysis.bench_fit import RECOVERY_TRUTH
 from app.bots import run_bots
 from app.db.models import DemonstrationShown
+from app.errors import ConfigError
 from app.main import create_app
 from app.planning.params import load_planner_params
 from app.settings import Settings
@@ -140,3 +142,17 @@ def test_a_fit_replans_the_study_and_the_report_compares_prediction_and_outcome(
     md = (report / "prediction.md").read_text()
     assert f"| robot_a | {planner_file.resolve()} | {sha[:12]} | {sha[:12]} | yes |" in md
     assert (report / "prediction.png").stat().st_size > 10_000
+
+
+def test_a_study_naming_a_bad_planner_file_does_not_start(
+    tmp_path: Path, planner_cache: Path
+) -> None:
+    data = small_study_data()
+    data["design"]["planner_params"] = "fit/remp.toml"
+    with pytest.raises(ConfigError, match=r"field 'design.planner_params'.*cannot read"):
+        _runtime(tmp_path / "missing", data, planner_cache)
+    only_pr2 = tmp_path / "partial" / "fit" / "remp.toml"
+    only_pr2.parent.mkdir(parents=True)
+    only_pr2.write_text("[pr2]\nalpha = 0.01\nbeta = 2.0\ngamma = 0.5\nN = 60\nlam = 1.0\n")
+    with pytest.raises(ConfigError, match=r"design.planner_params'.*no table \[robot_a\]"):
+        _runtime(tmp_path / "partial", data, planner_cache)

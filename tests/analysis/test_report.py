@@ -4,6 +4,7 @@ figures and the statistics the dashboard shows, written from the same code."""
 from __future__ import annotations
 
 import csv
+import json
 import shutil
 import subprocess
 from pathlib import Path
@@ -97,3 +98,28 @@ def test_bad_arguments_get_one_clear_line(study: SyntheticStudy, tmp_path: Path)
     unknown = _run("--db", study.url, "--study", "nope", "--out", str(tmp_path))
     assert unknown.returncode == 2
     assert "no study 'nope'" in unknown.stderr and study.data.design.key in unknown.stderr
+
+
+def test_a_prediction_that_is_not_a_simulation_of_the_study_is_one_clear_line(
+    study: SyntheticStudy, tmp_path: Path
+) -> None:
+    args = ("--db", study.url, "--out", str(tmp_path / "out"), "--prediction")
+    missing = _run(*args, str(tmp_path / "nowhere"))
+    assert missing.returncode == 2 and "Traceback" not in missing.stderr
+    assert "summary.json: not found; --prediction takes an analysis.simulate" in missing.stderr
+    other = tmp_path / "other"
+    other.mkdir()
+    entry = {"condition": "belief", "T": 99, "iou_mean": 0.5, "iou_se": 0.1}
+    robot = study.data.design.robots[0]
+    (other / "summary.json").write_text(
+        json.dumps([{**entry, "robot": robot, "reward_mean": 1.0, "reward_se": 0.1}])
+    )
+    (other / "run.json").write_text(json.dumps({"settings": {"users": 3, "max_t": 99}}))
+    wrong_t = _run(*args, str(other))
+    assert wrong_t.returncode == 2 and "Traceback" not in wrong_t.stderr
+    T = study.data.design.demonstrations
+    assert "the prediction has T = [99]" in wrong_t.stderr
+    assert f"--max-T {T}" in wrong_t.stderr
+    (other / "run.json").write_text(json.dumps({"settings": {"users": 3}}))
+    no_field = _run(*args, str(other))
+    assert no_field.returncode == 2 and "max_t" in no_field.stderr
