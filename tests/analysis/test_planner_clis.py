@@ -35,7 +35,7 @@ def test_plot_demos_draws_a_sequence(tmp_path: Path) -> None:
     assert img.shape[1] > 3 * img.shape[0] / 2  # three panels side by side
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 20
     # the sequence went through the cache
-    assert list((tmp_path / "sequences" / "robot_b").glob("random-T3-*.json"))
+    assert list((tmp_path / "sequences" / "robot_b").glob("random-T3-*.json.gz"))
 
 
 def test_plot_demos_rejects_bad_arguments(tmp_path: Path) -> None:
