@@ -12,6 +12,7 @@ browser check's minimum window are checked on their own.
 from __future__ import annotations
 
 import json
+import os
 from typing import Any
 
 import pytest
@@ -33,9 +34,15 @@ CONTROLS = (
     " #score, #game-message, .legend, #counter, #viewer-frame, .code-box"
 )
 
-pytestmark = pytest.mark.skipif(
-    not AXE.exists(), reason="axe-core missing: npm install --prefix tests/e2e/a11y"
-)
+
+@pytest.fixture(autouse=True)
+def axe_installed() -> None:
+    """Skip without axe-core (scripts/test.sh installs it); under CI a missing one fails."""
+    if not AXE.exists():
+        message = "axe-core missing: npm install --prefix tests/e2e/a11y (scripts/test.sh does)"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(message)
+        pytest.skip(message)
 
 
 def new_page(browser: Browser, width: int, height: int, **options: Any) -> Page:

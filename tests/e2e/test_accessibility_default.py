@@ -15,8 +15,10 @@ from playwright.sync_api import Browser
 
 from app.study.runtime import StudyRuntime
 from tests.conftest import DEFAULT_STUDY, StudyData
-from tests.e2e.test_accessibility import (
-    AXE,
+
+# axe_installed: the autouse fixture that skips (or fails under CI) without axe-core.
+from tests.e2e.test_accessibility import (  # noqa: F401
+    axe_installed,
     check_page,
     close,
     key_browser_check,
@@ -30,10 +32,6 @@ from tests.e2e.test_accessibility import (
     key_ratings,
     new_page,
     wait_kind,
-)
-
-pytestmark = pytest.mark.skipif(
-    not AXE.exists(), reason="axe-core missing: npm install --prefix tests/e2e/a11y"
 )
 
 

@@ -10,8 +10,10 @@ from playwright.sync_api import Browser
 
 from app.study.runtime import StudyRuntime
 from tests.api.test_prestudy import prestudy_data
-from tests.e2e.test_accessibility import (
-    AXE,
+
+# axe_installed: the autouse fixture that skips (or fails under CI) without axe-core.
+from tests.e2e.test_accessibility import (  # noqa: F401
+    axe_installed,
     check_page,
     close,
     key_browser_check,
@@ -25,10 +27,6 @@ from tests.e2e.test_accessibility import (
 )
 
 TRIALS = 2
-
-pytestmark = pytest.mark.skipif(
-    not AXE.exists(), reason="axe-core missing: npm install --prefix tests/e2e/a11y"
-)
 
 
 @pytest.fixture
