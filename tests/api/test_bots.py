@@ -21,6 +21,8 @@ from app.db.models import (
 )
 from app.study.runtime import StudyRuntime
 
+pytestmark = pytest.mark.both_databases
+
 
 def test_twenty_concurrent_bots_leave_twenty_balanced_participants(
     live_server: str, runtime: StudyRuntime

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import httpx
+import pytest
 from sqlalchemy import delete, func, select
 
 from app.db.models import (
@@ -24,6 +25,8 @@ from app.db.models import (
 from app.db.models import Participant as ParticipantRow
 from app.study.runtime import StudyRuntime
 from tests.participant import Participant, sid
+
+pytestmark = pytest.mark.both_databases
 
 
 def _count(runtime: StudyRuntime, model: Any, *where: Any) -> int:

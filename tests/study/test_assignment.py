@@ -7,7 +7,7 @@ import datetime as dt
 import random
 import secrets
 from collections import Counter
-from pathlib import Path
+from collections.abc import Iterator
 
 import pytest
 from sqlalchemy import select
@@ -20,15 +20,18 @@ from app.study.assignment import assign
 from app.study.config import StudyConfig, parse_study_config
 from tests.conftest import small_study_data
 
+pytestmark = pytest.mark.both_databases
+
 
 @pytest.fixture
-def db(tmp_path: Path) -> sessionmaker[Session]:
-    url = f"sqlite:///{tmp_path / 'a.db'}"
-    upgrade(url)
-    sessions = make_sessionmaker(make_engine(url))
+def db(database_url: str) -> Iterator[sessionmaker[Session]]:
+    upgrade(database_url)
+    engine = make_engine(database_url)
+    sessions = make_sessionmaker(engine)
     with transaction(sessions) as s:
         s.add(Study(key="test-study", title="t", config_sha256="0" * 64, config={}))
-    return sessions
+    yield sessions
+    engine.dispose()
 
 
 def _config(**design: object) -> StudyConfig:
