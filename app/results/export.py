@@ -112,6 +112,8 @@ COLUMNS: dict[str, dict[str, str]] = {
         "target_y": "the demonstration's target on the study plane (m)",
         "plays": "how often it was played (first play and replays)",
         "watched_at": "when it was first watched to the end (UTC)",
+        "planner_params_sha256": "SHA-256 of the planner parameter file it was planned with "
+        "(the study's design.planner_params or the robot file's; empty before migration 0006)",
     },
     "plays": {
         **_ROBOT,
