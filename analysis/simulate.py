@@ -27,6 +27,9 @@ Protocol (choices, see the module's functions):
   those of `--human-params FILE` (a file in `study_config/params/simulated_human.toml`'s
   schema, e.g. one `analysis.fit_belief` wrote); `--combine` overrides how trajectories
   combine (SPEC §6: `nearest`, the default of the shipped file, or the literal `sum`).
+- The planner's parameters are each robot's (`planner_params`), or those of
+  `--planner-params FILE` (e.g. the `remp.toml` analysis.fit_belief wrote, which a main study
+  names as `design.planner_params`); `run.json` records the file and its SHA-256 (`planner`).
 - Mixing: for every robot, condition and T, each person's chain is rerun from every start of
   `MIXING_STARTS` (the estimate's own `field` start, all-0, all-1, fair coins) with the same
   burn-in, and at T = 4 also with `LONG_BURN_IN_FACTOR` times the burn-in. `run.json` records
