@@ -106,7 +106,7 @@ COLUMNS: dict[str, dict[str, str]] = {
     "demonstrations": {
         **_ROBOT,
         "demo_index": "the demonstration's place in the sequence, from 0",
-        "recording": "the .viser recording shown (file under /recordings/)",
+        "recording": "the motion file shown (under /recordings/; played on the robot's model)",
         "duration_s": "the recording's length (s)",
         "target_x": "the demonstration's target on the study plane (m)",
         "target_y": "the demonstration's target on the study plane (m)",
