@@ -54,7 +54,7 @@ import numpy.typing as npt
 from sqlalchemy import select
 from tqdm import tqdm
 
-from analysis._cli import run_cli
+from analysis._cli import run_cli, write_json
 from app.bots import GOOD_BROWSER
 from app.db.models import DemonstrationShown, Participant
 from app.db.session import transaction
@@ -378,8 +378,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         true, est = float(row["true"]), float(row["estimate"])
         print(f"{name:8s} {true:9.4g} {est:10.4g} {ci:>22s} {err:>8s}  {ok}")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2))
+        write_json(args.json, result)
     return 0 if result["all_within_target"] else 1
 
 

@@ -20,14 +20,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
-import json
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from analysis._cli import run_cli
+from analysis._cli import run_cli, write_json
 from app.planning.demonstration import CONDITIONS, Condition, Demonstration
 from app.planning.params import planner_params_for
 from app.planning.sequence import DemonstrationSequence, plan_sequence
@@ -118,8 +117,7 @@ def main() -> int:
         )
     print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows, indent=2))
+        write_json(args.json, rows)
     return 0
 
 

@@ -22,10 +22,8 @@ be read against the cores it had.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import secrets
-import socket
 import subprocess
 import sys
 import tempfile
@@ -35,16 +33,9 @@ from typing import Any
 
 import httpx
 
-from analysis._cli import run_cli
+from analysis._cli import free_port, run_cli, write_json
 
 PASSWORD = "bench-prepare-admin-password"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
 def _size(folder: Path) -> int:
@@ -132,7 +123,7 @@ def _serve(
 ) -> tuple[float | None, float | None, dict[str, Any], float | None]:
     """Start the server on `cache`; (s to the first participant, s to the full pool, the last
     /healthz, CPU s of the server and its workers), timed from the start of the process."""
-    port = _free_port()
+    port = free_port()
     cmd = [
         sys.executable,
         "-m",
@@ -263,8 +254,7 @@ def main() -> int:
         f"{out['load_before'][0]:.2f}, after the first start {out['load_after'][0]:.2f}"
     )
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(out, indent=2))
+        write_json(args.json, out)
     return 1 if out["timed_out"] else 0
 
 

@@ -30,12 +30,10 @@ import base64
 import contextlib
 import dataclasses
 import ipaddress
-import json
 import os
 import random
 import secrets
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -53,6 +51,7 @@ from sqlalchemy import create_engine, func, select
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session
 
+from analysis._cli import free_port, write_json
 from app.bots import band_drawing
 
 REPO = Path(__file__).resolve().parents[1]
@@ -491,13 +490,6 @@ def bench_study(path: Path, base: Path) -> str:
     return str(data["id"])
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
 def _is_loopback(url: str) -> bool:
     host = urlsplit(url).hostname or ""
     if host == "localhost":
@@ -532,7 +524,7 @@ def start_server(
     database_url: str, study: Path, cache_dir: Path, workers: int, log: Path, extra: list[str]
 ) -> tuple[subprocess.Popen[bytes], str]:
     """`python -m app` on a free loopback port; waits until `/healthz` says ok."""
-    port = _free_port()
+    port = free_port()
     env = {
         **os.environ,
         "CALIBRATE_ADMIN_PASSWORD": ADMIN_PASSWORD,
@@ -711,7 +703,7 @@ def main(argv: list[str] | None = None) -> int:
     out = summarise(args.participants, ledgers, rec, check, database)
     print_report(out, elapsed)
     if args.json:
-        args.json.write_text(json.dumps(out, indent=2))
+        write_json(args.json, out)
     bad = sum(int(k) >= 500 for k in out["status_counts"])
     good = out["completed"] == args.participants and not out["lost_or_doubled"] and not bad
     return 0 if good else 1

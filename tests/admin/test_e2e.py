@@ -15,16 +15,9 @@ from playwright.sync_api import Browser, Page, expect, sync_playwright
 from app.bots import run_bots
 from app.study.runtime import StudyRuntime
 from tests.admin.conftest import PASSWORD, client_for, login
+from tests.browser import launch_chromium
 from tests.conftest import REPO
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 SHOTS = REPO / "test-output" / "admin"
 N = 3
 
@@ -34,7 +27,7 @@ def browser() -> Iterator[Browser]:
     """Debian's Chromium under Playwright."""
     SHOTS.mkdir(parents=True, exist_ok=True)
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        b = launch_chromium(p)
         yield b
         b.close()
 

@@ -20,13 +20,7 @@ def test_plot_demos_draws_a_sequence(tmp_path: Path) -> None:
     out = tmp_path / "demos.png"
     proc = _run(
         "analysis.plot_demos",
-        "--robot",
-        "robot_b",
-        "--condition",
-        "random",
-        "--T",
-        "3",
-        "--out",
+        *["--robot", "robot_b", "--condition", "random", "--T", "3", "--out"],
         str(out),
         cache=tmp_path,
     )
@@ -41,22 +35,14 @@ def test_plot_demos_draws_a_sequence(tmp_path: Path) -> None:
 def test_plot_demos_rejects_bad_arguments(tmp_path: Path) -> None:
     proc = _run(
         "analysis.plot_demos",
-        "--robot",
-        "robot_b",
-        "--condition",
-        "wild",
-        "--out",
+        *["--robot", "robot_b", "--condition", "wild", "--out"],
         str(tmp_path / "x.png"),
         cache=tmp_path,
     )
     assert proc.returncode == 2 and "invalid choice" in proc.stderr
     proc = _run(
         "analysis.plot_demos",
-        "--robot",
-        "nobody",
-        "--condition",
-        "belief",
-        "--out",
+        *["--robot", "nobody", "--condition", "belief", "--out"],
         str(tmp_path / "x.png"),
         cache=tmp_path,
     )
@@ -67,10 +53,7 @@ def test_bench_planner_json(tmp_path: Path) -> None:
     out = tmp_path / "bench.json"
     proc = _run(
         "analysis.bench_planner",
-        "--quick",
-        "--robots",
-        "robot_b",
-        "--json",
+        *["--quick", "--robots", "robot_b", "--json"],
         str(out),
         cache=tmp_path,
     )

@@ -259,15 +259,22 @@ def key_debrief(page: Page) -> None:
     press_on(page, "button.primary")
 
 
+def key_entry(browser: Browser, base: str, pid: str, width: int = 1024, height: int = 640) -> Page:
+    """A new participant `pid` at `width` x `height`, by keyboard through the browser check,
+    consent and demographics."""
+    page = new_page(browser, width, height)
+    page.goto(f"{base}/?PROLIFIC_PID={pid}")
+    key_browser_check(page)
+    key_consent(page)
+    key_demographics(page)
+    return page
+
+
 @pytest.mark.parametrize(("width", "height"), SIZES, ids=[f"{w}x{h}" for w, h in SIZES])
 def test_the_whole_study_by_keyboard_accessible_and_on_screen(
     browser: Browser, live_server: str, width: int, height: int
 ) -> None:
-    page = new_page(browser, width, height)
-    page.goto(f"{live_server}/?PROLIFIC_PID=e2e-keys-{width}")
-    key_browser_check(page)
-    key_consent(page)
-    key_demographics(page)
+    page = key_entry(browser, live_server, f"e2e-keys-{width}", width, height)
     key_instructions(page)
     modes = []
     for position in (1, 2):

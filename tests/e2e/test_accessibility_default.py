@@ -21,16 +21,13 @@ from tests.e2e.test_accessibility import (  # noqa: F401
     axe_installed,
     check_page,
     close,
-    key_browser_check,
     key_calibration,
     key_collaboration,
-    key_consent,
     key_debrief,
-    key_demographics,
+    key_entry,
     key_estimation,
     key_instructions,
     key_ratings,
-    new_page,
     wait_kind,
 )
 
@@ -53,11 +50,7 @@ def runtime(make_runtime: Callable[..., StudyRuntime]) -> StudyRuntime:
 def test_every_default_robot_by_keyboard_accessible_and_on_screen(
     browser: Browser, live_server: str
 ) -> None:
-    page = new_page(browser, 1024, 640)
-    page.goto(f"{live_server}/?PROLIFIC_PID=e2e-keys-default")
-    key_browser_check(page)
-    key_consent(page)
-    key_demographics(page)
+    page = key_entry(browser, live_server, "e2e-keys-default")
     key_instructions(page)
     modes = []
     for position in (1, 2, 3):

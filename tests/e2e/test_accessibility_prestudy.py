@@ -9,43 +9,31 @@ import pytest
 from playwright.sync_api import Browser
 
 from app.study.runtime import StudyRuntime
-from tests.api.test_prestudy import prestudy_data
 
 # axe_installed: the autouse fixture that skips (or fails under CI) without axe-core.
 from tests.e2e.test_accessibility import (  # noqa: F401
     axe_installed,
     check_page,
     close,
-    key_browser_check,
-    key_consent,
     key_debrief,
-    key_demographics,
-    new_page,
+    key_entry,
     press_on,
     tab_to,
     wait_kind,
 )
-
-TRIALS = 2
+from tests.e2e.test_prestudy import TRIALS, robot_a_prestudy
 
 
 @pytest.fixture
 def runtime(make_runtime: Callable[..., StudyRuntime]) -> StudyRuntime:
-    """Robot A's pre-study, two trials (the live server of these tests serves it)."""
-    data = prestudy_data()
-    data["robots"] = [r for r in data["robots"] if r["id"] == "robot_a"]
-    data["design"]["demonstrations"] = TRIALS
-    return make_runtime(data, name="prestudy_a11y")
+    """Robot A's pre-study (the live server of these tests serves it)."""
+    return robot_a_prestudy(make_runtime, "prestudy_a11y")
 
 
 def test_the_prestudy_by_keyboard_accessible_and_on_screen(
     browser: Browser, live_server: str
 ) -> None:
-    page = new_page(browser, 1024, 640)
-    page.goto(f"{live_server}/?PROLIFIC_PID=e2e-keys-pre")
-    key_browser_check(page)
-    key_consent(page)
-    key_demographics(page)
+    page = key_entry(browser, live_server, "e2e-keys-pre")
     wait_kind(page, "instructions")
     check_page(page, "70_prestudy_instructions")
     tab_to(page, "input[name=choice]")

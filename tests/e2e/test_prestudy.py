@@ -28,13 +28,18 @@ from tests.e2e.test_participant import (
 TRIALS = 2
 
 
-@pytest.fixture
-def runtime(make_runtime: Callable[..., StudyRuntime]) -> StudyRuntime:
-    """Robot A's pre-study, two trials (the live server of these tests serves it)."""
+def robot_a_prestudy(make_runtime: Callable[..., StudyRuntime], name: str) -> StudyRuntime:
+    """Robot A's pre-study with `TRIALS` trials."""
     data = prestudy_data()
     data["robots"] = [r for r in data["robots"] if r["id"] == "robot_a"]
     data["design"]["demonstrations"] = TRIALS
-    return make_runtime(data, name="prestudy_e2e")
+    return make_runtime(data, name=name)
+
+
+@pytest.fixture
+def runtime(make_runtime: Callable[..., StudyRuntime]) -> StudyRuntime:
+    """Robot A's pre-study (the live server of these tests serves it)."""
+    return robot_a_prestudy(make_runtime, "prestudy_e2e")
 
 
 def do_trial(page: Page, base: str, trial: int) -> None:

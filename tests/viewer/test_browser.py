@@ -25,17 +25,10 @@ from playwright.sync_api import Browser, Page, sync_playwright
 
 from app.robots.model import load_robot
 from app.viewer import Recorder, viewer_style
+from tests.browser import launch_chromium
 from tests.viewer.conftest import ROBOT_IDS, straight_demo
 
 REPO = Path(__file__).resolve().parents[2]
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 OUT = REPO / "test-output" / "viewer"
 
 SIGNATURE_HUE = {"robot_a": 37.0, "robot_b": 157.0, "pr2": 120.0}
@@ -87,9 +80,8 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, dict[s
 def browser() -> Iterator[Browser]:
     """Debian's Chromium under Playwright (Playwright cannot download browsers here)."""
     # scripts/test.sh installs Debian's Chromium; a missing browser is a failure, not a skip.
-    assert CHROMIUM.exists(), f"{CHROMIUM} is missing: apt-get install -y chromium"
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        b = launch_chromium(p)
         try:
             yield b
         finally:
