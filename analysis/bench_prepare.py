@@ -34,6 +34,7 @@ from typing import Any
 import httpx
 
 from analysis._cli import free_port, run_cli, write_json
+from app.bots import GOOD_BROWSER
 
 PASSWORD = "bench-prepare-admin-password"
 
@@ -96,16 +97,7 @@ def _first_participant(client: httpx.Client) -> bool:
     for _ in range(4):
         page = client.get("/api/participant/page", headers=auth).json()
         if page["kind"] == "browser_check":
-            data: dict[str, Any] = {
-                "webgl": True,
-                "webgl2": True,
-                "renderer": "bench",
-                "is_phone": False,
-                "screen_width": 1920,
-                "screen_height": 1080,
-                "viewport_width": 1400,
-                "viewport_height": 900,
-            }
+            data: dict[str, Any] = {**GOOD_BROWSER, "webgl2": True, "renderer": "bench"}
         elif page["kind"] == "consent":
             data = {"agree": True}
         else:

@@ -52,7 +52,7 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session
 
 from analysis._cli import free_port, write_json
-from app.bots import band_drawing
+from app.bots import GOOD_BROWSER, band_drawing
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_STUDY = REPO / "study_config" / "study.toml"
@@ -218,16 +218,7 @@ class Person:
         if kind == "browser_check":
             return await self.submit(
                 key,
-                {
-                    "webgl": True,
-                    "webgl2": True,
-                    "renderer": "bench",
-                    "is_phone": False,
-                    "screen_width": 1920,
-                    "screen_height": 1080,
-                    "viewport_width": 1400,
-                    "viewport_height": 900,
-                },
+                {**GOOD_BROWSER, "webgl2": True, "renderer": "bench"},
             )
         if kind == "consent":
             return await self.submit(key, {"agree": True})
