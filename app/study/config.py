@@ -152,6 +152,12 @@ class BrowserConfig(_Strict):
 
     require_webgl: bool = True
     allow_phones: bool = False
+    allow_software_rendering: bool = Field(
+        default=True,
+        description="Let in browsers that draw 3-D graphics in software (SwiftShader, llvmpipe: "
+        "no graphics card or hardware acceleration), where the motions may stutter; the "
+        "renderer is recorded either way.",
+    )
     min_window_width: int = Field(
         default=1024, ge=320, le=4000, description="Smallest browser window (CSS px) to continue."
     )
@@ -272,6 +278,14 @@ class TextsConfig(_Strict):
     complete: Text
     refused_browser_webgl: Text
     refused_browser_phone: Text
+    refused_browser_software: Text = Field(
+        default="Sorry, your browser draws 3-D graphics in software (no graphics card or "
+        "hardware acceleration is in use), too slowly to show the robot animations this study "
+        "needs. Please turn on hardware acceleration in your browser's settings, or open the "
+        "study link on another computer.",
+        description="Shown when `browser.allow_software_rendering` is false and the browser "
+        "renders in software.",
+    )
     already_taken: Text
     preview: Text
     trial: Text | None = Field(

@@ -15,6 +15,7 @@ from app.game.params import GameParams
 from app.study.config import StudyConfig
 from app.study.prepare import PreparedStudy
 from app.study.views import BrowserRequirements, StudyInfo
+from app.viewer.renderer import SOFTWARE_RENDERER
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,8 @@ def browser_requirements(config: StudyConfig) -> BrowserRequirements:
     return BrowserRequirements(
         require_webgl=b.require_webgl,
         allow_phones=b.allow_phones,
+        allow_software_rendering=b.allow_software_rendering,
+        software_renderer_pattern=SOFTWARE_RENDERER.pattern,
         min_window_width=b.min_window_width,
         min_window_height=b.min_window_height,
     )

@@ -20,6 +20,10 @@ class BrowserRequirements(_Out):
 
     require_webgl: bool
     allow_phones: bool
+    allow_software_rendering: bool
+    software_renderer_pattern: str = Field(
+        description="Case-insensitive regular expression naming software rasterisers."
+    )
     min_window_width: int
     min_window_height: int
 

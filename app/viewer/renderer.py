@@ -12,15 +12,16 @@ from __future__ import annotations
 
 import re
 
-_SOFTWARE = re.compile(
+SOFTWARE_RENDERER = re.compile(
     r"swiftshader|llvmpipe|softpipe|lavapipe|software rasterizer|microsoft basic render"
     r"|mesa offscreen|apple software renderer",
     re.IGNORECASE,
 )
+"""Names software rasterisers; also sent to the browser check (a JavaScript RegExp too)."""
 
 
 def is_software_renderer(renderer: str | None) -> bool:
     """Whether `renderer` (the WebGL renderer string, None when unknown) names a software
     rasteriser. An unknown renderer is not counted as software: browsers that hide it (e.g.
     Firefox with resistFingerprinting) are usually on a GPU."""
-    return renderer is not None and _SOFTWARE.search(renderer) is not None
+    return renderer is not None and SOFTWARE_RENDERER.search(renderer) is not None

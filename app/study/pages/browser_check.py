@@ -1,4 +1,5 @@
-"""The browser check: what the browser says about itself; WebGL and phones decide entry."""
+"""The browser check: what the browser says about itself; WebGL, phones and (when the study
+screens it out) software rendering decide entry. The renderer is recorded either way."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from app.study.answers import Strict
 from app.study.context import browser_requirements, paragraphs
 from app.study.pages.base import PageCall, PageType
 from app.study.views import BrowserCheckContent
+from app.viewer.renderer import is_software_renderer
 
 MOBILE_MARKERS = ("Mobi", "Android", "iPhone", "iPod", "Windows Phone")
 
@@ -38,12 +40,18 @@ def content(call: PageCall) -> BrowserCheckContent:
 def store(call: PageCall, a: BrowserCheckAnswer) -> str | None:
     p, rules = call.participant, call.config.browser
     phone = a.is_phone or any(m in (p.user_agent or "") for m in MOBILE_MARKERS)
-    p.browser = a.model_dump(mode="json") | {"phone_by_user_agent": phone}
+    software = a.webgl and is_software_renderer(a.renderer)
+    p.browser = a.model_dump(mode="json") | {
+        "phone_by_user_agent": phone,
+        "software_rendering": software,
+    }
     reason = None
     if rules.require_webgl and not a.webgl:
         reason = "webgl"
     elif not rules.allow_phones and phone:
         reason = "phone"
+    elif not rules.allow_software_rendering and software:
+        reason = "software_rendering"
     if reason is not None:
         p.status = "refused_browser"
         p.browser = p.browser | {"refused": reason}

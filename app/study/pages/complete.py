@@ -32,6 +32,8 @@ def terminal_text(config: StudyConfig, p: Participant) -> TextContent:
         text = t.declined
     elif (p.browser or {}).get("refused") == "webgl":
         text = t.refused_browser_webgl
+    elif (p.browser or {}).get("refused") == "software_rendering":
+        text = t.refused_browser_software
     else:
         text = t.refused_browser_phone
     return TextContent(paragraphs=paragraphs(text))

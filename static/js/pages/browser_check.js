@@ -41,6 +41,8 @@ function probe() {
 export function render(page, ctx) {
   const result = probe();
   const req = page.content.requirements;
+  // Shown here; the server decides with the same pattern and records the renderer either way.
+  const software = !!result.renderer && new RegExp(req.software_renderer_pattern, "i").test(result.renderer);
   const row = (ok, text) => h("li", {}, h("span", { class: `mark ${ok ? "ok" : "bad"}` }, ok ? "✓" : "✗"), text);
   // The window must be large enough for every page to fit without scrolling. It can change
   // (maximise, zoom out), so this is checked live and only holds Continue back; a phone goes on
@@ -78,6 +80,9 @@ export function render(page, ctx) {
     { class: "checklist" },
     row(result.webgl || !req.require_webgl, result.webgl ? "3-D graphics (WebGL) are available." : "3-D graphics (WebGL) are not available."),
     req.allow_phones ? null : row(!result.is_phone, result.is_phone ? "This looks like a phone." : "This is a desktop or laptop browser."),
+    req.allow_software_rendering || !result.webgl ? null : row(!software, software
+      ? "3-D graphics are drawn in software, without a graphics card (hardware acceleration is off or unavailable)."
+      : "3-D graphics are drawn by the graphics card."),
     windowRow,
   );
   checkWindow();
