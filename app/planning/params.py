@@ -89,6 +89,13 @@ class PlannerParams(BaseModel):
         description="newton: an inner solve stops when a step lowers the augmented Lagrangian "
         "by less than this times (1 + its value).",
     )
+    newton_exact_below: float = Field(
+        default=1e-3,
+        ge=0.0,
+        description="newton: once a step lowers the augmented Lagrangian by less than this "
+        "times (1 + its value), the inner solve takes the exact Hessian instead of the "
+        "convexified one (0: never, e.g. where a stiff plane penalty's curvature dominates).",
+    )
     ftol: float = Field(
         default=1e-5,
         gt=0.0,

@@ -14,6 +14,7 @@ without a solve.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -31,7 +32,7 @@ from app.robots.model import Robot
 from app.robots.truth import reach_points, reachability
 
 FloatArray = npt.NDArray[np.float64]
-PLANNER_VERSION = f"{__version__}+remp.4"
+PLANNER_VERSION = f"{__version__}+remp.5"
 """Part of every cache key: bump when planning output changes for the same inputs."""
 
 
@@ -44,7 +45,9 @@ class RempProblem:
         params: hyper-parameters (N, alpha, beta, lam, tolerances).
         start: start configuration, shape (n,).
         target: target point on the plane (m), shape (2,).
-        goal: a configuration reaching the target, shape (n,), for the initial guess.
+        goal: a configuration reaching the target, shape (n,): the initial guess's end, and
+            the fixed last waypoint where the end point pins the configuration
+            (`pinned_end`).
         gap: smoothed b_t - f (smoothing is linear, so this is smooth(b) - smooth(f)); for a
             belief frozen at the prior (static) it is prior - smooth(f).
         alpha: weight of the expressiveness term (params.alpha, or 0 for a plain motion).
@@ -60,6 +63,27 @@ class RempProblem:
     _memo: dict[bytes, tuple[FloatArray, FloatArray]] = field(
         default_factory=dict, compare=False, repr=False
     )
+
+    @property
+    def pinned_end(self) -> bool:
+        """Whether the last waypoint is held at `goal` instead of constrained to the target.
+
+        With as many joints as end-point equations (the 2-link arms: two joints, the hand's
+        x and y), the configurations that reach the target are isolated points (elbow up,
+        elbow down), so near `goal` the constraint allows `goal` alone: holding the waypoint
+        there is the same constraint, met exactly, and leaves no multipliers to iterate.
+        """
+        return self.robot.task_dim == 2 and self.robot.n_joints == 2
+
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Lower and upper bounds of the free variables: the joint limits, and `goal` for a
+        pinned last waypoint (lower == upper marks a variable the solvers hold fixed)."""
+        K = self.params.N - 1
+        lo, hi = np.tile(self.robot.chain.lower, K), np.tile(self.robot.chain.upper, K)
+        if self.pinned_end:
+            n = self.robot.n_joints
+            lo[-n:] = hi[-n:] = np.clip(self.goal, lo[-n:], hi[-n:])
+        return lo, hi
 
     @property
     def n_vars(self) -> int:
@@ -138,9 +162,10 @@ class RempProblem:
         return total, grad + g_c.ravel(), c
 
     def newton_value(self, x: FloatArray, lam: FloatArray, rho: float) -> float:
-        """The augmented Lagrangian alone, from hand positions (no Jacobians): a line search's
-        trial points need nothing more."""
-        task = self.robot.hand_plane(x.reshape(self.params.N - 1, self.robot.n_joints))
+        """The augmented Lagrangian alone, for a line search's trial point. The kinematics
+        include the Jacobians although the value needs none: most trial points are accepted,
+        and `newton_terms` there then reuses them."""
+        task, _ = self.kinematics(x)
         gap = self.gap.value(task[:, :2])
         s, _ = self.smoothness(x)
         if self.robot.task_dim == 3:
@@ -151,7 +176,7 @@ class RempProblem:
         return cost + s + float(lam @ c) + 0.5 * rho * float(c @ c)
 
     def newton_terms(
-        self, x: FloatArray, lam: FloatArray, rho: float
+        self, x: FloatArray, lam: FloatArray, rho: float, *, exact: bool = False
     ) -> tuple[float, FloatArray, FloatArray]:
         """The augmented Lagrangian, its gradient, and the diagonal blocks of its Hessian.
 
@@ -162,6 +187,12 @@ class RempProblem:
         constraint's as rho J^T J, and the
         kinematics' curvature weighted by the gradient in task space (the multipliers
         included, `Robot.task_curvature`).
+
+        With `exact`, the blocks are the Hessian's own; otherwise each waypoint's terms are
+        made positive semi-definite first (negative eigenvalues clipped at 0), which keeps
+        every Newton system positive definite (the smoothness term, positive definite with
+        the start pinned, does the rest) but slows convergence near a minimum that sits on
+        negative curvature of the cost or the kinematics.
 
         Returns:
             value, gradient (K n,), blocks (K, n, n) for the K = N - 1 free waypoints.
@@ -193,11 +224,9 @@ class RempProblem:
         blocks[-1] += rho * (Jxy[-1].T @ Jxy[-1])
         grad = np.einsum("im,imn->in", weights, J)
         blocks += self.robot.task_curvature(x.reshape(K, n), weights)
-        # The kinematics' curvature can be negative; with each waypoint's own terms made
-        # positive semi-definite (eigenvalues clipped at 0), the smoothness term, positive
-        # definite with the start pinned, keeps every Newton system positive definite.
-        vals, vecs = np.linalg.eigh(blocks)
-        blocks = (vecs * np.maximum(vals, 0.0)[:, None, :]) @ vecs.transpose(0, 2, 1)
+        if not exact:
+            vals, vecs = np.linalg.eigh(blocks)
+            blocks = (vecs * np.maximum(vals, 0.0)[:, None, :]) @ vecs.transpose(0, 2, 1)
         w = 2.0 / self.params.lam
         idx = np.arange(n)
         blocks[:, idx, idx] += 2.0 * w
@@ -277,10 +306,8 @@ def solve(problem: RempProblem, x0: FloatArray | None = None) -> SolveReport:
 
 
 def _report(problem: RempProblem, x: FloatArray, seconds: float, message: str) -> SolveReport:
-    robot, K = problem.robot, problem.params.N - 1
-    lo, hi = np.tile(robot.chain.lower, K), np.tile(robot.chain.upper, K)
     # A solver may step a hair outside its bounds; judge the projected trajectory.
-    x = np.clip(x, lo, hi)
+    x = np.clip(x, *problem.bounds())
     q = problem.waypoints(x)
     endpoint, violation, plane, ok = check_solution(problem, q)
     return SolveReport(
@@ -295,23 +322,57 @@ def _report(problem: RempProblem, x: FloatArray, seconds: float, message: str) -
     )
 
 
+def _start(problem: RempProblem, x0: FloatArray | None) -> FloatArray:
+    """`x0` (default: the straight line) inside the bounds."""
+    return np.clip(problem.initial_guess() if x0 is None else x0, *problem.bounds())
+
+
 def solve_slsqp(problem: RempProblem, x0: FloatArray | None = None) -> SolveReport:
     """Sequential quadratic programming (SLSQP): few iterations, each O(n^3); for small n."""
-    robot, K = problem.robot, problem.params.N - 1
-    bounds = list(zip(np.tile(robot.chain.lower, K), np.tile(robot.chain.upper, K), strict=True))
+    # SciPy removes the variables whose bounds are equal (a pinned end); the end-point
+    # constraint, then met identically, would only make SLSQP's subproblems singular.
+    constraints = (
+        []
+        if problem.pinned_end
+        else [{"type": "eq", "fun": problem.constraints, "jac": problem.constraint_jacobian}]
+    )
     t0 = time.perf_counter()
     result = minimize(
         problem.objective,
-        problem.initial_guess() if x0 is None else x0,
+        _start(problem, x0),
         jac=True,
         method="SLSQP",
-        bounds=bounds,
-        constraints=[
-            {"type": "eq", "fun": problem.constraints, "jac": problem.constraint_jacobian}
-        ],
+        bounds=list(zip(*problem.bounds(), strict=True)),
+        constraints=constraints,
         options={"maxiter": problem.params.max_iterations, "ftol": problem.params.ftol},
     )
     return _report(problem, result.x, time.perf_counter() - t0, str(result.message))
+
+
+InnerSolve = Callable[[FloatArray, FloatArray, float], FloatArray]
+"""Minimises the augmented Lagrangian for multipliers lam and penalty rho from x: x, lam,
+rho -> the new x, within the bounds."""
+
+
+def _augmented_lagrangian_loop(
+    problem: RempProblem, x: FloatArray, rho: float, target_violation: float, inner: InnerSolve
+) -> tuple[FloatArray, str]:
+    """The outer loop both augmented-Lagrangian solvers share: minimise for fixed
+    multipliers, update them by rho * c, and raise rho tenfold when the largest violation
+    falls by less than a factor of 4; stop once it is at most `target_violation`."""
+    lam = np.zeros(len(problem.constraints(x)))
+    previous = np.inf
+    for _ in range(problem.params.max_outer_iterations):
+        x = inner(x, lam, rho)
+        c = problem.constraints(x)
+        violation = float(np.abs(c).max())
+        lam = lam + rho * c
+        if violation <= target_violation:
+            return x, "constraints met"
+        if violation > 0.25 * previous:
+            rho = min(rho * 10, 1e9)
+        previous = violation
+    return x, "outer iteration limit reached"
 
 
 def solve_augmented_lagrangian(problem: RempProblem, x0: FloatArray | None = None) -> SolveReport:
@@ -322,19 +383,10 @@ def solve_augmented_lagrangian(problem: RempProblem, x0: FloatArray | None = Non
     between them. Cheap per iteration even for the PR2's 60 plane constraints, where a dense
     SQP step would cost O(n^3).
     """
-    robot, params = problem.robot, problem.params
-    K = params.N - 1
-    lo, hi = np.tile(robot.chain.lower, K), np.tile(robot.chain.upper, K)
-    bounds = list(zip(lo, hi, strict=True))
-    x = np.clip(problem.initial_guess() if x0 is None else x0, lo, hi)
-    n_con = 2 + (K if robot.task_dim == 3 else 0)
-    lam = np.zeros(n_con)
-    rho = params.penalty
-    target_violation = min(params.endpoint_tolerance, robot.config.plane.plane_tolerance) / 20
-    t0 = time.perf_counter()
-    previous = np.inf
-    message = "outer iteration limit reached"
-    for _ in range(params.max_outer_iterations):
+    params = problem.params
+    bounds = list(zip(*problem.bounds(), strict=True))
+
+    def inner(x: FloatArray, lam: FloatArray, rho: float) -> FloatArray:
         result = minimize(
             problem.augmented_lagrangian,
             x,
@@ -344,16 +396,13 @@ def solve_augmented_lagrangian(problem: RempProblem, x0: FloatArray | None = Non
             bounds=bounds,
             options={"maxiter": params.max_iterations, "gtol": 1e-9, "ftol": 1e-12},
         )
-        x = result.x
-        c = problem.augmented_lagrangian(x, lam, rho)[2]
-        violation = float(np.abs(c).max())
-        lam = lam + rho * c
-        if violation <= target_violation:
-            message = "constraints met"
-            break
-        if violation > 0.25 * previous:
-            rho = min(rho * 10, 1e9)
-        previous = violation
+        return np.asarray(result.x)
+
+    target = min(params.endpoint_tolerance, problem.robot.config.plane.plane_tolerance) / 20
+    t0 = time.perf_counter()
+    x, message = _augmented_lagrangian_loop(
+        problem, _start(problem, x0), params.penalty, target, inner
+    )
     return _report(problem, x, time.perf_counter() - t0, message)
 
 
@@ -427,43 +476,35 @@ def _onto_plane(
 
 
 def solve_newton(problem: RempProblem, x0: FloatArray | None = None) -> SolveReport:
-    """Augmented Lagrangian with projected Gauss-Newton inner steps, then check constraints.
+    """Augmented Lagrangian with projected Newton inner steps, then check constraints.
 
     The problem's Hessian is block tridiagonal (`RempProblem.newton_terms`), so each inner
     step is one banded Cholesky solve: the smoothness term's long chain of coupled waypoints,
     which makes first-order methods crawl, costs a Newton step nothing extra. Joint limits
     are bounds: variables at a bound whose gradient pushes outwards are held there for the
     step, and every trial point is projected into the box (Bertsekas' projected Newton).
-    The multipliers of the equality constraints (end point, plane) are updated between inner
-    solves, with the penalty raised when the violation falls too slowly, as in
-    `solve_augmented_lagrangian`.
+    Each inner solve starts on the convexified Hessian, whose steps do not leap across the
+    cost's hills into another valley, and takes the exact one once a step gains less than
+    `newton_exact_below` (quadratic convergence where the convexified steps would crawl).
     """
     robot, params = problem.robot, problem.params
     K, n = params.N - 1, robot.n_joints
-    lo, hi = np.tile(robot.chain.lower, K), np.tile(robot.chain.upper, K)
-    x = np.clip(problem.initial_guess() if x0 is None else x0, lo, hi)
+    lo, hi = problem.bounds()
+    fixed = lo == hi
+    x = _start(problem, x0)
     if robot.task_dim == 3:
         x = _onto_plane(problem, x, lo, hi)
-    n_con = 2 + (K if robot.task_dim == 3 else 0)
-    lam = np.zeros(n_con)
-    rho = params.newton_penalty
-    # Newton's outer iterations are cheap, so the constraints are met far inside tolerance
-    target_violation = params.newton_constraint_tolerance * min(
-        params.endpoint_tolerance, robot.config.plane.plane_tolerance
-    )
     system = _BlockTridiagonal(K, n, -2.0 / params.lam)
-    # Levenberg-Marquardt damping: the blocks leave out the smoothed maps' own curvature and
-    # clip the kinematics' negative curvature, so steps that need cutting back raise it
-    damping = 1e-9
-    t0 = time.perf_counter()
-    previous = np.inf
-    message = "outer iteration limit reached"
-    for _ in range(params.max_outer_iterations):
-        value, grad, blocks = problem.newton_terms(x, lam, rho)
+
+    def inner(x: FloatArray, lam: FloatArray, rho: float) -> FloatArray:
+        exact = False
+        value, grad, blocks = problem.newton_terms(x, lam, rho, exact=exact)
+        # Levenberg-Marquardt damping: raised when a step has to be cut back (or the exact
+        # Hessian is not positive definite), lowered after every full step
         damping = 1e-9
         for _ in range(params.max_iterations):
-            at_bound = ((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0))
-            step, damping = system.descent(blocks, grad, ~at_bound, damping)
+            held = fixed | ((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0))
+            step, damping = system.descent(blocks, grad, ~held, damping)
             t, accepted = 1.0, False
             while t > 1e-10:
                 trial = np.clip(x + t * step, lo, hi)
@@ -479,18 +520,18 @@ def solve_newton(problem: RempProblem, x0: FloatArray | None = None) -> SolveRep
             decrease = value - v_new
             moved = float(np.abs(trial - x).max())
             x = trial
-            value, grad, blocks = problem.newton_terms(x, lam, rho)
+            exact = exact or decrease <= params.newton_exact_below * (1.0 + abs(value))
+            value, grad, blocks = problem.newton_terms(x, lam, rho, exact=exact)
             if decrease <= params.newton_tolerance * (1.0 + abs(value)) or moved < 1e-12:
                 break
-        c = problem.constraints(x)
-        violation = float(np.abs(c).max())
-        lam = lam + rho * c
-        if violation <= target_violation:
-            message = "constraints met"
-            break
-        if violation > 0.25 * previous:
-            rho = min(rho * 10, 1e9)
-        previous = violation
+        return x
+
+    # Newton's outer iterations are cheap, so the constraints are met far inside tolerance
+    target = params.newton_constraint_tolerance * min(
+        params.endpoint_tolerance, robot.config.plane.plane_tolerance
+    )
+    t0 = time.perf_counter()
+    x, message = _augmented_lagrangian_loop(problem, x, params.newton_penalty, target, inner)
     return _report(problem, x, time.perf_counter() - t0, message)
 
 

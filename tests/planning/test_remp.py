@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -97,6 +99,39 @@ def test_newton_terms_are_the_augmented_lagrangian_and_its_gradient(robot_id: st
     # every block is symmetric positive definite (the solver relies on it)
     np.testing.assert_allclose(blocks, blocks.transpose(0, 2, 1), atol=1e-12)
     assert np.linalg.eigvalsh(blocks).min() > 0
+
+
+@pytest.mark.parametrize("robot_id", ROBOTS)
+def test_exact_newton_blocks_are_the_hessian(robot_id: str) -> None:
+    problem, x = _problem(robot_id, seed=7)
+    lam = np.random.default_rng(2).normal(size=len(problem.constraints(x)))
+    _, _, blocks = problem.newton_terms(x, lam, 50.0, exact=True)
+    K, n = problem.params.N - 1, problem.robot.n_joints
+    hessian = _fd(lambda z: problem.newton_terms(z, lam, 50.0)[1], x)
+    # the blocks on the diagonal, and the smoothness term's constant coupling beside them
+    expected = np.zeros_like(hessian)
+    for i in range(K):
+        expected[i * n : (i + 1) * n, i * n : (i + 1) * n] = blocks[i]
+    for i in range(K * n - n):
+        expected[i, i + n] = expected[i + n, i] = -2.0 / problem.params.lam
+    scale = np.abs(hessian).max()
+    np.testing.assert_allclose(expected, hessian, atol=1e-5 * scale)
+
+
+@pytest.mark.parametrize("robot_id", ["robot_a", "robot_b"])
+def test_two_link_arms_hold_the_last_waypoint_at_the_goal(robot_id: str) -> None:
+    problem, _ = _problem(robot_id, seed=8)
+    assert problem.pinned_end
+    lo, hi = problem.bounds()
+    np.testing.assert_array_equal(lo[-2:], problem.goal)
+    np.testing.assert_array_equal(hi[-2:], problem.goal)
+    report = solve_newton(problem)
+    assert report.ok and report.message == "constraints met"
+    np.testing.assert_array_equal(report.q[-1], problem.goal)
+    # a plain motion's optimum is the straight line in joint space, where the solve starts
+    plain = solve_newton(replace(problem, alpha=0.0, _memo={}))
+    np.testing.assert_allclose(plain.q[1:].ravel(), problem.initial_guess(), atol=1e-12)
+    assert not _problem("pr2")[0].pinned_end
 
 
 def test_the_task_curvature_is_the_jacobians_derivative() -> None:
