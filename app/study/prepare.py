@@ -49,7 +49,14 @@ from app.robots.model import Robot, load_robot
 from app.robots.outline import arm_outline
 from app.robots.truth import QueryPoint, query_points, reachability
 from app.study.config import StudyConfig, StudyRobotConfig
-from app.viewer import Recorder, RobotViewerConfig, recording_duration, screen_up, viewer_style
+from app.viewer import (
+    Recorder,
+    RobotViewerConfig,
+    read_motion,
+    recording_duration,
+    screen_up,
+    viewer_style,
+)
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]
@@ -164,6 +171,39 @@ class GameObject:
 
 
 @dataclass(frozen=True)
+class PlaneView:
+    """The study plane as the demonstrations' camera sees it (the estimation and game pages).
+
+    Attributes:
+        still: file name, under the recordings folder, of the robot's still (the player draws
+            it from the demonstrations' camera: `app.viewer.Recorder.still`).
+        homography: plane coordinates (x, y, 1) to that camera's homogeneous normalised screen
+            coordinates, read from the still itself, so page and picture share one camera.
+        aspect: width / height of the view the homography is for.
+    """
+
+    still: str
+    homography: tuple[tuple[float, float, float], ...]
+    aspect: float
+
+
+def still_name(model: str) -> str:
+    """File name (as served) of the still of the robot whose model file is `model`."""
+    return _digest(model, "still") + ".json"
+
+
+def plane_view(recordings_dir: Path, still: str) -> PlaneView:
+    """The `PlaneView` of the still `still` (stored as that name plus `.gz`)."""
+    body = read_motion((recordings_dir / f"{still}.gz").read_bytes())
+    H = body["plane"]["homography"]
+    return PlaneView(
+        still=still,
+        homography=tuple((float(r[0]), float(r[1]), float(r[2])) for r in H),
+        aspect=float(body["camera"]["aspect"]),
+    )
+
+
+@dataclass(frozen=True)
 class PreparedRobot:
     """One robot of the study, ready to serve."""
 
@@ -178,6 +218,8 @@ class PreparedRobot:
     sequences: Mapping[tuple[str, int], tuple[PreparedDemonstration, ...]]
     """The sequences ready to show; a random pool still being prepared grows while the server
     runs (see `PreparedStudy.status`)."""
+    view: PlaneView
+    """The plane as the demonstrations' camera sees it."""
     model: str = ""
     """File name of the robot's model (glTF binary) under the recordings folder."""
     planner_params: ParamsSource | None = None
@@ -664,8 +706,11 @@ def prepare_study(
             objects = collaboration_objects(robot, truth, rcfg, f"{field}.collaboration'")
             layout = Layout.on_map([o.cell for o in objects], truth) if objects else None
             model = model_name(robot, renderer_version)
-            if not (recordings_dir / model).is_file():
-                _write(recordings_dir / model, Recorder(robot).model())
+            still = still_name(model)
+            if not all((recordings_dir / f).is_file() for f in (model, f"{still}.gz")):
+                recorder = Recorder(robot)
+                _write(recordings_dir / model, recorder.model())
+                _write(recordings_dir / f"{still}.gz", recorder.still(model=model))
             robots[robot.id] = PreparedRobot(
                 robot=robot,
                 config=rcfg,
@@ -677,6 +722,7 @@ def prepare_study(
                 view_up=screen_up(viewer_style(robot)),
                 sequences=SequenceStore(),
                 model=model,
+                view=plane_view(recordings_dir, still),
                 planner_params=sources[robot.id],
             )
         for job in first + rest:

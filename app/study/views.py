@@ -120,13 +120,26 @@ class QueryPointOut(_Out):
     y: float
 
 
+class PlaneViewOut(_Out):
+    """The study plane as the demonstrations' camera shows it: the page draws the robot's still
+    (a recording the player draws) and maps the plane onto it through the homography."""
+
+    still_url: str = Field(description="The robot at rest, a recording for the player.")
+    homography: list[list[float]] = Field(
+        description="3 x 3: plane (x, y, 1) to the camera's homogeneous normalised screen "
+        "coordinates (x right, y up, each -1..1 at the view's edges)."
+    )
+    aspect: float = Field(description="Width / height of the view the homography is for.")
+
+
 class EstimationContent(_Out):
-    """The estimation page: a top-down view of the plane, turned as the demonstration camera is."""
+    """The estimation page: the plane as the demonstrations' camera sees it."""
 
     paragraphs: list[str]
     mode: Literal["query_points", "drawing"]
     grid: GridOut
     arm: list[tuple[float, float]]
+    view: PlaneViewOut
     view_up: tuple[int, int] = Field(
         description="The plane axis drawn up the screen, as the demonstration camera sees it."
     )
@@ -147,6 +160,7 @@ class TrialContent(_Out):
     min_watch_fraction: float
     grid: GridOut
     arm: list[tuple[float, float]]
+    view: PlaneViewOut
     view_up: tuple[int, int] = Field(
         description="The plane axis drawn up the screen, as the demonstration camera sees it."
     )
@@ -180,6 +194,7 @@ class CollaborationContent(_Out):
     paragraphs: list[str]
     grid: GridOut
     arm: list[tuple[float, float]]
+    view: PlaneViewOut
     view_up: tuple[int, int] = Field(
         description="The plane axis drawn up the screen, as the demonstration camera sees it."
     )

@@ -56,6 +56,20 @@ class CameraPose:
         )
         return xy, depth
 
+    def plane_homography(
+        self, origin: FloatArray, u: FloatArray, v: FloatArray, aspect: float
+    ) -> FloatArray:
+        """The (3, 3) homography taking a plane's coordinates (x, y, 1) to the homogeneous
+        normalised screen coordinates `project` gives, for the plane of world points
+        origin + x u + y v (each (3,)). Divide by the third coordinate; it is the depth, so a
+        point is in front of the camera when it is positive."""
+        forward, right, screen_up = self.basis()
+        half_h = np.tan(self.fov / 2)
+        rows = np.array([right / (half_h * aspect), screen_up / half_h, forward])
+        cols = np.column_stack([u, v, np.asarray(origin, dtype=np.float64) - self.position])
+        out: FloatArray = rows @ cols
+        return out
+
 
 def _unit(v: FloatArray) -> FloatArray:
     n = float(np.linalg.norm(v))

@@ -1,7 +1,8 @@
 """Which way the viewer's screen is turned relative to the study plane.
 
-The estimation and collaboration pages draw the plane top-down; they turn it the way the
-demonstration camera looks, so that "up the screen" is the same direction in both.
+The estimation and collaboration pages draw the plane through the demonstrations' camera (the
+still's homography); this names the plane axis that runs up that picture, so the pages' words
+for screen readers ("5 cm up of the robot base") follow what sighted participants see.
 """
 
 from __future__ import annotations

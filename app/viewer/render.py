@@ -109,7 +109,7 @@ class _FullConfiguration:
         return full
 
 
-def _base_transform(robot: Robot) -> tuple[FloatArray, FloatArray]:
+def base_transform(robot: Robot) -> tuple[FloatArray, FloatArray]:
     """Rotation (3, 3) and translation (3,) of the root frame in the world frame."""
     bp = robot.config.base_pose
     R = np.asarray(vtf.SO3.from_rpy_radians(*bp.rpy).as_matrix(), dtype=np.float64)
@@ -128,7 +128,7 @@ def camera_pose(
             as (min, max); framed too when given and `camera.frame_robot` is set.
     """
     cam = style.camera
-    R_base, t_base = _base_transform(robot)
+    R_base, t_base = base_transform(robot)
     R_plane = plane_rotation(robot)
     top = surface_height(robot, style.surface)
     x0, x1, y0, y1 = surface_rect(robot, style.surface)
@@ -161,6 +161,23 @@ def camera_pose(
         margin=cam.margin,
         look_at=look_at,
         distance=cam.distance,
+    )
+
+
+def surface_homography(robot: Robot, style: RobotViewerConfig, camera: CameraPose) -> FloatArray:
+    """The (3, 3) homography from plane coordinates (x, y, 1) on the surface's top (where the
+    grid's outline, the target and the trail are drawn) to `camera`'s homogeneous normalised
+    screen coordinates at the view's aspect `style.camera.aspect` (x right, y up, -1..1).
+
+    The estimation and game canvases draw the plane through it, so a cell is where the
+    participant saw that part of the table in the demonstrations."""
+    R_base, t_base = base_transform(robot)
+    pts = robot.from_plane(
+        np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), surface_height(robot, style.surface)
+    )
+    world = pts @ R_base.T + t_base
+    return camera.plane_homography(
+        world[0], world[1] - world[0], world[2] - world[0], style.camera.aspect
     )
 
 
@@ -258,32 +275,40 @@ class Recorder:
         """The robot's model (see `render_model`)."""
         return robot_model(self.robot, self._urdf, self._full(self.robot.neutral), self.style)
 
-    def render(self, demo: Demonstration, *, model: str, trail: bool | None = None) -> bytes:
-        """The recording of `demo`, played on the model file named `model` (a name next to
-        the recording, or a URL relative to it)."""
-        robot, style = self.robot, self.style
-        q = _check(robot, demo)
-        show_trail = style.trail.enabled if trail is None else trail
-        n_motion = motion_frames(demo.duration, style.fps)
-        dt = demo.duration / n_motion
-        q_frames = sample_trajectory(
-            q, demo.duration, dt * np.arange(n_motion + 1, dtype=np.float64)
-        )
-        hands = robot.chain.positions(q_frames)
-        values = q_frames @ self._mult.T + self._offset
-        R_base, t_base = _base_transform(robot)
-        R_plane = plane_rotation(robot)
+    def still(self, *, model: str) -> bytes:
+        """A recording of the robot standing still at its neutral pose, without target or
+        trail: the estimation and game pages' picture of the robot, drawn by the player from
+        the demonstrations' camera. It also carries `plane.homography` (see
+        `surface_homography`), so the pages map the plane through the camera it was drawn with.
+        """
+        neutral = np.asarray(self.robot.neutral, dtype=np.float64)
+        values = np.stack([neutral, neutral]) @ self._mult.T + self._offset
+        hand = self.robot.chain.positions(np.stack([neutral, neutral]))
+        body = self._body(model, duration=0.0, hold_start=0.0, dt=1.0)
+        body |= {
+            "q": _round(values, 4),
+            "hand": _round(hand, 4),
+            "target": None,
+            "trail": None,
+            "plane": {
+                "height": surface_height(self.robot, self.style.surface),
+                "homography": _round(surface_homography(self.robot, self.style, self.camera), 9),
+            },
+        }
+        return gzip.compress(json.dumps(body, separators=(",", ":")).encode(), 9, mtime=0)
+
+    def _body(self, model: str, *, duration: float, hold_start: float, dt: float) -> dict[str, Any]:
+        """What every recording of the robot shares: the model, the timeline, the camera, the
+        robot's placement, its rig and the surface."""
+        robot, style, cam = self.robot, self.style, self.camera
+        R_base, t_base = base_transform(robot)
         top = surface_height(robot, style.surface)
-        target = robot.from_plane(
-            np.asarray(demo.target, dtype=np.float64)[None], top + style.target.height / 2
-        )[0]
-        cam = self.camera
-        body: dict[str, Any] = {
+        return {
             "format": FORMAT,
             "robot": robot.id,
             "model": model,
-            "duration": recording_duration(demo, style),
-            "hold_start": style.hold_start,
+            "duration": duration,
+            "hold_start": hold_start,
             "dt": dt,
             "camera": {
                 "position": _round(cam.position, 5),
@@ -305,14 +330,38 @@ class Recorder:
                 }
                 for j in self._rig
             ],
+            "surface": {
+                "point": _round(robot.from_plane(np.zeros((1, 2)), top + 2 * LIFT)[0], 6),
+                "normal": _round(plane_rotation(robot)[:, 2], 8),
+                "color": list(style.surface.color),
+            },
+        }
+
+    def render(self, demo: Demonstration, *, model: str, trail: bool | None = None) -> bytes:
+        """The recording of `demo`, played on the model file named `model` (a name next to
+        the recording, or a URL relative to it)."""
+        robot, style = self.robot, self.style
+        q = _check(robot, demo)
+        show_trail = style.trail.enabled if trail is None else trail
+        n_motion = motion_frames(demo.duration, style.fps)
+        dt = demo.duration / n_motion
+        q_frames = sample_trajectory(
+            q, demo.duration, dt * np.arange(n_motion + 1, dtype=np.float64)
+        )
+        hands = robot.chain.positions(q_frames)
+        values = q_frames @ self._mult.T + self._offset
+        R_plane = plane_rotation(robot)
+        top = surface_height(robot, style.surface)
+        target = robot.from_plane(
+            np.asarray(demo.target, dtype=np.float64)[None], top + style.target.height / 2
+        )[0]
+        body = self._body(
+            model, duration=recording_duration(demo, style), hold_start=style.hold_start, dt=dt
+        )
+        body |= {
             # 0.1 mrad and 0.1 mm: far below a pixel, and what keeps a recording small
             "q": _round(values, 4),
             "hand": _round(hands, 4),
-            "surface": {
-                "point": _round(robot.from_plane(np.zeros((1, 2)), top + 2 * LIFT)[0], 6),
-                "normal": _round(R_plane[:, 2], 8),
-                "color": list(style.surface.color),
-            },
             "target": {
                 "position": _round(target, 5),
                 "axis": _round(R_plane[:, 2], 8),

@@ -1,72 +1,110 @@
-// A top-down view of the study plane on a canvas, plane metres to pixels. `up` is the plane
-// axis drawn up the screen (the server sends the demonstration camera's), so this view is
-// turned like the videos: [0, 1] draws x right and y up; [-1, 0] draws -x up and +y right.
+// The study plane as the demonstrations' camera sees it, on a canvas over the robot's still.
+//
+// The server sends `view`: the still (a recording of the robot at rest that the demonstration
+// player draws, from the demonstrations' camera) and the homography from plane metres (x, y) to
+// that camera's normalised screen coordinates, read from the same still. The canvas on top
+// draws and picks through it, so a cell is where the participant saw that part of the table in
+// the motions, and every answer stays in plane coordinates on the server's grid.
+import { h } from "./lib/dom.js";
+import { loadPlayer } from "/static/viewer/player.js";
 
-export function makeView(canvas, bounds, maxWidth = 720, maxHeight = 560, up = [0, 1]) {
-  const [ux, uy] = up;
-  const [rx, ry] = [uy, -ux]; // right of the screen: up turned a quarter clockwise
-  const toScreen = (x, y) => [x * rx + y * ry, x * ux + y * uy];
-  const [x0, x1, y0, y1] = bounds;
-  const corners = [[x0, y0], [x0, y1], [x1, y0], [x1, y1]].map(([x, y]) => toScreen(x, y));
-  const sx0 = Math.min(...corners.map((p) => p[0])); const sx1 = Math.max(...corners.map((p) => p[0]));
-  const sy0 = Math.min(...corners.map((p) => p[1])); const sy1 = Math.max(...corners.map((p) => p[1]));
-  const scale = Math.min(maxWidth / (sx1 - sx0), maxHeight / (sy1 - sy0));
-  const width = Math.round((sx1 - sx0) * scale);
-  const height = Math.round((sy1 - sy0) * scale);
+function invert3(m) {
+  const [[a, b, c], [d, e, f], [g, hh, i]] = m;
+  const A = e * i - f * hh; const B = -(d * i - f * g); const C = d * hh - e * g;
+  const det = a * A + b * B + c * C;
+  return [
+    [A / det, -(b * i - c * hh) / det, (b * f - c * e) / det],
+    [B / det, (a * i - c * g) / det, -(a * f - c * d) / det],
+    [C / det, -(a * hh - b * g) / det, (a * e - b * d) / det],
+  ];
+}
+
+const apply3 = (m, x, y) => [0, 1, 2].map((r) => m[r][0] * x + m[r][1] * y + m[r][2]);
+
+// A view of `plane` (the page content's `view`) on `canvas`, at most maxWidth x maxHeight CSS
+// px at the camera's aspect. `up` is the plane axis up the screen (content.view_up), for words.
+// `view.stage` is the element to put on the page: the still under the canvas.
+export function makeView(canvas, plane, maxWidth, maxHeight, up = [0, 1]) {
+  const aspect = plane.aspect;
+  const width = Math.round(Math.min(maxWidth, maxHeight * aspect));
+  const height = Math.round(width / aspect);
   const dpr = window.devicePixelRatio || 1;
   canvas.width = Math.round(width * dpr);
   canvas.height = Math.round(height * dpr);
-  canvas.style.width = `${width}px`;
-  canvas.style.height = `${height}px`;
+  canvas.style.cssText = "position:absolute;inset:0;width:100%;height:100%;background:transparent;border:0;border-radius:0";
   const ctx = canvas.getContext("2d");
   ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  // The player fits a view narrower than the camera's by widening its field of view (and a
+  // wider one by its aspect); the same fit here keeps the canvas on the picture.
+  const a = width / height;
+  const [fx, fy] = a >= aspect ? [aspect / a, 1] : [1, a / aspect];
+  const H = plane.homography;
+  const Hinv = invert3(H);
   const toPx = (x, y) => {
-    const [sx, sy] = toScreen(x, y);
-    return [(sx - sx0) * scale, (sy1 - sy) * scale];
+    const [X, Y, W] = apply3(H, x, y);
+    return [((fx * X) / W + 1) * 0.5 * width, (1 - (fy * Y) / W) * 0.5 * height];
   };
-  return {
+  const toPlane = (px, py) => {
+    const nx = ((2 * px) / width - 1) / fx; const ny = (1 - (2 * py) / height) / fy;
+    const [X, Y, W] = apply3(Hinv, nx, ny);
+    return [X / W, Y / W];
+  };
+  const still = h("div", { class: "plane-still", "aria-hidden": "true", style: "position:absolute;inset:0" });
+  const stage = h("div", {
+    class: "plane-stage",
+    style: `position:relative;flex:none;width:${width}px;height:${height}px;background:#f3f4f6;border:1px solid #d6d9df;border-radius:6px;box-sizing:content-box`,
+  }, still, canvas);
+  const view = {
     ctx,
-    scale,
     width,
     height,
+    stage,
+    up,
     toPx,
-    toPlane: (px, py) => {
-      const sx = sx0 + px / scale; const sy = sy1 - py / scale;
-      return [sx * rx + sy * ux, sx * ry + sy * uy];
+    toPlane,
+    stillFailed: false,
+    redraw: () => {},
+    // Pixels per metre of the plane around (x, y): perspective makes it vary over the table.
+    pxPerMetre(x, y, d = 0.01) {
+      const [px, py] = toPx(x, y);
+      const [ax, ay] = toPx(x + d, y); const [bx, by] = toPx(x, y + d);
+      return (Math.hypot(ax - px, ay - py) + Math.hypot(bx - px, by - py)) / (2 * d);
     },
-    // The pixel rectangle [left, top, width, height] of the plane rectangle with corners a, b.
-    rectPx(xa, ya, xb, yb) {
-      const [ax, ay] = toPx(xa, ya); const [bx, by] = toPx(xb, yb);
-      return [Math.min(ax, bx), Math.min(ay, by), Math.abs(bx - ax), Math.abs(by - ay)];
+    // Trace the plane polygon `points` ([[x, y], ...]) as a closed path on the canvas.
+    path(points) {
+      ctx.beginPath();
+      points.forEach(([x, y], i) => { const [px, py] = toPx(x, y); if (i) ctx.lineTo(px, py); else ctx.moveTo(px, py); });
+      ctx.closePath();
+    },
+    // Trace the plane circle of `radius` m around (x, y): an ellipse on the screen.
+    circle(x, y, radius, n = 48) {
+      this.path(Array.from({ length: n }, (_, k) => [x + radius * Math.cos((2 * Math.PI * k) / n), y + radius * Math.sin((2 * Math.PI * k) / n)]));
     },
     eventToPlane(event) {
       const r = canvas.getBoundingClientRect();
-      return this.toPlane((event.clientX - r.left) * (width / r.width), (event.clientY - r.top) * (height / r.height));
+      return toPlane((event.clientX - r.left) * (width / r.width), (event.clientY - r.top) * (height / r.height));
+    },
+    eventToPx(event) {
+      const r = canvas.getBoundingClientRect();
+      return [(event.clientX - r.left) * (width / r.width), (event.clientY - r.top) * (height / r.height)];
     },
   };
+  // Drawn once it is on the page (the player needs the stage's size).
+  requestAnimationFrame(() => {
+    loadPlayer(still, plane.still_url).catch(() => { view.stillFailed = true; view.redraw(); });
+  });
+  return view;
 }
 
-// The view's bounds: the grid and the arm, with a margin.
-export function viewBounds(grid, arm, margin = 0.06) {
-  let [x0, x1, y0, y1] = grid.extent;
-  for (const [x, y] of arm) {
-    x0 = Math.min(x0, x); x1 = Math.max(x1, x); y0 = Math.min(y0, y); y1 = Math.max(y1, y);
-  }
-  const m = margin * Math.max(x1 - x0, y1 - y0);
-  return [x0 - m, x1 + m, y0 - m, y1 + m];
-}
-
+// The table: the still shows it; without WebGL, the grid's extent in its place.
 export function drawTable(view, grid) {
   const { ctx } = view;
-  ctx.fillStyle = "#f7f4ee";
-  ctx.fillRect(0, 0, view.width, view.height);
+  ctx.clearRect(0, 0, view.width, view.height);
+  if (!view.stillFailed) return;
   const [x0, x1, y0, y1] = grid.extent;
-  const [left, top, w, hgt] = view.rectPx(x0, y0, x1, y1);
-  ctx.fillStyle = "#fdfcf9";
-  ctx.fillRect(left, top, w, hgt);
-  ctx.strokeStyle = "#d8d2c4";
-  ctx.lineWidth = 1;
-  ctx.strokeRect(left + 0.5, top + 0.5, w - 1, hgt - 1);
+  view.path([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]);
+  ctx.fillStyle = "#fdfcf9"; ctx.fill();
+  ctx.strokeStyle = "#a0a0a0"; ctx.lineWidth = 1; ctx.stroke();
 }
 
 export function drawGridLines(view, grid, every = 1) {
@@ -78,10 +116,9 @@ export function drawGridLines(view, grid, every = 1) {
   const [ya, yb] = [gy - 0.5 * s, gy + (rows - 0.5) * s];
   const line = (x0, y0, x1, y1) => {
     const [p0, q0] = view.toPx(x0, y0); const [p1, q1] = view.toPx(x1, y1);
-    // snap to the pixel grid so hairlines stay crisp
-    ctx.moveTo(Math.round(p0) + 0.5, Math.round(q0) + 0.5); ctx.lineTo(Math.round(p1) + 0.5, Math.round(q1) + 0.5);
+    ctx.moveTo(p0, q0); ctx.lineTo(p1, q1);
   };
-  ctx.strokeStyle = "rgba(120, 110, 90, 0.12)";
+  ctx.strokeStyle = "rgba(90, 80, 60, 0.16)";
   ctx.lineWidth = 1;
   ctx.beginPath();
   for (let c = 0; c <= cols; c += every) line(xa + c * s, ya, xa + c * s, yb);
@@ -89,37 +126,25 @@ export function drawGridLines(view, grid, every = 1) {
   ctx.stroke();
 }
 
-// The robot at rest: a base disc at its first joint and the arm's links.
-export function drawArm(view, arm) {
+// Fill the grid cells where on(r, c) holds (their squares on the plane, as the camera sees
+// them), as one path: neighbouring cells share edges without seams or doubled paint.
+export function fillCells(view, grid, on) {
   const { ctx } = view;
-  if (!arm.length) return;
-  const pts = arm.map(([x, y]) => view.toPx(x, y));
-  const [bx, by] = pts[0];
-  ctx.fillStyle = "#8a919c";
-  ctx.beginPath(); ctx.arc(bx, by, 16, 0, 2 * Math.PI); ctx.fill();
-  ctx.strokeStyle = "rgba(90, 97, 110, 0.55)";
-  ctx.lineWidth = 7; ctx.lineCap = "round"; ctx.lineJoin = "round";
-  ctx.beginPath(); ctx.moveTo(bx, by);
-  for (const [x, y] of pts.slice(1)) ctx.lineTo(x, y);
-  ctx.stroke();
-  ctx.fillStyle = "rgba(90, 97, 110, 0.8)";
-  for (const [x, y] of pts.slice(1)) { ctx.beginPath(); ctx.arc(x, y, 4.5, 0, 2 * Math.PI); ctx.fill(); }
-  ctx.fillStyle = "#4a505b";
-  ctx.font = "600 12px system-ui, sans-serif";
-  ctx.textAlign = "center";
-  ctx.fillText("robot base", bx, by + 30);
-}
-
-// A scale bar of a round length in the bottom-left corner.
-export function drawScale(view) {
-  const { ctx } = view;
-  const metres = [0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1].find((m) => m * view.scale >= 60) || 1;
-  const px = metres * view.scale;
-  const x = 14; const y = view.height - 14;
-  ctx.strokeStyle = "#5b6475"; ctx.lineWidth = 2;
-  ctx.beginPath(); ctx.moveTo(x, y - 5); ctx.lineTo(x, y); ctx.lineTo(x + px, y); ctx.lineTo(x + px, y - 5); ctx.stroke();
-  ctx.fillStyle = "#5b6475"; ctx.font = "12px system-ui, sans-serif"; ctx.textAlign = "left";
-  ctx.fillText(metres >= 1 ? `${metres} m` : `${Math.round(metres * 100)} cm`, x + px + 6, y);
+  const [rows, cols] = grid.shape;
+  const s = grid.cell_size; const [gx, gy] = grid.origin; const e = 0.5 * s;
+  ctx.beginPath();
+  for (let r = 0; r < rows; r += 1) {
+    for (let c = 0; c < cols; c += 1) {
+      if (!on(r, c)) continue;
+      const x = gx + c * s; const y = gy + r * s;
+      [[x - e, y - e], [x + e, y - e], [x + e, y + e], [x - e, y + e]].forEach(([px, py], k) => {
+        const [u, v] = view.toPx(px, py);
+        if (k) ctx.lineTo(u, v); else ctx.moveTo(u, v);
+      });
+      ctx.closePath();
+    }
+  }
+  ctx.fill("nonzero");
 }
 
 // Arrow-key navigation over things drawn on a canvas: of `items` (each with pixel coordinates
@@ -166,19 +191,20 @@ export function fitCanvas(maxWidth, maxHeight, texts = []) {
   const lines = texts.reduce((n, t) => n + Math.ceil(t.length / charsPerLine), 0);
   const reserve = (compact ? 145 : 200) + lines * lineHeight + texts.length * (compact ? 9 : 15);
   const w = Math.max(360, Math.min(maxWidth, window.innerWidth - 460));
-  const h = Math.max(260, Math.min(maxHeight, Math.floor(window.innerHeight - reserve)));
+  const h = Math.max(240, Math.min(maxHeight, Math.floor(window.innerHeight - reserve)));
   return [w, h];
 }
 
-// Where plane point (x, y) is on the screen from the robot's base, in words (for screen readers).
+// Where plane point (x, y) is from the robot's base, in words (for screen readers): along the
+// plane axes that run right and up the screen.
 export function describeFromBase(view, arm, x, y) {
   if (!arm.length) return "";
-  const [bx, by] = view.toPx(arm[0][0], arm[0][1]);
-  const [px, py] = view.toPx(x, y);
-  const cm = (d) => Math.round((100 * Math.abs(d)) / view.scale);
-  const dx = px - bx; const dy = py - by;
-  const across = cm(dx) === 0 ? "" : `${cm(dx)} cm ${dx > 0 ? "right" : "left"}`;
-  const along = cm(dy) === 0 ? "" : `${cm(dy)} cm ${dy < 0 ? "up" : "down"}`;
+  const [ux, uy] = view.up; const [rx, ry] = [uy, -ux];
+  const dx = x - arm[0][0]; const dy = y - arm[0][1];
+  const cm = (d) => Math.round(100 * Math.abs(d));
+  const right = dx * rx + dy * ry; const upward = dx * ux + dy * uy;
+  const across = cm(right) === 0 ? "" : `${cm(right)} cm ${right > 0 ? "right" : "left"}`;
+  const along = cm(upward) === 0 ? "" : `${cm(upward)} cm ${upward > 0 ? "up" : "down"}`;
   const parts = [across, along].filter(Boolean);
   return parts.length ? `${parts.join(" and ")} of the robot base` : "at the robot base";
 }

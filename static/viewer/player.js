@@ -172,14 +172,16 @@ class Player {
       return { node, kind: j.kind, origin: new THREE.Matrix4().set(...j.origin), axis: new THREE.Vector3(...j.axis) };
     });
 
-    const t = rec.target;
-    const target = new THREE.Mesh(
-      new THREE.CylinderGeometry(t.radius, t.radius, t.height, 24),
-      new THREE.MeshStandardMaterial({ color: srgb(t.color), roughness: 0.6, metalness: 0 }),
-    );
-    target.position.set(...t.position);
-    target.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), new THREE.Vector3(...t.axis));
-    base.add(target);
+    const t = rec.target; // none in a still (the robot at rest, under the estimation pages)
+    if (t) {
+      const target = new THREE.Mesh(
+        new THREE.CylinderGeometry(t.radius, t.radius, t.height, 24),
+        new THREE.MeshStandardMaterial({ color: srgb(t.color), roughness: 0.6, metalness: 0 }),
+      );
+      target.position.set(...t.position);
+      target.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), new THREE.Vector3(...t.axis));
+      base.add(target);
+    }
     this.trail = rec.trail ? new Trail(base, rec) : null;
 
     this.camera = new THREE.PerspectiveCamera(cam.fov_deg, cam.aspect, 0.01, 100);

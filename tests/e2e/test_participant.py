@@ -11,7 +11,8 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-from playwright.sync_api import Page
+import numpy as np
+from playwright.sync_api import FloatRect, Page
 
 from app.study.runtime import StudyRuntime
 from tests.conftest import REPO
@@ -44,26 +45,16 @@ def api_page(page: Page, base: str) -> dict[str, Any]:
 
 
 def to_canvas(
-    content: dict[str, Any], x: float, y: float, max_w: float, max_h: float
+    content: dict[str, Any], x: float, y: float, box: FloatRect
 ) -> tuple[float, float]:
-    """Where plane point (x, y) is drawn on the page's canvas (mirrors static/js/plane.js)."""
-    x0, x1, y0, y1 = content["grid"]["extent"]
-    for ax, ay in content["arm"]:
-        x0, x1, y0, y1 = min(x0, ax), max(x1, ax), min(y0, ay), max(y1, ay)
-    m = 0.06 * max(x1 - x0, y1 - y0)
-    x0, x1, y0, y1 = x0 - m, x1 + m, y0 - m, y1 + m
-    ux, uy = content["view_up"]
-    rx, ry = uy, -ux
-
-    def screen(px: float, py: float) -> tuple[float, float]:
-        return px * rx + py * ry, px * ux + py * uy
-
-    corners = [screen(cx, cy) for cx in (x0, x1) for cy in (y0, y1)]
-    sx0, sx1 = min(c[0] for c in corners), max(c[0] for c in corners)
-    sy0, sy1 = min(c[1] for c in corners), max(c[1] for c in corners)
-    scale = min(max_w / (sx1 - sx0), max_h / (sy1 - sy0))
-    sx, sy = screen(x, y)
-    return (sx - sx0) * scale, (sy1 - sy) * scale
+    """Where plane point (x, y) is drawn on the page's canvas of bounding box `box`, through the
+    demonstration camera's homography (mirrors static/js/plane.js)."""
+    view = content["view"]
+    w, h = box["width"], box["height"]
+    a, aspect = w / h, view["aspect"]
+    fx, fy = (aspect / a, 1.0) if a >= aspect else (1.0, a / aspect)
+    X, Y, W = np.asarray(view["homography"], dtype=np.float64) @ np.array([x, y, 1.0])
+    return float((fx * X / W + 1) * 0.5 * w), float((1 - fy * Y / W) * 0.5 * h)
 
 
 def click_plane(page: Page, selector: str, px: float, py: float) -> None:
@@ -135,9 +126,11 @@ def do_calibration(page: Page, position: int) -> None:
 def do_estimation(page: Page, base: str, position: int) -> str:
     wait_kind(page, "estimation")
     content = api_page(page, base)["content"]
+    box = page.locator("#plane").bounding_box()
+    assert box is not None
     if content["mode"] == "query_points":
         for q in content["query_points"][::3]:
-            click_plane(page, "#plane", *to_canvas(content, q["x"], q["y"], 720, 540))
+            click_plane(page, "#plane", *to_canvas(content, q["x"], q["y"], box))
         assert (
             page.locator("#counter")
             .inner_text()
@@ -145,13 +138,11 @@ def do_estimation(page: Page, base: str, position: int) -> str:
         )
     else:
         x0, x1, y0, y1 = content["grid"]["extent"]
-        box = page.locator("#plane").bounding_box()
-        assert box is not None
         page.get_by_role("button", name="Large").click()
         for frac in (0.35, 0.5, 0.65):
             y = y0 + frac * (y1 - y0)
-            sx, sy = to_canvas(content, x0 + 0.2 * (x1 - x0), y, 720, 540)
-            ex, ey = to_canvas(content, x0 + 0.8 * (x1 - x0), y, 720, 540)
+            sx, sy = to_canvas(content, x0 + 0.2 * (x1 - x0), y, box)
+            ex, ey = to_canvas(content, x0 + 0.8 * (x1 - x0), y, box)
             page.mouse.move(box["x"] + sx, box["y"] + sy)
             page.mouse.down()
             for k in range(1, 21):
@@ -160,7 +151,7 @@ def do_estimation(page: Page, base: str, position: int) -> str:
                 )
             page.mouse.up()
         page.get_by_role("button", name="Eraser").click()
-        cx, cy = to_canvas(content, (x0 + x1) / 2, (y0 + y1) / 2, 720, 540)
+        cx, cy = to_canvas(content, (x0 + x1) / 2, (y0 + y1) / 2, box)
         page.mouse.move(box["x"] + cx, box["y"] + cy)
         page.mouse.down()
         page.mouse.move(box["x"] + cx + 5, box["y"] + cy + 40)
@@ -180,7 +171,9 @@ def do_collaboration(page: Page, base: str, position: int) -> None:
             break
         o = next(o for o in state["objects"] if o["taken_by"] is None)
         steps = len(state["moves"])
-        click_plane(page, "#table", *to_canvas(content, o["x"], o["y"], 720, 520))
+        box = page.locator("#table").bounding_box()
+        assert box is not None
+        click_plane(page, "#table", *to_canvas(content, o["x"], o["y"], box))
         page.wait_for_selector(f"#game-log li:nth-child({steps + 1})", timeout=20_000)
         if steps == 0:
             shot(page, f"3{position}_collaboration_first_round")

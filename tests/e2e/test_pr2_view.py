@@ -1,8 +1,8 @@
-"""The PR2's pages in Chromium: the top-down views are turned like the demonstration camera.
+"""The PR2's pages in Chromium: the estimation canvas is the demonstrations' camera view.
 
-The PR2 is filmed from across the table (the robot at the top of the video), so its estimation
-canvas must show the robot at the top too, with the table's +y running to the right; a stroke
-painted at a point on that canvas must land in the cell under it.
+The PR2 is filmed from across the table (the robot at the top of the video); its estimation
+canvas shows the robot at rest from that camera, the plane mapped through the camera's
+homography, and a stroke painted at a point on that canvas must land in the cell under it.
 """
 
 from __future__ import annotations
@@ -32,6 +32,19 @@ from tests.e2e.test_participant import (
     wait_kind,
 )
 
+# The colour (r, g, b) of the still's pixel at fractions (u, v) of its width and height.
+PIXEL = """
+([u, v]) => {
+  const gl = document.querySelector('.plane-still canvas');
+  const c = document.createElement('canvas');
+  c.width = gl.width; c.height = gl.height;
+  const x = c.getContext('2d');
+  x.drawImage(gl, 0, 0);
+  const d = x.getImageData(Math.round(u * gl.width), Math.round(v * gl.height), 1, 1).data;
+  return [d[0], d[1], d[2]];
+}
+"""
+
 
 @pytest.fixture
 def runtime(make_runtime: Callable[..., StudyRuntime], study_data: StudyData) -> StudyRuntime:
@@ -55,7 +68,7 @@ def _default_robots() -> list[dict[str, Any]]:
     return robots
 
 
-def test_pr2_estimation_canvas_is_turned_like_the_video(
+def test_pr2_estimation_canvas_is_the_video_camera_s_view(
     page: Page, live_server: str, runtime: StudyRuntime
 ) -> None:
     page.goto(f"{live_server}/?PROLIFIC_PID=e2e-pr2")
@@ -66,24 +79,31 @@ def test_pr2_estimation_canvas_is_turned_like_the_video(
     do_calibration(page, 7)
     wait_kind(page, "estimation")
     content = api_page(page, live_server)["content"]
-    assert content["view_up"] == [-1, 0]  # -x (towards the robot) up the screen
     box = page.locator("#plane").bounding_box()
     assert box is not None
-    # The table is 0.8 m deep (x) and 1.9 m wide (y): turned, the canvas is landscape.
-    assert box["width"] > 1.3 * box["height"]
+    assert box["width"] / box["height"] == pytest.approx(content["view"]["aspect"], rel=0.01)
+    # Behind the canvas, the player draws the robot at rest from the demonstrations' camera.
+    page.wait_for_selector(".plane-still[data-state=ready]", timeout=30_000)
+    # Where the homography puts the table, the still shows the table top (its wood colour),
+    # and the robot base is drawn on the far side of the table, at the top of the picture.
+    x0, x1, y0, y1 = content["grid"]["extent"]
+    cx, cy = to_canvas(content, (x0 + x1) / 2, (y0 + y1) / 2, box)
+    r, g, b = page.evaluate(PIXEL, [cx / box["width"], cy / box["height"]])
+    assert r > b + 15 and g > b + 8, (r, g, b)  # tan (222, 204, 170) lit; the background is grey
     base = content["arm"][0]
-    _, base_y = to_canvas(content, base[0], base[1], 720, 540)
-    assert base_y < 0.25 * box["height"]  # the robot sits at the top, as in the video
+    _, base_y = to_canvas(content, base[0], base[1], box)
+    _, near_y = to_canvas(content, x1, (y0 + y1) / 2, box)
+    assert base_y < near_y
     # Paint a short stroke around a known plane point; that cell and only nearby ones fill.
     robot = load_robot("pr2")
     target = np.array([0.62, 0.10])
-    px, py = to_canvas(content, float(target[0]), float(target[1]), 720, 540)
+    px, py = to_canvas(content, float(target[0]), float(target[1]), box)
     page.get_by_role("button", name="Small").click()
     page.mouse.move(box["x"] + px, box["y"] + py)
     page.mouse.down()
     page.mouse.move(box["x"] + px + 2, box["y"] + py + 1)
     page.mouse.up()
-    shot(page, "27_estimation_pr2_turned")
+    shot(page, "27_estimation_pr2_camera")
     page.click("#continue")
     wait_kind(page, "collaboration")
     rc, inside = robot.grid.cell_index(target[None])

@@ -59,14 +59,13 @@ def do_trial(page: Page, base: str, trial: int) -> None:
     page.wait_for_selector(".motion.watched", timeout=60_000)
     page.click("#continue")
     page.wait_for_selector("#plane")
-    view = {**content, "view_up": content.get("view_up", (0, 1))}
     x0, x1, y0, y1 = content["grid"]["extent"]
     box = page.locator("#plane").bounding_box()
     assert box is not None
     page.get_by_role("button", name="Large").click()
     y = y0 + 0.7 * (y1 - y0)
-    sx, sy = to_canvas(view, x0 + 0.3 * (x1 - x0), y, 720, 540)
-    ex, ey = to_canvas(view, x0 + 0.7 * (x1 - x0), y, 720, 540)
+    sx, sy = to_canvas(content, x0 + 0.3 * (x1 - x0), y, box)
+    ex, ey = to_canvas(content, x0 + 0.7 * (x1 - x0), y, box)
     page.mouse.move(box["x"] + sx, box["y"] + sy)
     page.mouse.down()
     for k in range(1, 21):

@@ -55,3 +55,25 @@ def test_screen_axes_follow_the_azimuth() -> None:
     xy, _ = pose.project(np.array([[0.1, 0.0, 0.0], [0.0, 0.1, 0.0]]), 1.5)
     assert xy[0, 0] > 0.0 and abs(xy[0, 1]) < 0.2
     assert xy[1, 1] > 0.0 and abs(xy[1, 0]) < 1e-9
+
+
+def test_plane_homography_projects_like_the_camera() -> None:
+    """Plane (x, y) through the homography lands where `project` puts the world point."""
+    rng = np.random.default_rng(3)
+    pose = frame_points(
+        _square(0.5),
+        direction(math.radians(20.0), math.radians(55.0), PLANE),
+        PLANE[2],
+        fov=math.radians(40.0),
+        aspect=1.5,
+        margin=0.05,
+    )
+    origin = np.array([0.1, -0.2, 0.05])
+    u, v = np.array([0.0, 1.0, 0.0]), np.array([-1.0, 0.0, 0.0])  # a quarter-turned plane
+    H = pose.plane_homography(origin, u, v, 1.5)
+    xy = rng.uniform(-0.5, 0.5, size=(50, 2))
+    world = origin + xy[:, :1] * u + xy[:, 1:] * v
+    want, depth = pose.project(world, 1.5)
+    got = (H @ np.column_stack([xy, np.ones(len(xy))]).T).T
+    np.testing.assert_allclose(got[:, :2] / got[:, 2:], want, atol=1e-12)
+    np.testing.assert_allclose(got[:, 2], depth, atol=1e-12)

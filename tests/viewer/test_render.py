@@ -26,7 +26,7 @@ from app.viewer import (
     viewer_style,
 )
 from app.viewer.camera import CameraPose
-from app.viewer.render import motion_frames, rig, sample_trajectory
+from app.viewer.render import base_transform, motion_frames, rig, sample_trajectory
 from app.viewer.scene import LIFT, grid_corners, plane_rotation, surface_height
 from tests.viewer.conftest import straight_demo
 
@@ -187,3 +187,28 @@ def test_garbage_is_not_a_recording() -> None:
         read_motion(b"not gzip at all")
     with pytest.raises(RecordingFormatError, match="calibrate-motion"):
         read_motion(gzip.compress(b'{"format": "something else"}'))
+
+
+def test_the_still_is_the_robot_at_rest_with_the_plane_s_homography(robot: Robot) -> None:
+    """The estimation pages' picture: the neutral pose, no target or trail, the recordings'
+    camera, and a homography that puts the grid's corners on the surface where the camera
+    sees them."""
+    style = viewer_style(robot)
+    recorder = Recorder(robot)
+    still = read_motion(recorder.still(model="m.glb"))
+    demo = read_motion(recorder.render(straight_demo(robot, duration=0.5), model="m.glb"))
+    assert still["camera"] == demo["camera"] and still["rig"] == demo["rig"]
+    assert still["target"] is None and still["trail"] is None and still["duration"] == 0.0
+    assert len(still["q"]) == 2 and still["q"][0] == still["q"][1]
+    np.testing.assert_allclose(
+        still["hand"][0], robot.chain.positions(robot.neutral[None])[0], atol=1e-4
+    )
+    top = surface_height(robot, style.surface)
+    assert still["plane"]["height"] == pytest.approx(top)
+    H = np.asarray(still["plane"]["homography"])
+    x0, x1, y0, y1 = robot.grid.extent
+    xy = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    got = (H @ np.column_stack([xy, np.ones(4)]).T).T
+    R, t = base_transform(robot)
+    want, _ = recorder.camera.project(grid_corners(robot, top) @ R.T + t, style.camera.aspect)
+    np.testing.assert_allclose(got[:, :2] / got[:, 2:], want, atol=1e-6)

@@ -10,6 +10,7 @@ from app.study.context import paragraphs
 from app.study.errors import NotReadyError
 from app.study.games import as_actor, ensure_game, game_moves, move_views
 from app.study.pages.base import PageCall, PageType, grid_out
+from app.study.pages.estimation import plane_view_out
 from app.study.views import CollaborationContent, ObjectOut
 
 
@@ -23,6 +24,7 @@ def content(call: PageCall) -> CollaborationContent:
         paragraphs=paragraphs(call.texts.collaboration),
         grid=grid_out(pr),
         arm=list(pr.arm),
+        view=plane_view_out(call.ctx, pr),
         view_up=pr.view_up,
         objects=[
             ObjectOut(

@@ -14,11 +14,11 @@ from sqlalchemy import select
 from app.belief.model import iou
 from app.db.models import Drawing
 from app.study.answers import Strict
-from app.study.context import paragraphs
+from app.study.context import StudyContext, paragraphs
 from app.study.errors import InvalidAnswerError
 from app.study.pages.base import PageCall, PageType, brush_radius, grid_out
 from app.study.prepare import PreparedRobot
-from app.study.views import EstimationContent, QueryPointOut
+from app.study.views import EstimationContent, PlaneViewOut, QueryPointOut
 from app.workspace.mask import BoolGrid, decode_mask
 
 MAX_STROKES = 2_000
@@ -110,6 +110,16 @@ def _selected(pr: PreparedRobot, a: EstimationAnswer, assignment_id: int) -> Dra
     )
 
 
+def plane_view_out(ctx: StudyContext, pr: PreparedRobot) -> PlaneViewOut:
+    """How the page draws `pr`'s plane: through the demonstrations' camera, on its still."""
+    v = pr.view
+    return PlaneViewOut(
+        still_url=f"{ctx.recordings_url}/{v.still}",
+        homography=[list(r) for r in v.homography],
+        aspect=v.aspect,
+    )
+
+
 def content(call: PageCall) -> EstimationContent:
     pr = call.robot
     drawing = call.assignment.estimation_mode == "drawing"
@@ -119,6 +129,7 @@ def content(call: PageCall) -> EstimationContent:
         mode="drawing" if drawing else "query_points",
         grid=grid_out(pr),
         arm=list(pr.arm),
+        view=plane_view_out(call.ctx, pr),
         view_up=pr.view_up,
         query_points=[]
         if drawing

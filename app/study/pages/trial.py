@@ -13,7 +13,7 @@ from app.study.context import paragraphs
 from app.study.demonstrations import demonstration_views, ensure_demonstrations
 from app.study.errors import NotReadyError
 from app.study.pages.base import PageCall, PageType, brush_radius, grid_out
-from app.study.pages.estimation import EstimationAnswer, drawn
+from app.study.pages.estimation import EstimationAnswer, drawn, plane_view_out
 from app.study.views import TrialContent
 
 
@@ -32,6 +32,7 @@ def content(call: PageCall) -> TrialContent:
         min_watch_fraction=call.config.calibration.min_watch_fraction,
         grid=grid_out(pr),
         arm=list(pr.arm),
+        view=plane_view_out(call.ctx, pr),
         view_up=pr.view_up,
         brush_radius=brush_radius(pr),
     )

@@ -2,8 +2,7 @@
 import { ApiError, newSubmissionId, post } from "../api.js";
 import { h, paragraphs, actions, errorLine, busy, liveRegion } from "../lib/dom.js";
 import {
-  makeView, viewBounds, drawTable, drawArm, drawScale, fitCanvas,
-  arrowDirection, nextInDirection, drawFocusRing, describeFromBase,
+  makeView, drawTable, fitCanvas, arrowDirection, nextInDirection, drawFocusRing, describeFromBase,
 } from "../plane.js";
 import { send } from "../ui.js";
 
@@ -29,7 +28,7 @@ export function render(page, ctx) {
   let focused = null;
   const canvas = h("canvas", { class: "plane-canvas", id: "table", tabindex: 0, role: "application" });
   const [maxW, maxH] = fitCanvas(720, 520, c.paragraphs);
-  const view = makeView(canvas, viewBounds(c.grid, c.arm), maxW, maxH, c.view_up);
+  const view = makeView(canvas, c.view, maxW, maxH, c.view_up);
   const live = liveRegion();
   const left = () => objects.filter((o) => !o.taken_by);
   const describe = (o) => `The ${o.name} block, ${describeFromBase(view, c.arm, o.x, o.y)}.`;
@@ -40,33 +39,33 @@ export function render(page, ctx) {
   const trays = h("ul", { class: "legend", id: "trays" });
   const error = errorLine();
   const go = h("button", { class: "primary", type: "button", id: "continue" }, "Continue");
-  const size = 0.9 * Math.max(c.grid.cell_size * 2.2, 14 / view.scale);
+  // A block's half side on the table (m): two cells, and never under 10 px on the screen.
+  const halfSide = (o) => 0.5 * Math.max(c.grid.cell_size * 2, 20 / view.pxPerMetre(o.x, o.y));
 
   function draw() {
     drawTable(view, c.grid);
-    drawArm(view, c.arm);
     const ctx2 = view.ctx;
-    if (reach) {
-      const [bx, by] = view.toPx(...c.arm[0]);
-      const [tx, ty] = view.toPx(reach.x, reach.y);
-      ctx2.strokeStyle = "rgba(90, 97, 110, 0.75)"; ctx2.lineWidth = 6; ctx2.lineCap = "round";
-      ctx2.beginPath(); ctx2.moveTo(bx, by); ctx2.lineTo(tx, ty); ctx2.stroke();
-    }
     for (const o of objects) {
       if (o.taken_by) continue;
-      const [px, py] = view.toPx(o.x, o.y);
-      const half = Math.max(10, (size * view.scale) / 2) + (hover === o.id ? 2 : 0);
+      const e = halfSide(o) * (hover === o.id ? 1.15 : 1);
+      view.path([[o.x - e, o.y - e], [o.x + e, o.y - e], [o.x + e, o.y + e], [o.x - e, o.y + e]]);
       ctx2.fillStyle = o.colour;
-      ctx2.strokeStyle = reach && reach.id === o.id ? "#1f2430" : "rgba(0,0,0,0.35)";
+      ctx2.strokeStyle = reach && reach.id === o.id ? "#1f2430" : "rgba(0,0,0,0.45)";
       ctx2.lineWidth = reach && reach.id === o.id ? 3 : 1.5;
-      ctx2.beginPath(); ctx2.roundRect(px - half, py - half, 2 * half, 2 * half, 4); ctx2.fill(); ctx2.stroke();
-      if (focused === o && document.activeElement === canvas) drawFocusRing(view, px, py, half * 1.45 + 3);
+      ctx2.fill(); ctx2.stroke();
+      const [px, py] = view.toPx(o.x, o.y);
+      const ring = e * view.pxPerMetre(o.x, o.y) * 1.45 + 3;
+      // the block the robot is about to take: a ring, as the robot reaches for it
+      if (reach && reach.id === o.id) {
+        ctx2.save(); ctx2.strokeStyle = "#1f2430"; ctx2.lineWidth = 3;
+        ctx2.beginPath(); ctx2.arc(px, py, ring + 4, 0, 2 * Math.PI); ctx2.stroke(); ctx2.restore();
+      }
+      if (focused === o && document.activeElement === canvas) drawFocusRing(view, px, py, ring);
     }
     const n = left().length;
     canvas.setAttribute("aria-label", done
       ? `The table, now clear. Team score ${total.toFixed(1)}.`
-      : `The table seen from above with ${n} block${n === 1 ? "" : "s"} left. Arrow keys choose a block, Space or Enter takes it.`);
-    drawScale(view);
+      : `The robot's table as in the videos, with ${n} block${n === 1 ? "" : "s"} left. Arrow keys choose a block, Space or Enter takes it.`);
     score.textContent = `Team score: ${total.toFixed(1)}`;
     const tray = (who, label) => {
       const mine = objects.filter((o) => o.taken_by === who);
@@ -91,8 +90,7 @@ export function render(page, ctx) {
 
   const pick = (event) => {
     const [x, y] = view.eventToPlane(event);
-    const half = Math.max(10 / view.scale, size / 2) * 1.2;
-    return objects.find((o) => !o.taken_by && Math.abs(o.x - x) <= half && Math.abs(o.y - y) <= half) || null;
+    return objects.find((o) => !o.taken_by && Math.max(Math.abs(o.x - x), Math.abs(o.y - y)) <= 1.2 * halfSide(o)) || null;
   };
 
   async function take(o) {
@@ -165,13 +163,14 @@ export function render(page, ctx) {
   if (done) finish();
   else message.textContent = "Your turn: click a block (or choose one with the keyboard) to take it.";
   go.addEventListener("click", busy(go, () => send(ctx, {}, error)));
+  view.redraw = draw;
   draw();
   return h(
     "div",
     { class: "card" },
     h("h1", {}, `Clear the table with ${page.robot.name}`),
     ...paragraphs(c.paragraphs),
-    h("div", { class: "plane-wrap" }, canvas, h("div", { class: "plane-side-wrap" },
+    h("div", { class: "plane-wrap" }, view.stage, h("div", { class: "plane-side-wrap" },
       h("div", { class: "plane-side" }, score, message, trays, keysHelp, h("h2", {}, "Rounds"), log),
       error.el,
       actions(go))),

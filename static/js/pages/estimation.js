@@ -1,7 +1,7 @@
 // Where can the robot reach? Click query points, or paint the region on the grid.
 import { h, paragraphs, actions, errorLine, busy, liveRegion } from "../lib/dom.js";
 import {
-  makeView, viewBounds, drawTable, drawGridLines, drawArm, drawScale, fitCanvas,
+  makeView, drawTable, drawGridLines, fillCells, fitCanvas,
   arrowDirection, nextInDirection, drawFocusRing, describeFromBase,
 } from "../plane.js";
 import { send } from "../ui.js";
@@ -24,7 +24,7 @@ export function render(page, ctx) {
   const grid = c.grid;
   const canvas = h("canvas", { class: "plane-canvas", id: "plane", tabindex: 0, role: "application" });
   const [maxW, maxH] = fitCanvas(720, 540, c.paragraphs);
-  const view = makeView(canvas, viewBounds(grid, c.arm), maxW, maxH, c.view_up);
+  const view = makeView(canvas, c.view, maxW, maxH, c.view_up);
   const error = errorLine();
   const counter = h("p", { class: "muted", id: "counter" });
   const side = h("div", { class: "plane-side" });
@@ -39,20 +39,20 @@ export function render(page, ctx) {
     let focused = null;
     const points = () => c.query_points.map((q) => { const [px, py] = view.toPx(q.x, q.y); return { q, px, py }; });
     const describePoint = (q) => `Point ${c.query_points.indexOf(q) + 1} of ${c.query_points.length}, ${describeFromBase(view, c.arm, q.x, q.y)}: ${selected.has(q.id) ? "selected" : "not selected"}.`;
-    canvas.setAttribute("aria-label", `Table seen from above with ${c.query_points.length} points. Arrow keys move between points, Space or Enter selects or unselects the point.`);
+    canvas.setAttribute("aria-label", `The robot's table as in the videos, with ${c.query_points.length} points. Arrow keys move between points, Space or Enter selects or unselects the point.`);
     keysHelp.textContent = "With the keyboard: Tab to the table, move between points with the arrow keys and press Space or Enter to select or unselect one.";
     const pick = (event) => {
-      const [x, y] = view.eventToPlane(event);
-      let best = null; let bestD = 16 / view.scale;
+      const [ex, ey] = view.eventToPx(event);
+      let best = null; let bestD = 16;
       for (const q of c.query_points) {
-        const d = Math.hypot(q.x - x, q.y - y);
+        const [px, py] = view.toPx(q.x, q.y);
+        const d = Math.hypot(px - ex, py - ey);
         if (d < bestD) { best = q; bestD = d; }
       }
       return best;
     };
     draw = () => {
       drawTable(view, grid);
-      drawArm(view, c.arm);
       for (const q of c.query_points) {
         const [px, py] = view.toPx(q.x, q.y);
         const on = selected.has(q.id);
@@ -65,7 +65,6 @@ export function render(page, ctx) {
         }
         if (focused === q && document.activeElement === canvas) drawFocusRing(view, px, py, 15);
       }
-      drawScale(view);
       counter.textContent = `${selected.size} of ${c.query_points.length} points selected.`;
     };
     canvas.addEventListener("mousemove", (e) => {
@@ -130,7 +129,7 @@ export function render(page, ctx) {
       const cc = Math.round((x - gx) / s); const r = Math.round((y - gy) / s);
       return r >= 0 && r < rows && cc >= 0 && cc < cols ? mask[r * cols + cc] : 0;
     };
-    canvas.setAttribute("aria-label", "Table seen from above, to paint where the robot can reach. Arrow keys move the brush, Space or Enter paints (or erases with the eraser) under it, Shift with an arrow paints while moving.");
+    canvas.setAttribute("aria-label", "The robot's table as in the videos, to paint where the robot can reach. Arrow keys move the brush, Space or Enter paints (or erases with the eraser) under it, Shift with an arrow paints while moving.");
     keysHelp.textContent = "With the keyboard: Tab to the table, move the brush with the arrow keys and press Space or Enter to paint under it (hold Shift while pressing an arrow to paint as you move). The Brush and Eraser buttons switch between painting and erasing.";
     const apply = (ax, ay, bx, by, value, rad) => {
       const s = grid.cell_size; const [gx, gy] = grid.origin;
@@ -147,24 +146,15 @@ export function render(page, ctx) {
     draw = () => {
       drawTable(view, grid);
       drawGridLines(view, grid, grid.shape[0] > 30 ? 2 : 1);
-      const s = grid.cell_size; const [gx, gy] = grid.origin;
-      view.ctx.fillStyle = "rgba(47, 111, 222, 0.45)";
-      for (let r = 0; r < rows; r += 1) {
-        for (let cc = 0; cc < cols; cc += 1) {
-          if (!mask[r * cols + cc]) continue;
-          const [px, py, w, hgt] = view.rectPx(gx + (cc - 0.5) * s, gy + (r - 0.5) * s, gx + (cc + 0.5) * s, gy + (r + 0.5) * s);
-          view.ctx.fillRect(px, py, w + 0.5, hgt + 0.5);
-        }
-      }
-      drawArm(view, c.arm);
+      view.ctx.fillStyle = "rgba(47, 111, 222, 0.5)";
+      fillCells(view, grid, (r, cc) => mask[r * cols + cc]);
       const shown = cursor || (document.activeElement === canvas ? keyCursor : null);
       if (shown) {
-        const [px, py] = view.toPx(shown[0], shown[1]);
-        view.ctx.beginPath(); view.ctx.arc(px, py, radius() * view.scale, 0, 2 * Math.PI);
+        view.circle(shown[0], shown[1], radius());
         view.ctx.strokeStyle = tool === "paint" ? "#1d4a9e" : "#c0392b"; view.ctx.lineWidth = 1.5; view.ctx.stroke();
-        if (!cursor) drawFocusRing(view, px, py, Math.max(6, radius() * view.scale + 4));
+        const [px, py] = view.toPx(shown[0], shown[1]);
+        if (!cursor) drawFocusRing(view, px, py, Math.max(6, radius() * view.pxPerMetre(...shown) + 4));
       }
-      drawScale(view);
       const n = painted();
       counter.textContent = n ? `${n} cells painted.` : "Nothing painted yet.";
     };
@@ -202,7 +192,7 @@ export function render(page, ctx) {
       if (dir) {
         e.preventDefault();
         // One cell of the grid per press, in the direction of the arrow on the screen.
-        const step = grid.cell_size * view.scale;
+        const step = grid.cell_size * view.pxPerMetre(...keyCursor);
         const [px, py] = view.toPx(...keyCursor);
         const [nx, ny] = view.toPlane(px + dir[0] * step, py + dir[1] * step);
         const pad = 0.5 * grid.cell_size;
@@ -243,7 +233,7 @@ export function render(page, ctx) {
     side.append(
       h("div", { class: "tools", role: "group", "aria-labelledby": "tool-label" }, h("span", { class: "tools-label", id: "tool-label" }, "Tool"), toolButtons),
       h("div", { class: "tools", role: "group", "aria-labelledby": "size-label" }, h("span", { class: "tools-label", id: "size-label" }, "Brush size"), sizeButtons),
-      h("ul", { class: "legend", id: "legend" }, h("li", {}, h("span", { class: "swatch", style: "background:rgba(47,111,222,0.45)" }), "the robot can reach here")),
+      h("ul", { class: "legend", id: "legend" }, h("li", {}, h("span", { class: "swatch", style: "background:rgba(47,111,222,0.5)" }), "the robot can reach here")),
       counter,
       keysHelp,
     );
@@ -269,13 +259,14 @@ export function render(page, ctx) {
     }
     await send(ctx, a, error);
   }));
+  view.redraw = () => draw();
   draw();
   return h(
     "div",
     { class: "card" },
     h("h1", {}, `Where can ${page.robot.name} reach?`),
     ...paragraphs(c.paragraphs),
-    h("div", { class: "plane-wrap" }, canvas, h("div", { class: "plane-side-wrap" }, side, error.el, actions(go))),
+    h("div", { class: "plane-wrap" }, view.stage, h("div", { class: "plane-side-wrap" }, side, error.el, actions(go))),
     live.el,
   );
 }

@@ -18,6 +18,7 @@ export function render(page, ctx) {
       mode: "drawing",
       grid: c.grid,
       arm: c.arm,
+      view: c.view,
       view_up: c.view_up,
       query_points: [],
       brush_radius: c.brush_radius,
