@@ -36,6 +36,7 @@ from app.results.data import (
 )
 from app.results.study import RobotMap
 from app.study.controls import Controls
+from app.study.prepare import PreparedStudy
 
 VIEWER_URL = "/viewer/index.html"
 RECORDINGS_URL = "/recordings"
@@ -176,6 +177,59 @@ class PlannerParamsInfo:
 
 
 @dataclass(frozen=True)
+class RobotPreparation:
+    """How many of a robot's sequences are ready to assign (the rest are being prepared)."""
+
+    robot_id: str
+    robot_name: str
+    ready: int
+    expected: int
+    random_ready: int
+    random_expected: int
+
+
+@dataclass(frozen=True)
+class Preparation:
+    """What the live study has ready and what is still being prepared behind the server
+    (as `/healthz` reports it); participants are only assigned ready sequences.
+
+    Attributes:
+        done: nothing is left to prepare (or preparing stopped on `error`).
+        error: why the background preparation stopped, if it did.
+        seconds: how long the background preparation took, once done.
+        robots: per robot, its ready and expected sequences.
+    """
+
+    done: bool
+    error: str | None
+    seconds: float | None
+    robots: tuple[RobotPreparation, ...]
+
+
+def preparation(prepared: PreparedStudy) -> Preparation:
+    """The live study's `Preparation`, from `PreparedStudy.status`."""
+    status = prepared.status()
+    design = prepared.config.design
+    pool = design.random_pool_size if "random" in design.conditions else 0
+    return Preparation(
+        done=status.done,
+        error=status.error,
+        seconds=status.seconds,
+        robots=tuple(
+            RobotPreparation(
+                robot_id=rid,
+                robot_name=prepared.robots[rid].name,
+                ready=r.sequences,
+                expected=r.expected,
+                random_ready=r.random_ready,
+                random_expected=pool if prepared.config.kind == "main" else 0,
+            )
+            for rid, r in status.robots.items()
+        ),
+    )
+
+
+@dataclass(frozen=True)
 class OverviewPage(Overview):
     """The study at a glance, with its switches and (for the live study) the planner files
     its demonstrations were planned with (empty for another study of the database)."""
@@ -184,6 +238,9 @@ class OverviewPage(Overview):
     recruitment_open: bool
     pilot_mode: bool
     planner_params: tuple[PlannerParamsInfo, ...] = ()
+    preparation: Preparation | None = None
+    """The live study's demonstrations: ready and still being prepared (None for another
+    study of the database)."""
 
 
 @dataclass(frozen=True)

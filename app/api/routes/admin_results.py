@@ -13,6 +13,7 @@ from app.admin.present import (
     ResultsPage,
     drawings_page,
     extend,
+    preparation,
     results_page,
 )
 from app.api.admin_deps import NO_STORE, ReadSessionDep, ViewDep, require_admin
@@ -61,6 +62,7 @@ def read_overview(*, session: ReadSessionDep, runtime: RuntimeDep, view: ViewDep
         )
         if view.study.served
         else (),
+        preparation=preparation(runtime.prepared) if view.study.served else None,
     )
 
 

@@ -72,6 +72,31 @@ function plannerParams(o) {
     h("p", { class: "muted small" }, "The planner file each robot's demonstrations were planned with (the study's design.planner_params or the robot file's); every demonstration shown records its SHA-256."));
 }
 
+// What the study has ready and what is still being prepared (the random pool is planned and
+// recorded behind the running server; participants are assigned only ready sequences).
+function preparation(o) {
+  const p = o.preparation;
+  if (!p) return null;
+  const ready = p.robots.reduce((n, r) => n + r.ready, 0);
+  const expected = p.robots.reduce((n, r) => n + r.expected, 0);
+  let status;
+  if (p.error) status = h("div", { class: "notice bad", id: "preparation-status" }, `Preparing stopped: ${p.error}. ${ready} of ${expected} sequences are ready and are being served; restart the server to prepare the rest.`);
+  else if (p.done && ready >= expected) status = h("p", { id: "preparation-status" }, `All ${expected} sequences are ready${p.seconds != null ? ` (the background part took ${duration(p.seconds)})` : ""}.`);
+  else status = h("div", { class: "notice warn", id: "preparation-status" }, `Still preparing: ${ready} of ${expected} sequences ready. New participants are assigned only ready sequences.`);
+  const bar = (r) => {
+    const done = r.expected ? Math.min(100, (100 * r.ready) / r.expected) : 100;
+    return h("div", { class: "cellbar", title: `${r.ready} of ${r.expected} ready` }, h("div", { class: "done", style: `width:${done}%` }));
+  };
+  return h("section", { class: "card", id: "preparation" }, h("h2", {}, "Demonstrations"), status,
+    h("table", {},
+      h("thead", {}, h("tr", {}, h("th", {}, "robot"), h("th", { class: "num" }, "sequences ready"), h("th", { class: "num" }, "random pool"), h("th", {}, ""))),
+      h("tbody", {}, ...p.robots.map((r) => h("tr", { "data-robot": r.robot_id, "data-ready": `${r.ready}/${r.expected}` },
+        h("th", {}, r.robot_name),
+        h("td", { class: "num" }, `${r.ready} / ${r.expected}`),
+        h("td", { class: "num" }, r.random_expected ? `${r.random_ready} / ${r.random_expected}` : "—"),
+        h("td", {}, bar(r)))))));
+}
+
 function render(o) {
   const notices = [];
   if (!o.recruitment_open) notices.push(h("div", { class: "notice bad" }, "Recruitment is closed: new participants are turned away. ", h("a", { href: "/admin/control" + query() }, "Study control")));
@@ -82,6 +107,7 @@ function render(o) {
     h("p", { class: "refresh", id: "refreshed" }, `Counting ${who}. Updated ${new Date(o.generated_at).toLocaleTimeString()}, refreshing every ${REFRESH_MS / 1000} s.`),
     ...notices,
     statCards(o),
+    preparation(o),
     h("div", { class: "grid cols-2" },
       h("section", { class: "card" }, h("h2", {}, "Robot × condition cells"), cellTable(o),
         h("p", { class: "muted small" }, "Completed participants who count (not excluded), and those in progress who will likely fill the cell.")),
