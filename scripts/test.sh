@@ -29,4 +29,7 @@ fi
 python3 -m ruff check .
 python3 -m mypy
 # pytest exits 5 when it collected no test: that is a failure here, not a pass.
-python3 -m pytest "$@"
+# Test files run in parallel, one worker per core (PYTEST_WORKERS overrides); a file's tests stay on
+# one worker so its module fixtures are built once. pytest-benchmark, when some other package
+# installed it, is off: it refuses to run beside xdist and this suite has no benchmark tests.
+python3 -m pytest -n "${PYTEST_WORKERS:-auto}" --dist loadfile -p no:benchmark "$@"
