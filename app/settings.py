@@ -120,7 +120,7 @@ class Settings(BaseSettings):
 
     @model_validator(mode="after")
     def _real_secrets_in_production(self) -> Settings:
-        if self.environment == "production":
+        if self.is_production:
             pw = self.admin_password.get_secret_value() if self.admin_password else ""
             if pw.lower() in _PLACEHOLDERS or len(pw) < 12:
                 raise ValueError(
@@ -128,6 +128,12 @@ class Settings(BaseSettings):
                     "characters in production"
                 )
         return self
+
+    @property
+    def is_production(self) -> bool:
+        """A live study: real secrets, real codes, the consent page's real details (the study's
+        own checks are `app.study.config.production_problems`)."""
+        return self.environment == "production"
 
     @property
     def write_threads(self) -> int:

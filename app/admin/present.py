@@ -37,6 +37,7 @@ from app.results.data import (
 from app.results.study import RobotMap
 from app.study.controls import Controls
 from app.study.prepare import PreparedStudy
+from app.study.duration import DurationEstimate
 
 VIEWER_URL = "/viewer/index.html"
 RECORDINGS_URL = "/recordings"
@@ -241,6 +242,8 @@ class OverviewPage(Overview):
     preparation: Preparation | None = None
     """The live study's demonstrations: ready and still being prepared (None for another
     study of the database)."""
+    advertised: DurationEstimate | None = None
+    """The duration participants are told (app.study.duration; the live study only)."""
 
 
 @dataclass(frozen=True)

@@ -60,10 +60,13 @@ def _validation_message(exc: RequestValidationError) -> str:
 async def study_error_handler(request: Request, exc: Exception) -> JSONResponse:
     """A refusal the study raised on purpose."""
     assert isinstance(exc, StudyError)
+    if "participant_id" in exc.detail:  # an entry refused for a known participant
+        request.state.participant_id = exc.detail["participant_id"]
     await _record_rejection(request, exc.status_code, exc.message)
     body: dict[str, object] = {"detail": exc.message}
-    if "current_page" in exc.detail:
-        body["current_page"] = exc.detail["current_page"]
+    for key in ("current_page", "end"):  # where the participant is; how their visit ends
+        if key in exc.detail:
+            body[key] = exc.detail[key]
     return JSONResponse(status_code=exc.status_code, content=body)
 
 

@@ -118,6 +118,10 @@ class Participant(Base):
     completed_at: Mapped[dt.datetime | None]
     last_seen_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
     completion_code: Mapped[str | None] = mapped_column(String(64))
+    timed_out_at: Mapped[dt.datetime | None]
+    """When the visit ran past the study's time limit (`app.study.ends.time_out`)."""
+    device_changes: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
+    """How often the participant continued on another device (`app.study.arrival`)."""
 
     study: Mapped[Study] = relationship(back_populates="participants")
     assignments: Mapped[list[Assignment]] = relationship(

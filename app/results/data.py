@@ -389,6 +389,8 @@ class ParticipantRecord:
     visits: Annotated[tuple[VisitRecord, ...], Hidden]
     checks: Annotated[tuple[CheckRecord, ...], Hidden]
     demographics: Annotated[DemographicsRecord | None, Hidden]
+    timed_out_at: Annotated[dt.datetime | None, Hidden] = None
+    device_changes: int = 0
 
     @property
     def is_pilot(self) -> bool:
@@ -412,6 +414,16 @@ class ParticipantRecord:
         if self.status in ("completed", "declined", "refused_browser"):
             return self.status  # type: ignore[return-value]
         return "started"
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def end_state(self) -> str | None:
+        """Where the visit ended (app.study.ends): completed, declined, screened_out or
+        timed_out; None while under way or after dropping out."""
+        ends = {"completed": "completed", "declined": "declined", "refused_browser": "screened_out"}
+        if self.status in ends:
+            return ends[self.status]
+        return "timed_out" if self.timed_out_at is not None else None
 
     @computed_field  # type: ignore[prop-decorator]
     @property
@@ -650,7 +662,8 @@ def load_study(
         return record(
             ParticipantRecord,
             p,
-            dropped=p.status == "started" and p.last_seen_at < now - cutoff,
+            dropped=p.status == "started"
+            and (p.last_seen_at < now - cutoff or p.timed_out_at is not None),
             exclusion=active[-1] if active else None,
             exclusions=history,
             robots=tuple(

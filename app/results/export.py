@@ -74,6 +74,9 @@ COLUMNS: dict[str, dict[str, str]] = {
         "comprehension_attempts": "answers to the comprehension question until the right one",
         "attention_passed": "1 when the attention check was answered as instructed",
         "completion_code": "the completion code shown to the participant",
+        "end_state": "where the visit ended: completed, declined (consent), screened_out (browser "
+        "check), timed_out (the study's time limit); empty while under way or dropped out",
+        "device_changes": "how often the participant continued on another device",
     },
     "measures": {
         "participant_id": _ROBOT["participant_id"],

@@ -2,7 +2,8 @@
 
 A study file lists the robots (in order, with each one's estimation mode and collaboration
 layout), the demonstration conditions and how they are assigned, the page sequence, every text
-a participant reads, and the recruitment platform with its completion code or redirect. An
+a participant reads, what the consent page says about the researchers, and the recruitment
+platform with a code or redirect for each way a participant's visit can end (`END_STATES`). An
 invalid file raises `ConfigError` with one line per problem, each naming the field.
 
 A study of kind `prestudy` (SPEC §8's pre-study, `study_config/prestudy.toml`) gives each robot
@@ -166,20 +167,69 @@ class BrowserConfig(_Strict):
     )
 
 
+EndState = Literal["completed", "declined", "screened_out", "already_taken", "closed", "timed_out"]
+END_STATES: tuple[EndState, ...] = (
+    "completed",
+    "declined",
+    "screened_out",
+    "already_taken",
+    "closed",
+    "timed_out",
+)
+"""How a participant's visit can end: completed the study, declined consent, screened out by the
+browser check, already took part (the platform id is known), recruitment closed or full, or
+ran past `recruitment.time_limit_minutes`."""
+
+PROLIFIC_COMPLETE_URL = "https://app.prolific.com/submissions/complete?cc={code}"
+PLACEHOLDER = "PLACEHOLDER"
+"""Marks a study-file text that must be replaced before going live (production refuses it)."""
+_CODE = r"^[A-Za-z0-9_-]{4,64}$"
+
+
+class EndConfig(_Strict):
+    """What a participant who ends in one state takes back to the platform.
+
+    Prolific: with a `code`, the page shows it and links to Prolific's completion URL for it
+    (or `redirect_url`); without one, it asks the participant to return the study on Prolific.
+    MTurk: with a `code`, the page submits the HIT with it (a completed participant without a
+    configured code gets a code of their own); without one, it asks the worker to return the
+    HIT.
+    """
+
+    code: str | None = Field(default=None, pattern=_CODE)
+    redirect_url: str | None = Field(
+        default=None, pattern=r"^https://", description="Where to send them; `{code}` is replaced."
+    )
+
+
+class PlatformEndsConfig(_Strict):
+    """Per end state, the code or redirect for one crowd platform."""
+
+    completed: EndConfig = EndConfig()
+    declined: EndConfig = EndConfig()
+    screened_out: EndConfig = EndConfig()
+    already_taken: EndConfig = EndConfig()
+    closed: EndConfig = EndConfig()
+    timed_out: EndConfig = EndConfig()
+
+
 class RecruitmentConfig(_Strict):
-    """The crowd platform and how a participant is sent back to it."""
+    """The crowd platform, how a participant is sent back to it, and who may (re-)enter."""
 
     platform: Platform = "prolific"
     completion_code: str | None = Field(
         default=None,
-        pattern=r"^[A-Za-z0-9_-]{4,64}$",
-        description="The platform's completion code; a per-participant code when unset.",
+        pattern=_CODE,
+        description="Shorthand for `<platform>.completed.code`; on MTurk a per-participant code "
+        "when unset.",
     )
     redirect_url: str | None = Field(
         default=None,
         pattern=r"^https://",
-        description="Where the completion page sends the participant; `{code}` is replaced.",
+        description="Shorthand for `<platform>.completed.redirect_url`; `{code}` is replaced.",
     )
+    prolific: PlatformEndsConfig = PlatformEndsConfig()
+    mturk: PlatformEndsConfig = PlatformEndsConfig()
     allow_anonymous: bool = Field(
         default=True, description="Allow entry without platform parameters (pilots, bots)."
     )
@@ -187,14 +237,80 @@ class RecruitmentConfig(_Strict):
         default=["www.mturk.com", "workersandbox.mturk.com"],
         description="Hosts a turkSubmitTo URL may name (the rest are refused).",
     )
+    allow_device_change: bool = Field(
+        default=True,
+        description="A participant who opens the link on another device (same platform id and "
+        "the platform's own submission id: Prolific SESSION_ID, MTurk assignmentId) continues "
+        "where they were; the first device's session ends.",
+    )
+    max_device_changes: int = Field(
+        default=3, ge=1, le=20, description="How often one participant may change device."
+    )
+    time_limit_minutes: float | None = Field(
+        default=None,
+        gt=0,
+        le=24 * 60,
+        description="An unfinished participant this long after entry is timed out (their "
+        "end page shows the timed_out code); unset: no limit.",
+    )
+    max_participants: int | None = Field(
+        default=None,
+        ge=1,
+        description="Live participants who hold a place (completed, or consented within "
+        "design.cutoff_minutes) at which newcomers are turned away as 'closed'.",
+    )
 
     @model_validator(mode="after")
     def _platform_needs(self) -> RecruitmentConfig:
-        if self.platform == "prolific" and self.completion_code is None:
-            raise ValueError("Prolific studies need recruitment.completion_code")
+        if self.platform in ("prolific", "mturk"):
+            ends = self.ends(self.platform)
+            short = self.completion_code is not None or self.redirect_url is not None
+            if short and (ends.completed.code or ends.completed.redirect_url):
+                raise ValueError(
+                    f"give recruitment.completion_code/redirect_url or "
+                    f"recruitment.{self.platform}.completed, not both"
+                )
+        if self.platform == "prolific" and self.end("prolific", "completed").code is None:
+            raise ValueError(
+                "Prolific studies need recruitment.completion_code "
+                "(or recruitment.prolific.completed.code)"
+            )
         if self.platform == "none" and not self.allow_anonymous:
             raise ValueError("a study on no platform must allow anonymous entry")
         return self
+
+    def ends(self, platform: str) -> PlatformEndsConfig:
+        """The end states' table of `platform` (prolific or mturk)."""
+        return self.mturk if platform == "mturk" else self.prolific
+
+    def end(self, platform: str, state: EndState) -> EndConfig:
+        """What `platform`'s participant ending in `state` is given (the shorthand included)."""
+        cfg: EndConfig = getattr(self.ends(platform), state)
+        if state == "completed" and platform == self.platform:
+            cfg = EndConfig(
+                code=self.completion_code or cfg.code,
+                redirect_url=self.redirect_url or cfg.redirect_url,
+            )
+        return cfg
+
+
+class ConsentConfig(_Strict):
+    """What the consent page states besides `texts.consent`; every field is required.
+
+    A value containing `PLACEHOLDER` is an example to replace: the development server shows it,
+    `CALIBRATE_ENVIRONMENT=production` refuses to start with it.
+    """
+
+    researcher: ShortText = Field(description="Who runs the study (name, role).")
+    institution: ShortText
+    ethics_approval: ShortText = Field(description="The approving board and reference number.")
+    payment: ShortText = Field(description="What participants are paid, and for what.")
+    withdrawal: Text = Field(description="How to stop, and how to have one's data removed.")
+    contact: ShortText | None = Field(default=None, description="How to reach the researchers.")
+
+    def placeholders(self) -> list[str]:
+        """The fields still holding placeholder text, as `consent.<field>`."""
+        return [f"consent.{k}" for k, v in self.model_dump().items() if v and PLACEHOLDER in str(v)]
 
 
 class PagesConfig(_Strict):
@@ -263,7 +379,8 @@ class LikertConfig(_Strict):
 
 
 class TextsConfig(_Strict):
-    """What participants read. Paragraphs are separated by blank lines."""
+    """What participants read. Paragraphs are separated by blank lines; `{minutes}` is replaced by
+    the advertised duration (`app.study.duration`)."""
 
     welcome: Text
     consent: Text
@@ -288,6 +405,17 @@ class TextsConfig(_Strict):
     )
     already_taken: Text
     preview: Text
+    closed: Text = (
+        "This study is not taking new participants at the moment. Thank you for your interest."
+    )
+    timed_out: Text = (
+        "The time for this study has run out, so it cannot be continued. "
+        "Thank you for the time you gave it."
+    )
+    refused_browser_retry: Text = (
+        "If you can, open the study link again on a desktop or laptop computer with an "
+        "up-to-date browser: you will start again from the beginning."
+    )
     trial: Text | None = Field(
         default=None, description="The pre-study's trial page: watch one motion, then draw."
     )
@@ -299,18 +427,28 @@ class StudyConfig(_Strict):
     id: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,63}$")
     kind: StudyKind = "main"
     title: ShortText
-    estimated_minutes: int = Field(default=20, ge=1, le=600)
     robots: list[StudyRobotConfig] = Field(min_length=1)
     design: DesignConfig = DesignConfig()
     calibration: CalibrationConfig = CalibrationConfig()
     browser: BrowserConfig = BrowserConfig()
     recruitment: RecruitmentConfig
+    consent: ConsentConfig
     pages: PagesConfig = PagesConfig()
     comprehension: ComprehensionConfig | None = None
     attention_check: AttentionCheckConfig | None = None
     likert: LikertConfig = LikertConfig()
     texts: TextsConfig
     source_path: Path | None = Field(default=None, exclude=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_fixed_duration(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "estimated_minutes" in data:
+            raise ValueError(
+                "estimated_minutes is no longer set by hand: the advertised duration is "
+                "computed (app.study.duration); remove the field"
+            )
+        return data
 
     @model_validator(mode="after")
     def _consistent(self) -> StudyConfig:
@@ -379,6 +517,24 @@ class StudyConfig(_Strict):
             if r.id == robot_id:
                 return r
         raise KeyError(robot_id)
+
+
+def production_problems(config: StudyConfig) -> list[str]:
+    """What must change before the study goes live, one line per field: consent placeholders
+    and placeholder (CHANGE-ME) codes of the study's platform."""
+    out = [f"field '{f}': replace the placeholder text" for f in config.consent.placeholders()]
+    rec = config.recruitment
+    if rec.platform != "none":
+        for state in END_STATES:
+            code = rec.end(rec.platform, state).code or ""
+            if "CHANGE-ME" in code.upper():
+                name = (
+                    "recruitment.completion_code"
+                    if state == "completed" and rec.completion_code
+                    else f"recruitment.{rec.platform}.{state}.code"
+                )
+                out.append(f"field '{name}': set your platform's real code before going live")
+    return out
 
 
 def parse_study_config(data: dict[str, Any], source: str = "study config") -> StudyConfig:

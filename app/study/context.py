@@ -6,7 +6,6 @@ import hashlib
 import random
 from dataclasses import dataclass, field
 from typing import Any
-from urllib.parse import quote
 
 from sqlalchemy.orm import Session
 
@@ -86,27 +85,22 @@ def browser_requirements(config: StudyConfig) -> BrowserRequirements:
     )
 
 
-def study_info(config: StudyConfig) -> StudyInfo:
-    """What anyone may read about the study before entering."""
+def study_info(config: StudyConfig, minutes: int) -> StudyInfo:
+    """What anyone may read about the study before entering (`minutes`: the advertised
+    duration, `app.study.duration`)."""
     t = config.texts
+
+    def text(s: str) -> list[str]:
+        return paragraphs(s.replace("{minutes}", str(minutes)))
+
     return StudyInfo(
         id=config.id,
         title=config.title,
-        estimated_minutes=config.estimated_minutes,
+        estimated_minutes=minutes,
         platform=config.recruitment.platform,
-        welcome=paragraphs(t.welcome),
-        preview=paragraphs(t.preview),
-        already_taken=paragraphs(t.already_taken),
+        welcome=text(t.welcome),
+        preview=text(t.preview),
+        already_taken=text(t.already_taken),
+        closed=text(t.closed),
         browser=browser_requirements(config),
     )
-
-
-def completion_links(ctx: StudyContext, p: Participant) -> tuple[str | None, str | None]:
-    """(redirect URL, MTurk external-submit URL) for a completed participant."""
-    code = p.completion_code or ""
-    rec = ctx.config.recruitment
-    redirect = None
-    if rec.redirect_url and p.platform == rec.platform:
-        redirect = rec.redirect_url.replace("{code}", quote(code))
-    mturk = f"{p.turk_submit_to}/mturk/externalSubmit" if p.turk_submit_to else None
-    return redirect, mturk

@@ -15,7 +15,7 @@ from typing import Literal
 from sqlalchemy.orm import Session
 
 from app.db.models import Event, StudyControl, utcnow
-from app.study.errors import EntryRefusedError
+from app.study.errors import RecruitmentClosedError
 
 Pool = Literal["live", "pilot"]
 
@@ -70,11 +70,11 @@ def entry_pool(session: Session, study_id: int, pool: Pool) -> Pool:
     """The pool a new participant joins, as the switches decide.
 
     Raises:
-        EntryRefusedError: recruitment is closed.
+        RecruitmentClosedError: recruitment is closed.
     """
     c = read_controls(session, study_id)
     if not c.recruitment_open:
-        raise EntryRefusedError(
+        raise RecruitmentClosedError(
             "this study is not taking new participants at the moment; thank you for your interest"
         )
     return "pilot" if c.pilot_mode else pool

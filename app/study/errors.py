@@ -36,6 +36,10 @@ class EntryRefusedError(StudyError):
     status_code = 403
 
 
+class RecruitmentClosedError(EntryRefusedError):
+    """The study takes no new participants (closed by the experimenter, or full)."""
+
+
 class AlreadyTakenError(StudyError):
     """This platform participant has already started the study."""
 

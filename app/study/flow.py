@@ -20,7 +20,6 @@ from app.db.models import PageVisit, Participant, utcnow
 from app.study.answers import EntryRequest, PageSubmission
 from app.study.context import (
     StudyContext,
-    completion_links,
     hash_token,
     log,
     paragraphs,
@@ -28,6 +27,7 @@ from app.study.context import (
 )
 from app.study.controls import entry_pool
 from app.study.demonstrations import end_play, ensure_demonstrations, start_play
+from app.study.ends import time_out
 from app.study.entry import parse_entry
 from app.study.errors import (
     AlreadyTakenError,
@@ -54,7 +54,6 @@ from app.study.views import PageOut, RobotInfo, SubmitOut
 __all__ = [
     "StudyContext",
     "authenticate",
-    "completion_links",
     "current_page",
     "end_play",
     "ensure_demonstrations",
@@ -139,6 +138,7 @@ def authenticate(session: Session, ctx: StudyContext, token: str | None) -> Part
     if p is None or p.study_id != ctx.study_id:
         raise NotAuthenticatedError("unknown participant session: please open the study link again")
     p.last_seen_at = utcnow()
+    time_out(session, ctx, p)
     return p
 
 

@@ -21,7 +21,7 @@ from app.db.models import Study, utcnow
 from app.db.session import make_engine, make_sessionmaker, transaction
 from app.errors import ConfigError
 from app.settings import Settings
-from app.study.config import StudyConfig, load_study_config
+from app.study.config import StudyConfig, load_study_config, production_problems
 from app.study.flow import StudyContext, log
 from app.study.prepare import PreparedStudy, prepare_study
 
@@ -97,13 +97,11 @@ def build_runtime(settings: Settings) -> StudyRuntime:
         ConfigError: the study file (or a robot it names) is invalid.
     """
     config = load_study_config(settings.study_config_path)
-    if settings.environment == "production":
-        code = config.recruitment.completion_code or ""
-        if "CHANGE-ME" in code.upper():
-            raise ConfigError(
-                f"{settings.study_config_path}: field 'recruitment.completion_code': "
-                "set your platform's real completion code before going live"
-            )
+    if settings.is_production:
+        problems = production_problems(config)
+        if problems:
+            where = settings.study_config_path
+            raise ConfigError("\n".join(f"{where}: {line} (production)" for line in problems))
     cache_dir = settings.cache_dir
     prepared = prepare_study(
         config,

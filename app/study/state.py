@@ -23,14 +23,17 @@ from app.study.errors import ConflictError, InvalidAnswerError, NotFoundError
 from app.study.pages.plan import PageRef, parse_page_key
 
 A = TypeVar("A", bound=BaseModel)
-TERMINAL_KEYS = ("declined", "refused_browser")
-"""Where a participant who declined or whose browser was refused stays."""
+TERMINAL_KEYS = ("declined", "refused_browser", "timed_out")
+"""Where a participant who declined, whose browser was refused, or who ran out of time stays."""
 
 
 def current_page(p: Participant) -> PageRef:
-    """The page the participant is on (a terminal page once they declined or were refused)."""
+    """The page the participant is on (a terminal page once they declined, were refused or
+    timed out)."""
     if p.status in TERMINAL_KEYS:
         return PageRef(key=p.status, kind="complete")
+    if p.timed_out_at is not None and p.status == "started":
+        return PageRef(key="timed_out", kind="complete")
     return parse_page_key(p.page_plan[p.page_index])
 
 

@@ -38,6 +38,7 @@ class StudyInfo(_Out):
     welcome: list[str]
     preview: list[str]
     already_taken: list[str]
+    closed: list[str]
     browser: BrowserRequirements
 
 
@@ -221,6 +222,26 @@ class RatingsContent(_Out):
     labels: list[str]
 
 
+class PlatformReturn(_Out):
+    """The way back to the crowd platform from an end page (`app.study.ends`)."""
+
+    state: Literal["completed", "declined", "screened_out", "already_taken", "closed", "timed_out"]
+    platform: Literal["prolific", "mturk", "none"]
+    platform_label: str = Field(description="Prolific, MTurk, or empty for no platform.")
+    code: str | None = Field(description="The code to give the platform (None: no code).")
+    redirect_url: str | None = Field(description="A link back to the platform.")
+    mturk_submit_url: str | None = Field(description="Where the HIT form posts (MTurk only).")
+    mturk_assignment_id: str | None
+    pilot: bool = Field(description="An anonymous pilot or bot: shown, never sent anywhere.")
+
+
+class EndContent(_Out):
+    """A page where the visit ends without completion (declined, screened out, timed out)."""
+
+    paragraphs: list[str]
+    end: PlatformReturn
+
+
 class CompleteContent(_Out):
     """The completion page, sent only after every answer is confirmed stored."""
 
@@ -229,10 +250,28 @@ class CompleteContent(_Out):
     redirect_url: str | None
     mturk_submit_url: str | None
     mturk_assignment_id: str | None
+    end: PlatformReturn
+
+
+class ConsentDetail(_Out):
+    """One labelled fact of the consent page (researcher, ethics approval, ...)."""
+
+    label: str
+    text: str
+
+
+class ConsentContent(_Out):
+    """The consent page: the study's facts, then the consent text."""
+
+    details: list[ConsentDetail]
+    paragraphs: list[str]
+    estimated_minutes: int
 
 
 PageContent = (
     TextContent
+    | ConsentContent
+    | EndContent
     | BrowserCheckContent
     | DemographicsContent
     | InstructionsContent
@@ -279,3 +318,6 @@ class ErrorOut(_Out):
 
     detail: str
     current_page: str | None = None
+    end: PlatformReturn | None = Field(
+        default=None, description="An entry that ends the visit (already taken, closed)."
+    )

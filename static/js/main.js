@@ -3,6 +3,7 @@
 import { ApiError, get, newSubmissionId, newToken, post, resendKept, setToken, showError } from "./api.js";
 import { textCard } from "./ui.js";
 import { focusHeading } from "./lib/dom.js";
+import { returnBlock } from "./platform.js";
 import { pageKind } from "./pages/registry.js";
 
 const app = document.getElementById("app");
@@ -10,6 +11,7 @@ let info = null;
 let visibleMs = 0;
 let visibleSince = null;
 let currentKey = null;
+let tokenKey = null;
 
 function resetVisibleTime() {
   visibleMs = 0;
@@ -29,7 +31,7 @@ function setHeader(page) {
   document.getElementById("progress-bar").style.width = page ? `${Math.round((100 * page.step) / page.steps)}%` : "0";
   const progress = document.getElementById("progress");
   // An end that is not a completion has no progress to show.
-  progress.hidden = !page || page.kind === "declined" || page.kind === "refused_browser";
+  progress.hidden = !page || ["declined", "refused_browser", "timed_out"].includes(page.kind);
   if (page) {
     progress.setAttribute("aria-valuemax", String(page.steps));
     progress.setAttribute("aria-valuenow", String(page.step));
@@ -52,9 +54,21 @@ function show(...nodes) {
   focusHeading(app);
 }
 
-function messagePage(title, texts) {
+// A page the server does not serve (no session, or an entry it refused); `kind` names it for
+// body[data-page] as the served pages are named.
+function messagePage(title, texts, end = null, kind = "message") {
   setHeader(null);
-  show(textCard(title, texts));
+  document.body.dataset.page = kind;
+  const card = textCard(title, texts);
+  card.append(...returnBlock(end));
+  show(card);
+}
+
+// A new session on the next load: the server restarts a participant the browser check refused
+// (app/study/arrival.py); anyone else gets their own page again or "already taken".
+function startAgain() {
+  if (tokenKey) localStorage.removeItem(tokenKey);
+  window.location.reload();
 }
 
 // Submit the current page; resolves with the server's answer (or throws ApiError for 4xx).
@@ -71,7 +85,7 @@ async function load() {
     page = await get("/api/participant/page");
   } catch (err) {
     if (err instanceof ApiError && err.status === 401) {
-      messagePage("Your session has ended", ["Please open the study link from the recruitment platform again."]);
+      messagePage("Your session has ended", ["Please open the study link from the recruitment platform again. If you continued the study on another device, please carry on there."]);
       return;
     }
     throw err;
@@ -92,6 +106,7 @@ async function load() {
     submit: (data) => submit(page, data),
     reload: load,
     show,
+    startAgain,
     onWrongPage: async (err) => {
       if (err instanceof ApiError && err.status === 409 && err.currentPage && err.currentPage !== page.key) {
         await load();
@@ -118,13 +133,17 @@ async function boot() {
     messagePage(info.title, info.preview);
     return;
   }
+  // One token per study and platform id in this browser: the same browser always comes back as
+  // the same participant. Another browser or device has its own; the server decides whether
+  // that one may start again (refused by the browser check) or continue (a device change).
   const who = params.PROLIFIC_PID || params.workerId || "anonymous";
   const storageKey = `calibrate:${info.id}:${who}`;
-  let token = localStorage.getItem(`${storageKey}:token`);
+  tokenKey = `${storageKey}:token`;
+  let token = localStorage.getItem(tokenKey);
   if (!token) {
     token = newToken();
     // Kept before the first request: a retried entry must carry the same token.
-    localStorage.setItem(`${storageKey}:token`, token);
+    localStorage.setItem(tokenKey, token);
   }
   // From here on, an answer kept from before a reload or from a closed tab is in storage
   // until the server has answered it; nothing below writes over it.
@@ -132,7 +151,8 @@ async function boot() {
   try {
     await post("/api/participants", { token, params });
   } catch (err) {
-    if (err instanceof ApiError && err.status === 409) { messagePage("Thank you for your interest", info.already_taken); return; }
+    if (err instanceof ApiError && err.status === 409) { messagePage("Thank you for your interest", [...info.already_taken, `(${err.message}.)`], err.end, "already_taken"); return; }
+    if (err instanceof ApiError && err.status === 403 && err.end) { messagePage("This study is closed", info.closed, err.end, "closed"); return; }
     if (err instanceof ApiError && err.status === 403) { messagePage("This link cannot start the study", [err.message]); return; }
     throw err;
   }

@@ -27,6 +27,7 @@ from app.results.figures import (
     results_figure,
 )
 from app.study.controls import read_controls
+from app.study.duration import estimate
 
 router = APIRouter(prefix="/api/admin", tags=["admin"], dependencies=[Depends(require_admin)])
 Fmt = Annotated[Literal["png", "svg"], Path(description="png or svg")]
@@ -63,6 +64,7 @@ def read_overview(*, session: ReadSessionDep, runtime: RuntimeDep, view: ViewDep
         if view.study.served
         else (),
         preparation=preparation(runtime.prepared) if view.study.served else None,
+        advertised=estimate(session, runtime.context) if view.study.served else None,
     )
 
 

@@ -8,7 +8,8 @@ from fastapi import APIRouter, Header, Path
 
 from app.api.deps import DbDep, MeDep
 from app.study.answers import EntryRequest, PageSubmission
-from app.study.flow import enter, submit_page, view_page
+from app.study.arrival import arrive
+from app.study.flow import submit_page, view_page
 from app.study.views import EntryOut, ErrorOut, PageOut, SubmitOut
 
 router = APIRouter(prefix="/api", tags=["participants"])
@@ -26,8 +27,9 @@ async def create_participant(
     body: EntryRequest,
     user_agent: Annotated[str | None, Header()] = None,
 ) -> EntryOut:
-    """Start the study from an entry link (a retried entry with the same token is the same)."""
-    participant, resumed = await db.write(enter, body, user_agent)
+    """Start the study from an entry link (a retried entry with the same token is the same; a
+    known platform id returns as `app.study.arrival` says)."""
+    participant, resumed = await db.write(arrive, body, user_agent)
     return EntryOut(participant_id=participant.public_id, resumed=resumed)
 
 

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from typing import Annotated
 
-from app.api.deps import ContextDep
+from fastapi import APIRouter, Depends
+
+from app.api.database import RequestDatabase
+from app.api.deps import ContextDep, get_database
+from app.study.duration import cached_estimate
 from app.study.flow import study_info
 from app.study.views import StudyInfo
 
@@ -12,6 +16,10 @@ router = APIRouter(prefix="/api/study", tags=["study"])
 
 
 @router.get("")
-def read_study(*, context: ContextDep) -> StudyInfo:
-    """The study's title, welcome and preview texts, and browser requirements."""
-    return study_info(context.config)
+async def read_study(
+    *, context: ContextDep, database: Annotated[RequestDatabase, Depends(get_database)]
+) -> StudyInfo:
+    """The study's title, welcome and preview texts, advertised duration and browser
+    requirements."""
+    estimate = await database.read(lambda s: cached_estimate(s, context))
+    return study_info(context.config, estimate.minutes)

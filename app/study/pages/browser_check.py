@@ -7,6 +7,7 @@ from pydantic import Field
 
 from app.study.answers import Strict
 from app.study.context import browser_requirements, paragraphs
+from app.study.duration import cached_estimate, with_minutes
 from app.study.pages.base import PageCall, PageType
 from app.study.views import BrowserCheckContent
 from app.viewer.renderer import is_software_renderer
@@ -32,8 +33,10 @@ class BrowserCheckAnswer(Strict):
 
 
 def content(call: PageCall) -> BrowserCheckContent:
+    minutes = cached_estimate(call.session, call.ctx).minutes
     return BrowserCheckContent(
-        paragraphs=paragraphs(call.texts.welcome), requirements=browser_requirements(call.config)
+        paragraphs=paragraphs(with_minutes(call.texts.welcome, minutes)),
+        requirements=browser_requirements(call.config),
     )
 
 

@@ -1,4 +1,5 @@
-"""Consent: agreeing assigns the robots; declining keeps nothing that describes the person."""
+"""Consent: the study's facts and text; agreeing assigns the robots; declining keeps nothing
+that describes the person."""
 
 from __future__ import annotations
 
@@ -7,9 +8,11 @@ from sqlalchemy import delete
 from app.db.models import PageVisit, utcnow
 from app.study.answers import Strict
 from app.study.assignment import assign
+from app.study.config import ConsentConfig
 from app.study.context import paragraphs
+from app.study.duration import cached_estimate, with_minutes
 from app.study.pages.base import PageCall, PageType
-from app.study.views import TextContent
+from app.study.views import ConsentContent, ConsentDetail
 
 
 class ConsentAnswer(Strict):
@@ -18,8 +21,27 @@ class ConsentAnswer(Strict):
     agree: bool
 
 
-def content(call: PageCall) -> TextContent:
-    return TextContent(paragraphs=paragraphs(call.texts.consent))
+def details(consent: ConsentConfig, minutes: int) -> list[ConsentDetail]:
+    """The labelled facts, in the order the page lists them."""
+    rows = [
+        ("Researcher", consent.researcher),
+        ("Institution", consent.institution),
+        ("Ethics approval", consent.ethics_approval),
+        ("Duration", f"About {minutes} minutes"),
+        ("Payment", consent.payment),
+        ("Withdrawal", consent.withdrawal),
+        ("Contact", consent.contact),
+    ]
+    return [ConsentDetail(label=k, text=" ".join(v.split())) for k, v in rows if v]
+
+
+def content(call: PageCall) -> ConsentContent:
+    minutes = cached_estimate(call.session, call.ctx).minutes
+    return ConsentContent(
+        details=details(call.config.consent, minutes),
+        paragraphs=paragraphs(with_minutes(call.texts.consent, minutes)),
+        estimated_minutes=minutes,
+    )
 
 
 def store(call: PageCall, a: ConsentAnswer) -> str | None:

@@ -18,7 +18,13 @@ function statCards(o) {
     h("div", { class: "stat" },
       h("div", { class: "value" }, duration(o.median_total_seconds)),
       h("div", { class: "label" }, "median total time"),
-      h("div", { class: "sub" }, `over ${o.completed} completed`)));
+      h("div", { class: "sub" }, `over ${o.completed} completed`)),
+    o.advertised ? h("div", { class: "stat", id: "advertised" },
+      h("div", { class: "value" }, `${o.advertised.minutes} min`),
+      h("div", { class: "label" }, "advertised duration"),
+      h("div", { class: "sub" }, o.advertised.source === "completed"
+        ? `median of ${o.advertised.completed} completed live participants`
+        : `planned: demonstrations and pages (${o.advertised.completed} completed so far)`)) : null);
 }
 
 function cellTable(o) {

@@ -137,6 +137,8 @@ async function load() {
         ["declined", d.declined_at ? when(d.declined_at) : null],
         ["completed", p.completed_at ? `${when(p.completed_at)} (${duration(p.seconds_total)})` : null],
         ["completion code", d.completion_code],
+        ["end", p.end_state ? p.end_state.replace("_", " ") : null],
+        ["device changes", p.device_changes ? String(p.device_changes) : null],
         ["in the results", p.included ? "yes" : "no"],
         ["age / gender", demo ? `${demo.age} / ${demo.gender_self_described || demo.gender}` : null],
         ["robotics experience", demo ? demo.robotics_experience : null],

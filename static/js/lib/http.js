@@ -3,10 +3,13 @@
 
 export class ApiError extends Error {
   // currentPage: the page a participant is really on, when the server says it moved on (409).
-  constructor(status, message, currentPage = null) {
+  // end: how an entry the server refused ends the visit (already taken, closed), with the
+  // platform's code or way back.
+  constructor(status, message, currentPage = null, end = null) {
     super(message || `request failed (${status})`);
     this.status = status;
     this.currentPage = currentPage;
+    this.end = end;
   }
 }
 
@@ -24,12 +27,14 @@ export function jsonInit(method, body, headers = {}) {
 export async function apiError(response) {
   let detail = "";
   let current = null;
+  let end = null;
   try {
     const data = await response.json();
     detail = typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail);
     current = data.current_page || null;
+    end = data.end || null;
   } catch (err) {
     detail = `the server answered ${response.status}${response.statusText ? ` ${response.statusText}` : ""}`;
   }
-  return new ApiError(response.status, detail, current);
+  return new ApiError(response.status, detail, current, end);
 }

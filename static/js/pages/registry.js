@@ -2,7 +2,7 @@
 //
 // The server sends the current page as `{ key, kind, step, steps, robot, content }`; `kind` is
 // the server's page kind (a key of PAGES in app/study/pages/registry.py, or the key of a
-// terminal page: declined, refused_browser), and this registry maps it to the JS module of the
+// terminal page: declined, refused_browser, timed_out), and this registry maps it to the JS module of the
 // same name, `static/js/pages/<kind>.js`. A page module exports:
 //
 //   render(page, ctx) -> Node   the page's content. `ctx` is
@@ -11,6 +11,8 @@
 //                          shows the next page when it advanced (throws ApiError on a 4xx)
 //         reload(),        show the page the server says the participant is on
 //         show(...nodes),  replace what is shown (a page that turns into another one)
+//         startAgain(),    forget this browser's session and open the link again (a browser
+//                          the check refused may start again from the beginning)
 //         onWrongPage(err) true when err says the participant is on another page; that page
 //                          is then shown }
 //   wide                    optional, true: the page needs the wide layout (a canvas or a viewer)
@@ -34,6 +36,7 @@ import * as debrief from "./debrief.js";
 import * as complete from "./complete.js";
 import * as declined from "./declined.js";
 import * as refused_browser from "./refused_browser.js";
+import * as timed_out from "./timed_out.js";
 
 const PAGE_KINDS = {
   browser_check,
@@ -49,6 +52,7 @@ const PAGE_KINDS = {
   complete,
   declined,
   refused_browser,
+  timed_out,
 };
 
 // The module for a page kind: { render, wide }. A kind this page does not know (a server newer
