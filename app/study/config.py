@@ -414,7 +414,8 @@ class TextsConfig(_Strict):
     )
     refused_browser_retry: Text = (
         "If you can, open the study link again on a desktop or laptop computer with an "
-        "up-to-date browser: you will start again from the beginning."
+        "up-to-date browser: you will start again from the beginning. If you cannot, please "
+        "use what is below to go back to the recruitment platform."
     )
     trial: Text | None = Field(
         default=None, description="The pre-study's trial page: watch one motion, then draw."

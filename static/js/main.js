@@ -2,7 +2,7 @@
 
 import { ApiError, get, newSubmissionId, newToken, post, resendKept, setToken, showError } from "./api.js";
 import { textCard } from "./ui.js";
-import { focusHeading } from "./lib/dom.js";
+import { focusHeading, h } from "./lib/dom.js";
 import { returnBlock } from "./platform.js";
 import { pageKind } from "./pages/registry.js";
 
@@ -56,10 +56,12 @@ function show(...nodes) {
 
 // A page the server does not serve (no session, or an entry it refused); `kind` names it for
 // body[data-page] as the served pages are named.
-function messagePage(title, texts, end = null, kind = "message") {
+function messagePage(title, texts, end = null, kind = "message", reason = null) {
   setHeader(null);
   document.body.dataset.page = kind;
   const card = textCard(title, texts);
+  // The server's reason, for a message to the researchers.
+  if (reason) card.append(h("p", { class: "muted small", id: "reason" }, `Reason: ${reason}.`));
   card.append(...returnBlock(end));
   show(card);
 }
@@ -151,7 +153,7 @@ async function boot() {
   try {
     await post("/api/participants", { token, params });
   } catch (err) {
-    if (err instanceof ApiError && err.status === 409) { messagePage("Thank you for your interest", [...info.already_taken, `(${err.message}.)`], err.end, "already_taken"); return; }
+    if (err instanceof ApiError && err.status === 409) { messagePage("Thank you for your interest", info.already_taken, err.end, "already_taken", err.message); return; }
     if (err instanceof ApiError && err.status === 403 && err.end) { messagePage("This study is closed", info.closed, err.end, "closed"); return; }
     if (err instanceof ApiError && err.status === 403) { messagePage("This link cannot start the study", [err.message]); return; }
     throw err;

@@ -12,11 +12,12 @@ function copyButton(code) {
   return copy;
 }
 
-// Nodes to place in a card: what to tell the platform, then the buttons (one .actions row).
-export function returnBlock(end, { completed = false } = {}) {
-  if (!end) return [];
+// Nodes to place in a card: what to tell the platform, then the buttons (one .actions row,
+// after the page's own `before` buttons).
+export function returnBlock(end, { completed = false, before = [] } = {}) {
   const nodes = [];
-  const buttons = [];
+  const buttons = [...before];
+  if (!end) return buttons.length ? [h("div", { class: "actions" }, ...buttons)] : [];
   const where = end.platform_label || "the recruitment platform";
   const box = h("div", { class: "return", "data-end-state": end.state, id: "platform-return" });
   if (end.code) {

@@ -2,7 +2,7 @@
 // allowed): the screen-out code or the way back, and a fresh start on a suitable browser. This
 // browser can check itself again (after turning on hardware acceleration, say): it forgets its
 // session and opens the link again, which the server lets start from the beginning.
-import { h, paragraphs, actions } from "../lib/dom.js";
+import { h, paragraphs } from "../lib/dom.js";
 import { returnBlock } from "../platform.js";
 
 export function render(page, ctx) {
@@ -13,7 +13,6 @@ export function render(page, ctx) {
     { class: "card" },
     h("h1", {}, "This browser cannot take part"),
     ...paragraphs(page.content.paragraphs),
-    ...returnBlock(page.content.end),
-    actions(again),
+    ...returnBlock(page.content.end, { before: [again] }),
   );
 }
