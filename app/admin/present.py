@@ -36,8 +36,8 @@ from app.results.data import (
 )
 from app.results.study import RobotMap
 from app.study.controls import Controls
-from app.study.prepare import PreparedStudy
 from app.study.duration import DurationEstimate
+from app.study.prepare import PreparedStudy
 
 VIEWER_URL = "/viewer/index.html"
 RECORDINGS_URL = "/recordings"
