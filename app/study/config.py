@@ -409,7 +409,7 @@ class TextsConfig(_Strict):
         "This study is not taking new participants at the moment. Thank you for your interest."
     )
     timed_out: Text = (
-        "The time for this study has run out, so it cannot be continued. "
+        "The time allowed for this study has passed, so it can no longer be continued. "
         "Thank you for the time you gave it."
     )
     refused_browser_retry: Text = (
