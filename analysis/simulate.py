@@ -7,7 +7,7 @@ estimate; its IoU with the truth and the team's mean reward in the table-clearin
 
 python -m analysis.simulate [--quick] [--robots ...] [--max-T 10] [--users 100] [--games 5000]
                             [--combine nearest|sum] [--human-params FILE]
-                            [--planner-params FILE] [--out DIR]
+                            [--planner-params FILE] [--layouts-from STUDY] [--out DIR]
 
 Protocol (choices, see the module's functions):
 - belief and static: one planned sequence per robot (planner seed 0), watched by every
@@ -22,6 +22,11 @@ Protocol (choices, see the module's functions):
   and their belief in the game (b(a) = 1 where they think the robot reaches, else 0).
 - `--games` games per (robot, condition, T), dealt round-robin to the people; the same random
   layouts (half of the objects reachable) are used for every condition and T of a robot.
+  With `--layouts-from STUDY` (a study file) every game is played on that study's table for
+  the robot (its `collaboration.objects`, on the cells the study puts them), which is what its
+  participants play: the reward then predicts theirs, not the mean over random tables, and
+  `analysis.report --prediction` checks the tables match (`run.json`'s `layouts`). The reward
+  is the game's own (`GameParams.step_reward`), the one the study's game totals.
 - Standard errors are across people (a person's games share one estimate).
 - The simulated human's parameters are each robot's (`human_params` in its robot file), or
   those of `--human-params FILE` (a file in `study_config/params/simulated_human.toml`'s
@@ -100,6 +105,8 @@ from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import Robot, load_robot
 from app.robots.truth import reachability
 from app.settings import Settings as AppSettings
+from app.study.config import load_study_config
+from app.study.prepare import collaboration_objects
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -138,6 +145,7 @@ class Settings:
     combine: CombineRule | None = None
     human_params: Path | None = None
     planner_params: Path | None = None
+    layouts_from: Path | None = None
 
     def __post_init__(self) -> None:
         for name in ("max_t", "users", "games", "jobs"):
@@ -294,6 +302,33 @@ def human_params(robot: Robot, settings: Settings) -> HumanParams:
     return params
 
 
+def study_layouts(robots: Sequence[Robot], path: Path) -> dict[str, npt.NDArray[np.int_]]:
+    """Each robot's table in the study file `path`: its objects' cells as flat indices (n,).
+
+    Raises:
+        ConfigError: the study has no such robot, or no collaboration table for it.
+    """
+    config = load_study_config(path)
+    ids = [r.id for r in config.robots]
+    out = {}
+    for robot in robots:
+        if robot.id not in ids:
+            raise ConfigError(
+                f"--layouts-from {path}: the study has no robot {robot.id} (its robots: "
+                f"{', '.join(ids)}); leave it out of --robots"
+            )
+        k = ids.index(robot.id)
+        field = f"{path}: robots.{k}.collaboration"
+        objects = collaboration_objects(
+            robot, reachability(robot).reachable, config.robots[k], field
+        )
+        if not objects:
+            raise ConfigError(f"{field}: {robot.id} has no collaboration table in this study")
+        rows, cols = zip(*(o.cell for o in objects), strict=True)
+        out[robot.id] = np.ravel_multi_index((rows, cols), robot.grid.shape)
+    return out
+
+
 def unary_after(human: SimulatedHuman, distances: FloatArray, T: int) -> FloatArray:
     """U(x) after the first T demonstrations.
 
@@ -425,6 +460,24 @@ def summarise(rows: Sequence[Row]) -> list[dict[str, Any]]:
     return out
 
 
+def layouts_record(
+    robot: Robot,
+    tables: dict[str, npt.NDArray[np.int_]],
+    study: Path | None,
+    game: GameParams,
+) -> dict[str, Any]:
+    """What `run.json` says of a robot's games: random tables, or the study file's table."""
+    if study is None or robot.id not in tables:
+        return {"source": "random", "n_objects": game.n_objects}
+    rows, cols = np.unravel_index(tables[robot.id], robot.grid.shape)
+    return {
+        "source": "study",
+        "file": str(study.resolve()),
+        "n_objects": len(tables[robot.id]),
+        "cells": [[int(r), int(c)] for r, c in zip(rows, cols, strict=True)],
+    }
+
+
 def perfect_estimate_reward(game: GameParams) -> float:
     """Expected return of the noisily rational human who knows the truth (the ceiling)."""
     half = game.n_objects // 2
@@ -519,6 +572,7 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
     steps = n_plans + len(robots) * len(CONDITIONS) * settings.max_t
     rows: list[Row] = []
     timings: dict[str, Any] = {}
+    tables = {} if settings.layouts_from is None else study_layouts(robots, settings.layouts_from)
     started = time.perf_counter()
     with tqdm(total=steps, desc="simulate", unit="step") as progress:
         results = plan_all(settings, progress)
@@ -527,9 +581,12 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
             truth = reachability(robot).reachable
             human = SimulatedHuman(robot.grid, human_params(robot, settings))
             distances = distances_by_condition(robot, results)
-            layouts = random_layouts(
-                truth, game.n_objects, settings.games, _rng(settings.seed, ri, 99)
-            )
+            if robot.id in tables:
+                layouts = np.tile(tables[robot.id], (settings.games, 1))
+            else:
+                layouts = random_layouts(
+                    truth, game.n_objects, settings.games, _rng(settings.seed, ri, 99)
+                )
             t0 = time.perf_counter()
             mix: dict[str, dict[str, Any]] = {}
             for ci, condition in enumerate(CONDITIONS):
@@ -585,7 +642,9 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     names = {r.id: r.config.name for r in robots}
     plot(summary, "iou", "IoU of estimate and truth", out / "iou.png", names, 1.0, "perfect")
-    ceiling = perfect_estimate_reward(game)
+    sizes = {len(t) for t in tables.values()}
+    n_objects = sizes.pop() if len(sizes) == 1 else game.n_objects
+    ceiling = perfect_estimate_reward(game.model_copy(update={"n_objects": n_objects}))
     plot_mixing(timings, out / "mixing.png", names)
     plot(
         summary,
@@ -602,6 +661,7 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
         },
         "game": game.model_dump(),
         "human": {r.id: human_params(r, settings).model_dump() for r in robots},
+        "layouts": {r.id: layouts_record(r, tables, settings.layouts_from, game) for r in robots},
         "planner": {
             r.id: asdict(
                 read_planner_params(
@@ -660,6 +720,13 @@ def main() -> int:
         "fit_belief wrote or the study's design.planner_params (default: each robot's)",
     )
     parser.add_argument(
+        "--layouts-from",
+        type=Path,
+        metavar="STUDY",
+        help="play every game on this study file's table for the robot (its collaboration "
+        "objects), as its participants do (default: random tables, half reachable)",
+    )
+    parser.add_argument(
         "--candidates",
         type=int,
         help="candidate (start, target) pairs of the belief planner (default: its config; "
@@ -685,6 +752,7 @@ def main() -> int:
         combine=args.combine,
         human_params=args.human_params,
         planner_params=args.planner_params,
+        layouts_from=args.layouts_from,
     )
     if q and settings.candidates is None:
         settings = replace(settings, candidates=max(QUICK_CANDIDATES, settings.max_t))

@@ -58,5 +58,5 @@ def play_many(
         robot = np.argmax(np.where(options, rng.random((G, n)), -1.0), axis=1)
         left[rows, robot] &= ~can
         taken += can
-        total += np.where(active, params.lambda_r * taken - params.c, 0.0)
+        total += np.where(active, params.step_reward(taken), 0.0)
     return total

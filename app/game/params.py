@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from typing import overload
+
+import numpy as np
+import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 
@@ -30,3 +34,18 @@ class GameParams(BaseModel):
         if n % 2:
             raise ValueError(f"must be even (half of the objects are reachable), got {n}")
         return n
+
+    @overload
+    def step_reward(self, removed: int) -> float: ...
+    @overload
+    def step_reward(self, removed: npt.NDArray[np.int_]) -> npt.NDArray[np.float64]: ...
+    def step_reward(self, removed: int | npt.NDArray[np.int_]) -> float | npt.NDArray[np.float64]:
+        """R of eq. S.5 for a step that removed `removed` objects: lambda_r * removed - c.
+
+        The one definition of the reward: the browser game's steps (`app.game.state.reward`)
+        and the simulations' batched games (`app.game.batch`) both call it, so the study's
+        game total and a simulation's per-game reward are on one scale.
+        """
+        if isinstance(removed, np.ndarray):
+            return np.asarray(self.lambda_r * removed - self.c, dtype=np.float64)
+        return self.lambda_r * removed - self.c

@@ -138,5 +138,4 @@ def transition(layout: Layout, state: TableState, human: Cell, robot: RobotActio
 
 def reward(state: TableState, next_state: TableState, params: GameParams) -> float:
     """R of eq. S.5: lambda_r * (objects removed) - c."""
-    removed = len(state.objects) - len(next_state.objects)
-    return params.lambda_r * removed - params.c
+    return params.step_reward(len(state.objects) - len(next_state.objects))

@@ -7,7 +7,10 @@ people who watched the same planner's first T demonstrations, with T the study's
 participant x robot observations. The comparison also says which planner parameter file the
 prediction planned with and which one the participants' demonstrations were planned with
 (the SHA-256 each demonstration records), so a prediction made with other parameters than
-the study ran with is flagged instead of silently compared.
+the study ran with is flagged instead of silently compared. Likewise for the game: both sides
+score it with the same reward (`GameParams.step_reward`), but a simulation plays random tables
+unless run with `--layouts-from` the study file, while participants play the study's table; the
+comparison says, per robot, whether the tables match.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from __future__ import annotations
 import csv
 import io
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,6 +64,17 @@ class _PlannerFile(BaseModel):
     sha256: str
 
 
+class _Layouts(BaseModel):
+    """How a simulation laid out a robot's games (`run.json`'s `layouts`)."""
+
+    model_config = ConfigDict(extra="ignore")
+
+    source: str
+    n_objects: int
+    file: str | None = None
+    cells: list[tuple[int, int]] | None = None
+
+
 class _Run(BaseModel):
     """The parts of a simulation's `run.json` the comparison reads."""
 
@@ -68,6 +82,7 @@ class _Run(BaseModel):
 
     settings: _RunSettings
     planner: dict[str, _PlannerFile] = {}
+    layouts: dict[str, _Layouts] = {}
 
 
 @dataclass(frozen=True)
@@ -80,12 +95,14 @@ class Prediction:
         entries: every (robot, condition, T) summary.
         planner: per robot, the planner file the simulation planned with (empty for runs from
             before `run.json` recorded it).
+        layouts: per robot, the tables its games were played on (empty likewise).
     """
 
     folder: Path
     users: int
     entries: tuple[_SummaryEntry, ...]
     planner: Mapping[str, _PlannerFile]
+    layouts: Mapping[str, _Layouts]
 
 
 def _read_json(path: Path) -> object:
@@ -118,7 +135,11 @@ def load_prediction(folder: Path) -> Prediction:
     except ValidationError as exc:
         raise ConfigError(format_validation_error(str(run_path), exc)) from exc
     return Prediction(
-        folder=folder, users=parsed.settings.users, entries=entries, planner=parsed.planner
+        folder=folder,
+        users=parsed.settings.users,
+        entries=entries,
+        planner=parsed.planner,
+        layouts=parsed.layouts,
     )
 
 
@@ -161,6 +182,34 @@ class PlannerCheck:
         return self.predicted is not None and set(self.observed) <= {self.predicted}
 
 
+Table = tuple[tuple[int, int], ...]
+"""A game's objects as their sorted grid cells (row, col)."""
+
+
+@dataclass(frozen=True)
+class LayoutCheck:
+    """Per robot: the tables the prediction's games were played on, and participants' tables.
+
+    Attributes:
+        source: `random` (tables drawn at random), `study` (a study file's), or None (not
+            recorded: a run from before `run.json` recorded it).
+        predicted: the study table the prediction played (None unless `source` is `study`).
+        file: the study file it came from.
+        observed: the distinct tables of the included participants' games.
+    """
+
+    robot_id: str
+    source: str | None
+    predicted: Table | None
+    file: str | None
+    observed: tuple[Table, ...]
+
+    @property
+    def matches(self) -> bool:
+        """Every game participants played was on the table the prediction played."""
+        return self.predicted is not None and set(self.observed) <= {self.predicted}
+
+
 @dataclass(frozen=True)
 class Comparison:
     """The prediction against the outcome at the study's T."""
@@ -170,6 +219,7 @@ class Comparison:
     folder: str
     rows: tuple[ComparisonRow, ...]
     planner: tuple[PlannerCheck, ...]
+    layouts: tuple[LayoutCheck, ...]
 
 
 def compare(
@@ -213,11 +263,14 @@ def compare(
                     )
                 )
     seen: dict[str, set[str | None]] = {r: set() for r in results.design.robots}
+    tables: dict[str, set[Table]] = {r: set() for r in results.design.robots}
     for p in data.included(inclusion):
         for r in p.robots:
             seen.setdefault(r.robot_id, set()).update(
                 d.planner_params_sha256 for d in r.demonstrations
             )
+            if r.game is not None:
+                tables.setdefault(r.robot_id, set()).add(_table(o["cell"] for o in r.game.layout))
     checks = tuple(
         PlannerCheck(
             robot_id=rid,
@@ -227,9 +280,30 @@ def compare(
         )
         for rid in results.design.robots
     )
+    layouts = []
+    for rid in results.design.robots:
+        played = prediction.layouts.get(rid)
+        layouts.append(
+            LayoutCheck(
+                robot_id=rid,
+                source=played.source if played else None,
+                predicted=_table(played.cells) if played and played.cells is not None else None,
+                file=played.file if played else None,
+                observed=tuple(sorted(tables[rid])),
+            )
+        )
     return Comparison(
-        T=T, users=prediction.users, folder=str(prediction.folder), rows=tuple(rows), planner=checks
+        T=T,
+        users=prediction.users,
+        folder=str(prediction.folder),
+        rows=tuple(rows),
+        planner=checks,
+        layouts=tuple(layouts),
     )
+
+
+def _table(cells: Iterable[Sequence[int]]) -> Table:
+    return tuple(sorted((int(c[0]), int(c[1])) for c in cells))
 
 
 def comparison_csv(comparison: Comparison) -> str:
@@ -251,6 +325,10 @@ def _pm(mean: float | None, se: float | None) -> str:
     return _num(mean) + ("" if se is None else f" ± {se:.3f}")
 
 
+def _cells(table: Table) -> str:
+    return " ".join(f"{r}-{c}" for r, c in table)
+
+
 def comparison_markdown(comparison: Comparison) -> str:
     """The comparison as tables to read, with the planner-file check first."""
     lines = [
@@ -268,6 +346,22 @@ def comparison_markdown(comparison: Comparison) -> str:
             f"| {c.robot_id} | {c.file or 'not recorded'} | {(c.predicted or '-')[:12]} | "
             f"{observed} | {'yes' if c.matches else 'NO'} |"
         )
+    lines += [
+        "",
+        "Game tables (object cells, row-col). Both sides score the game with one reward; a "
+        "prediction from random tables (analysis.simulate without `--layouts-from` the study "
+        "file) predicts the mean over random tables, not the reward on the study's own.",
+        "",
+        "| robot | prediction's tables | participants' tables | same |",
+        "| --- | --- | --- | --- |",
+    ]
+    for t in comparison.layouts:
+        if t.source == "study" and t.predicted is not None:
+            played = f"{t.file}: {_cells(t.predicted)}"
+        else:
+            played = {"random": "random", None: "not recorded"}.get(t.source, str(t.source))
+        observed = "; ".join(_cells(o) for o in t.observed) or "none yet"
+        lines.append(f"| {t.robot_id} | {played} | {observed} | {'yes' if t.matches else 'NO'} |")
     for key, label in MEASURES.items():
         lines += [
             "",

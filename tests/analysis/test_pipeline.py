@@ -117,12 +117,14 @@ def test_a_fit_replans_the_study_and_the_report_compares_prediction_and_outcome(
     engine.dispose()
     assert recorded == {sha}
 
-    # 4. the prediction, with the same files, before anyone is paid ...
+    # 4. the prediction, with the same files and the study's own game tables, before anyone
+    # is paid ...
     simulation = tmp_path / "simulation"
     _ok(
         "analysis.simulate",
         *("--robots", "robot_a", "robot_b", "--max-T", "2", "--users", "3", "--games", "60"),
         *("--planner-params", str(planner_file), "--human-params", str(human_file)),
+        *("--layouts-from", str(main_dir / "study.toml")),
         *("--cache-dir", str(planner_cache), "--out", str(simulation)),
     )
     # ... against what the participants did
@@ -142,6 +144,40 @@ def test_a_fit_replans_the_study_and_the_report_compares_prediction_and_outcome(
     md = (report / "prediction.md").read_text()
     assert f"| robot_a | {planner_file.resolve()} | {sha[:12]} | {sha[:12]} | yes |" in md
     assert (report / "prediction.png").stat().st_size > 10_000
+    # the games were played on the tables participants played, scored by one reward
+    tables = _table_rows(md)
+    assert set(tables) == {"robot_a", "robot_b"}
+    assert all(t["same"] == "yes" for t in tables.values()), tables
+    assert all(str(main_dir / "study.toml") in t["predicted"] for t in tables.values())
+    # the bots take the last object left, which in study.toml's order is never reachable: the
+    # best any player can do (the simulated human's noisy choice averages less)
+    assert {float(r["observed_mean"]) for r in rows if r["measure"] == "reward"} == {2.0}
+
+    # a prediction over random tables (the default) is flagged, not silently compared
+    random_tables = tmp_path / "simulation_random"
+    _ok(
+        "analysis.simulate",
+        *("--robots", "robot_a", "robot_b", "--max-T", "2", "--users", "3", "--games", "60"),
+        *("--planner-params", str(planner_file), "--human-params", str(human_file)),
+        *("--cache-dir", str(planner_cache), "--out", str(random_tables)),
+    )
+    _ok(
+        "analysis.report",
+        *("--db", live.settings.database_url, "--out", str(tmp_path / "report_random")),
+        *("--include-pilots", "--prediction", str(random_tables)),
+    )
+    tables = _table_rows((tmp_path / "report_random" / "prediction.md").read_text())
+    assert {(t["predicted"], t["same"]) for t in tables.values()} == {("random", "NO")}
+
+
+def _table_rows(md: str) -> dict[str, dict[str, str]]:
+    """The rows of prediction.md's game-table check, by robot."""
+    lines = md.split("| robot | prediction's tables |")[1].split("\n\n")[0].splitlines()[2:]
+    out = {}
+    for line in lines:
+        robot, predicted, observed, same = (c.strip() for c in line.strip("|").split("|"))
+        out[robot] = {"predicted": predicted, "observed": observed, "same": same}
+    return out
 
 
 def test_a_study_naming_a_bad_planner_file_does_not_start(
