@@ -9,7 +9,9 @@
   Without a database (a tool, a test) they live in a private in-memory one.
 - After `max_failures` wrong passwords in a row from one client, that client's logins are
   refused, right password or not, for `lockout_seconds`; each further wrong password after the
-  delay starts another one. A right password clears the count.
+  delay starts another one. A right password clears the count. The client is the connection's
+  address (forwarded headers only from `trusted_proxies`, see `app.main`), an IPv6 address by
+  its /64 network, which one machine can fill with addresses of its own.
 - Time is seconds since the epoch from an injectable clock (processes share the wall clock),
   so tests step it instead of sleeping.
 """
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import ipaddress
 import secrets
 import time
 from collections.abc import Callable
@@ -32,6 +35,7 @@ from sqlalchemy.pool import StaticPool
 from app.db.models import Base, DashboardSession, LoginFailure
 from app.db.session import read_transaction, transaction
 from app.errors import CalibrateError
+from app.study.answers import is_token
 
 COOKIE_NAME = "calibrate_admin"
 _FORGET_AFTER_S = 24 * 3600  # failures quiet this long are dropped (and so is their count)
@@ -66,6 +70,19 @@ def _digest(value: str) -> bytes:
 
 def _key(token: str) -> str:
     return hashlib.sha256(token.encode()).hexdigest()
+
+
+def client_key(client: str) -> str:
+    """What the lock-out counts by: an IPv4 address, an IPv6 address's /64, or the name."""
+    try:
+        address = ipaddress.ip_address(client)
+    except ValueError:
+        return client[:64]
+    if isinstance(address, ipaddress.IPv6Address):
+        if address.ipv4_mapped is not None:
+            return str(address.ipv4_mapped)
+        return str(ipaddress.IPv6Network((address, 64), strict=False))
+    return str(address)
 
 
 @dataclass(frozen=True)
@@ -120,7 +137,7 @@ class AdminAuth:
         """
         if self._password is None:
             raise NotConfiguredError("no admin password is configured (CALIBRATE_ADMIN_PASSWORD)")
-        client = client[:64]
+        client = client_key(client)
         now = self.clock()
         with read_transaction(self._db) as s:
             f = s.get(LoginFailure, client)
@@ -163,7 +180,7 @@ class AdminAuth:
 
     def session(self, token: str | None) -> AdminSession | None:
         """The live session of a cookie's token, or None (unknown, expired or logged out)."""
-        if not token or len(token) > 256:
+        if not is_token(token):  # no database lookup for what no login could have made
             return None
         now = self.clock()
         with read_transaction(self._db) as s:

@@ -3,17 +3,21 @@ results' records, `app.admin.present`)."""
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from typing import Annotated
+
+from pydantic import BaseModel, Field
+
+from app.study.answers import Strict, Text
 
 
-class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class _In(Strict):
+    """A dashboard request body: strict types, unknown fields refused."""
 
 
 class LoginIn(_In):
     """The login form."""
 
-    password: str = Field(min_length=1, max_length=512)
+    password: Annotated[Text, Field(min_length=1, max_length=512)]
 
 
 class SessionOut(BaseModel):
@@ -32,7 +36,7 @@ class LoggedOut(BaseModel):
 class ExclusionIn(_In):
     """Why a participant is left out of the results."""
 
-    reason: str = Field(min_length=1, max_length=2000)
+    reason: Annotated[Text, Field(min_length=1, max_length=2000)]
 
 
 class ControlsIn(_In):

@@ -4,6 +4,7 @@ in time is answered 503 with Retry-After (then the same answer is stored once), 
 
 from __future__ import annotations
 
+import secrets
 import sqlite3
 import threading
 import time
@@ -39,7 +40,7 @@ BROWSER = {
 
 
 def _enter(c: httpx.Client, i: int) -> dict[str, str]:
-    token = f"tok{i:04d}".ljust(43, "x")
+    token = f"tok{i:04d}{secrets.token_urlsafe(30)}"
     body = {"token": token, "params": {"PROLIFIC_PID": f"{i:024x}"}}
     assert c.post("/api/participants", json=body).status_code == 200
     headers = {"Authorization": f"Bearer {token}"}

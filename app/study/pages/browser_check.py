@@ -3,9 +3,11 @@ screens it out) software rendering decide entry. The renderer is recorded either
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from pydantic import Field
 
-from app.study.answers import Strict
+from app.study.answers import Strict, Text
 from app.study.context import browser_requirements, paragraphs
 from app.study.duration import cached_estimate, with_minutes
 from app.study.pages.base import PageCall, PageType
@@ -20,7 +22,7 @@ class BrowserCheckAnswer(Strict):
 
     webgl: bool
     webgl2: bool = False
-    renderer: str | None = Field(default=None, max_length=256)
+    renderer: Annotated[Text, Field(max_length=256)] | None = None
     is_phone: bool
     touch: bool = False
     screen_width: int = Field(ge=0, le=100_000)
@@ -28,8 +30,8 @@ class BrowserCheckAnswer(Strict):
     viewport_width: int = Field(ge=0, le=100_000)
     viewport_height: int = Field(ge=0, le=100_000)
     device_pixel_ratio: float = Field(default=1.0, gt=0, le=16)
-    timezone: str | None = Field(default=None, max_length=64)
-    language: str | None = Field(default=None, max_length=64)
+    timezone: Annotated[Text, Field(max_length=64)] | None = None
+    language: Annotated[Text, Field(max_length=64)] | None = None
 
 
 def content(call: PageCall) -> BrowserCheckContent:

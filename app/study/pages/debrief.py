@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from pydantic import Field
 
-from app.study.answers import Strict
+from app.study.answers import Strict, Text
 from app.study.context import paragraphs
 from app.study.pages.base import PageCall, PageType
 from app.study.views import TextContent
@@ -13,7 +15,7 @@ from app.study.views import TextContent
 class DebriefAnswer(Strict):
     """Optional free-text comments."""
 
-    comments: str | None = Field(default=None, max_length=5_000)
+    comments: Annotated[Text, Field(max_length=5_000)] | None = None
 
 
 def content(call: PageCall) -> TextContent:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 from sqlalchemy import select
 
 from app.db.models import Demographics
-from app.study.answers import Strict
+from app.study.answers import Strict, Text
 from app.study.pages.base import PageCall, PageType
 from app.study.views import DemographicsContent
 
@@ -21,7 +21,7 @@ class DemographicsAnswer(Strict):
 
     age: int = Field(ge=18, le=120)
     gender: Gender
-    gender_self_described: str | None = Field(default=None, min_length=1, max_length=100)
+    gender_self_described: Annotated[Text, Field(min_length=1, max_length=100)] | None = None
     robotics_experience: RoboticsExperience
 
     @model_validator(mode="after")

@@ -9,11 +9,12 @@ from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field, StringConstraints, model_validator
+from pydantic import Strict as StrictMode
 from sqlalchemy import select
 
 from app.belief.model import iou
 from app.db.models import Drawing
-from app.study.answers import Strict
+from app.study.answers import Strict, Text
 from app.study.context import StudyContext, paragraphs
 from app.study.errors import InvalidAnswerError
 from app.study.pages.base import PageCall, PageType, brush_radius, grid_out
@@ -31,14 +32,19 @@ class Stroke(Strict):
 
     tool: Literal["paint", "erase"]
     radius: float = Field(gt=0, le=10, description="Brush radius (m).")
-    points: list[tuple[float, float]] = Field(min_length=1, max_length=MAX_STROKE_POINTS)
-    t_ms: int | None = Field(default=None, ge=0, description="When it began, page-relative.")
+    # JSON has no tuples: a point is a list of two (strict) numbers.
+    points: list[Annotated[tuple[float, float], StrictMode(False)]] = Field(
+        min_length=1, max_length=MAX_STROKE_POINTS
+    )
+    t_ms: int | None = Field(
+        default=None, ge=0, le=86_400_000, description="When it began, page-relative (ms)."
+    )
 
 
 class EstimationAnswer(Strict):
     """Selected query points (query-point mode) or a painted mask and its strokes (drawing)."""
 
-    points: list[Annotated[str, StringConstraints(max_length=16)]] | None = Field(
+    points: list[Annotated[Text, Field(max_length=16)]] | None = Field(
         default=None, max_length=1_000
     )
     mask: list[Annotated[str, StringConstraints(pattern=r"^[01]*$", max_length=1_000)]] | None = (

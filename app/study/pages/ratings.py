@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import Field, StringConstraints
+from pydantic import Field
 from sqlalchemy import func, select
 
 from app.db.models import CheckAnswer, Rating
-from app.study.answers import Strict
+from app.study.answers import Strict, Text
 from app.study.config import StudyConfig
 from app.study.context import paragraphs
 from app.study.errors import InvalidAnswerError
@@ -22,7 +22,7 @@ Likert = Annotated[int, Field(ge=1, le=7)]
 class RatingsAnswer(Strict):
     """The Likert answers, by item key (`s1`..`s4`, and `attention` where it is shown)."""
 
-    ratings: dict[Annotated[str, StringConstraints(max_length=16)], Likert] = Field(max_length=16)
+    ratings: dict[Annotated[Text, Field(max_length=16)], Likert] = Field(max_length=16)
 
 
 def rating_items(config: StudyConfig, position: int) -> list[LikertItemOut]:
