@@ -3,6 +3,9 @@
 The participant's routes are `async` and hand their database work to `MeDep` (or `DbDep`),
 which runs it in one worker thread in one transaction (see `app.api.database`): nothing is
 held between a dependency and the endpoint, so a burst of requests queues instead of wedging.
+A request without a well-formed token is refused before the database, and a token this process
+has not seen yet is checked in a read before its first write, so a stranger never takes the
+write lock.
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ from sqlalchemy.orm import Session
 from app.api.database import RequestDatabase, participant_lock
 from app.db.models import Participant
 from app.db.session import is_read
+from app.study.answers import is_token
+from app.study.errors import NotAuthenticatedError
 from app.study.flow import StudyContext, authenticate, hash_token
 from app.study.runtime import StudyRuntime
 
@@ -74,23 +79,54 @@ async def get_db(request: Request, context: ContextDep) -> Db:
 DbDep = Annotated[Db, Depends(get_db)]
 
 
+class KnownParticipants:
+    """Participants this process has authenticated, by token hash (participants are never
+    deleted, so one once known stays known; every request is still authenticated in its own
+    transaction). Bounded: when full it starts again, costing each participant one read."""
+
+    MAX = 200_000
+
+    def __init__(self) -> None:
+        self._ids: dict[str, int] = {}
+
+    def get(self, token_sha256: str) -> int | None:
+        """The participant's row id, if known here."""
+        return self._ids.get(token_sha256)
+
+    def add(self, token_sha256: str, participant_id: int) -> None:
+        if len(self._ids) >= self.MAX:
+            self._ids = {}
+        self._ids[token_sha256] = participant_id
+
+
+def known_participants(request: Request) -> KnownParticipants:
+    """The app's `KnownParticipants` (made on first use)."""
+    known: KnownParticipants | None = getattr(request.app.state, "known_participants", None)
+    if known is None:
+        known = request.app.state.known_participants = KnownParticipants()
+    return known
+
+
 class Me:
     """Database work for the participant whose token the request carries (only theirs)."""
 
     def __init__(
-        self, request: Request, database: RequestDatabase, context: StudyContext, token: str | None
+        self, request: Request, database: RequestDatabase, context: StudyContext, token: str
     ) -> None:
         self.request = request
         self.database = database
         self.context = context
         self.token = token
+        self.token_sha256 = hash_token(token)
+        self.known = known_participants(request)
 
     def _participant(self, session: Session, *, lock: bool) -> Participant:
-        if lock and self.token:
-            session.execute(participant_lock(hash_token(self.token)))
+        if lock:
+            session.execute(participant_lock(self.token_sha256))
         p = authenticate(session, self.context, self.token)
         # The error handlers log refusals against the participant.
         self.request.state.participant_id = p.id
+        self.known.add(self.token_sha256, p.id)
         return p
 
     async def read(
@@ -118,6 +154,9 @@ class Me:
         def work(s: Session) -> T:
             return fn(s, self.context, self._participant(s, lock=True), *args, **kwargs)
 
+        if self.known.get(self.token_sha256) is None:
+            # An unknown token is refused by a read (401), before any write lock is taken.
+            await self.database.read(lambda s: self._participant(s, lock=False))
         return await self.database.write(work)
 
 
@@ -126,8 +165,11 @@ async def get_me(
     context: ContextDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
 ) -> Me:
-    """The participant's database work (authenticated inside each transaction)."""
+    """The participant's database work (authenticated inside each transaction); 401 at once
+    without a token of the right shape."""
     token = credentials.credentials if credentials else None
+    if token is None or not is_token(token):
+        raise NotAuthenticatedError("no participant session: please open the study link again")
     return Me(request, request.app.state.database, context, token)
 
 

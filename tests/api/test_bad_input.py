@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import secrets
 from collections.abc import Callable
 from typing import Any
 
@@ -13,8 +14,18 @@ from tests.participant import GOOD_BROWSER, Participant, sid
 
 
 def _refused(r: httpx.Response, status: int, *words: str) -> None:
+    """`r` is a refusal with `status` whose message names `words`: `detail` is the message, or
+    for a 422 the list of problems by field with the whole `message` beside it."""
     assert r.status_code == status, r.text
-    detail = r.json()["detail"]
+    body = r.json()
+    detail = body["detail"]
+    if status == 422:
+        assert isinstance(detail, list) and detail, body
+        assert all(
+            {"loc", "msg", "type"} <= set(e) and e["loc"][0] in ("body", "path", "query")
+            for e in detail
+        )
+        detail = body["message"]
     assert isinstance(detail, str) and detail
     for w in words:
         assert w in detail, detail
@@ -80,7 +91,7 @@ def test_unknown_pages_and_page_keys(p: Participant) -> None:
 
 def test_entry_is_validated(client: httpx.Client) -> None:
     _refused(client.post("/api/participants", json={"token": "abc"}), 422, "token")
-    tok = "t" * 43
+    tok = secrets.token_urlsafe(32)
     r = client.post("/api/participants", json={"token": tok, "params": {"PROLIFIC_PID": "<x>"}})
     _refused(r, 403, "PROLIFIC_PID")
     r = client.post("/api/participants", json={"token": tok, "params": {"workerId": "W"}})

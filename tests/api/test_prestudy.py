@@ -102,7 +102,7 @@ def test_a_trial_plays_only_its_motion_and_draws_only_after_watching(
     # a reload after watching shows the drawing step: the motion counts as watched
     assert me.page()["content"]["demonstration"]["watched"]
     wrong = me.submit({**drawing, "mask": drawing["mask"][:-1]})
-    assert wrong.status_code == 422 and "rows" in wrong.json()["detail"]
+    assert wrong.status_code == 422 and "rows" in wrong.json()["message"]
     done = me.submit(drawing)
     assert done.status_code == 200 and done.json()["next_page"] == "robot1.trial2"
     # trial 2 plays the participant's second motion

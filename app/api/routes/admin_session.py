@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 
 from app.admin.auth import (
@@ -11,12 +13,13 @@ from app.admin.auth import (
     WrongPasswordError,
 )
 from app.admin.views import LoggedOut, LoginIn, SessionOut
-from app.api.admin_deps import NO_STORE, AdminAuthDep, AdminDep, require_admin
+from app.api.admin_deps import NO_STORE, AdminAuthDep, AdminDep, check_origin, require_admin
 from app.api.deps import RuntimeDep
 from app.db.models import Event
 from app.db.session import transaction
 from app.study.runtime import StudyRuntime
 
+logger = logging.getLogger(__name__)
 public = APIRouter(prefix="/api/admin", tags=["admin"])
 router = APIRouter(prefix="/api/admin", tags=["admin"], dependencies=[Depends(require_admin)])
 
@@ -30,25 +33,25 @@ def _audit(runtime: StudyRuntime, kind: str, client: str) -> None:
         s.add(Event(study_id=runtime.context.study_id, kind=kind, data={"client": client}))
 
 
-@public.post("/session", responses={401: {}, 429: {}, 503: {}})
+@public.post("/session", responses={401: {}, 403: {}, 429: {}, 503: {}})
 def create_session(
     *, request: Request, response: Response, runtime: RuntimeDep, auth: AdminAuthDep, body: LoginIn
 ) -> SessionOut:
     """Log in with the admin password; sets the session cookie (HttpOnly, SameSite=Strict)."""
+    check_origin(request)
     client = _client(request)
     try:
         token = auth.login(body.password, client)
     except NotConfiguredError as exc:
         raise HTTPException(status_code=503, detail=str(exc), headers=NO_STORE) from exc
     except LockedOutError as exc:
-        _audit(runtime, "admin_login_locked", client)
         raise HTTPException(
             status_code=429,
             detail=str(exc),
             headers={"Retry-After": str(max(1, round(exc.retry_after))), **NO_STORE},
         ) from exc
     except WrongPasswordError as exc:
-        _audit(runtime, "admin_login_failed", client)
+        logger.warning("wrong dashboard password from %s", client)
         raise HTTPException(status_code=401, detail=str(exc), headers=NO_STORE) from exc
     _audit(runtime, "admin_login", client)
     response.set_cookie(

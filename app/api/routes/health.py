@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from pydantic import BaseModel
 from sqlalchemy import text
 from sqlalchemy.exc import SQLAlchemyError
 
 from app import __version__
 from app.api.deps import RuntimeDep
+from app.api.errors import refusals
 from app.db.migrate import current_revision, head_revision
 from app.db.session import read_connection
 
@@ -66,10 +67,13 @@ class Health(BaseModel):
     study: str
     database: DatabaseHealth
     planner: PlannerHealth
+    anonymous_refusals: dict[int, int] = {}
+    """Requests of no known participant or experimenter this process refused, by HTTP status
+    (counted here instead of written to the event log)."""
 
 
 @router.get("/healthz")
-def read_health(*, runtime: RuntimeDep) -> Health:
+def read_health(*, request: Request, runtime: RuntimeDep) -> Health:
     """The server is up, its database reachable and migrated, and its study prepared enough to
     accept participants (`planner.pool_ready` says whether the random pool is complete)."""
     try:
@@ -117,4 +121,5 @@ def read_health(*, runtime: RuntimeDep) -> Health:
         study=runtime.context.config.id,
         database=DatabaseHealth(ok=db_ok, revision=revision, head=head),
         planner=planner,
+        anonymous_refusals=refusals(request.app).counts(),
     )

@@ -23,14 +23,14 @@ export function jsonInit(method, body, headers = {}) {
 }
 
 // The ApiError for a response that is not ok. The server's `detail` is a sentence, or (for a
-// request the validation refused) a list, which is shown as it came rather than as [object].
+// request the validation refused, 422) a list with the same problems as one `message`.
 export async function apiError(response) {
   let detail = "";
   let current = null;
   let end = null;
   try {
     const data = await response.json();
-    detail = typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail);
+    detail = typeof data.detail === "string" ? data.detail : data.message || JSON.stringify(data.detail);
     current = data.current_page || null;
     end = data.end || null;
   } catch (err) {
