@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
@@ -15,11 +16,13 @@ from uvicorn.middleware.proxy_headers import ProxyHeadersMiddleware
 from app import __version__
 from app.admin.auth import AdminAuth
 from app.api.database import DatabaseBusyError, RequestDatabase
-from app.api.errors import install_error_handlers
+from app.api.errors import document_errors, install_error_handlers
+from app.api.headers import SecurityHeaders
 from app.api.limits import BodySizeLimit
 from app.api.routes import (
     admin,
     demonstrations,
+    docs,
     games,
     health,
     pages,
@@ -63,7 +66,15 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
         # Page-view bookkeeping still waiting is written before the process ends.
         await database.flush_touches()
 
-    app = FastAPI(title="Calibrate", version=__version__, lifespan=lifespan)
+    # The API's documentation is served to a logged-in experimenter only (app.api.routes.docs).
+    app = FastAPI(
+        title="Calibrate",
+        version=__version__,
+        lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
+        openapi_url=None,
+    )
     app.state.settings = settings
     app.state.runtime = runtime
     app.state.database = database
@@ -81,12 +92,27 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
         # nobody can pose as another client by sending the headers themselves.
         hosts = [h.strip() for h in settings.trusted_proxies.split(",") if h.strip()]
         app.add_middleware(ProxyHeadersMiddleware, trusted_hosts=hosts)
+    recruitment = runtime.context.config.recruitment
+    app.add_middleware(
+        SecurityHeaders,
+        production=settings.environment == "production",
+        participant_frame_hosts=tuple(f"https://{h}" for h in recruitment.mturk_submit_hosts)
+        if recruitment.platform == "mturk"
+        else (),
+    )
     install_error_handlers(app)
     app.add_exception_handler(DatabaseBusyError, _busy)
     app.add_exception_handler(PoolTimeoutError, _busy)
-    for module in (health, study, participants, demonstrations, games, viewer, pages, admin):
+    for module in (health, study, participants, demonstrations, games, viewer, pages, admin, docs):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            app.openapi_schema = document_errors(FastAPI.openapi(app))
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
     return app
 
 

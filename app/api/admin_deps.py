@@ -7,9 +7,10 @@ import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Annotated, TypeVar
-from urllib.parse import quote
+from urllib.parse import quote, urlsplit
 
 from fastapi import Depends, HTTPException, Query, Request
+from fastapi.security import APIKeyCookie
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
@@ -22,6 +23,7 @@ from app.results.data import Inclusion, StudyData, load_study
 from app.results.db import make_read_engine
 from app.results.study import RobotMap, StudyDesign, robot_maps
 from app.settings import Settings
+from app.study.answers import MAX_ID
 from app.study.runtime import StudyRuntime
 
 _STATE_LOCK = threading.Lock()
@@ -58,24 +60,55 @@ def get_admin_auth(request: Request) -> AdminAuth:
 
 
 AdminAuthDep = Annotated[AdminAuth, Depends(get_admin_auth)]
+_SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 
 
-def require_admin(request: Request, auth: AdminAuthDep) -> AdminSession:
-    """The dashboard session of the request's cookie, or 401."""
-    session = auth.session(request.cookies.get(COOKIE_NAME))
+def check_origin(request: Request) -> None:
+    """403 for a dashboard write another site's page sent (cross-site request forgery).
+
+    Besides the SameSite=Strict cookie: a browser names the page's origin in `Origin` (and
+    `Sec-Fetch-Site`) on every write, which must be this server (`Host`, which a proxy must
+    pass on). A request without them (curl, a script) is no forgery.
+    """
+    if request.method in _SAFE_METHODS:
+        return
+    site = request.headers.get("sec-fetch-site")
+    origin = request.headers.get("origin")
+    foreign = site is not None and site not in ("same-origin", "none")
+    if origin is not None:
+        foreign = foreign or urlsplit(origin).netloc != request.headers.get("host")
+    if foreign:
+        raise HTTPException(
+            status_code=403,
+            detail="a dashboard change must come from the dashboard's own pages",
+            headers=NO_STORE,
+        )
+
+
+_cookie = APIKeyCookie(
+    name=COOKIE_NAME, auto_error=False, description="The dashboard session, set by the login."
+)
+CookieDep = Annotated[str | None, Depends(_cookie)]
+
+
+def require_admin(request: Request, auth: AdminAuthDep, cookie: CookieDep) -> AdminSession:
+    """The dashboard session of the request's cookie, or 401 (403 for a foreign page's write)."""
+    session = auth.session(cookie)
     if session is None:
         raise HTTPException(
             status_code=401, detail="log in to the dashboard first", headers=NO_STORE
         )
+    request.state.admin = True  # refusals from here on go to the event log
+    check_origin(request)
     return session
 
 
 AdminDep = Annotated[AdminSession, Depends(require_admin)]
 
 
-def require_admin_page(request: Request, auth: AdminAuthDep) -> AdminSession:
+def require_admin_page(request: Request, auth: AdminAuthDep, cookie: CookieDep) -> AdminSession:
     """The dashboard session of the request's cookie, or a redirect to the login page."""
-    session = auth.session(request.cookies.get(COOKIE_NAME))
+    session = auth.session(cookie)
     if session is None:
         target = request.url.path + (f"?{request.url.query}" if request.url.query else "")
         raise HTTPException(
@@ -83,6 +116,7 @@ def require_admin_page(request: Request, auth: AdminAuthDep) -> AdminSession:
             detail="log in to the dashboard first",
             headers={"Location": f"/admin/login?next={quote(target, safe='')}", **NO_STORE},
         )
+    request.state.admin = True
     return session
 
 
@@ -107,7 +141,9 @@ ReadSessionDep = Annotated[Session, Depends(get_read_session)]
 def get_study_id(
     runtime: RuntimeDep,
     session: ReadSessionDep,
-    study: Annotated[int | None, Query(ge=1, description="Study row id; default: served.")] = None,
+    study: Annotated[
+        int | None, Query(ge=1, le=MAX_ID, description="Study row id; default: served.")
+    ] = None,
 ) -> int:
     """The study the request looks at: `?study=ID`, or the one this server runs."""
     if study is None:
