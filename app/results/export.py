@@ -265,6 +265,10 @@ def readme_section() -> str:
     return "\n\n".join(parts) + "\n"
 
 
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+"""A text cell starting with one of these is a formula to a spreadsheet (or becomes one)."""
+
+
 def _cell(v: Any) -> Any:
     if v is None:
         return ""
@@ -274,6 +278,9 @@ def _cell(v: Any) -> Any:
         return v.astimezone(dt.UTC).isoformat().replace("+00:00", "Z")
     if isinstance(v, float):
         return repr(v)
+    if isinstance(v, str) and v.startswith(FORMULA_STARTS):
+        # Text (a participant's or experimenter's) is never run: the usual leading quote.
+        return "'" + v
     return v
 
 
