@@ -33,13 +33,18 @@ T = TypeVar("T")
 def counting(
     study_id: int, pool: str, cutoff: dt.timedelta, now: dt.datetime
 ) -> ColumnElement[bool]:
-    """The participants that hold their cells: completed, or consented within the cut-off."""
+    """The participants that hold their cells: completed, or consented within the cut-off (and
+    not timed out)."""
     return and_(
         Participant.study_id == study_id,
         Participant.pool == pool,
         or_(
             Participant.status == "completed",
-            and_(Participant.status == "started", Participant.consented_at >= now - cutoff),
+            and_(
+                Participant.status == "started",
+                Participant.consented_at >= now - cutoff,
+                Participant.timed_out_at.is_(None),
+            ),
         ),
     )
 

@@ -26,6 +26,8 @@ export function returnBlock(end, { completed = false, before = [] } = {}) {
       h("div", { class: "code-box", id: "completion-code" }, end.code),
     );
     buttons.push(copyButton(end.code));
+  } else if (end.state === "already_taken") {
+    // Their first visit may have completed: asking them to return the study would cost them it.
   } else if (end.platform === "prolific") {
     box.append(h("p", {}, "Please return this study on Prolific (the “Return” button on the study's page), so that the place goes to someone else."));
   } else if (end.platform === "mturk") {

@@ -171,8 +171,10 @@ def test_every_end_page_shows_its_code_or_the_way_back(
     page = new_page(browser, 1024, 640)
     page.goto(_url(live_server, _link("e2e-done")))
     wait_kind(page, "already_taken")
-    assert page.locator("#completion-code").count() == 0  # no code configured: return it
-    assert "return this study on Prolific" in page.locator("#platform-return").inner_text()
+    # No code configured: a link back to Prolific, and no request to return a submission
+    # that may be their completed one.
+    assert page.locator("#completion-code").count() == 0
+    assert page.locator("#platform-return").count() == 0
     assert page.locator("#return-link").get_attribute("href") == "https://app.prolific.com/"
     _check_at_both_sizes(page, "76_end_already_taken")
     close(page)

@@ -243,3 +243,19 @@ def test_the_consent_page_shows_the_studys_facts(client: httpx.Client) -> None:
     info = client.get("/api/study").json()
     assert info["estimated_minutes"] == c["estimated_minutes"]
     assert f"It takes about {c['estimated_minutes']} minutes." in " ".join(info["welcome"])
+
+
+def test_a_timed_out_participant_frees_their_place(
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
+) -> None:
+    study_data["recruitment"].update(max_participants=1, time_limit_minutes=30)
+    rt = make_runtime(study_data)
+    with serve_study(rt) as client:
+        first = Participant(client, _link(1))
+        first.enter()
+        first.go_to("demographics")  # consented: holds the one place
+        assert Participant(client, _link(2)).enter().status_code == 403
+        with rt.sessions() as s, s.begin():
+            s.scalars(select(ParticipantRow)).one().started_at -= dt.timedelta(minutes=31)
+        assert first.page()["kind"] == "timed_out"
+        assert Participant(client, _link(3)).enter().status_code == 200
