@@ -122,9 +122,10 @@ def test_each_end_state_has_its_own_prolific_code(
         "pid3": ("screened_out", "refused_browser"),
         "pid4": ("timed_out", "dropped"),
     }
-    # The refused entries are logged, the already-taken one against the participant.
+    # The already-taken entry is logged against the participant (a stranger's refusal, the
+    # closed one, is only counted: /healthz anonymous_refusals).
     taken = [e for e in refused if e.data["path"] == "/api/participants"]
-    assert [(e.participant_id, e.data["status"]) for e in taken] == [(pid1, 409), (None, 403)]
+    assert [(e.participant_id, e.data["status"]) for e in taken] == [(pid1, 409)]
     assert timed_out is not None
 
 
