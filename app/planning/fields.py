@@ -77,12 +77,15 @@ class SmoothField:
         s2 = self.sigma**2
         # The Gaussian is separable: 2K exponentials per point instead of K^2.
         w = np.exp(-(d**2) / (2 * s2)) / np.sqrt(2 * np.pi * s2)
-        kernels = [w, w * (-d / s2)]
-        if order >= 2:
-            kernels.append(w * (d**2 / s2 - 1.0) / s2)
         # the K x K neighbourhood of each point, read from the flat map in one gather
         flat = idx[:, 1, :, None] * cols + idx[:, 0, None, :]
         m = self.padded.ravel()[flat]  # (M, K rows, K cols)
+        if order == 0:
+            value = (w[:, 1, None, :] @ m @ w[:, 0, :, None])[:, 0, 0]
+            return value, np.zeros((len(value), 2)), None
+        kernels = [w, w * (-d / s2)]
+        if order >= 2:
+            kernels.append(w * (d**2 / s2 - 1.0) / s2)
         # (row kernels) m (column kernels) in two small batched products: entry [a, b] is the
         # a-th y-derivative and b-th x-derivative (x along columns, y along rows)
         left = np.stack([k[:, 1] for k in kernels], axis=1)  # (M, order + 1, K)
@@ -102,5 +105,6 @@ class SmoothField:
         return value, grad, hess * scale**2
 
     def value(self, points: FloatArray) -> FloatArray:
-        """The smoothed map at plane points (M, 2) in metres."""
-        return self.value_and_grad(points)[0]
+        """The smoothed map at plane points (M, 2) in metres (no derivatives: the cheap read
+        a line search's trial points need)."""
+        return self._derivatives(points, 0)[0]
