@@ -62,7 +62,7 @@ def close(page: Page) -> None:
 
 
 def wait_kind(page: Page, kind: str) -> None:
-    page.wait_for_function(f"document.body.dataset.page === {json.dumps(kind)}")
+    page.wait_for_function(f"() => document.body.dataset.page === {json.dumps(kind)}")
     page.wait_for_selector("main .card h1")
 
 

@@ -137,6 +137,6 @@ def test_coming_back_online_sends_the_answer_without_a_reload(
     # it, so the answer is in well before that.
     page.wait_for_selector("#status-text:has-text('(attempt 5)')", timeout=40_000)
     page.context.set_offline(False)
-    page.wait_for_function("document.body.dataset.page === 'calibration'", timeout=10_000)
+    page.wait_for_function("() => document.body.dataset.page === 'calibration'", timeout=10_000)
     page.wait_for_selector("#status", state="hidden")
     assert stored(runtime, "offline-wait", client_id) == (1, 1, "robot1.calibration")

@@ -27,7 +27,9 @@ def shot(page: Page, name: str) -> Path:
 
 
 def wait_kind(page: Page, kind: str) -> None:
-    page.wait_for_function(f"document.body.dataset.page === {json.dumps(kind)}", timeout=30_000)
+    page.wait_for_function(
+        f"() => document.body.dataset.page === {json.dumps(kind)}", timeout=30_000
+    )
     page.wait_for_selector("main .card")
 
 

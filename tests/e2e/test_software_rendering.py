@@ -23,12 +23,12 @@ def test_a_software_renderer_is_refused_with_its_reason(
     runtime = make_runtime(study_data, name="no-software-e2e")
     with serving(create_app(runtime=runtime)) as url:
         page.goto(f"{url}/?PROLIFIC_PID=e2e-soft")
-        page.wait_for_function("document.body.dataset.page === 'browser_check'")
+        page.wait_for_function("() => document.body.dataset.page === 'browser_check'")
         row = page.locator(".checklist li", has_text="drawn in software")
         assert row.locator(".bad").inner_text() == "✗"
         page.screenshot(path=str(SHOTS / "63_software_rendering_check.png"))
         page.get_by_role("button", name="Continue").click()
-        page.wait_for_function("document.body.dataset.page === 'refused_browser'")
+        page.wait_for_function("() => document.body.dataset.page === 'refused_browser'")
         text = page.locator("main").inner_text()
         assert "in software" in text and "hardware acceleration" in text
         page.screenshot(path=str(SHOTS / "64_software_rendering_refused.png"))
