@@ -10,6 +10,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.study.config import EndState
+
 
 class _Out(BaseModel):
     model_config = ConfigDict(frozen=True)
@@ -225,7 +227,7 @@ class RatingsContent(_Out):
 class PlatformReturn(_Out):
     """The way back to the crowd platform from an end page (`app.study.ends`)."""
 
-    state: Literal["completed", "declined", "screened_out", "already_taken", "closed", "timed_out"]
+    state: EndState
     platform: Literal["prolific", "mturk", "none"]
     platform_label: str = Field(description="Prolific, MTurk, or empty for no platform.")
     code: str | None = Field(description="The code to give the platform (None: no code).")

@@ -69,7 +69,9 @@ def wait_kind(page: Page, kind: str) -> None:
 def axe_violations(page: Page) -> list[dict[str, Any]]:
     """axe-core's serious and critical violations on the page as it is now."""
     if not page.evaluate("() => typeof window.axe === 'object'"):
-        page.add_script_tag(path=str(AXE))
+        # Evaluated over the DevTools protocol, which the page's Content-Security-Policy does
+        # not govern (a script tag would be refused as an inline script).
+        page.evaluate(AXE.read_text(encoding="utf-8"))
     found: list[dict[str, Any]] = page.evaluate(
         """async () => {
           const r = await axe.run(document, { resultTypes: ["violations"] });
