@@ -27,7 +27,7 @@ from tests.e2e.test_accessibility import (
     new_page,
     wait_kind,
 )
-from tests.participant import Participant
+from tests.participant import GOOD_BROWSER, Participant, serve_study
 
 __all__ = ["axe_installed"]  # the module's tests skip (or fail under CI) without axe-core
 
@@ -188,3 +188,46 @@ def test_every_end_page_shows_its_code_or_the_way_back(
     assert page.locator("#completion-code").inner_text() == "CLOSED01"
     _check_at_both_sizes(page, "77_end_closed")
     close(page)
+
+
+def test_an_mturk_end_page_submits_its_code_with_the_hit(
+    browser: Browser, make_runtime: Any, study_data: StudyData
+) -> None:
+    study_data["recruitment"] = {
+        "platform": "mturk",
+        "allow_anonymous": False,
+        "mturk": {"screened_out": {"code": "SCREENED_OUT"}},
+    }
+    rt: StudyRuntime = make_runtime(study_data, name="mturk")
+    params = {
+        "workerId": "WE2E",
+        "assignmentId": "AE2E",
+        "hitId": "H1",
+        "turkSubmitTo": "https://workersandbox.mturk.com",
+    }
+    with serve_study(rt) as client:
+        phone = Participant(client, params)
+        phone.client.headers["User-Agent"] = PHONE_UA
+        phone.enter()
+        phone.submit(GOOD_BROWSER)
+        del phone.client.headers["User-Agent"]
+        page = new_page(browser, 1024, 640)
+        key = "calibrate:test-study:WE2E:token"
+        page.context.add_init_script(
+            f"localStorage.setItem({json.dumps(key)}, {json.dumps(phone.token)})"
+        )
+        posted: list[str] = []
+
+        def mturk(route: Any) -> None:
+            posted.append(route.request.post_data or "")
+            route.fulfill(status=200, content_type="text/html", body="<h1>HIT submitted</h1>")
+
+        page.route("https://workersandbox.mturk.com/**", mturk)
+        page.goto(_url(str(client.base_url).rstrip("/"), params))
+        wait_kind(page, "refused_browser")
+        assert page.locator("#completion-code").inner_text() == "SCREENED_OUT"
+        _check_at_both_sizes(page, "78_end_screened_out_mturk")
+        page.get_by_role("button", name="Submit the HIT").click()
+        page.wait_for_selector("text=HIT submitted")
+        close(page)
+    assert posted == ["assignmentId=AE2E&completionCode=SCREENED_OUT&endState=screened_out"]
