@@ -178,8 +178,17 @@ class PlannerCheck:
 
     @property
     def matches(self) -> bool:
-        """Every demonstration participants saw was planned with the prediction's file."""
-        return self.predicted is not None and set(self.observed) <= {self.predicted}
+        """Participants saw demonstrations, all planned with the prediction's file."""
+        return (
+            bool(self.observed)
+            and self.predicted is not None
+            and set(self.observed) <= {self.predicted}
+        )
+
+
+def _same(matches: bool, observed: tuple[object, ...]) -> str:
+    """The report's "same" cell: nothing to compare yet is neither yes nor NO."""
+    return "-" if not observed else ("yes" if matches else "NO")
 
 
 Table = tuple[tuple[int, int], ...]
@@ -206,8 +215,12 @@ class LayoutCheck:
 
     @property
     def matches(self) -> bool:
-        """Every game participants played was on the table the prediction played."""
-        return self.predicted is not None and set(self.observed) <= {self.predicted}
+        """Participants played games, all on the table the prediction played."""
+        return (
+            bool(self.observed)
+            and self.predicted is not None
+            and set(self.observed) <= {self.predicted}
+        )
 
 
 @dataclass(frozen=True)
@@ -344,7 +357,7 @@ def comparison_markdown(comparison: Comparison) -> str:
         observed = ", ".join((h or "not recorded")[:12] for h in c.observed) or "none yet"
         lines.append(
             f"| {c.robot_id} | {c.file or 'not recorded'} | {(c.predicted or '-')[:12]} | "
-            f"{observed} | {'yes' if c.matches else 'NO'} |"
+            f"{observed} | {_same(c.matches, c.observed)} |"
         )
     lines += [
         "",
@@ -361,7 +374,7 @@ def comparison_markdown(comparison: Comparison) -> str:
         else:
             played = {"random": "random", None: "not recorded"}.get(t.source, str(t.source))
         observed = "; ".join(_cells(o) for o in t.observed) or "none yet"
-        lines.append(f"| {t.robot_id} | {played} | {observed} | {'yes' if t.matches else 'NO'} |")
+        lines.append(f"| {t.robot_id} | {played} | {observed} | {_same(t.matches, t.observed)} |")
     for key, label in MEASURES.items():
         lines += [
             "",
