@@ -30,6 +30,7 @@ import base64
 import contextlib
 import dataclasses
 import ipaddress
+import json
 import os
 import random
 import secrets
@@ -41,6 +42,7 @@ import time
 import tomllib
 import uuid
 from collections import Counter, defaultdict
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
@@ -93,6 +95,126 @@ def _stats(ms: list[float]) -> dict[str, float]:
     }
 
 
+# ----------------------------------------------------------------------------- the client
+
+
+class TransportError(Exception):
+    """No answer: the connection was refused, closed or reset, or the answer took too long."""
+
+    def __init__(self, message: str, *, timed_out: bool = False) -> None:
+        super().__init__(message)
+        self.timed_out = timed_out
+
+
+@dataclasses.dataclass(frozen=True)
+class Response:
+    """An answer of the server."""
+
+    status_code: int
+    headers: dict[str, str]  # names in lower case
+    content: bytes
+
+    @property
+    def text(self) -> str:
+        return self.content.decode("utf-8", "replace")
+
+    def json(self) -> Any:
+        return json.loads(self.content)
+
+
+class Browser:
+    """One participant's keep-alive HTTP/1.1 connection (opened again when the server closed
+    it), speaking just what the study's JSON API needs.
+
+    httpx spends several ms of CPU per request, more than the server takes to answer; with
+    hundreds of participants on the server's own cores the driver would measure itself.
+    """
+
+    def __init__(self, url: str, timeout: float) -> None:
+        parts = urlsplit(url)
+        self.host, self.port = parts.hostname or "127.0.0.1", parts.port or 80
+        self.timeout = timeout
+        self._io: tuple[asyncio.StreamReader, asyncio.StreamWriter] | None = None
+
+    async def aclose(self) -> None:
+        self._close()
+
+    def _close(self) -> None:
+        if self._io is not None:
+            self._io[1].close()
+            self._io = None
+
+    async def request(
+        self,
+        method: str,
+        path: str,
+        *,
+        json: dict[str, Any] | None = None,
+        headers: dict[str, str] | None = None,
+    ) -> Response:
+        body = b"" if json is None else _json_dumps(json).encode()
+        head = [f"{method} {path} HTTP/1.1", f"Host: {self.host}:{self.port}"]
+        head += [f"Content-Length: {len(body)}", "Content-Type: application/json"]
+        head += [f"{k}: {v}" for k, v in (headers or {}).items()]
+        data = ("\r\n".join(head) + "\r\n\r\n").encode() + body
+        try:
+            return await asyncio.wait_for(self._exchange(data), self.timeout)
+        except TimeoutError:
+            self._close()
+            raise TransportError("timed out", timed_out=True) from None
+        except (OSError, asyncio.IncompleteReadError, ValueError) as exc:
+            self._close()
+            raise TransportError(f"{type(exc).__name__}: {exc}") from exc
+
+    async def _exchange(self, data: bytes) -> Response:
+        if self._io is not None and self._io[0].at_eof():
+            self._close()  # the server closed the idle connection (keep-alive time-out)
+        reused = self._io is not None
+        try:
+            return await self._send(data)
+        except (ConnectionError, asyncio.IncompleteReadError):
+            if not reused:
+                raise
+        # The server closed a kept-alive connection as the request went out, before reading
+        # it (as browsers do, the request goes again on a new connection).
+        self._close()
+        return await self._send(data)
+
+    async def _send(self, data: bytes) -> Response:
+        if self._io is None:
+            self._io = await asyncio.open_connection(self.host, self.port)
+        reader, writer = self._io
+        writer.write(data)
+        await writer.drain()
+        line = await reader.readline()
+        if not line:
+            raise ConnectionResetError("the server closed the connection")
+        status = int(line.split()[1])
+        headers: dict[str, str] = {}
+        while (h := await reader.readline()) not in (b"\r\n", b""):
+            name, _, value = h.decode("latin-1").partition(":")
+            headers[name.strip().lower()] = value.strip()
+        if "content-length" in headers:
+            content = await reader.readexactly(int(headers["content-length"]))
+        elif headers.get("transfer-encoding") == "chunked":
+            chunks = []
+            while size := int((await reader.readline()).split(b";")[0], 16):
+                chunks.append(await reader.readexactly(size))
+                await reader.readexactly(2)
+            await reader.readexactly(2)
+            content = b"".join(chunks)
+        else:
+            content = await reader.read()
+            self._close()
+        if headers.get("connection", "").lower() == "close":
+            self._close()
+        return Response(status, headers, content)
+
+
+def _json_dumps(data: Any) -> str:
+    return json.dumps(data, separators=(",", ":"))
+
+
 # ----------------------------------------------------------------------------- a participant
 
 
@@ -122,7 +244,7 @@ class Person:
 
     def __init__(
         self,
-        http: httpx.AsyncClient,
+        http: Browser,
         rec: Recorder,
         index: int,
         *,
@@ -144,7 +266,7 @@ class Person:
 
     async def call(
         self, method: str, path: str, endpoint: str, body: dict[str, Any] | None = None
-    ) -> httpx.Response:
+    ) -> Response:
         """A request, retried with back-off (same body, same submission id) until answered."""
         delay = 0.5
         while True:
@@ -158,9 +280,9 @@ class Person:
                     json=body,
                     headers={"Authorization": f"Bearer {self.token}"},
                 )
-            except httpx.TransportError as exc:
-                timed_out = isinstance(exc, httpx.TimeoutException)
-                self.rec.add(endpoint, None, (time.perf_counter() - t0) * 1000, timed_out=timed_out)
+            except TransportError as exc:
+                ms = (time.perf_counter() - t0) * 1000
+                self.rec.add(endpoint, None, ms, timed_out=exc.timed_out)
             else:
                 self.rec.add(endpoint, r.status_code, (time.perf_counter() - t0) * 1000)
                 if r.status_code not in RETRIABLE:
@@ -328,17 +450,26 @@ async def poll(http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, *, a
 
 
 async def drive(
-    url: str, n: int, *, think_s: float, ramp_s: float, timeout_min: float, request_timeout: float
+    url: str,
+    n: int,
+    *,
+    think_s: float,
+    ramp_s: float,
+    timeout_min: float,
+    request_timeout: float,
+    fault: tuple[float, Callable[[], None]] | None = None,
 ) -> tuple[list[Ledger], Recorder, float]:
-    """Run `n` participants against `url`; returns their ledgers, the samples and the time."""
+    """Run `n` participants against `url`; returns their ledgers, the samples and the time.
+
+    `fault`: (after how many seconds, what to do then, e.g. kill and restart the server).
+    """
     rec = Recorder()
     timeout = httpx.Timeout(request_timeout)
-    # One client per participant, as each has their own browser: one shared pool of hundreds
-    # of connections costs httpx more time per request than the server takes to answer.
-    clients = [httpx.AsyncClient(base_url=url, timeout=timeout) for _ in range(n)]
+    # One connection per participant, as each has their own browser.
+    clients = [Browser(url, request_timeout) for _ in range(n)]
     async with contextlib.AsyncExitStack() as stack:
         for c in clients:
-            await stack.enter_async_context(c)
+            stack.push_async_callback(c.aclose)
         observer = await stack.enter_async_context(httpx.AsyncClient(base_url=url, timeout=timeout))
         stop = asyncio.Event()
         watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
@@ -353,8 +484,15 @@ async def drive(
             await asyncio.sleep(random.uniform(0, ramp_s))
             return await p.run()
 
+        async def strike(after_s: float, act: Callable[[], None]) -> None:
+            await asyncio.sleep(after_s)
+            await asyncio.to_thread(act)
+
+        faults = [asyncio.create_task(strike(*fault))] if fault else []
         ledgers = await asyncio.gather(*(arrive(p) for p in people))
         elapsed = time.monotonic() - t0
+        for f in faults:
+            await f
         stop.set()
         await watcher
     return list(ledgers), rec, elapsed
@@ -438,6 +576,17 @@ def integrity(database_url: str, study_key: str, ledgers: list[Ledger]) -> dict[
                 .having(func.count() > 1)
             ).all()
             problems += [f"participant row {pid}: {key} submitted twice" for pid, key in twice]
+            # An object taken twice in one game: a move stored twice.
+            taken_twice = s.execute(
+                select(Move.game_id, Move.object_id)
+                .join(Game, Move.game_id == Game.id)
+                .join(Assignment, Game.assignment_id == Assignment.id)
+                .join(Participant, Assignment.participant_id == Participant.id)
+                .where(Participant.study_id == study.id, Move.object_id.is_not(None))
+                .group_by(Move.game_id, Move.object_id)
+                .having(func.count() > 1)
+            ).all()
+            problems += [f"game row {g}: object {o} taken twice" for g, o in taken_twice]
             cells = s.execute(
                 select(Assignment.robot_id, Assignment.condition, func.count())
                 .join(Participant, Assignment.participant_id == Participant.id)
@@ -512,10 +661,17 @@ def fresh_database(url: str | None, tmp: Path) -> Any:
 
 
 def start_server(
-    database_url: str, study: Path, cache_dir: Path, workers: int, log: Path, extra: list[str]
+    database_url: str,
+    study: Path,
+    cache_dir: Path,
+    workers: int,
+    log: Path,
+    extra: list[str],
+    port: int | None = None,
 ) -> tuple[subprocess.Popen[bytes], str]:
-    """`python -m app` on a free loopback port; waits until `/healthz` says ok."""
-    port = free_port()
+    """`python -m app` on a free loopback port (or `port`), in a process group of its own
+    (its workers too); waits until `/healthz` says ok."""
+    port = port or free_port()
     env = {
         **os.environ,
         "CALIBRATE_ADMIN_PASSWORD": ADMIN_PASSWORD,
@@ -537,8 +693,10 @@ def start_server(
         str(workers),
         *extra,
     ]
-    with log.open("wb") as out:
-        proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT)
+    with log.open("ab") as out:
+        proc = subprocess.Popen(
+            cmd, cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+        )
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60 * 60  # the first start plans the bench study
     while time.monotonic() < deadline:
@@ -561,6 +719,61 @@ def stop_server(proc: subprocess.Popen[bytes]) -> None:
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
+
+
+def tree_cpu_seconds(pid: int) -> float:
+    """CPU time (user + system) of process `pid` and its descendants so far (Linux)."""
+    parent: dict[int, int] = {}
+    cpu: dict[int, float] = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        child = int(stat.parent.name)
+        parent[child] = int(fields[1])
+        cpu[child] = (int(fields[11]) + int(fields[12])) / tick
+    total = 0.0
+    for p, t in cpu.items():
+        q = p
+        while q not in (pid, 0, 1) and q in parent:
+            q = parent[q]
+        total += t if q == pid else 0.0
+    return total
+
+
+class Server:
+    """The server this benchmark started, which `kill_and_restart` can `kill -9`."""
+
+    def __init__(self, database_url: str, study: Path, cache_dir: Path, workers: int, log: Path):
+        self.args: tuple[str, Path, Path, int, Path, list[str]]
+        self.args = (database_url, study, cache_dir, workers, log, [])
+        self.proc, self.url = start_server(*self.args)
+        self.port = int(urlsplit(self.url).port or 0)
+        self.cpu_s = 0.0  # of the processes killed, since `mark`
+        self._mark = 0.0
+        self.outage_s: float | None = None
+
+    def mark(self) -> None:
+        """Count the server's CPU from now on."""
+        self._mark = tree_cpu_seconds(self.proc.pid)
+
+    def cpu_since_mark(self) -> float:
+        return self.cpu_s + tree_cpu_seconds(self.proc.pid) - self._mark
+
+    def kill_and_restart(self) -> None:
+        """`kill -9` every server process, then start again on the same database and port."""
+        t0 = time.monotonic()
+        self.cpu_s += tree_cpu_seconds(self.proc.pid) - self._mark
+        os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait()
+        self.proc, _ = start_server(*self.args, port=self.port)
+        self.outage_s = time.monotonic() - t0
+        self.mark()
+
+    def stop(self) -> None:
+        stop_server(self.proc)
 
 
 # ----------------------------------------------------------------------------- report
@@ -623,6 +836,14 @@ def print_report(out: dict[str, Any], elapsed: float) -> None:
             f"{e['max_ms']:7.1f}  {e['status_counts']} {e['transport_errors'] or ''}"
         )
     print(f"integrity: {out['lost_or_doubled']} lost or doubled; cells {out['balance']}")
+    if "restart" in out:
+        r = out["restart"]
+        print(f"kill -9 after {r['killed_after_s']} s; back (healthy) after {r['outage_s']} s")
+    server = f"server {out['server_cpu_ms_per_request']} ms, " if "server_cpu_s" in out else ""
+    print(
+        f"CPU per request: {server}this driver {out['driver_cpu_ms_per_request']} ms; "
+        f"load average {out['load_average']}"
+    )
     for p in out["problems"]:
         print(f"  problem: {p}")
     for e in out["errors"][:10]:
@@ -651,6 +872,12 @@ def main(argv: list[str] | None = None) -> int:
         "--cache-dir", type=Path, default=REPO / ".calibrate_cache", help="planner cache"
     )
     parser.add_argument("--study-config", type=Path, default=DEFAULT_STUDY, help="base study")
+    parser.add_argument(
+        "--kill-after",
+        type=float,
+        help="kill -9 the server this many seconds into the run, then start it again on the "
+        "same database and port (the participants retry as browsers do)",
+    )
     args = parser.parse_args(argv)
     # A stop (timeout, kill) unwinds normally, so the server started here is stopped too.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
@@ -662,20 +889,29 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--url: load is only ever sent to this machine (127.0.0.1)")
     if args.url and not args.database_url:
         parser.error("--url needs --database-url too, for the integrity check")
+    if args.kill_after is not None and (args.url or args.kill_after <= 0):
+        parser.error("--kill-after needs a server started here (no --url) and seconds > 0")
     with tempfile.TemporaryDirectory(prefix="calibrate-bench-") as tmp_name:
         tmp = Path(tmp_name)
         study_path = tmp / "bench_study.toml"
         key = bench_study(study_path, args.study_config)
+        server: Server | None = None
         with contextlib.ExitStack() as stack:
             if args.url:
-                url, db_url, proc = args.url.rstrip("/"), args.database_url, None
+                url, db_url = args.url.rstrip("/"), args.database_url
                 key = _served_study_key(url)
             else:
                 db_url = stack.enter_context(fresh_database(args.database_url, tmp))
-                proc, url = start_server(
-                    db_url, study_path, args.cache_dir, args.workers, tmp / "server.log", []
-                )
+                log = tmp / "server.log"
+                server = Server(db_url, study_path, args.cache_dir, args.workers, log)
+                url = server.url
+            fault = None
+            if server is not None and args.kill_after:
+                fault = (args.kill_after, server.kill_and_restart)
             try:
+                if server:
+                    server.mark()
+                cpu0 = time.process_time()
                 ledgers, rec, elapsed = asyncio.run(
                     drive(
                         url,
@@ -684,14 +920,26 @@ def main(argv: list[str] | None = None) -> int:
                         ramp_s=args.ramp_seconds,
                         timeout_min=args.timeout_minutes,
                         request_timeout=args.request_timeout,
+                        fault=fault,
                     )
                 )
+                driver_cpu = time.process_time() - cpu0
+                server_cpu = server.cpu_since_mark() if server else None
             finally:
-                if proc is not None:
-                    stop_server(proc)
+                if server is not None:
+                    server.stop()
             check = integrity(db_url, key, ledgers)
             database = make_url(db_url).get_backend_name()
     out = summarise(args.participants, ledgers, rec, check, database)
+    n_req = max(1, len(rec.samples))
+    out["driver_cpu_s"] = round(driver_cpu, 1)
+    out["driver_cpu_ms_per_request"] = round(1000 * driver_cpu / n_req, 2)
+    if server_cpu is not None:
+        out["server_cpu_s"] = round(server_cpu, 1)
+        out["server_cpu_ms_per_request"] = round(1000 * server_cpu / n_req, 2)
+    out["load_average"] = [round(x, 2) for x in os.getloadavg()]
+    if server and server.outage_s is not None:
+        out["restart"] = {"killed_after_s": args.kill_after, "outage_s": round(server.outage_s, 1)}
     print_report(out, elapsed)
     if args.json:
         write_json(args.json, out)

@@ -170,7 +170,7 @@ InclusionDep = Annotated[Inclusion, Depends(get_inclusion)]
 def read_study_data(session: Session, study_id: int, public_id: str | None = None) -> StudyData:
     """The study's participants (or one), or 409 when its stored config cannot be read."""
     try:
-        return load_study(session, study_id, public_id=public_id)
+        return load_study(session, study_id, public_id=public_id, hand_paths=False)
     except CalibrateError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from exc
 

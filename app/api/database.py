@@ -7,31 +7,29 @@ for reads and one for writes, sized so their threads never wait for a pooled con
 request waits for its limiter on the event loop (costing no thread), and one that cannot get
 its turn within `db_wait_seconds` is answered 503 with `Retry-After` instead of hanging.
 
-Reads take no write lock. A read may touch two bookkeeping columns (when a participant was
-last seen, how often a page was loaded); those are collected, summed, and written in one
-small write every `touch_interval_s` instead of one write lock per page view. A read that
-needs anything else written (the first view of a page creates its demonstrations or its
-game) runs again as a write.
+Reads take no write lock. Two bookkeeping columns (when a participant was last seen, how
+often a page was loaded) are noted by every request (`app.db.session.bookkeeping`), summed,
+and written in one small write every `touch_interval_s`, instead of one write per page view
+and one more statement per answer. A read that needs anything else written (the first view
+of a page creates its demonstrations or its game) runs again as a write.
 """
 
 from __future__ import annotations
 
 import asyncio
-import datetime as dt
 import logging
 import threading
 import time
-from collections import Counter
 from collections.abc import Callable
 from typing import Any, TypeVar
 
 import anyio
 import anyio.to_thread
-from sqlalchemy import Table, bindparam, event, inspect, select, update
+from sqlalchemy import Table, bindparam, event, update
 from sqlalchemy.orm import Session
 
 from app.db.models import PageVisit, Participant
-from app.db.session import read_transaction, transaction
+from app.db.session import Bookkeeping, bookkeeping, read_transaction, transaction
 from app.study.runtime import StudyRuntime
 
 T = TypeVar("T")
@@ -50,56 +48,27 @@ class _NeedsWriteError(Exception):
     """A read tried to store something."""
 
 
-_TOUCHED = {Participant: {"last_seen_at"}, PageVisit: {"loads"}}
-
-
 def _refuse_flush(session: Session, _context: Any, _instances: Any) -> None:
     raise _NeedsWriteError
 
 
-def _touches(session: Session) -> tuple[dict[int, dt.datetime], Counter[int]] | None:
-    """What a read changed, if only bookkeeping (None: it changed something else)."""
-    if session.new or session.deleted:
-        return None
-    seen: dict[int, dt.datetime] = {}
-    loads: Counter[int] = Counter()
-    for obj in session.dirty:
-        allowed = _TOUCHED.get(type(obj))
-        if allowed is None:
-            return None
-        state = inspect(obj)
-        for attr in state.attrs:
-            history = attr.history
-            if not history.has_changes():
-                continue
-            if attr.key not in allowed:
-                return None
-            if isinstance(obj, Participant):
-                seen[obj.id] = obj.last_seen_at
-            elif isinstance(obj, PageVisit):
-                if len(history.deleted) != 1 or len(history.added) != 1:
-                    return None
-                loads[obj.id] += int(history.added[0]) - int(history.deleted[0])
-    return seen, loads
-
-
 class Touches:
-    """Bookkeeping collected from reads, waiting to be written (thread-safe)."""
+    """Bookkeeping collected from requests, waiting to be written (thread-safe)."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._seen: dict[int, dt.datetime] = {}
-        self._loads: Counter[int] = Counter()
+        self._kept = Bookkeeping()
         self._since: float | None = None
 
-    def add(self, seen: dict[int, dt.datetime], loads: Counter[int]) -> None:
-        if not seen and not loads:
+    def add(self, kept: Bookkeeping) -> None:
+        if not kept.seen and not kept.loads:
             return
         with self._lock:
-            for pid, t in seen.items():
-                if pid not in self._seen or self._seen[pid] < t:
-                    self._seen[pid] = t
-            self._loads.update(loads)
+            seen = self._kept.seen
+            for pid, t in kept.seen.items():
+                if pid not in seen or seen[pid] < t:
+                    seen[pid] = t
+            self._kept.loads.update(kept.loads)
             if self._since is None:
                 self._since = time.monotonic()
 
@@ -107,32 +76,30 @@ class Touches:
         with self._lock:
             return self._since is not None and time.monotonic() - self._since >= interval_s
 
-    def take(self) -> tuple[dict[int, dt.datetime], Counter[int]]:
+    def take(self) -> Bookkeeping:
         with self._lock:
-            seen, loads = self._seen, self._loads
-            self._seen, self._loads, self._since = {}, Counter(), None
-            return seen, loads
-
-    def put_back(self, seen: dict[int, dt.datetime], loads: Counter[int]) -> None:
-        self.add(seen, loads)
+            kept, self._kept, self._since = self._kept, Bookkeeping(), None
+            return kept
 
 
-def write_touches(session: Session, seen: dict[int, dt.datetime], loads: Counter[int]) -> None:
-    """Store collected bookkeeping (ids in order, so concurrent writers lock rows alike)."""
+def write_touches(session: Session, kept: Bookkeeping) -> None:
+    """Store collected bookkeeping (rows in order, so concurrent writers lock rows alike)."""
     p, v = Participant.__table__, PageVisit.__table__
     assert isinstance(p, Table) and isinstance(v, Table)
     conn = session.connection()
-    if seen:
+    if kept.seen:
         conn.execute(
             update(p)
             .where(p.c.id == bindparam("pid"), p.c.last_seen_at < bindparam("t"))
             .values(last_seen_at=bindparam("t")),
-            [{"pid": k, "t": seen[k]} for k in sorted(seen)],
+            [{"pid": k, "t": kept.seen[k]} for k in sorted(kept.seen)],
         )
-    if loads:
+    if kept.loads:
         conn.execute(
-            update(v).where(v.c.id == bindparam("vid")).values(loads=v.c.loads + bindparam("n")),
-            [{"vid": k, "n": loads[k]} for k in sorted(loads)],
+            update(v)
+            .where(v.c.participant_id == bindparam("pid"), v.c.page_key == bindparam("key"))
+            .values(loads=v.c.loads + bindparam("n")),
+            [{"pid": pid, "key": key, "n": n} for (pid, key), n in sorted(kept.loads.items())],
         )
 
 
@@ -181,9 +148,13 @@ class RequestDatabase:
 
         def work() -> T:
             with transaction(self.runtime.sessions) as session:
-                return fn(session)
+                result = fn(session)
+            self.touches.add(bookkeeping(session))
+            return result
 
-        return await self._run(True, work)
+        result = await self._run(True, work)
+        self._flush_if_due()
+        return result
 
     async def read(self, fn: Callable[[Session], T]) -> T:
         """`fn` in one read transaction, or again as a write when it has to store something."""
@@ -195,50 +166,38 @@ class RequestDatabase:
                     result = fn(session)
                 except _NeedsWriteError:
                     return []
-                touched = _touches(session)
-                if touched is None:
+                if session.new or session.dirty or session.deleted:
                     return []
-            self.touches.add(*touched)
+            self.touches.add(bookkeeping(session))
             return [result]
 
         done = await self._run(False, work)
         if not done:
             return await self.write(fn)
+        self._flush_if_due()
+        return done[0]
+
+    def _flush_if_due(self) -> None:
         if self.touches.due(self.touch_interval_s) and self._flushing is None:
             self._flushing = asyncio.get_running_loop().create_task(self.flush_touches())
-        return done[0]
 
     async def flush_touches(self) -> None:
         """Write the collected bookkeeping now (a failure keeps it for the next time)."""
         try:
-            seen, loads = self.touches.take()
-            if not seen and not loads:
+            kept = self.touches.take()
+            if not kept.seen and not kept.loads:
                 return
             try:
-                await self.write(lambda s: write_touches(s, seen, loads))
+                await self.write(lambda s: write_touches(s, kept))
             except Exception:  # the next flush tries again; a page view must not fail for it
                 logger.warning("could not store page-view bookkeeping; will retry", exc_info=True)
-                self.touches.put_back(seen, loads)
+                self.touches.add(kept)
         finally:
             self._flushing = None
 
     def flush_touches_now(self) -> None:
         """The same, from a thread with no event loop (at shut-down)."""
-        seen, loads = self.touches.take()
-        if seen or loads:
+        kept = self.touches.take()
+        if kept.seen or kept.loads:
             with transaction(self.runtime.sessions) as s:
-                write_touches(s, seen, loads)
-
-
-def participant_lock(token_sha256: str) -> Any:
-    """The statement that locks a participant's row for the rest of a write transaction.
-
-    PostgreSQL: two requests of one participant then run one after the other, each reading
-    what the one before committed. `FOR NO KEY UPDATE` does not conflict with the key-share
-    locks that foreign-key checks take. SQLite's write lock already serialises writers.
-    """
-    return (
-        select(Participant.id)
-        .where(Participant.token_sha256 == token_sha256)
-        .with_for_update(key_share=True)
-    )
+                write_touches(s, kept)

@@ -17,7 +17,7 @@ from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
-from app.api.database import RequestDatabase, participant_lock
+from app.api.database import RequestDatabase
 from app.db.models import Participant
 from app.db.session import is_read
 from app.study.answers import is_token
@@ -121,9 +121,7 @@ class Me:
         self.known = known_participants(request)
 
     def _participant(self, session: Session, *, lock: bool) -> Participant:
-        if lock:
-            session.execute(participant_lock(self.token_sha256))
-        p = authenticate(session, self.context, self.token)
+        p = authenticate(session, self.context, self.token, lock=lock)
         # The error handlers log refusals against the participant.
         self.request.state.participant_id = p.id
         self.known.add(self.token_sha256, p.id)

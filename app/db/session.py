@@ -16,9 +16,12 @@ or `sqlalchemy.exc.TimeoutError`, which the web layer answers with 503 and `Retr
 
 from __future__ import annotations
 
+import datetime as dt
 import threading
+from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from typing import Any
 
 from sqlalchemy import Connection, Engine, create_engine, event
@@ -28,6 +31,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 READ = "calibrate_read"
 """Execution option that makes a transaction a read (no write lock, read-only)."""
+_BOOKKEEPING = "calibrate_bookkeeping"
 
 
 def is_sqlite(url: str) -> bool:
@@ -210,3 +214,26 @@ def read_connection(engine: Engine) -> Iterator[Connection]:
     """A connection whose transaction only reads (no write lock, e.g. for a health check)."""
     with engine.connect() as conn:
         yield conn.execution_options(**{READ: True})
+
+
+@dataclass
+class Bookkeeping:
+    """What a request noted about a participant that is written later, summed with other
+    requests' (when they were last seen, how often a page was loaded): a page view then
+    needs no write at all. Whoever runs the transaction writes it (`app.api.database`).
+
+    Attributes:
+        seen: participant row id -> when last seen.
+        loads: (participant row id, page key) -> loads.
+    """
+
+    seen: dict[int, dt.datetime] = field(default_factory=dict)
+    loads: Counter[tuple[int, str]] = field(default_factory=Counter)
+
+
+def bookkeeping(session: Session) -> Bookkeeping:
+    """The bookkeeping `session`'s request has noted so far."""
+    kept: Bookkeeping | None = session.info.get(_BOOKKEEPING)
+    if kept is None:
+        kept = session.info[_BOOKKEEPING] = Bookkeeping()
+    return kept

@@ -24,7 +24,7 @@ from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import Field, computed_field
 from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from app.db import models as db
 from app.errors import CalibrateError
@@ -544,8 +544,12 @@ def load_study(
     *,
     now: dt.datetime | None = None,
     public_id: str | None = None,
+    hand_paths: bool = True,
 ) -> StudyData:
     """Every participant of a study (or only `public_id`) with all they did.
+
+    `hand_paths=False` leaves out the demonstrations' hand paths (None), which only the fitting
+    reads: decoding them is most of the dashboard's time.
 
     Raises:
         StudyNotFoundError: no study with this row id.
@@ -568,6 +572,8 @@ def load_study(
         """The study's rows of `model` by `key`; `path`: the tables that lead to participants,
         each with its join condition."""
         q = select(model)
+        if model is db.DemonstrationShown and not hand_paths:
+            q = q.options(defer(db.DemonstrationShown.hand_path))
         for table, on in path:
             q = q.join(table, on)
         return _grouped(list(session.scalars(q.where(in_study).order_by(model.id))), key)
@@ -633,6 +639,7 @@ def load_study(
                 record(
                     DemonstrationRecord,
                     d,
+                    **({} if hand_paths else {"hand_path": None}),
                     target=(d.target_x, d.target_y),
                     plays=tuple(
                         record(PlayRecord, pl)

@@ -7,9 +7,11 @@ import random
 from dataclasses import dataclass, field
 from typing import Any
 
+from sqlalchemy import Table, insert
 from sqlalchemy.orm import Session
 
 from app.db.models import Event, Participant
+from app.db.session import is_read
 from app.game.params import GameParams
 from app.study.config import StudyConfig
 from app.study.prepare import PreparedStudy
@@ -60,16 +62,24 @@ def log(
     page_key: str | None = None,
     **data: Any,
 ) -> None:
-    """Append one event to the log."""
-    session.add(
-        Event(
-            study_id=study_id,
-            participant_id=participant.id if participant else None,
-            kind=kind,
-            page_key=page_key,
-            data=data,
-        )
-    )
+    """Append one event to the log (written at once: a row the session need not track)."""
+    row = {
+        "study_id": study_id,
+        "participant_id": participant.id if participant else None,
+        "kind": kind,
+        "page_key": page_key,
+        "data": data,
+    }
+    if is_read(session):  # a pending row makes the read run again as a write
+        session.add(Event(**row))
+    else:
+        session.execute(_INSERT_EVENT, row)
+
+
+_events = Event.__table__
+assert isinstance(_events, Table)
+_INSERT_EVENT = insert(_events)
+"""Built once: a statement built per call costs more than the insert itself."""
 
 
 def browser_requirements(config: StudyConfig) -> BrowserRequirements:

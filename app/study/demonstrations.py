@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy import bindparam, func, select
+from sqlalchemy.orm import Session, defer
 
 from app.db.models import (
     Assignment,
@@ -20,18 +20,35 @@ from app.study.errors import ConflictError, NotFoundError, NotReadyError, WrongP
 from app.study.state import assignment_for, current_page, once
 from app.study.views import DemonstrationOut, PlayOut
 
+# Built once (building and keying a statement per call costs more than running it).
+_SHOWN = (
+    select(DemonstrationShown)
+    .where(DemonstrationShown.assignment_id == bindparam("aid"))
+    .order_by(DemonstrationShown.index)
+    # the hand's path is for the analyses; decoding it cost every play a few ms
+    .options(defer(DemonstrationShown.hand_path))
+)
+_N_PLAYS = (
+    select(func.count())
+    .select_from(DemonstrationPlay)
+    .where(DemonstrationPlay.demonstration_id == bindparam("did"))
+)
+_PLAYS_OF = (
+    select(DemonstrationPlay.demonstration_id, func.count())
+    .where(DemonstrationPlay.demonstration_id.in_(bindparam("dids", expanding=True)))
+    .group_by(DemonstrationPlay.demonstration_id)
+)
+_PLAY = select(DemonstrationPlay).where(
+    DemonstrationPlay.demonstration_id == bindparam("did"),
+    DemonstrationPlay.number == bindparam("n"),
+)
+
 
 def ensure_demonstrations(
     session: Session, ctx: StudyContext, asg: Assignment
 ) -> list[DemonstrationShown]:
     """The demonstrations shown for an assignment, recorded the first time they are needed."""
-    shown = list(
-        session.scalars(
-            select(DemonstrationShown)
-            .where(DemonstrationShown.assignment_id == asg.id)
-            .order_by(DemonstrationShown.index)
-        )
-    )
+    shown = list(session.scalars(_SHOWN, {"aid": asg.id}))
     if shown:
         return shown
     seq = ctx.prepared.robots[asg.robot_id].sequence(asg.condition, asg.sequence_seed)
@@ -49,7 +66,8 @@ def ensure_demonstrations(
             target_x=d.target[0],
             target_y=d.target[1],
             design_id=d.design_id,
-            hand_path=[list(xy) for xy in d.hand_path] or None,
+            # stored as JSON, its (x, y) pairs as lists: no copy of thousands of points
+            hand_path=list(d.hand_path) or None,
             planner_params_sha256=source.sha256 if source else None,
         )
         session.add(row)
@@ -59,25 +77,15 @@ def ensure_demonstrations(
 
 
 def _n_plays(session: Session, demo: DemonstrationShown) -> int:
-    n = session.scalar(
-        select(func.count())
-        .select_from(DemonstrationPlay)
-        .where(DemonstrationPlay.demonstration_id == demo.id)
-    )
-    return int(n or 0)
+    return int(session.scalar(_N_PLAYS, {"did": demo.id}) or 0)
 
 
 def demonstration_views(
     session: Session, ctx: StudyContext, shown: Sequence[DemonstrationShown]
 ) -> list[DemonstrationOut]:
     """The demonstrations as a page shows them, with their plays so far."""
-    plays = dict(
-        session.execute(
-            select(DemonstrationPlay.demonstration_id, func.count())
-            .where(DemonstrationPlay.demonstration_id.in_([d.id for d in shown]))
-            .group_by(DemonstrationPlay.demonstration_id)
-        ).all()
-    )
+    rows = session.execute(_PLAYS_OF, {"dids": [d.id for d in shown]})
+    plays = {did: n for did, n in rows}
     return [
         DemonstrationOut(
             index=d.index,
@@ -90,7 +98,10 @@ def demonstration_views(
     ]
 
 
-def _demo(session: Session, ctx: StudyContext, p: Participant, index: int) -> DemonstrationShown:
+def _demos(
+    session: Session, ctx: StudyContext, p: Participant, index: int
+) -> tuple[DemonstrationShown, list[DemonstrationShown]]:
+    """Demonstration `index` of the current page, and every demonstration of the page."""
     page = current_page(p)
     if page.kind not in ("calibration", "trial"):
         raise WrongPageError(
@@ -104,10 +115,10 @@ def _demo(session: Session, ctx: StudyContext, p: Participant, index: int) -> De
             raise NotFoundError(
                 f"no demonstration {index} on this trial; it shows {page.trial - 1}"
             )
-        return shown[index]
+        return shown[index], shown
     if not 0 <= index < len(shown):
         raise NotFoundError(f"no demonstration {index}; this robot has 0..{len(shown) - 1}")
-    return shown[index]
+    return shown[index], shown
 
 
 def _log_play(
@@ -122,9 +133,9 @@ def start_play(
     """Log the start of a play (the first or a replay) of demonstration `index`."""
 
     def action() -> PlayOut:
-        demo = _demo(session, ctx, p, index)
+        demo, shown = _demos(session, ctx, p, index)
         trial = current_page(p).trial is not None
-        if not trial and index > 0 and _demo(session, ctx, p, index - 1).watched_at is None:
+        if not trial and index > 0 and shown[index - 1].watched_at is None:
             raise NotReadyError(f"please watch motion {index} to the end first")
         number = 1 + _n_plays(session, demo)
         session.add(DemonstrationPlay(demonstration_id=demo.id, number=number))
@@ -145,12 +156,8 @@ def end_play(
     """Log that play `number` of demonstration `index` reached its end (server-checked)."""
 
     def action() -> PlayOut:
-        demo = _demo(session, ctx, p, index)
-        play = session.scalar(
-            select(DemonstrationPlay).where(
-                DemonstrationPlay.demonstration_id == demo.id, DemonstrationPlay.number == number
-            )
-        )
+        demo, _ = _demos(session, ctx, p, index)
+        play = session.scalar(_PLAY, {"did": demo.id, "n": number})
         if play is None:
             raise NotFoundError(f"motion {index + 1} has no play {number}")
         if play.ended_at is not None:

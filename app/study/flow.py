@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import secrets
 
-from sqlalchemy import select
+from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
 from app.db.models import PageVisit, Participant, utcnow
+from app.db.session import bookkeeping
 from app.study.answers import EntryRequest, PageSubmission
 from app.study.context import (
     StudyContext,
@@ -47,7 +48,6 @@ from app.study.state import (
     current_page,
     once,
     parse_answer,
-    visit,
 )
 from app.study.views import PageOut, RobotInfo, SubmitOut
 
@@ -130,14 +130,28 @@ def enter(
     return p, False
 
 
-def authenticate(session: Session, ctx: StudyContext, token: str | None) -> Participant:
-    """The participant holding `token`, or `NotAuthenticatedError`."""
+_BY_TOKEN = select(Participant).where(Participant.token_sha256 == bindparam("t"))
+_BY_TOKEN_LOCKED = _BY_TOKEN.with_for_update(key_share=True)
+
+
+def authenticate(
+    session: Session, ctx: StudyContext, token: str | None, *, lock: bool = False
+) -> Participant:
+    """The participant holding `token`, or `NotAuthenticatedError`; seen now (bookkeeping).
+
+    Args:
+        lock: lock the participant's row for the rest of the transaction (a write). On
+            PostgreSQL two requests of one participant then run one after the other, each
+            reading what the one before committed; `FOR NO KEY UPDATE` does not conflict with
+            the key-share locks that foreign-key checks take. SQLite's write lock already
+            serialises writers (no clause is rendered there).
+    """
     if not token:
         raise NotAuthenticatedError("no participant session: please open the study link again")
-    p = session.scalar(select(Participant).where(Participant.token_sha256 == hash_token(token)))
+    p = session.scalar(_BY_TOKEN_LOCKED if lock else _BY_TOKEN, {"t": hash_token(token)})
     if p is None or p.study_id != ctx.study_id:
         raise NotAuthenticatedError("unknown participant session: please open the study link again")
-    p.last_seen_at = utcnow()
+    bookkeeping(session).seen[p.id] = utcnow()
     time_out(session, ctx, p)
     return p
 
@@ -240,7 +254,7 @@ def view_page(session: Session, ctx: StudyContext, p: Participant) -> PageOut:
             count=len(ctx.config.robots),
             name=ctx.prepared.robots[assignment_for(p, page).robot_id].name,
         )
-    visit(session, p, page.key).loads += 1
+    bookkeeping(session).loads[p.id, page.key] += 1
     return PageOut(
         key=page.key,
         kind=page.kind,

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
 from app.db.models import Assignment, Game, Move, Participant, utcnow
@@ -17,10 +17,14 @@ from app.study.errors import ConflictError, InvalidAnswerError, WrongPageError
 from app.study.state import assignment_for, current_page, once
 from app.study.views import MoveOut
 
+# Built once (building and keying a statement per call costs more than running it).
+_GAME = select(Game).where(Game.assignment_id == bindparam("aid"))
+_MOVES = select(Move).where(Move.game_id == bindparam("gid")).order_by(Move.id)
+
 
 def ensure_game(session: Session, ctx: StudyContext, asg: Assignment) -> Game:
     """The assignment's game, set up the first time it is needed."""
-    game = session.scalar(select(Game).where(Game.assignment_id == asg.id))
+    game = session.scalar(_GAME, {"aid": asg.id})
     if game is None:
         pr = ctx.prepared.robots[asg.robot_id]
         game = Game(
@@ -41,7 +45,7 @@ def as_actor(actor: str) -> Literal["human", "robot"]:
 
 
 def game_moves(session: Session, game: Game) -> list[Move]:
-    return list(session.scalars(select(Move).where(Move.game_id == game.id).order_by(Move.id)))
+    return list(session.scalars(_MOVES, {"gid": game.id}))
 
 
 def move_views(moves: list[Move]) -> list[MoveOut]:

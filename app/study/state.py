@@ -13,11 +13,12 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
-from sqlalchemy import select
+from sqlalchemy import Table, bindparam, insert, select
 from sqlalchemy.orm import Session
 
 from app.config_files import format_validation_error
 from app.db.models import Assignment, PageVisit, Participant, Submission, utcnow
+from app.db.session import is_read
 from app.study.context import StudyContext, log
 from app.study.errors import ConflictError, InvalidAnswerError, NotFoundError
 from app.study.pages.plan import PageRef, parse_page_key
@@ -46,11 +47,22 @@ def assignment_for(p: Participant, page: PageRef) -> Assignment:
     raise NotFoundError(f"no robot at position {pos} for this participant")
 
 
+# The request path's statements are built once: building and keying a statement per call
+# costs more than running it.
+_VISIT = select(PageVisit).where(
+    PageVisit.participant_id == bindparam("pid"), PageVisit.page_key == bindparam("key")
+)
+_SUBMISSION = select(Submission).where(
+    Submission.participant_id == bindparam("pid"), Submission.client_id == bindparam("cid")
+)
+_submissions = Submission.__table__
+assert isinstance(_submissions, Table)
+_INSERT_SUBMISSION = insert(_submissions)
+
+
 def visit(session: Session, p: Participant, key: str) -> PageVisit:
     """The participant's visit of page `key`, recorded the first time it is needed."""
-    v = session.scalar(
-        select(PageVisit).where(PageVisit.participant_id == p.id, PageVisit.page_key == key)
-    )
+    v = session.scalar(_VISIT, {"pid": p.id, "key": key})
     if v is None:
         v = PageVisit(
             participant_id=p.id, page_key=key, page_kind=parse_page_key(key).kind, loads=0
@@ -111,11 +123,7 @@ def once(
         ConflictError: the id was already used for a different request.
     """
     h = _request_hash(endpoint, payload)
-    prior = session.scalar(
-        select(Submission).where(
-            Submission.participant_id == participant.id, Submission.client_id == client_id
-        )
-    )
+    prior = session.scalar(_SUBMISSION, {"pid": participant.id, "cid": client_id})
     if prior is not None:
         if prior.request_sha256 != h:
             raise ConflictError(
@@ -123,14 +131,16 @@ def once(
             )
         return out.model_validate(prior.response)
     result = action()
-    session.add(
-        Submission(
-            participant_id=participant.id,
-            client_id=client_id,
-            endpoint=endpoint,
-            request_sha256=h,
-            status_code=200,
-            response=result.model_dump(mode="json"),
-        )
-    )
+    row = {
+        "participant_id": participant.id,
+        "client_id": client_id,
+        "endpoint": endpoint,
+        "request_sha256": h,
+        "status_code": 200,
+        "response": result.model_dump(mode="json"),
+    }
+    if is_read(session):
+        session.add(Submission(**row))
+    else:
+        session.execute(_INSERT_SUBMISSION, row)
     return result
