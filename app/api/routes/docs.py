@@ -28,4 +28,7 @@ def read_swagger_ui(request: Request) -> HTMLResponse:
 @router.get("/redoc", dependencies=[Depends(require_admin_page)])
 def read_redoc(request: Request) -> HTMLResponse:
     """ReDoc over the schema."""
-    return get_redoc_html(openapi_url=OPENAPI_URL, title=f"{request.app.title} API")
+    # Without Google's fonts: the page's policy loads nothing but the jsDelivr bundle.
+    return get_redoc_html(
+        openapi_url=OPENAPI_URL, title=f"{request.app.title} API", with_google_fonts=False
+    )
