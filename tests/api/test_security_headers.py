@@ -14,6 +14,7 @@ from app.study.runtime import StudyRuntime
 from tests.conftest import StudyData
 from tests.participant import Participant
 from tests.server import serving
+from tests.study.test_ends import PROLIFIC_CODES
 
 PASSWORD = "a-long-test-password"
 
@@ -51,8 +52,14 @@ def test_every_response_has_the_security_headers(client: httpx.Client) -> None:
         assert "strict-transport-security" not in h, name  # development: plain HTTP
 
 
-def test_production_adds_hsts(make_runtime: Callable[..., StudyRuntime]) -> None:
-    runtime = make_runtime(environment="production", admin_password=PASSWORD)
+def test_production_adds_hsts(
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
+) -> None:
+    for field in ("researcher", "institution", "ethics_approval", "payment", "withdrawal"):
+        study_data["consent"][field] = f"The real {field}"
+    study_data["consent"].pop("contact")
+    study_data["recruitment"]["prolific"] = PROLIFIC_CODES
+    runtime = make_runtime(study_data, environment="production", admin_password=PASSWORD)
     with serving(create_app(runtime=runtime)) as url, httpx.Client(base_url=url) as c:
         for path in ("/", "/api/study", "/nowhere", "/admin/login"):
             assert c.get(path).headers["strict-transport-security"] == "max-age=63072000"
