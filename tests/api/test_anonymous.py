@@ -67,6 +67,8 @@ def _bad_requests(c: httpx.Client) -> Iterator[httpx.Response]:
             headers=headers,
         )
     yield c.post("/api/participants", json={"token": "short"})
+    for params in ({"PROLIFIC_PID": "<x>"}, {"workerId": "W"}, {"PROLIFIC_PID": "a" * 200}):
+        yield c.post("/api/participants", json={"token": UNKNOWN, "params": params})
     yield c.post("/api/participants", json={"token": UNKNOWN, "bot": 1})
     yield c.post(
         "/api/participants", content=b"{not json", headers={"Content-Type": "application/json"}
@@ -103,7 +105,7 @@ def test_strangers_cannot_make_the_server_write(served: tuple[StudyRuntime, str]
             assert s.scalar(select(func.count()).select_from(Event)) == events
         refused = c.get("/healthz").json()["anonymous_refusals"]
         assert sum(refused.values()) == len(statuses), refused
-        assert set(refused) <= {"401", "422"}, refused
+        assert set(refused) <= {"401", "403", "422"}, refused
 
 
 @pytest.mark.both_databases

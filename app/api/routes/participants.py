@@ -9,6 +9,7 @@ from fastapi import APIRouter, Header, Path
 from app.api.deps import DbDep, MeDep
 from app.study.answers import EntryRequest, PageSubmission
 from app.study.arrival import arrive
+from app.study.entry import parse_entry
 from app.study.flow import submit_page, view_page
 from app.study.views import EntryOut, ErrorOut, PageOut, SubmitOut
 
@@ -29,6 +30,9 @@ async def create_participant(
 ) -> EntryOut:
     """Start the study from an entry link (a retried entry with the same token is the same; a
     known platform id returns as `app.study.arrival` says)."""
+    # A link no entry can come of (bad platform ids, an MTurk preview) is refused before the
+    # database: nobody is known yet, so nothing may be written for it.
+    parse_entry(db.context.config, dict(body.params), bot=body.bot)
     participant, resumed = await db.write(arrive, body, user_agent)
     return EntryOut(participant_id=participant.public_id, resumed=resumed)
 
