@@ -1,7 +1,8 @@
 """Write the study's results offline: the dashboard's figures and statistics, from its code.
 
 python -m analysis.report --db DATABASE_URL [--study ID] --out DIR [--include-pilots]
-                          [--include-excluded] [--prediction SIMULATION_DIR]
+                          [--include-excluded] [--include-rule-excluded]
+                          [--prediction SIMULATION_DIR]
 
 Reads the database only (never changes it) and writes to DIR:
   results.png / .svg           every measure by condition, per robot and all robots (mean ± SE, n)
@@ -16,7 +17,8 @@ with `--prediction SIMULATION_DIR` (an `analysis.simulate --out` folder), also:
                                planner file the participants' demonstrations were planned with
 
 `--study` takes a study's row id or its config id (default: the study started most recently).
-Like the dashboard, the results count completed live participants who are not excluded.
+Like the dashboard, the results count completed live participants whom neither an experimenter
+nor the study's exclusion rules (`[exclusion]`) exclude.
 """
 
 from __future__ import annotations
@@ -113,6 +115,11 @@ def main() -> int:
     parser.add_argument(
         "--include-excluded", action="store_true", help="count excluded participants too"
     )
+    parser.add_argument(
+        "--include-rule-excluded",
+        action="store_true",
+        help="count participants the study's exclusion rules exclude too",
+    )
     parser.add_argument("--config-dir", type=Path, default=DEFAULT_CONFIG_DIR)
     parser.add_argument(
         "--prediction",
@@ -121,7 +128,9 @@ def main() -> int:
     )
     args = parser.parse_args()
     inclusion = Inclusion(
-        include_pilots=args.include_pilots, include_excluded=args.include_excluded
+        include_pilots=args.include_pilots,
+        include_excluded=args.include_excluded,
+        include_rule_excluded=args.include_rule_excluded,
     )
     written = write_report(
         args.db,

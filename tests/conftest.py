@@ -79,7 +79,10 @@ def small_study_data() -> StudyData:
         {**robots["robot_b"], "estimation": "drawing"},
     ]
     data["recruitment"].update(completion_code="TESTCODE1")
-    data["attention_check"].update(robot_position=2)
+    # One attention check (robot 2's ratings) keeps the test study short; tests of the
+    # exclusion rules add the second.
+    data["attention_checks"] = [{**data["attention_checks"][0], "robot_position": 2}]
+    data["exclusion"].update(min_completion_minutes=0)  # a test participant takes seconds
     return data
 
 

@@ -98,6 +98,8 @@ def query(study_id: int, inclusion: Inclusion | None = None) -> str:
         q["include_pilots"] = "true"
     if inclusion is not None and inclusion.include_excluded:
         q["include_excluded"] = "true"
+    if inclusion is not None and inclusion.include_rule_excluded:
+        q["include_rule_excluded"] = "true"
     return urlencode(q)
 
 
@@ -349,6 +351,36 @@ def exports_page(study: StudyInfo, tables: Mapping[str, str]) -> ExportsPage:
             Download(name=n, url=f"{ADMIN_API}/exports/{n}?{q}", description=d, kind=k)
             for n, d, k in files
         ),
+    )
+
+
+@dataclass(frozen=True)
+class DecisionsPage:
+    """What to tell the crowd platform about each of its participants (`decisions.csv`'s
+    rows), the counts per decision, and the rule that decides rejections."""
+
+    study: StudyInfo
+    platform: str
+    reject_attention_failures: int
+    counts: Mapping[str, int]
+    rows: tuple[Mapping[str, Any], ...]
+    csv_url: str
+
+
+def decisions_page(
+    study: StudyInfo, platform: str, reject_at: int, rows: Sequence[Mapping[str, Any]]
+) -> DecisionsPage:
+    """The decisions page from `decisions.csv`'s rows."""
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[str(r["decision"])] = counts.get(str(r["decision"]), 0) + 1
+    return DecisionsPage(
+        study=study,
+        platform=platform,
+        reject_attention_failures=reject_at,
+        counts=counts,
+        rows=tuple(rows),
+        csv_url=f"{ADMIN_API}/exports/decisions.csv?{query(study.id)}",
     )
 
 

@@ -158,10 +158,19 @@ StudyIdDep = Annotated[int, Depends(get_study_id)]
 
 def get_inclusion(
     include_pilots: Annotated[bool, Query(description="Count pilots and bots too.")] = False,
-    include_excluded: Annotated[bool, Query(description="Count excluded participants.")] = False,
+    include_excluded: Annotated[
+        bool, Query(description="Count participants an experimenter excluded.")
+    ] = False,
+    include_rule_excluded: Annotated[
+        bool, Query(description="Count participants the study's exclusion rules exclude.")
+    ] = False,
 ) -> Inclusion:
-    """Who the results count (default: completed, live, not excluded)."""
-    return Inclusion(include_pilots=include_pilots, include_excluded=include_excluded)
+    """Who the results count (default: completed, live, not excluded by anyone or any rule)."""
+    return Inclusion(
+        include_pilots=include_pilots,
+        include_excluded=include_excluded,
+        include_rule_excluded=include_rule_excluded,
+    )
 
 
 InclusionDep = Annotated[Inclusion, Depends(get_inclusion)]

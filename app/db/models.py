@@ -326,7 +326,9 @@ class Demographics(Base):
 
 
 class CheckAnswer(Base):
-    """An answer to the comprehension check or the attention check (every attempt is kept)."""
+    """An answer to the comprehension check or an attention check (every answer is kept):
+    `attempt` numbers the comprehension answers, and the attention checks in the order the
+    participant met them (one answer each)."""
 
     __tablename__ = "check_answers"
     __table_args__ = (
@@ -453,3 +455,20 @@ class LoginFailure(Base):
     count: Mapped[int] = mapped_column(Integer)
     locked_until: Mapped[float] = mapped_column(Float)
     updated_at: Mapped[float] = mapped_column(Float)
+
+
+class RuleOutcome(Base):
+    """What the study's exclusion rules said of a participant when their answers arrived
+    (`app.results.outcomes`): the rules that fired with their reasons, and the fingerprint of
+    the rules evaluated, so a later change of the study file's rules is seen, not silently
+    applied to the past. Every change of it is also in the event log (`rules_evaluated`).
+    """
+
+    __tablename__ = "rule_outcomes"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id"), unique=True)
+    rules_sha256: Mapped[str] = mapped_column(String(64))
+    fired: Mapped[list[Any]] = mapped_column(default=list)
+    excluded: Mapped[bool] = mapped_column(Boolean)
+    evaluated_at: Mapped[dt.datetime] = mapped_column(default=utcnow)

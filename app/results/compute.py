@@ -37,6 +37,7 @@ from app.results.data import (
     StudyData,
     UnderInclusion,
 )
+from app.results.rules import DECISIONS, RULE_KEYS, Decision, ExclusionRules, RuleKey
 from app.results.stats import (
     Correlation,
     KruskalResult,
@@ -261,7 +262,7 @@ class CellFill:
     Attributes:
         completed: completed participants who count (not excluded).
         in_progress: consented, not finished, not dropped: they will likely fill it.
-        excluded: completed but excluded by an experimenter.
+        excluded: completed but excluded by an experimenter or the exclusion rules.
         target: participants wanted per cell, when configured.
     """
 
@@ -296,9 +297,14 @@ class Overview:
         completed: of those, how many completed.
         completion_rate: completed / consented, None before anyone consented.
         page_times: median time per page, in plan order.
-        median_total_seconds: median entry-to-completion time of completed participants.
+        median_total_seconds: median entry-to-completion time of completed participants who
+            count (not excluded by an experimenter or the rules).
         recent: the participants seen last, most recent first.
         generated_at: when the data were read.
+        exclusion: the study's exclusion rules.
+        rules_fired: for each rule, the participants shown it fires for.
+        rules_changed: participants whose recorded outcome the current rules change.
+        decisions: participants shown per platform decision.
     """
 
     include_pilots: bool
@@ -312,6 +318,10 @@ class Overview:
     median_total_seconds: float | None
     recent: tuple[ParticipantRecord, ...]
     generated_at: dt.datetime
+    exclusion: ExclusionRules
+    rules_fired: Mapping[RuleKey, int]
+    rules_changed: int
+    decisions: Mapping[Decision, int]
 
 
 def _median(values: Sequence[float]) -> float | None:
@@ -363,7 +373,7 @@ def compute_overview(
     )
     consented = [p for p in people if p.consented_at is not None]
     completed = [p for p in consented if p.status == "completed"]
-    timed = [p for p in people if p.exclusion is None]
+    timed = [p for p in people if p.exclusion is None and not p.rules.excluded]
     plan: list[tuple[str, str]] = []
     seconds: dict[str, list[float]] = defaultdict(list)
     for p in timed:
@@ -375,7 +385,7 @@ def compute_overview(
     longest = max((p.page_plan for p in timed), key=len, default=())
     rank = {k: i for i, k in enumerate(longest)}
     plan.sort(key=lambda kk: rank.get(kk[0], len(rank)))
-    totals = [t for p in completed if p.exclusion is None and (t := p.seconds_total) is not None]
+    totals = [t for p in completed if p.state != "excluded" and (t := p.seconds_total) is not None]
     recent = sorted(people, key=lambda p: p.last_seen_at, reverse=True)[:n_recent]
     return Overview(
         include_pilots=inclusion.include_pilots,
@@ -393,6 +403,10 @@ def compute_overview(
         median_total_seconds=_median(totals),
         recent=tuple(recent),
         generated_at=data.loaded_at,
+        exclusion=data.design.exclusion,
+        rules_fired={k: sum(1 for p in people if k in p.rules.keys) for k in RULE_KEYS},
+        rules_changed=sum(1 for p in people if p.rules_changed),
+        decisions={d: sum(1 for p in people if p.decision == d) for d in DECISIONS},
     )
 
 

@@ -28,6 +28,14 @@ from sqlalchemy.orm import Session, defer
 
 from app.db import models as db
 from app.errors import CalibrateError
+from app.results.rules import (
+    Decision,
+    RecordedOutcome,
+    RuleOutcome,
+    RuleResult,
+    decide,
+    evaluate,
+)
 from app.results.study import StudyDesign, design_from_snapshot
 from app.workspace.mask import BoolGrid, decode_mask
 
@@ -49,10 +57,11 @@ STATES: tuple[State, ...] = (
 ROBOT_PAGES = ("calibration", "estimation", "collaboration", "ratings")
 """The pages of each robot, `robot<position>.<page>` in the page plan."""
 
-Rule = Literal["not_completed", "pilot", "excluded"]
-RULES: tuple[Rule, ...] = ("not_completed", "pilot", "excluded")
+Rule = Literal["not_completed", "pilot", "excluded", "rules"]
+RULES: tuple[Rule, ...] = ("not_completed", "pilot", "excluded", "rules")
 """The inclusion rules in the order they are applied (a participant is counted at the first
-rule that leaves them out)."""
+rule that leaves them out): `excluded` is an experimenter's exclusion, `rules` the study
+file's exclusion rules (`app.results.rules`)."""
 
 
 class StudyNotFoundError(CalibrateError):
@@ -64,11 +73,13 @@ class Inclusion:
     """Who counts in the results, the fits included.
 
     By default: participants who completed the study, are in the live pool (not a pilot or a
-    bot) and are not excluded by an experimenter.
+    bot), are not excluded by an experimenter and are not excluded by the study's exclusion
+    rules.
     """
 
     include_pilots: bool = False
     include_excluded: bool = False
+    include_rule_excluded: bool = False
 
     def rule_against(self, p: ParticipantRecord) -> Rule | None:
         """The first rule that leaves `p` out, or None when `p` counts."""
@@ -78,6 +89,8 @@ class Inclusion:
             return "pilot"
         if p.exclusion is not None and not self.include_excluded:
             return "excluded"
+        if p.rules.excluded and not self.include_rule_excluded:
+            return "rules"
         return None
 
     def admits(self, p: ParticipantRecord) -> bool:
@@ -95,7 +108,8 @@ class Inclusion:
 
 
 DEFAULT_INCLUSION = Inclusion()
-"""Completed, live, not excluded: what the results show unless asked otherwise."""
+"""Completed, live, not excluded (by an experimenter or the rules): what the results show
+unless asked otherwise."""
 
 
 class UnderInclusion:
@@ -112,8 +126,14 @@ class UnderInclusion:
     @computed_field  # type: ignore[prop-decorator]
     @property
     def include_excluded(self) -> bool:
-        """Whether excluded participants count."""
+        """Whether participants an experimenter excluded count."""
         return self.inclusion.include_excluded
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def include_rule_excluded(self) -> bool:
+        """Whether participants the exclusion rules exclude count."""
+        return self.inclusion.include_rule_excluded
 
 
 @dataclass(frozen=True)
@@ -360,8 +380,13 @@ class ParticipantRecord:
     """One participant with everything they did.
 
     `status` is what the study stored (started, declined, refused_browser, completed); `state`
-    is what the dashboard shows: an experimenter's exclusion first, then `dropped` for a
-    participant who started but has not been seen for the study's cut-off.
+    is what the dashboard shows: an experimenter's exclusion first, then `excluded` for a
+    completed participant the exclusion rules exclude, then `dropped` for a participant who
+    started but has not been seen for the study's cut-off.
+
+    `rules` is the study's exclusion rules evaluated now from the stored answers;
+    `rules_recorded` is what the server recorded as the answers arrived (None before migration
+    0007); `rules_changed` says the two differ because the study file's rules changed since.
 
     In the API this is a row of the participants table (the robots summarised); a participant's
     page (`app.admin.present.ParticipantPage`) adds what is hidden here.
@@ -389,6 +414,10 @@ class ParticipantRecord:
     visits: Annotated[tuple[VisitRecord, ...], Hidden]
     checks: Annotated[tuple[CheckRecord, ...], Hidden]
     demographics: Annotated[DemographicsRecord | None, Hidden]
+    rules: RuleOutcome
+    rules_recorded: RecordedOutcome | None
+    browser_refused: Annotated[str | None, Hidden]
+    platform_assignment_id: Annotated[str | None, Hidden]
     timed_out_at: Annotated[dt.datetime | None, Hidden] = None
     device_changes: int = 0
 
@@ -409,6 +438,8 @@ class ParticipantRecord:
         """What the dashboard shows."""
         if self.exclusion is not None:
             return "excluded"
+        if self.status == "completed" and self.rules.excluded:
+            return "excluded"
         if self.status == "started":
             return "dropped" if self.dropped else "started"
         if self.status in ("completed", "declined", "refused_browser"):
@@ -428,9 +459,45 @@ class ParticipantRecord:
     @computed_field  # type: ignore[prop-decorator]
     @property
     def included(self) -> bool:
-        """Whether they count in the default results (completed, live, not excluded), as the
-        exports' `included` column says, whichever switches a page has on."""
+        """Whether they count in the default results (completed, live, not excluded by an
+        experimenter or the rules), as the exports' `included` column says, whichever
+        switches a page has on."""
         return DEFAULT_INCLUSION.admits(self)
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def rules_changed(self) -> bool:
+        """Whether the recorded outcome differs from the current rules' (the study file's
+        rules changed after the participant's answers were judged)."""
+        r = self.rules_recorded
+        return (
+            r is not None
+            and r.rules_sha256 != self.rules.rules_sha256
+            and r.keys != self.rules.keys
+        )
+
+    @property
+    def platform_decision(self) -> tuple[Decision, str]:
+        """What to tell the crowd platform, and why (`app.results.rules.decide`)."""
+        return decide(
+            self.rules,
+            status=self.status,
+            dropped=self.dropped,
+            external_id=self.external_id,
+            excluded_by_experimenter=self.exclusion is not None,
+        )
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def decision(self) -> Decision:
+        """approve, reject, return, pending or none."""
+        return self.platform_decision[0]
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def decision_reason(self) -> str:
+        """Why that decision."""
+        return self.platform_decision[1]
 
     @computed_field  # type: ignore[prop-decorator]
     @property
@@ -531,6 +598,14 @@ def record(cls: type[R], row: object, **given: Any) -> R:
     return cls(**values)
 
 
+def _recorded(row: db.RuleOutcome) -> RecordedOutcome:
+    return RecordedOutcome(
+        rules_sha256=row.rules_sha256,
+        fired=tuple(RuleResult(rule=f["rule"], reason=str(f["reason"])) for f in row.fired),
+        evaluated_at=row.evaluated_at,
+    )
+
+
 def _grouped(rows: Sequence[Any], key: str) -> dict[int, list[Any]]:
     out: dict[int, list[Any]] = defaultdict(list)
     for r in rows:
@@ -610,6 +685,7 @@ def load_study(
     checks_by = of_participant(db.CheckAnswer)
     exclusions_by = of_participant(db.Exclusion)
     demographics_by = of_participant(db.Demographics)
+    outcomes_by = of_participant(db.RuleOutcome)
 
     def drawing(d: db.Drawing) -> DrawingRecord:
         return record(
@@ -666,6 +742,12 @@ def load_study(
             record(VisitRecord, v, seconds=v.seconds_on_page)
             for v in sorted(visits_by.get(p.id, []), key=lambda v: (v.entered_at, v.id))
         )
+        robots = tuple(
+            robot(a, visits) for a in sorted(assignments_by.get(p.id, []), key=lambda a: a.position)
+        )
+        checks = tuple(record(CheckRecord, c) for c in checks_by.get(p.id, []))
+        refused = (p.browser or {}).get("refused")
+        recorded = outcomes_by.get(p.id)
         return record(
             ParticipantRecord,
             p,
@@ -673,13 +755,22 @@ def load_study(
             and (p.last_seen_at < now - cutoff or p.timed_out_at is not None),
             exclusion=active[-1] if active else None,
             exclusions=history,
-            robots=tuple(
-                robot(a, visits)
-                for a in sorted(assignments_by.get(p.id, []), key=lambda a: a.position)
-            ),
+            robots=robots,
             visits=visits,
-            checks=tuple(record(CheckRecord, c) for c in checks_by.get(p.id, [])),
+            checks=checks,
             demographics=record(DemographicsRecord, demographics[0]) if demographics else None,
+            rules=evaluate(
+                design.exclusion,
+                status=p.status,
+                checks=checks,
+                seconds_total=(
+                    (p.completed_at - p.started_at).total_seconds() if p.completed_at else None
+                ),
+                ratings=[[x.value for x in r.ratings] for r in robots],
+                browser_refused=str(refused) if refused is not None else None,
+            ),
+            rules_recorded=_recorded(recorded[0]) if recorded else None,
+            browser_refused=str(refused) if refused is not None else None,
         )
 
     return StudyData(

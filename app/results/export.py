@@ -3,8 +3,10 @@
 Every CSV has one header row and one observation per row, so `pandas.read_csv` and R's
 `read.csv` read it as is: times are ISO 8601 in UTC, booleans are 0/1, a missing value is an
 empty field. Participants are named by their public id (`participant_id`); crowd-platform ids
-appear only in `participants.csv`. Exports hold everyone, pilots, bots and excluded participants
-included, with the columns to filter them (`pool`, `is_bot`, `excluded`, `included`).
+appear only in `participants.csv` and `decisions.csv`. Exports hold everyone, pilots, bots and
+excluded participants included, with the columns to filter them (`pool`, `is_bot`, `excluded`,
+`rules_fired`, `included`); every table about participants says whether each counts
+(`included`) and which exclusion rules fired for them (`rules_fired`).
 Each table's rows are written by column name from `COLUMNS` below, and the README's column
 tables are generated from it (`python -m app.results.export` prints them; a test keeps them equal).
 """
@@ -38,8 +40,15 @@ from app.results.tables import STAT_COLUMNS
 
 Row = dict[str, Any]
 
+_FLAGS = {
+    "included": "1 when the participant counts in the default results (see participants.csv)",
+    "rules_fired": "the study's exclusion rules that fired for the participant, separated by "
+    "';' (see participants.csv)",
+}
+
 _ROBOT = {
     "participant_id": "the participant's public id (join with participants.csv)",
+    **_FLAGS,
     "robot_id": "the robot (robot_a, robot_b, pr2)",
     "robot_position": "when the participant met this robot: 1 = first",
     "condition": "the demonstration condition shown for this robot (belief, static, random; "
@@ -53,12 +62,25 @@ COLUMNS: dict[str, dict[str, str]] = {
         "platform": "prolific, mturk, anonymous or bot",
         "is_bot": "1 for automated participants (python -m app.bots)",
         "external_id": "the crowd platform's participant id (Prolific PID, MTurk worker id)",
-        "state": "started, completed, dropped, excluded, declined or refused_browser",
+        "state": "started, completed, dropped, excluded (by an experimenter, or by an exclusion "
+        "rule once completed), declined or refused_browser",
         "status": "what the study stored: started, completed, declined or refused_browser",
         "excluded": "1 while an experimenter's exclusion is in force",
         "exclusion_reason": "the experimenter's reason for the exclusion",
+        "rules_fired": "the study's exclusion rules that fired, separated by ';' (attention, "
+        "comprehension, too_fast, straightlining, refused_browser)",
+        "rule_excluded": "1 when an exclusion rule fired",
+        "rules_reasons": "why each rule fired, separated by ';'",
+        "rules_changed": "1 when the outcome recorded as the answers arrived differs from the "
+        "current rules' (the study file's [exclusion] changed since)",
+        "rules_recorded": "the rules that fired when the answers arrived, separated by ';'",
+        "attention_failed": "attention checks answered other than instructed",
+        "attention_checks": "attention checks answered",
+        "decision": "the platform decision: approve, reject, return, pending or none "
+        "(decisions.csv)",
+        "decision_reason": "why that decision",
         "included": "1 when the participant counts in the dashboard's default results "
-        "(completed, live, not excluded)",
+        "(completed, live, not excluded by an experimenter or an exclusion rule)",
         "current_page": "the page the participant is on (or was on when they stopped)",
         "started_at": "entry (UTC)",
         "consented_at": "consent (UTC)",
@@ -72,7 +94,7 @@ COLUMNS: dict[str, dict[str, str]] = {
         "gender_self_described": "the self-description, when given",
         "robotics_experience": "prior robotics experience as answered",
         "comprehension_attempts": "answers to the comprehension question until the right one",
-        "attention_passed": "1 when the attention check was answered as instructed",
+        "attention_passed": "1 when every attention check was answered as instructed",
         "completion_code": "the completion code shown to the participant",
         "end_state": "where the visit ended: completed, declined (consent), screened_out (browser "
         "check), timed_out (the study's time limit); empty while under way or dropped out",
@@ -84,6 +106,7 @@ COLUMNS: dict[str, dict[str, str]] = {
         "is_bot": "1 for automated participants",
         "state": "the participant's state (see participants.csv)",
         "excluded": "1 while an experimenter's exclusion is in force",
+        "rules_fired": _FLAGS["rules_fired"],
         "included": "1 when the row counts in the dashboard's default results",
         "robot_id": _ROBOT["robot_id"],
         "robot_position": _ROBOT["robot_position"],
@@ -189,6 +212,7 @@ COLUMNS: dict[str, dict[str, str]] = {
     },
     "page_visits": {
         "participant_id": _ROBOT["participant_id"],
+        **_FLAGS,
         "page_key": "the page (robot<k>.<kind> for robot pages)",
         "page_kind": "consent, calibration, estimation, ...",
         "robot_position": "for robot pages, the robot's position",
@@ -201,18 +225,32 @@ COLUMNS: dict[str, dict[str, str]] = {
     },
     "checks": {
         "participant_id": _ROBOT["participant_id"],
+        **_FLAGS,
         "kind": "comprehension or attention",
         "page_key": "the page it was on",
-        "attempt": "1, 2, ... (every answer is kept)",
+        "attempt": "comprehension: 1, 2, ... (every answer is kept); attention: the check's "
+        "number, in the order the participant met them",
         "answer": "the answer given",
         "correct": "1 when right",
         "created_at": "answered (UTC)",
     },
     "exclusions": {
         "participant_id": _ROBOT["participant_id"],
+        **_FLAGS,
         "reason": "the experimenter's reason",
         "created_at": "excluded (UTC)",
         "revoked_at": "re-included (UTC); empty while the exclusion is in force",
+    },
+    "decisions": {
+        "platform": "prolific or mturk",
+        "external_id": "the platform's participant id (Prolific PID, MTurk worker id)",
+        "assignment_id": "MTurk: the assignment to approve or reject (empty on Prolific)",
+        "decision": "approve (completed), reject (failed the attention checks the rules "
+        "reject for), return (declined, screened out or dropped out), pending (in progress)",
+        "reason": "why, in words (paste it as the rejection reason)",
+        "completion_code": "the completion code shown to the participant",
+        "participant_id": "the participant's public id",
+        "included": "1 when the participant counts in the default results",
     },
 }
 """Every CSV export: file stem -> column -> what it holds."""
@@ -233,6 +271,8 @@ TABLE_DESCRIPTIONS = {
     "page_visits": "one row per page a participant reached",
     "checks": "one row per comprehension or attention-check answer",
     "exclusions": "one row per exclusion decision",
+    "decisions": "one row per crowd-platform participant: what to tell the platform "
+    '(README: "Approving and rejecting on the platform")',
 }
 
 
@@ -369,12 +409,17 @@ class Exporter:
     # A column named like an attribute of the record a row is about takes its value; the
     # others are given.
 
+    def _flags(self, p: ParticipantRecord) -> Row:
+        """The columns of `_FLAGS` for `p`."""
+        return {"included": self.inclusion.admits(p), "rules_fired": ";".join(p.rules.keys)}
+
     def _robot_rows(self) -> Iterator[tuple[ParticipantRecord, RobotRecord, Row]]:
         """Every participant x robot, with the columns of `_ROBOT`."""
         for p in self.data.participants:
             for r in p.robots:
                 ctx = {
                     "participant_id": p.public_id,
+                    **self._flags(p),
                     "robot_id": r.robot_id,
                     "robot_position": r.position,
                     "condition": r.condition,
@@ -397,6 +442,12 @@ class Exporter:
                 robot_order=";".join(p.robot_order),
                 comprehension_attempts=len(comp) if comp else None,
                 attention_passed=all(c.correct for c in att) if att else None,
+                rules_fired=";".join(p.rules.keys),
+                rule_excluded=p.rules.excluded,
+                rules_reasons=";".join(r.reason for r in p.rules.fired),
+                rules_recorded=";".join(p.rules_recorded.keys) if p.rules_recorded else None,
+                attention_failed=p.rules.attention_failed,
+                attention_checks=p.rules.attention_answered,
             )
 
     def _measures(self) -> Iterator[Row]:
@@ -421,7 +472,6 @@ class Exporter:
                     r,
                     **ctx,
                     excluded=p.exclusion is not None,
-                    included=self.inclusion.admits(p),
                     robot_order=";".join(p.robot_order),
                     measure=key,
                     value=value,
@@ -525,6 +575,7 @@ class Exporter:
                     "page_visits",
                     v,
                     participant_id=p.public_id,
+                    **self._flags(p),
                     robot_position=pos,
                     robot_id=by_pos.get(pos) if pos is not None else None,
                 )
@@ -532,12 +583,25 @@ class Exporter:
     def _checks(self) -> Iterator[Row]:
         for p in self.data.participants:
             for c in p.checks:
-                yield _row("checks", c, participant_id=p.public_id)
+                yield _row("checks", c, participant_id=p.public_id, **self._flags(p))
 
     def _exclusions(self) -> Iterator[Row]:
         for p in self.data.participants:
             for x in p.exclusions:
-                yield _row("exclusions", x, participant_id=p.public_id)
+                yield _row("exclusions", x, participant_id=p.public_id, **self._flags(p))
+
+    def _decisions(self) -> Iterator[Row]:
+        for p in sorted(self.data.participants, key=lambda p: p.started_at):
+            if p.external_id is None:
+                continue  # pilots, bots and anonymous entries are nobody's to pay
+            yield _row(
+                "decisions",
+                p,
+                assignment_id=p.platform_assignment_id,
+                reason=p.decision_reason,
+                participant_id=p.public_id,
+                included=self.inclusion.admits(p),
+            )
 
 
 def _row(table: str, *records: object, **given: Any) -> Row:
@@ -607,6 +671,8 @@ def dump(
         entry["included"] = inclusion.admits(p)
         entry["is_bot"] = p.is_bot
         entry["seconds_total"] = p.seconds_total
+        entry["rules_changed"] = p.rules_changed
+        entry["decision"], entry["decision_reason"] = p.platform_decision
         people.append(entry)
     return {
         "format": "calibrate-dump/1",

@@ -128,6 +128,8 @@ def results_figure(results: Results, scopes: Sequence[str] | None = None) -> Fig
     who = "pilots and bots included" if results.inclusion.include_pilots else "live"
     if results.inclusion.include_excluded:
         who += ", excluded included"
+    if results.inclusion.include_rule_excluded:
+        who += ", rule-excluded included"
     fig.suptitle(
         f"{results.design.title or results.design.key} — mean ± SE by condition "
         f"({n} completed participant{'s' if n != 1 else ''}, {who})",

@@ -18,6 +18,7 @@ import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from app.errors import ConfigError
+from app.results.rules import DEFAULT_RULES, ExclusionRules
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import load_robot
 from app.robots.outline import arm_outline
@@ -55,6 +56,7 @@ class _StudySnapshot(_Lenient):
     robots: list[_RobotSnapshot] = Field(min_length=1)
     design: _DesignSnapshot = _DesignSnapshot()
     likert: _LikertSnapshot = _LikertSnapshot()
+    exclusion: ExclusionRules = DEFAULT_RULES
 
 
 @dataclass(frozen=True)
@@ -79,6 +81,7 @@ class StudyDesign:
         demonstrations: T, demonstrations per robot.
         cutoff_minutes: an unfinished participant unseen this long has dropped out.
         likert: the rating statements.
+        exclusion: the exclusion rules (the defaults for a snapshot stored before them).
     """
 
     key: str
@@ -90,6 +93,7 @@ class StudyDesign:
     demonstrations: int
     cutoff_minutes: float
     likert: tuple[LikertItem, ...]
+    exclusion: ExclusionRules = DEFAULT_RULES
 
 
 def design_from_snapshot(snapshot: Mapping[str, Any], source: str = "study") -> StudyDesign:
@@ -116,6 +120,7 @@ def design_from_snapshot(snapshot: Mapping[str, Any], source: str = "study") -> 
         likert=tuple(
             LikertItem(key=f"s{i + 1}", text=t) for i, t in enumerate(s.likert.statements)
         ),
+        exclusion=s.exclusion,
     )
 
 

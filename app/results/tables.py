@@ -91,6 +91,11 @@ def statistics_markdown(results: Results) -> str:
     who = ["completed participants"]
     who.append("pilots and bots included" if inc.include_pilots else "live participants only")
     who.append("excluded included" if inc.include_excluded else "excluded left out")
+    who.append(
+        "rule-excluded included"
+        if inc.include_rule_excluded
+        else "those the exclusion rules exclude left out"
+    )
     lines = [
         f"# Results: {results.design.title or results.design.key}",
         "",

@@ -25,6 +25,7 @@ from app.config_files import format_validation_error, read_toml
 from app.errors import ConfigError
 from app.planning.demonstration import CONDITIONS, Condition
 from app.planning.designed import DesignedTrajectory
+from app.results.rules import DEFAULT_RULES, ExclusionRules
 
 EstimationMode = Literal["query_points", "drawing"]
 RobotOrder = Literal["random", "fixed", "balanced"]
@@ -355,7 +356,11 @@ class ComprehensionConfig(_Strict):
 
 
 class AttentionCheckConfig(_Strict):
-    """An instructed-response statement among one robot's Likert statements."""
+    """An instructed-response statement among one robot's Likert statements (one per robot).
+
+    A study lists them as `[[attention_checks]]`; their answers are stored as check answers
+    numbered in the order the participant meets them (`check_answers.attempt`).
+    """
 
     robot_position: int = Field(default=2, ge=1, description="Which robot's ratings (from 1).")
     statement: ShortText = "To show that you read each statement, please select 'Disagree' here."
@@ -436,7 +441,17 @@ class StudyConfig(_Strict):
     consent: ConsentConfig
     pages: PagesConfig = PagesConfig()
     comprehension: ComprehensionConfig | None = None
-    attention_check: AttentionCheckConfig | None = None
+    attention_checks: list[AttentionCheckConfig] = Field(
+        default_factory=list,
+        max_length=12,
+        description="Instructed-response statements, at most one per robot's ratings page. "
+        "Prolific allows rejecting a submission only after two failed checks.",
+    )
+    exclusion: ExclusionRules = Field(
+        default=DEFAULT_RULES,
+        description="Who the results leave out and whom the platform list rejects "
+        "(app.results.rules).",
+    )
     likert: LikertConfig = LikertConfig()
     texts: TextsConfig
     source_path: Path | None = Field(default=None, exclude=True)
@@ -460,17 +475,7 @@ class StudyConfig(_Strict):
             raise ValueError("design.robot_order 'balanced' supports at most 6 robots")
         if "instructions" in self.pages.before and self.comprehension is None:
             raise ValueError("the instructions page needs a [comprehension] question")
-        ac = self.attention_check
-        if ac is not None:
-            if "ratings" not in self.pages.per_robot:
-                raise ValueError("attention_check sits on a ratings page, but there is none")
-            if ac.robot_position > len(self.robots):
-                raise ValueError(
-                    f"attention_check.robot_position {ac.robot_position} is past the last "
-                    f"robot ({len(self.robots)})"
-                )
-            if ac.after_item > len(self.likert.statements):
-                raise ValueError("attention_check.after_item is past the last statement")
+        self._check_attention()
         if "collaboration" in self.pages.per_robot:
             lacking = [r.id for r in self.robots if r.collaboration is None]
             if lacking:
@@ -483,6 +488,42 @@ class StudyConfig(_Strict):
         else:
             self._check_prestudy()
         return self
+
+    @model_validator(mode="before")
+    @classmethod
+    def _one_attention_check(cls, data: Any) -> Any:
+        """A study file of before `[[attention_checks]]` has one `[attention_check]` table."""
+        if isinstance(data, dict) and "attention_check" in data:
+            if "attention_checks" in data:
+                raise ValueError("give either attention_check or attention_checks, not both")
+            data = dict(data)
+            data["attention_checks"] = [data.pop("attention_check")]
+        return data
+
+    def _check_attention(self) -> None:
+        checks = self.attention_checks
+        if checks and "ratings" not in self.pages.per_robot:
+            raise ValueError("attention_checks sit on ratings pages, but there is none")
+        positions = [ac.robot_position for ac in checks]
+        if len(set(positions)) != len(positions):
+            raise ValueError(f"attention_checks: one per robot's ratings page, got {positions}")
+        for k, ac in enumerate(checks):
+            if ac.robot_position > len(self.robots):
+                raise ValueError(
+                    f"attention_checks[{k}].robot_position {ac.robot_position} is past the last "
+                    f"robot ({len(self.robots)})"
+                )
+            if ac.after_item > len(self.likert.statements):
+                raise ValueError(f"attention_checks[{k}].after_item is past the last statement")
+
+    def attention_check_at(self, position: int) -> tuple[int, AttentionCheckConfig] | None:
+        """The attention check on the ratings page of the robot at `position`, with its number
+        (1 for the first the participant meets), or None."""
+        ordered = sorted(self.attention_checks, key=lambda ac: ac.robot_position)
+        for number, ac in enumerate(ordered, start=1):
+            if ac.robot_position == position:
+                return number, ac
+        return None
 
     def _check_prestudy(self) -> None:
         pr = self.pages.per_robot

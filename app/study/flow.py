@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 
 from app.db.models import PageVisit, Participant, utcnow
 from app.db.session import bookkeeping
+from app.results.outcomes import record_outcome
 from app.study.answers import EntryRequest, PageSubmission
 from app.study.context import (
     StudyContext,
@@ -191,7 +192,7 @@ def submit_page(
             advance(session, ctx, p, sub.visible_ms)
         return SubmitOut(accepted=True, advanced=True, next_page=current_page(p).key)
 
-    return once(
+    out = once(
         session,
         p,
         sub.submission_id,
@@ -200,6 +201,8 @@ def submit_page(
         action,
         SubmitOut,
     )
+    record_outcome(session, p, key)  # the exclusion rules, as answers arrive
+    return out
 
 
 def _complete(call: PageCall) -> None:

@@ -11,7 +11,7 @@ from typing import Any
 import httpx
 import pytest
 
-from app.bots import run_bots
+from app.bots import CASES, run_bots
 from app.main import create_app
 from app.settings import Settings
 from app.study.runtime import StudyRuntime, build_runtime
@@ -21,6 +21,8 @@ from tests.server import start_server as serve
 PASSWORD = "correct horse battery staple 42"
 N_BOTS = 4
 """Bots run once per session (sequentially: about 4 s each); every case of `app.bots` runs."""
+N_SLOPPY = sum(CASES[i % len(CASES)] == "sloppy" for i in range(N_BOTS))
+"""Of them, those who fail the attention check: the study's exclusion rules exclude them."""
 
 
 def settings_for(folder: Path, cache: Path, **extra: Any) -> Settings:

@@ -2,39 +2,47 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import httpx
 
 from app.db.models import Study
 from app.db.session import transaction
 from app.study.runtime import StudyRuntime
-from tests.admin.conftest import N_BOTS
+from tests.admin.conftest import N_BOTS, N_SLOPPY
+
+N_COUNTED = N_BOTS - N_SLOPPY
+"""The bots the exclusion rules leave in (the sloppy ones fail the attention check)."""
 
 
-def _participants(client: httpx.Client) -> list[dict[str, object]]:
+def _participants(client: httpx.Client) -> list[dict[str, Any]]:
     r = client.get("/api/admin/participants")
     assert r.status_code == 200, r.text
-    rows: list[dict[str, object]] = r.json()
+    rows: list[dict[str, Any]] = r.json()
     return rows
 
 
 def test_the_overview_counts_the_bots_as_pilots(admin_client: httpx.Client) -> None:
     live = admin_client.get("/api/admin/overview").json()
     assert live["states"]["completed"] == 0  # bots are pilots: not counted by default
-    assert live["by_pool"]["pilot"]["completed"] == N_BOTS
+    assert live["by_pool"]["pilot"]["completed"] == N_COUNTED
+    assert live["by_pool"]["pilot"]["excluded"] == N_SLOPPY
     r = admin_client.get("/api/admin/overview", params={"include_pilots": "true"})
     o = r.json()
-    assert o["states"]["completed"] == N_BOTS
+    assert o["states"]["completed"] == N_COUNTED
+    assert o["states"]["excluded"] == N_SLOPPY
+    assert o["rules_fired"]["attention"] == N_SLOPPY
     assert o["completion_rate"] == 1.0
     assert o["consented"] == N_BOTS
     # Every bot met both robots: each robot's cells hold all of them, balanced.
     for robot in ("robot_a", "robot_b"):
-        counts = [c["completed"] for c in o["cells"] if c["robot_id"] == robot]
+        counts = [c["completed"] + c["excluded"] for c in o["cells"] if c["robot_id"] == robot]
         assert sum(counts) == N_BOTS
         assert max(counts) - min(counts) <= 1
     keys = [t["page_key"] for t in o["page_times"]]
     assert keys[:2] == ["browser_check", "consent"]
     assert "robot2.ratings" in keys and "complete" not in keys
-    assert all(t["n"] == N_BOTS for t in o["page_times"])
+    assert all(t["n"] == N_COUNTED for t in o["page_times"])
     assert o["median_total_seconds"] > 0
     assert len(o["recent"]) == N_BOTS
     assert o["recruitment_open"] is True and o["pilot_mode"] is False
@@ -43,8 +51,12 @@ def test_the_overview_counts_the_bots_as_pilots(admin_client: httpx.Client) -> N
 def test_the_participants_table_and_a_participants_page(admin_client: httpx.Client) -> None:
     rows = _participants(admin_client)
     assert len(rows) == N_BOTS
-    assert {r["state"] for r in rows} == {"completed"}
+    assert {r["state"] for r in rows} == {"completed", "excluded"}
     assert all(r["is_bot"] and r["pool"] == "pilot" and not r["included"] for r in rows)
+    flagged = [r for r in rows if r["rules"]["excluded"]]
+    assert len(flagged) == N_SLOPPY
+    assert all(r["state"] == "excluded" and r["decision"] == "none" for r in flagged)
+    assert [f["rule"] for f in flagged[0]["rules"]["fired"]] == ["attention"]
     one = rows[0]
     r = admin_client.get(f"/api/admin/participants/{one['public_id']}")
     assert r.status_code == 200, r.text
@@ -72,7 +84,7 @@ def test_the_participants_table_and_a_participants_page(admin_client: httpx.Clie
 
 
 def test_an_excluded_participant_is_kept_and_left_out(admin_client: httpx.Client) -> None:
-    pid = str(_participants(admin_client)[0]["public_id"])
+    pid = next(str(p["public_id"]) for p in _participants(admin_client) if p["state"] != "excluded")
     url = f"/api/admin/participants/{pid}/exclusion"
     assert admin_client.put(url, json={"reason": ""}).status_code == 422
     assert admin_client.put(url, json={"reason": "x", "extra": 1}).status_code == 422
@@ -87,13 +99,17 @@ def test_an_excluded_participant_is_kept_and_left_out(admin_client: httpx.Client
     assert len(rows) == N_BOTS  # kept
     pilots = {"include_pilots": "true"}
     res = admin_client.get("/api/admin/results", params=pilots).json()
-    assert res["n_participants"] == N_BOTS - 1
-    everyone = {**pilots, "include_excluded": "true"}
+    assert res["n_participants"] == N_COUNTED - 1
+    manual = {**pilots, "include_excluded": "true"}
+    assert admin_client.get("/api/admin/results", params=manual).json()["n_participants"] == (
+        N_COUNTED
+    )
+    everyone = {**manual, "include_rule_excluded": "true"}
     assert (
         admin_client.get("/api/admin/results", params=everyone).json()["n_participants"] == N_BOTS
     )
     o = admin_client.get("/api/admin/overview", params=pilots).json()
-    assert o["states"]["excluded"] == 1
+    assert o["states"]["excluded"] == 1 + N_SLOPPY
     assert admin_client.delete(url).status_code == 200
     d = admin_client.get(f"/api/admin/participants/{pid}").json()
     assert d["participant"]["state"] == "completed"
@@ -106,7 +122,8 @@ def test_an_excluded_participant_is_kept_and_left_out(admin_client: httpx.Client
 def test_results_and_drawings_report_n_and_the_tests(admin_client: httpx.Client) -> None:
     empty = admin_client.get("/api/admin/results").json()
     assert empty["n_participants"] == 0
-    r = admin_client.get("/api/admin/results", params={"include_pilots": "true"}).json()
+    everyone = {"include_pilots": "true", "include_rule_excluded": "true"}
+    r = admin_client.get("/api/admin/results", params=everyone).json()
     assert r["n_participants"] == N_BOTS
     assert [s["scope"] for s in r["scopes"]] == ["robot_a", "robot_b", "all"]
     assert [m["key"] for m in r["measures"]] == ["iou", "reward", "s1", "s2", "s3", "s4"]
@@ -121,7 +138,7 @@ def test_results_and_drawings_report_n_and_the_tests(admin_client: httpx.Client)
         assert fig.status_code == 200 and fig.headers["content-type"].startswith("image/svg")
     png = admin_client.get(r["figures"]["results_png"])
     assert png.content.startswith(b"\x89PNG")
-    d = admin_client.get("/api/admin/drawings", params={"include_pilots": "true"}).json()
+    d = admin_client.get("/api/admin/drawings", params=everyone).json()
     by_robot = {x["robot_id"]: x for x in d["robots"]}
     assert by_robot["robot_b"]["mode"] == "drawing"
     assert sum(h["n"] for h in by_robot["robot_b"]["heatmaps"]) == N_BOTS

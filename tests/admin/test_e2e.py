@@ -80,7 +80,10 @@ def test_an_experimenter_runs_the_study_from_the_dashboard(
         rows = page.locator("#participants tbody tr")
         expect(rows).to_have_count(N)
         expect(page.locator("#participants .badge.bot")).to_have_count(N)
-        expect(page.locator("#participants .badge.completed")).to_have_count(N)
+        # The sloppy bot failed the attention check: the rules exclude it, and say so.
+        expect(page.locator("#participants .badge.completed")).to_have_count(N - 1)
+        expect(page.locator("#participants .badge.excluded")).to_have_count(1)
+        expect(page.locator("#participants .rule-flag")).to_have_text(["attention"])
         page.select_option("#filter-pool", "live")
         expect(rows).to_have_count(0)
         page.select_option("#filter-pool", "bot")
@@ -92,7 +95,8 @@ def test_an_experimenter_runs_the_study_from_the_dashboard(
         expect(page.locator('[data-state="completed"] .value')).to_have_text("0")
         page.check("#toggle-include_pilots")
         expect(page).to_have_url(f"{url}/admin?include_pilots=true")
-        expect(page.locator('[data-state="completed"] .value')).to_have_text(str(N))
+        expect(page.locator('[data-state="completed"] .value')).to_have_text(str(N - 1))
+        expect(page.locator('[data-state="excluded"] .value')).to_have_text("1")
         expect(page.locator("#completion-rate")).to_have_text("100%")
         expect(page.locator("#cells tbody tr")).to_have_count(2)
         _shot(page, "03_overview")
@@ -107,8 +111,8 @@ def test_an_experimenter_runs_the_study_from_the_dashboard(
             )
             assert r.status_code == 200
         # No reload: the overview's next refresh shows it.
-        expect(page.locator('[data-state="excluded"] .value')).to_have_text("1", timeout=30_000)
-        expect(page.locator('[data-state="completed"] .value')).to_have_text(str(N - 1))
+        expect(page.locator('[data-state="excluded"] .value')).to_have_text("2", timeout=30_000)
+        expect(page.locator('[data-state="completed"] .value')).to_have_text(str(N - 2))
 
         # One participant's page: estimate maps, game, ratings, demonstrations in the viewer.
         page.goto(f"{url}/admin/participants?include_pilots=true")
@@ -161,7 +165,9 @@ def test_an_experimenter_runs_the_study_from_the_dashboard(
         # The results: charts, the tests, n next to every number.
         page.goto(f"{url}/admin/results")
         expect(page.locator("#no-data")).to_be_visible()  # bots are left out by default
-        page.goto(f"{url}/admin/results?include_pilots=true&include_excluded=true")
+        page.goto(
+            f"{url}/admin/results?include_pilots=true&include_excluded=true&include_rule_excluded=true"
+        )
         _image_loaded(page, "#results-figure")
         _image_loaded(page, "#correlation-figure")
         expect(page.locator("section.scope")).to_have_count(3)

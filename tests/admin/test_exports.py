@@ -14,7 +14,7 @@ import httpx
 
 from app.results.export import COLUMNS, readme_section
 from app.results.tables import STAT_COLUMNS
-from tests.admin.conftest import N_BOTS
+from tests.admin.conftest import N_BOTS, N_SLOPPY
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 ROBOTS = 2
@@ -39,8 +39,21 @@ def test_every_table_reads_back_with_the_right_rows(admin_client: httpx.Client) 
     people = _csv(admin_client, "participants")
     assert len(people) == N_BOTS
     assert {p["is_bot"] for p in people} == {"1"}
-    assert {p["state"] for p in people} == {"completed"}
+    assert {p["state"] for p in people} == {"completed", "excluded"}
     assert {p["included"] for p in people} == {"0"}  # bots are pilots
+    # The sloppy bot fails the attention check: flagged, and excluded by the rules.
+    flagged = [p for p in people if p["rules_fired"]]
+    assert len(flagged) == N_SLOPPY
+    assert {(p["rules_fired"], p["rule_excluded"], p["state"]) for p in flagged} == {
+        ("attention", "1", "excluded")
+    }
+    assert all("failed 1 of 1 attention check" in p["rules_reasons"] for p in flagged)
+    assert {p["rules_recorded"] for p in flagged} == {"attention"}  # recorded as it arrived
+    assert {p["decision"] for p in people} == {"none"}  # bots have no platform id
+    sloppy = {p["participant_id"] for p in flagged}
+    checks = _csv(admin_client, "checks")
+    assert {c["rules_fired"] for c in checks if c["participant_id"] in sloppy} == {"attention"}
+    assert _csv(admin_client, "decisions") == []  # nobody to pay: bots only
     assert all(p["completed_at"].endswith("Z") and float(p["seconds_total"]) > 0 for p in people)
     assert {len(p["robot_order"].split(";")) for p in people} == {ROBOTS}
 

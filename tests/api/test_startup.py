@@ -60,7 +60,7 @@ def _mturk_data() -> dict[str, Any]:
     data["id"] = "mturk-study"
     data["recruitment"] = {"platform": "mturk", "allow_anonymous": False}
     data["robots"] = data["robots"][:1]
-    data["attention_check"]["robot_position"] = 1
+    data["attention_checks"][0]["robot_position"] = 1
     return data
 
 

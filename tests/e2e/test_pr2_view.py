@@ -53,7 +53,7 @@ def runtime(make_runtime: Callable[..., StudyRuntime], study_data: StudyData) ->
     pr2 = next(r for r in _default_robots() if r["id"] == "pr2")
     data["robots"] = [{**pr2, "estimation": "drawing"}]
     data["design"].update(demonstrations=1, random_pool_size=1)
-    data["attention_check"].update(robot_position=1)
+    data["attention_checks"][0].update(robot_position=1)
     data["id"] = "test-pr2"
     return make_runtime(data, name="pr2")
 

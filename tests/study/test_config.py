@@ -32,7 +32,7 @@ def test_the_default_study_follows_the_protocol() -> None:
     assert tuple(cfg.likert.statements) == DEFAULT_LIKERT_STATEMENTS
     assert len(cfg.likert.labels) == 7
     assert all(r.collaboration and len(r.collaboration.objects) == 4 for r in cfg.robots)
-    assert cfg.attention_check is not None and cfg.comprehension is not None
+    assert len(cfg.attention_checks) == 2 and cfg.comprehension is not None
 
 
 @pytest.mark.parametrize(
@@ -47,7 +47,7 @@ def test_the_default_study_follows_the_protocol() -> None:
         (lambda d: d["recruitment"].update(redirect_url="http://x"), "recruitment.redirect_url"),
         (lambda d: d["texts"].pop("consent"), "texts.consent"),
         (lambda d: d["pages"].update(before=["demographics", "consent"]), "pages"),
-        (lambda d: d["attention_check"].update(robot_position=9), "(top level)"),
+        (lambda d: d["attention_checks"][0].update(robot_position=9), "(top level)"),
         (lambda d: d["robots"][0]["collaboration"]["objects"].pop(), "robots.0.collaboration"),
     ],
 )

@@ -62,6 +62,7 @@ def read_participant_page(request: Request, public_id: PublicId) -> HTMLResponse
 PAGES = {
     "": ("overview", "Overview"),
     "/participants": ("participants", "Participants"),
+    "/decisions": ("decisions", "Platform decisions"),
     "/drawings": ("drawings", "Drawings"),
     "/results": ("results", "Results"),
     "/control": ("control", "Study control"),

@@ -7,10 +7,12 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Depends, HTTPException, Path, Response
 
 from app.admin.present import (
+    DecisionsPage,
     DrawingsPage,
     OverviewPage,
     PlannerParamsInfo,
     ResultsPage,
+    decisions_page,
     drawings_page,
     extend,
     preparation,
@@ -19,6 +21,7 @@ from app.admin.present import (
 from app.api.admin_deps import NO_STORE, ReadSessionDep, ViewDep, require_admin
 from app.api.deps import RuntimeDep
 from app.results.compute import compute_heatmaps, compute_overview, compute_results
+from app.results.export import Exporter
 from app.results.figures import (
     ImageFormat,
     correlation_figure,
@@ -66,6 +69,15 @@ def read_overview(*, session: ReadSessionDep, runtime: RuntimeDep, view: ViewDep
         preparation=preparation(runtime.prepared) if view.study.served else None,
         advertised=estimate(session, runtime.context) if view.study.served else None,
     )
+
+
+@router.get("/decisions")
+def read_decisions(*, view: ViewDep) -> DecisionsPage:
+    """Approve, reject or return, with the reason, for every crowd-platform participant."""
+    rows = list(Exporter(view.data, view.maps).rows("decisions"))
+    platform = str(view.data.config.get("recruitment", {}).get("platform", "prolific"))
+    reject_at = view.data.design.exclusion.reject_attention_failures
+    return decisions_page(view.study, platform, reject_at, rows)
 
 
 @router.get("/results")

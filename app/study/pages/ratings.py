@@ -1,4 +1,5 @@
-"""Ratings: the 7-point Likert statements about a robot, with the attention check where it is."""
+"""Ratings: the 7-point Likert statements about a robot, with its attention check where the
+study has one (`attention_checks`, at most one per robot)."""
 
 from __future__ import annotations
 
@@ -28,8 +29,9 @@ class RatingsAnswer(Strict):
 def rating_items(config: StudyConfig, position: int) -> list[LikertItemOut]:
     """The statements on the ratings page of the robot at `position`, attention check included."""
     items = [LikertItemOut(key=f"s{i + 1}", text=t) for i, t in enumerate(config.likert.statements)]
-    ac = config.attention_check
-    if ac is not None and ac.robot_position == position:
+    found = config.attention_check_at(position)
+    if found is not None:
+        ac = found[1]
         items.insert(ac.after_item, LikertItemOut(key=ATTENTION_KEY, text=ac.statement))
     return items
 
@@ -61,14 +63,16 @@ def store(call: PageCall, a: RatingsAnswer) -> str | None:
     for item in items:
         value = a.ratings[item.key]
         if item.key == ATTENTION_KEY:
-            ac = call.config.attention_check
-            assert ac is not None
+            assert call.page.robot_position is not None
+            found = call.config.attention_check_at(call.page.robot_position)
+            assert found is not None
+            number, ac = found
             call.session.add(
                 CheckAnswer(
                     participant_id=call.participant.id,
                     kind="attention",
                     page_key=call.page.key,
-                    attempt=1,
+                    attempt=number,
                     answer=str(value),
                     correct=value == ac.expected,
                 )
@@ -88,7 +92,9 @@ def missing(call: PageCall) -> list[str]:
     if n_ratings != len([i for i in items if i.key != ATTENTION_KEY]):
         return ["ratings"]
     attention = select(CheckAnswer.id).where(
-        CheckAnswer.participant_id == call.participant.id, CheckAnswer.kind == "attention"
+        CheckAnswer.participant_id == call.participant.id,
+        CheckAnswer.kind == "attention",
+        CheckAnswer.page_key == call.page.key,
     )
     if any(i.key == ATTENTION_KEY for i in items) and call.session.scalar(attention) is None:
         return ["attention check"]

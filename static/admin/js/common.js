@@ -22,9 +22,9 @@ export async function api(path, { method = "GET", body } = {}) {
   try { return await r.json(); } catch (err) { return null; }
 }
 
-// The view's query (study, include_pilots, include_excluded) travels with every link and call.
+// The view's query (study and the inclusion switches) travels with every link and call.
 export const params = new URLSearchParams(location.search);
-const KEPT = ["study", "include_pilots", "include_excluded"];
+const KEPT = ["study", "include_pilots", "include_excluded", "include_rule_excluded"];
 
 export function query(extra = {}) {
   const q = new URLSearchParams();
@@ -46,6 +46,7 @@ export function withQuery(path, extra = {}) {
 const PAGES = [
   ["overview", "/admin", "Overview"],
   ["participants", "/admin/participants", "Participants"],
+  ["decisions", "/admin/decisions", "Decisions"],
   ["drawings", "/admin/drawings", "Drawings"],
   ["results", "/admin/results", "Results"],
   ["control", "/admin/control", "Study control"],
@@ -75,6 +76,7 @@ export async function renderNav(active) {
     study,
     toggle("include_pilots", "pilots & bots", "Count pilot and bot participants too (left out by default)"),
     toggle("include_excluded", "excluded", "Count participants an experimenter excluded (left out by default)"),
+    toggle("include_rule_excluded", "rule-excluded", "Count participants the study's exclusion rules exclude (left out by default)"),
     logout,
   ));
   try {
@@ -170,6 +172,25 @@ export function poolBadges(p) {
   else if (p.pool === "pilot") out.push(h("span", { class: "badge pilot", title: "pilot: left out of balance and results" }, "pilot"));
   else out.push(h("span", { class: "badge live" }, p.platform));
   return out;
+}
+
+export const RULE_LABELS = {
+  attention: "attention",
+  comprehension: "comprehension",
+  too_fast: "too fast",
+  straightlining: "straightlining",
+  refused_browser: "screened out",
+};
+
+// One flag per exclusion rule that fired for `p`, its reason as the tooltip.
+export function ruleFlags(p) {
+  return p.rules.fired.map((r) => h("span", { class: "rule-flag", "data-rule": r.rule, title: r.reason }, RULE_LABELS[r.rule] || r.rule));
+}
+
+export const DECISION_LABELS = { approve: "approve", reject: "reject", return: "return", pending: "pending", none: "no platform" };
+
+export function decisionBadge(p) {
+  return h("span", { class: `badge decision ${p.decision}`, title: p.decision_reason }, DECISION_LABELS[p.decision] || p.decision);
 }
 
 export function condBadge(cond) {

@@ -1,5 +1,5 @@
 // The study at a glance, refreshed every few seconds without a reload.
-import { loadData, h, fill, renderNav, withQuery, query, stateBadge, poolBadges, condBadge, duration, pct, ago, shortId, STATE_LABELS } from "./common.js";
+import { loadData, h, fill, renderNav, withQuery, query, stateBadge, poolBadges, condBadge, ruleFlags, duration, pct, ago, shortId, STATE_LABELS, RULE_LABELS, DECISION_LABELS } from "./common.js";
 
 const REFRESH_MS = 5000;
 let timer = null;
@@ -62,9 +62,38 @@ function recent(o) {
     h("thead", {}, h("tr", {}, h("th", {}, "participant"), h("th", {}, "state"), h("th", {}, "page"), h("th", {}, "last seen"))),
     h("tbody", {}, ...o.recent.map((p) => h("tr", {},
       h("td", {}, h("a", { href: withQuery(`/admin/participants/${p.public_id}`) }, shortId(p.public_id)), " ", ...poolBadges(p)),
-      h("td", {}, stateBadge(p.state)),
+      h("td", {}, stateBadge(p.state), " ", ...ruleFlags(p)),
       h("td", { class: "mono" }, `${p.current_page} (${p.page_number}/${p.pages})`),
       h("td", {}, ago(p.last_seen_at))))));
+}
+
+// What each rule of the study file's [exclusion] asks, in words ("" when it is off).
+function ruleText(rule, x) {
+  switch (rule) {
+    case "attention": return x.attention_failures ? `at least ${x.attention_failures} failed attention check${x.attention_failures === 1 ? "" : "s"}` : "";
+    case "comprehension": return x.max_comprehension_attempts ? `more than ${x.max_comprehension_attempts} answers to the comprehension question` : "";
+    case "too_fast": return x.min_completion_minutes ? `completed in under ${x.min_completion_minutes} min` : "";
+    case "straightlining": return x.straightlining ? "the same answer to every rating statement" : "";
+    case "refused_browser": return x.refused_browser ? "refused by the browser check" : "";
+    default: return "";
+  }
+}
+
+function exclusionRules(o) {
+  const x = o.exclusion;
+  const reject = x.reject_attention_failures ? `Platform decision: reject from ${x.reject_attention_failures} failed attention checks; every other completion is approved.` : "Platform decision: nobody is rejected; every completion is approved.";
+  return h("section", { class: "card", id: "exclusion-rules" }, h("h2", {}, "Exclusion rules"),
+    o.rules_changed ? h("div", { class: "notice warn", id: "rules-changed" }, `The study file's exclusion rules changed after ${o.rules_changed} participant${o.rules_changed === 1 ? "'s" : "s'"} answers were judged: the results follow the current rules; their pages show what was recorded.`) : null,
+    h("table", { id: "rules-fired" },
+      h("thead", {}, h("tr", {}, h("th", {}, "rule"), h("th", {}, "excludes"), h("th", { class: "num" }, "fired"))),
+      h("tbody", {}, ...Object.entries(o.rules_fired).map(([rule, n]) => {
+        const text = ruleText(rule, x);
+        return h("tr", { "data-rule": rule, class: text ? null : "muted" }, h("th", {}, RULE_LABELS[rule] || rule),
+          h("td", { class: "small" }, text || "off"), h("td", { class: "num" }, String(n)));
+      }))),
+    h("p", { class: "small muted" }, reject, " ",
+      ...Object.entries(o.decisions).filter(([, n]) => n).map(([d, n]) => `${DECISION_LABELS[d] || d} ${n}`).join(" · "), " ",
+      h("a", { href: withQuery("/admin/decisions") }, "Platform decisions")));
 }
 
 function plannerParams(o) {
@@ -118,7 +147,9 @@ function render(o) {
       h("section", { class: "card" }, h("h2", {}, "Robot × condition cells"), cellTable(o),
         h("p", { class: "muted small" }, "Completed participants who count (not excluded), and those in progress who will likely fill the cell.")),
       h("section", { class: "card" }, h("h2", {}, "Recently active"), recent(o))),
-    h("section", { class: "card" }, h("h2", {}, "Median time per page"), pageTimes(o)),
+    h("div", { class: "grid cols-2" },
+      exclusionRules(o),
+      h("section", { class: "card" }, h("h2", {}, "Median time per page"), pageTimes(o))),
     plannerParams(o));
 }
 

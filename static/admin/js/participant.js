@@ -1,6 +1,6 @@
 // One participant: exclusion, their robots (estimate map, game, ratings, demonstrations in the
 // viewer), their timeline and the event log.
-import { api, loadData, h, fill, renderNav, query, stateBadge, poolBadges, condBadge, num, duration, when, ApiError } from "./common.js";
+import { api, loadData, h, fill, renderNav, query, withQuery, stateBadge, poolBadges, condBadge, ruleFlags, decisionBadge, num, duration, when, ApiError, RULE_LABELS } from "./common.js";
 import { busy, errorLine } from "../../js/lib/dom.js";
 
 const publicId = location.pathname.split("/").filter(Boolean).pop();
@@ -42,6 +42,23 @@ function exclusionCard(d) {
     h("h2", {}, "Exclude"),
     h("p", { class: "small muted" }, "An excluded participant is kept (never deleted) and left out of the results by default. You can include them again later."),
     reason, h("div", { style: "margin-top:0.6rem" }, button), error.el);
+}
+
+// What the study's exclusion rules say of them: now, and as recorded when their answers arrived.
+function rulesCard(p) {
+  const fired = p.rules.fired;
+  const rec = p.rules_recorded;
+  return h("section", { class: "card", id: "rules" },
+    h("h2", {}, "Exclusion rules"),
+    fired.length
+      ? h("ul", { class: "fired" }, ...fired.map((r) => h("li", { "data-rule": r.rule }, h("strong", {}, RULE_LABELS[r.rule] || r.rule), `: ${r.reason}`)))
+      : h("p", { id: "no-rule" }, "No rule fires."),
+    fired.length ? h("p", { class: "small muted" }, "The results leave them out unless “rule-excluded” is ticked.") : null,
+    p.rules_changed
+      ? h("div", { class: "notice warn", id: "rules-changed" }, "The study file's rules changed since this was recorded. Recorded ",
+        when(rec.evaluated_at), ": ", rec.fired.length ? rec.fired.map((r) => r.reason).join("; ") : "no rule fired", ".")
+      : rec ? h("p", { class: "small muted" }, `Recorded as their answers arrived (${when(rec.evaluated_at)}, rules ${rec.rules_sha256.slice(0, 8)}).`) : null,
+    h("p", {}, h("strong", {}, "Platform: "), decisionBadge(p), ` ${p.decision_reason} `, h("a", { href: withQuery("/admin/decisions") }, "all decisions")));
 }
 
 function gameTable(g) {
@@ -139,12 +156,12 @@ async function load() {
         ["completion code", d.completion_code],
         ["end", p.end_state ? p.end_state.replace("_", " ") : null],
         ["device changes", p.device_changes ? String(p.device_changes) : null],
-        ["in the results", p.included ? "yes" : "no"],
+        ["in the results", p.included ? "yes" : h("span", {}, "no ", ...ruleFlags(p))],
         ["age / gender", demo ? `${demo.age} / ${demo.gender_self_described || demo.gender}` : null],
         ["robotics experience", demo ? demo.robotics_experience : null],
         ["browser", d.user_agent],
       ])),
-      exclusionCard(d)),
+      h("div", {}, rulesCard(p), exclusionCard(d))),
     ...d.robots.map(robotCard),
     timeline(d));
 }

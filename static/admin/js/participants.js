@@ -1,8 +1,8 @@
 // The participants table, filtered in the browser.
-import { loadData, h, fill, renderNav, withQuery, query, stateBadge, poolBadges, condBadge, num, duration, when, ago, shortId, STATE_LABELS } from "./common.js";
+import { loadData, h, fill, renderNav, withQuery, query, stateBadge, poolBadges, condBadge, ruleFlags, decisionBadge, num, duration, when, ago, shortId, STATE_LABELS, RULE_LABELS } from "./common.js";
 
 let rows = [];
-const filters = { text: "", state: "", pool: "", condition: "" };
+const filters = { text: "", state: "", pool: "", condition: "", rule: "" };
 
 function matches(p) {
   const t = filters.text.trim().toLowerCase();
@@ -12,6 +12,10 @@ function matches(p) {
   if (filters.pool === "pilot" && (p.pool !== "pilot" || p.is_bot)) return false;
   if (filters.pool === "bot" && !p.is_bot) return false;
   if (filters.condition && !p.robots.some((r) => r.condition === filters.condition)) return false;
+  const fired = p.rules.fired.map((r) => r.rule);
+  if (filters.rule === "any" && !fired.length) return false;
+  if (filters.rule === "none" && fired.length) return false;
+  if (filters.rule && !["any", "none"].includes(filters.rule) && !fired.includes(filters.rule)) return false;
   return true;
 }
 
@@ -27,6 +31,8 @@ function table() {
     h("td", {}, h("a", { href: withQuery(`/admin/participants/${p.public_id}`), class: "mono" }, shortId(p.public_id))),
     h("td", {}, ...poolBadges(p), p.external_id ? h("div", { class: "small mono muted" }, p.external_id) : null),
     h("td", {}, stateBadge(p.state), p.exclusion ? h("div", { class: "small muted" }, p.exclusion.reason) : null),
+    h("td", { class: "rules" }, ...ruleFlags(p), p.rules_changed ? h("span", { class: "small muted", title: "the study file's rules changed since this was recorded" }, " (rules changed)") : null),
+    h("td", {}, decisionBadge(p)),
     h("td", { class: "mono small" }, `${p.current_page} (${p.page_number}/${p.pages})`),
     h("td", { class: "small" }, when(p.started_at)),
     h("td", { class: "small" }, ago(p.last_seen_at)),
@@ -35,7 +41,7 @@ function table() {
   return [
     h("p", { class: "muted small", id: "shown-count" }, `${shown.length} of ${rows.length} participants shown.`),
     h("div", { class: "table-wrap" }, h("table", { id: "participants" },
-      h("thead", {}, h("tr", {}, h("th", {}, "id"), h("th", {}, "who"), h("th", {}, "state"), h("th", {}, "page"),
+      h("thead", {}, h("tr", {}, h("th", {}, "id"), h("th", {}, "who"), h("th", {}, "state"), h("th", {}, "rules"), h("th", {}, "platform"), h("th", {}, "page"),
         h("th", {}, "started"), h("th", {}, "last seen"), h("th", { class: "num" }, "total"),
         ...Array.from({ length: positions }, (_, k) => h("th", {}, `robot ${k + 1}`)))),
       body)),
@@ -64,7 +70,8 @@ async function load() {
       h("label", {}, "search", search),
       select("state", "state", Object.entries(STATE_LABELS)),
       select("pool", "who", [["live", "crowd platform"], ["pilot", "pilots"], ["bot", "bots"]]),
-      select("condition", "condition (any robot)", conds.map((c) => [c, c]))),
+      select("condition", "condition (any robot)", conds.map((c) => [c, c])),
+      select("rule", "exclusion rules", [["any", "any rule fired"], ["none", "no rule fired"], ...Object.entries(RULE_LABELS)])),
     holder);
   redraw();
 }
