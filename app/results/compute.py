@@ -8,9 +8,12 @@
 - `compute_heatmaps`: per robot x condition x demonstration step, the share of participants
   who marked each cell (drawing) or point (query points) as reachable.
 
-Choice: "all robots" pools every participant x robot observation of a condition. Each person
-contributes up to one observation per robot, possibly under different conditions, so the
-pooled tests treat observations as independent; the per-robot tests have no such caveat.
+Choice: per robot, each participant gives one observation, so the paper's Kruskal-Wallis and
+Mann-Whitney tests apply as they are. "All robots" holds every participant x robot observation:
+each person answers for every robot, so its tests are a linear mixed model with a random
+intercept per participant (`app.results.mixed`), not a pooled test that would count each
+person once per robot as if they were different people. Its means ± SE by condition are
+descriptive, over the observations.
 """
 
 from __future__ import annotations
@@ -37,10 +40,11 @@ from app.results.data import (
     StudyData,
     UnderInclusion,
 )
+from app.results.mixed import Observed, mixed_tests
 from app.results.rules import DECISIONS, RULE_KEYS, Decision, ExclusionRules, RuleKey
 from app.results.stats import (
     Correlation,
-    KruskalResult,
+    GroupTest,
     PairResult,
     Summary,
     kruskal_wallis,
@@ -107,11 +111,12 @@ class Observation:
 
 @dataclass(frozen=True)
 class MeasureResult:
-    """One measure in one scope: per condition summaries and the tests across conditions."""
+    """One measure in one scope: per condition summaries and the tests across conditions
+    (Kruskal-Wallis and Mann-Whitney per robot, the mixed model over all robots)."""
 
     measure: Annotated[Measure, Hidden]
     by_condition: Mapping[str, Summary]
-    kruskal: KruskalResult
+    omnibus: GroupTest
     pairs: tuple[PairResult, ...]
 
     @computed_field  # type: ignore[prop-decorator]
@@ -128,6 +133,7 @@ class ScopeResult:
     Attributes:
         scope: robot id or "all".
         label: what the charts call it.
+        method: the tests: kruskal (per robot) or mixedlm (all robots).
         n_by_condition: participant x robot observations per condition.
         measures: every measure's result, in `study_measures` order.
         correlation: Pearson r between estimate IoU and team reward over the scope.
@@ -136,6 +142,7 @@ class ScopeResult:
 
     scope: str
     label: str
+    method: str
     n_by_condition: Mapping[str, int]
     measures: tuple[MeasureResult, ...]
     correlation: Correlation
@@ -193,18 +200,25 @@ def _scope(
     measures: tuple[Measure, ...],
 ) -> ScopeResult:
     results: list[MeasureResult] = []
+    mixed = scope == ALL
     for m in measures:
         groups: dict[str, list[float]] = {c: [] for c in conditions}
+        observed: list[Observed] = []
         for o in obs:
             v = o.values.get(m.key)
             if v is not None:
                 groups[o.condition].append(v)
+                observed.append(Observed(o.participant, o.robot_id, o.condition, v))
+        if mixed:
+            omnibus, pairs = mixed_tests(observed, conditions)
+        else:
+            omnibus, pairs = kruskal_wallis(groups), pairwise_mann_whitney(groups)
         results.append(
             MeasureResult(
                 measure=m,
                 by_condition={c: summarise(v) for c, v in groups.items()},
-                kruskal=kruskal_wallis(groups),
-                pairs=tuple(pairwise_mann_whitney(groups)),
+                omnibus=omnibus,
+                pairs=tuple(pairs),
             )
         )
     paired = [
@@ -217,6 +231,7 @@ def _scope(
     return ScopeResult(
         scope=scope,
         label=label,
+        method="mixedlm" if mixed else "kruskal",
         n_by_condition={c: n_by.get(c, 0) for c in conditions},
         measures=tuple(results),
         correlation=pearson([p[0] for p in paired], [p[1] for p in paired]),

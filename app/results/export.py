@@ -48,11 +48,11 @@ _FLAGS = {
 
 _ROBOT = {
     "participant_id": "the participant's public id (join with participants.csv)",
-    **_FLAGS,
     "robot_id": "the robot (robot_a, robot_b, pr2)",
     "robot_position": "when the participant met this robot: 1 = first",
     "condition": "the demonstration condition shown for this robot (belief, static, random; "
     "designed in a pre-study)",
+    **_FLAGS,
 }
 
 COLUMNS: dict[str, dict[str, str]] = {

@@ -23,6 +23,7 @@ from matplotlib.ticker import MaxNLocator
 
 from app.results.compute import Heatmap, Results, ScopeResult
 from app.results.data import RobotRecord
+from app.results.mixed import METHOD_TEXT
 from app.results.study import RobotMap
 
 ImageFormat = Literal["png", "svg"]
@@ -68,8 +69,9 @@ def _stars(p: float | None) -> str:
 def results_figure(results: Results, scopes: Sequence[str] | None = None) -> Figure:
     """Every measure as bars per condition (mean ± SE, n above each bar), grouped by robot.
 
-    Under each group: the Kruskal-Wallis p across conditions (stars when < .05). Brackets join
-    the pairs whose Holm-corrected Mann-Whitney p is below .05.
+    Under each group: the p across conditions (stars when < .05): Kruskal-Wallis per robot
+    (KW), the mixed model's likelihood-ratio test over all robots (LMM). Brackets join the pairs
+    whose Holm-corrected p is below .05. A Likert item's axis spans its scale, 1 to 7.
     """
     shown = [s for s in results.scopes if scopes is None or s.scope in scopes]
     measures = results.measures
@@ -83,18 +85,20 @@ def results_figure(results: Results, scopes: Sequence[str] | None = None) -> Fig
     for k, m in enumerate(measures):
         ax: Axes = axes[k // cols][k % cols]
         tops: list[float] = []
+        floor = m.limits[0] if m.limits is not None else 0.0
         for g, scope in enumerate(shown):
             mr = scope.measure(m.key)
             for j, c in enumerate(conds):
                 s = mr.by_condition.get(c)
                 x = g - 0.4 + bar_w * (j + 0.5)
                 if s is None or s.mean is None:
-                    ax.text(x, 0, "n=0", ha="center", va="bottom", fontsize=7, color="#777")
+                    ax.text(x, floor, "n=0", ha="center", va="bottom", fontsize=7, color="#777")
                     continue
                 ax.bar(
                     x,
-                    s.mean,
+                    s.mean - floor,
                     bar_w * 0.92,
+                    bottom=floor,
                     color=condition_colour(c, conds),
                     yerr=s.se if s.se is not None else None,
                     capsize=3,
@@ -106,9 +110,10 @@ def results_figure(results: Results, scopes: Sequence[str] | None = None) -> Fig
                 ax.text(x, top, f"n={s.n}", ha="center", va="bottom", fontsize=7, color="#333")
         step = _limits(ax, m.limits, tops)
         _brackets(ax, shown, m.key, conds, bar_w, step)
-        if m.limits is not None:  # no tick above the scale's end (a Likert 8)
-            ticks = MaxNLocator(nbins=7, steps=[1, 2, 5, 10]).tick_values(0.0, m.limits[1])
-            ax.set_yticks([t for t in ticks if 0.0 <= t <= m.limits[1]])
+        if m.limits is not None:  # ticks only on the scale (no Likert 0 or 8)
+            lo, hi = m.limits
+            ticks = MaxNLocator(nbins=7, steps=[1, 2, 5, 10]).tick_values(lo, hi)
+            ax.set_yticks([t for t in ticks if lo <= t <= hi])
         ax.set_xticks(
             range(len(shown)),
             [_group_label(s, m.key) for s in shown],
@@ -119,7 +124,7 @@ def results_figure(results: Results, scopes: Sequence[str] | None = None) -> Fig
         ax.tick_params(axis="y", labelsize=8)
         ax.grid(axis="y", color="#e5e5e5", lw=0.6)
         ax.set_axisbelow(True)
-        ax.axhline(0, color="#999", lw=0.6)
+        ax.axhline(floor, color="#999", lw=0.6)
     for k in range(len(measures), rows * cols):
         axes[k // cols][k % cols].set_visible(False)
     handles = [matplotlib.patches.Patch(color=condition_colour(c, conds), label=c) for c in conds]
@@ -130,17 +135,20 @@ def results_figure(results: Results, scopes: Sequence[str] | None = None) -> Fig
         who += ", excluded included"
     if results.inclusion.include_rule_excluded:
         who += ", rule-excluded included"
-    fig.suptitle(
+    title = (
         f"{results.design.title or results.design.key} — mean ± SE by condition "
-        f"({n} completed participant{'s' if n != 1 else ''}, {who})",
-        fontsize=10,
+        f"({n} completed participant{'s' if n != 1 else ''}, {who})"
     )
+    if any(s.method == "mixedlm" for s in shown):
+        title += f"\nPer robot: Kruskal-Wallis (KW), Mann-Whitney pairs. All robots: {METHOD_TEXT}"
+    fig.suptitle(title, fontsize=9)
     return fig
 
 
 def _group_label(scope: ScopeResult, key: str) -> str:
-    p = scope.measure(key).kruskal.p
-    return f"{scope.label}\nKW {_p(p)}{_stars(p)}"
+    p = scope.measure(key).omnibus.p
+    test = "LMM" if scope.method == "mixedlm" else "KW"
+    return f"{scope.label}\n{test} {_p(p)}{_stars(p)}"
 
 
 def _wrap(text: str, width: int = 48) -> str:
@@ -156,9 +164,15 @@ def _wrap(text: str, width: int = 48) -> str:
 
 
 def _limits(ax: Axes, limits: tuple[float, float] | None, tops: list[float]) -> float:
-    """Set the y range to the measure's scale; returns the brackets' spacing on that scale."""
+    """Set the y range to the measure's scale (from its lowest value: 1 on a Likert scale);
+    returns the brackets' spacing on that scale."""
+    if limits is not None:
+        lo = limits[0]
+        scale = max([*tops, limits[1]])
+        ax.set_ylim(lo, lo + (scale - lo) * 1.2)
+        return 0.075 * (scale - lo)
     lo = min([0.0, *(t for t in tops if t < 0)])
-    scale = max([*tops, 0.5, *([limits[1]] if limits else [])])
+    scale = max([*tops, 0.5])
     ax.set_ylim(lo, scale * 1.2)
     return 0.075 * (scale - lo)
 

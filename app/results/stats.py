@@ -1,5 +1,7 @@
 """The paper's statistics: Kruskal-Wallis H across conditions, post-hoc Mann-Whitney U with
-Holm's correction, and Pearson's r; with mean, standard error and n for every group.
+Holm's correction, and Pearson's r; with mean, standard error and n for every group. (Over all
+robots, where each participant answers for every robot, `app.results.mixed` fits a mixed
+model instead; its results have the same types, `GroupTest` and `PairResult`.)
 
 The tests are scipy's. Each function says when a test cannot be computed (too few
 observations, every value identical) and returns a result whose `note` says why instead of a
@@ -12,6 +14,7 @@ import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from scipy import stats
@@ -43,17 +46,25 @@ def summarise(values: Sequence[float]) -> Summary:
     return Summary(n=n, mean=mean, sd=sd, se=sd / math.sqrt(n))
 
 
+GroupMethod = Literal["kruskal", "mixedlm"]
+PairMethod = Literal["mannwhitney", "mixedlm"]
+
+
 @dataclass(frozen=True)
-class KruskalResult:
-    """Kruskal-Wallis H test across groups.
+class GroupTest:
+    """A test across groups (conditions): Kruskal-Wallis H, or a mixed model's likelihood-ratio
+    test of the condition (`app.results.mixed`).
 
     Attributes:
         groups: the groups tested (those with at least one value), in the order given.
         n: observations per tested group.
-        statistic: H, or None when it cannot be computed (see `note`).
+        statistic: H (kruskal) or the likelihood-ratio chi-square (mixedlm); None when it
+            cannot be computed (see `note`).
         df: degrees of freedom (groups - 1).
         p: the p-value, or None.
         note: why the test was not computed, else "".
+        method: kruskal or mixedlm.
+        n_participants: the participants behind the observations (mixedlm), else None.
     """
 
     groups: tuple[str, ...]
@@ -62,23 +73,25 @@ class KruskalResult:
     df: int
     p: float | None
     note: str = ""
+    method: GroupMethod = "kruskal"
+    n_participants: int | None = None
 
 
-def kruskal_wallis(groups: Mapping[str, Sequence[float]]) -> KruskalResult:
+def kruskal_wallis(groups: Mapping[str, Sequence[float]]) -> GroupTest:
     """scipy's `kruskal` over the groups that have values."""
     tested = {g: list(v) for g, v in groups.items() if len(v) > 0}
     names = tuple(tested)
     n = {g: len(v) for g, v in tested.items()}
     df = max(0, len(names) - 1)
     if len(names) < 2:
-        return KruskalResult(names, n, None, df, None, "needs at least two groups with data")
+        return GroupTest(names, n, None, df, None, "needs at least two groups with data")
     if sum(n.values()) <= len(names):
-        return KruskalResult(names, n, None, df, None, "too few observations")
+        return GroupTest(names, n, None, df, None, "too few observations")
     pooled = np.concatenate([np.asarray(v, dtype=np.float64) for v in tested.values()])
     if np.ptp(pooled) == 0:
-        return KruskalResult(names, n, None, df, None, "every value is the same")
+        return GroupTest(names, n, None, df, None, "every value is the same")
     res = stats.kruskal(*tested.values())
-    return KruskalResult(names, n, float(res.statistic), df, float(res.pvalue))
+    return GroupTest(names, n, float(res.statistic), df, float(res.pvalue))
 
 
 def holm(pvalues: Sequence[float]) -> list[float]:
@@ -100,9 +113,9 @@ def holm(pvalues: Sequence[float]) -> list[float]:
 
 @dataclass(frozen=True)
 class PairResult:
-    """A two-sided Mann-Whitney U test between two groups, with its Holm-adjusted p-value.
-
-    `statistic` is U of group `a` (scipy's convention); None with a `note` when not computed.
+    """A two-sided test between two groups, with its Holm-adjusted p-value: Mann-Whitney U
+    (`statistic` is U of group `a`, scipy's convention), or a mixed model's Wald test of the
+    difference b - a (`statistic` is z). None with a `note` when not computed.
     """
 
     a: str
@@ -113,6 +126,7 @@ class PairResult:
     p: float | None
     p_holm: float | None
     note: str = ""
+    method: PairMethod = "mannwhitney"
 
 
 def pairwise_mann_whitney(groups: Mapping[str, Sequence[float]]) -> list[PairResult]:

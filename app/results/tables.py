@@ -1,8 +1,10 @@
 """The results as a statistics table: tidy rows (for CSV) and Markdown (for reading).
 
-One row per number the paper reports: a condition's summary of a measure (`summary`), the
-Kruskal-Wallis test across conditions (`kruskal`), a post-hoc pair (`mannwhitney`, with the
-Holm-adjusted p), and the IoU-reward correlation (`pearson`). Every row carries its n.
+One row per number the paper reports: a condition's summary of a measure (`summary`), the test
+across conditions (per robot Kruskal-Wallis, `kruskal`; over all robots the mixed model's
+likelihood-ratio test, `mixedlm`), a post-hoc pair (`mannwhitney`, or `mixedlm_pair` over all
+robots, with the Holm-adjusted p), and the IoU-reward correlation (`pearson`). Every row
+carries its n.
 """
 
 from __future__ import annotations
@@ -13,24 +15,30 @@ from collections.abc import Sequence
 from typing import Any
 
 from app.results.compute import Results
+from app.results.mixed import METHOD_TEXT
 
 STAT_COLUMNS: dict[str, str] = {
-    "scope": "a robot id, or 'all' (every participant x robot pooled)",
+    "scope": "a robot id, or 'all' (every participant x robot observation)",
     "measure": "iou, reward, s1..sN (Likert items), or iou~reward for the correlation",
-    "kind": "summary, kruskal, mannwhitney or pearson",
+    "kind": "summary; per robot kruskal (Kruskal-Wallis) and mannwhitney (post-hoc pairs); for "
+    "'all' mixedlm (linear mixed model value ~ condition + robot with a random intercept per "
+    "participant: likelihood-ratio test of condition) and mixedlm_pair (its Wald test of a "
+    "pair); pearson",
     "condition": "summary: the condition",
-    "group_a": "mannwhitney: the first condition of the pair",
-    "group_b": "mannwhitney: the second condition of the pair",
+    "group_a": "pairs: the first condition of the pair",
+    "group_b": "pairs: the second condition of the pair",
     "n": "observations (participant x robot) behind the row",
-    "n_a": "mannwhitney: observations in group_a",
-    "n_b": "mannwhitney: observations in group_b",
+    "n_participants": "mixedlm: the participants behind the observations",
+    "n_a": "pairs: observations in group_a",
+    "n_b": "pairs: observations in group_b",
     "mean": "summary: the mean",
     "sd": "summary: the sample standard deviation",
     "se": "summary: the standard error of the mean",
-    "statistic": "kruskal: H; mannwhitney: U of group_a; pearson: r",
-    "df": "kruskal: degrees of freedom",
+    "statistic": "kruskal: H; mixedlm: likelihood-ratio chi-square; mannwhitney: U of "
+    "group_a; mixedlm_pair: z of group_b - group_a; pearson: r",
+    "df": "kruskal, mixedlm: degrees of freedom",
     "p": "the test's p-value (two-sided)",
-    "p_holm": "mannwhitney: Holm-adjusted over the pairs of the same scope and measure",
+    "p_holm": "pairs: Holm-adjusted over the pairs of the same scope and measure",
     "note": "why a test was not computed (too few observations, constant values)",
 }
 """The columns of `statistics.csv`."""
@@ -49,9 +57,11 @@ def statistics_rows(results: Results) -> list[dict[str, Any]]:
             at = {"scope": scope.scope, "measure": mr.measure.key}
             for c, s in mr.by_condition.items():
                 row(s, **at, kind="summary", condition=c)
-            row(mr.kruskal, **at, kind="kruskal", n=sum(mr.kruskal.n.values()))
+            om = mr.omnibus
+            row(om, **at, kind=om.method, n=sum(om.n.values()))
             for pr in mr.pairs:
-                row(pr, **at, kind="mannwhitney", group_a=pr.a, group_b=pr.b, n=pr.n_a + pr.n_b)
+                kind = "mannwhitney" if pr.method == "mannwhitney" else "mixedlm_pair"
+                row(pr, **at, kind=kind, group_a=pr.a, group_b=pr.b, n=pr.n_a + pr.n_b)
         cor = scope.correlation
         row(cor, scope=scope.scope, measure="iou~reward", kind="pearson", statistic=cor.r)
     return out
@@ -100,13 +110,17 @@ def statistics_markdown(results: Results) -> str:
         f"# Results: {results.design.title or results.design.key}",
         "",
         f"{results.n_participants} participants ({', '.join(who)}). Mean ± SE (n) per "
-        "condition; Kruskal-Wallis H across conditions; post-hoc two-sided Mann-Whitney U with "
-        "Holm's correction over the pairs of each measure; Pearson r between estimate IoU and "
-        "team reward. 'All robots' pools every participant x robot observation.",
+        "condition. Per robot: Kruskal-Wallis H across conditions; post-hoc two-sided "
+        "Mann-Whitney U with Holm's correction over the pairs of each measure. All robots "
+        f"(each participant answers for every robot): {METHOD_TEXT}. Pearson r between "
+        "estimate IoU and team reward.",
     ]
     for scope in results.scopes:
+        mixed = scope.method == "mixedlm"
         lines += ["", f"## {scope.label}", ""]
-        header = ["measure", *conds, "H", "df", "p", "n"]
+        if mixed:
+            lines += [f"Tests: {METHOD_TEXT}.", ""]
+        header = ["measure", *conds, "LR χ²" if mixed else "H", "df", "p", "n"]
         rows = []
         for mr in scope.measures:
             cells = []
@@ -114,7 +128,7 @@ def statistics_markdown(results: Results) -> str:
                 s = mr.by_condition[c]
                 se = f" ± {_num(s.se)}" if s.se is not None else ""
                 cells.append(f"{_num(s.mean)}{se} (n={s.n})")
-            kw = mr.kruskal
+            kw = mr.omnibus
             rows.append(
                 [
                     mr.measure.label,
@@ -126,20 +140,24 @@ def statistics_markdown(results: Results) -> str:
                 ]
             )
         lines += _table(header, rows)
-        lines += ["", "Post-hoc Mann-Whitney U (Holm-corrected):", ""]
+        lines += [
+            "",
+            "Pairs: Wald z (Holm-corrected):" if mixed else "Post-hoc Mann-Whitney U (Holm):",
+            "",
+        ]
         pair_rows = [
             [
                 mr.measure.label,
                 f"{pr.a} vs {pr.b}",
                 f"{pr.n_a} / {pr.n_b}",
-                _num(pr.statistic, 1),
+                _num(pr.statistic, 2 if mixed else 1),
                 _pv(pr.p),
                 _pv(pr.p_holm) + (f" ({pr.note})" if pr.note else ""),
             ]
             for mr in scope.measures
             for pr in mr.pairs
         ]
-        lines += _table(["measure", "pair", "n", "U", "p", "p (Holm)"], pair_rows)
+        lines += _table(["measure", "pair", "n", "z" if mixed else "U", "p", "p (Holm)"], pair_rows)
         cor = scope.correlation
         note = f" ({cor.note})" if cor.note else ""
         lines += [

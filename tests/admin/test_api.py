@@ -132,7 +132,8 @@ def test_results_and_drawings_report_n_and_the_tests(admin_client: httpx.Client)
     for m in pooled["measures"]:
         assert sum(s["n"] for s in m["by_condition"].values()) == 2 * N_BOTS
         assert len(m["pairs"]) == 3
-        assert m["kruskal"]["statistic"] is not None or m["kruskal"]["note"]
+        assert m["omnibus"]["method"] == "mixedlm"
+        assert m["omnibus"]["statistic"] is not None or m["omnibus"]["note"]
     for name in ("results", "iou_vs_reward"):
         fig = admin_client.get(r["figures"][name])
         assert fig.status_code == 200 and fig.headers["content-type"].startswith("image/svg")

@@ -60,7 +60,12 @@ def test_results_have_every_robot_and_all_with_n_per_condition(synthetic: Synthe
     iou = res.scope(ALL).measure("iou")
     means = {c: s.mean or 0.0 for c, s in iou.by_condition.items()}
     assert means["belief"] > means["random"] > means["static"]
-    assert iou.kruskal.p is not None and iou.kruskal.p < 0.05
+    # Over all robots, the test knows each participant answered for every robot.
+    assert iou.omnibus.method == "mixedlm" and iou.omnibus.n_participants == n_people
+    assert iou.omnibus.p is not None and iou.omnibus.p < 0.05
+    assert {p.method for p in iou.pairs} == {"mixedlm"}
+    assert {s.method for s in res.scopes} == {"kruskal", "mixedlm"}
+    assert res.scope(data.design.robots[0]).measure("iou").omnibus.method == "kruskal"
 
 
 def test_overview_counts_states_cells_and_times(synthetic: SyntheticStudy) -> None:

@@ -117,7 +117,9 @@ def test_prestudy_drawings_make_one_heatmap_per_trial(tmp_path: Path) -> None:
     out = io.StringIO()
     assert ex.write_csv("trial_drawings", out) == PEOPLE * len(DESIGNS)
     lines = out.getvalue().splitlines()
-    assert lines[0].startswith("participant_id,robot_id,robot_position,condition,trial,design_id")
+    assert lines[0].startswith(
+        "participant_id,robot_id,robot_position,condition,included,rules_fired,trial,design_id"
+    )
     assert ex.write_csv("mask_cells", io.StringIO()) == PEOPLE * len(DESIGNS) * 31 * 42
     first = next(r for r in data.participants[0].robots[0].trials if r.trial == 2)
     assert first.design_id == first.seen_designs[-1] and len(first.seen_designs) == 2

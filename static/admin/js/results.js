@@ -1,5 +1,6 @@
-// The paper's results: bar charts (mean ± SE, n on every bar), Kruskal-Wallis across
-// conditions, post-hoc Mann-Whitney U (Holm), Pearson r between IoU and reward.
+// The paper's results: bar charts (mean ± SE, n on every bar); per robot Kruskal-Wallis across
+// conditions and post-hoc Mann-Whitney U (Holm); over all robots a linear mixed model with a
+// random intercept per participant; Pearson r between IoU and reward.
 import { loadData, h, fill, renderNav, query, condBadge, num, pval } from "./common.js";
 
 function summary(s) {
@@ -11,22 +12,24 @@ function scopeSection(r, scope) {
   const label = (key) => r.measures.find((m) => m.key === key);
   const pairs = scope.measures.flatMap((m) => m.pairs.map((p) => ({ m, p })));
   const c = scope.correlation;
-  return h("section", { class: "card scope", "data-scope": scope.scope },
+  const mixed = scope.method === "mixedlm";
+  return h("section", { class: "card scope", "data-scope": scope.scope, "data-method": scope.method },
     h("h2", {}, scope.label, " ", h("span", { class: "muted small" }, Object.entries(scope.n_by_condition).map(([k, n]) => `${k} n=${n}`).join(" · "))),
+    mixed ? h("p", { class: "small muted method" }, "Each participant answers for every robot, so these tests are a linear mixed model: value ~ condition + robot with a random intercept per participant, fitted by maximum likelihood; the condition by a likelihood-ratio test, pairs by Wald z (Holm). The means ± SE are over the participant × robot observations.") : null,
     h("table", { class: "results-table" },
       h("thead", {}, h("tr", {}, h("th", {}, "measure"), ...r.conditions.map((cond) => h("th", { class: "num" }, condBadge(cond))),
-        h("th", { class: "num" }, "Kruskal-Wallis H"), h("th", { class: "num" }, "p"), h("th", { class: "num" }, "n"))),
+        h("th", { class: "num" }, mixed ? "mixed model LR χ²" : "Kruskal-Wallis H"), h("th", { class: "num" }, "p"), h("th", { class: "num" }, "n"))),
       h("tbody", {}, ...scope.measures.map((m) => h("tr", {},
         h("td", { title: label(m.key).description }, label(m.key).label, m.key.startsWith("s") ? h("div", { class: "small muted" }, label(m.key).description) : null),
         ...r.conditions.map((cond) => summary(m.by_condition[cond])),
-        h("td", { class: "num" }, m.kruskal.statistic === null ? h("span", { class: "muted small" }, m.kruskal.note) : `${num(m.kruskal.statistic)} (df ${m.kruskal.df})`),
-        h("td", { class: "num" }, pval(m.kruskal.p)),
-        h("td", { class: "num" }, String(Object.values(m.kruskal.n).reduce((a, b) => a + b, 0))))))),
-    h("details", {}, h("summary", {}, "Post-hoc Mann-Whitney U, Holm-corrected"),
+        h("td", { class: "num" }, m.omnibus.statistic === null ? h("span", { class: "muted small" }, m.omnibus.note) : `${num(m.omnibus.statistic)} (df ${m.omnibus.df})`),
+        h("td", { class: "num" }, pval(m.omnibus.p)),
+        h("td", { class: "num" }, String(Object.values(m.omnibus.n).reduce((a, b) => a + b, 0)), mixed && m.omnibus.n_participants !== null ? h("div", { class: "small muted" }, `${m.omnibus.n_participants} people`) : null))))),
+    h("details", {}, h("summary", {}, mixed ? "Pairs: the mixed model's Wald z, Holm-corrected" : "Post-hoc Mann-Whitney U, Holm-corrected"),
       h("table", { class: "small" },
-        h("thead", {}, h("tr", {}, h("th", {}, "measure"), h("th", {}, "pair"), h("th", { class: "num" }, "n"), h("th", { class: "num" }, "U"), h("th", { class: "num" }, "p"), h("th", { class: "num" }, "p (Holm)"))),
+        h("thead", {}, h("tr", {}, h("th", {}, "measure"), h("th", {}, "pair"), h("th", { class: "num" }, "n"), h("th", { class: "num" }, mixed ? "z" : "U"), h("th", { class: "num" }, "p"), h("th", { class: "num" }, "p (Holm)"))),
         h("tbody", {}, ...pairs.map(({ m, p }) => h("tr", {}, h("td", {}, label(m.key).label), h("td", {}, `${p.a} vs ${p.b}`),
-          h("td", { class: "num" }, `${p.n_a} / ${p.n_b}`), h("td", { class: "num" }, p.statistic === null ? h("span", { class: "muted" }, p.note) : num(p.statistic, 1)),
+          h("td", { class: "num" }, `${p.n_a} / ${p.n_b}`), h("td", { class: "num" }, p.statistic === null ? h("span", { class: "muted" }, p.note) : num(p.statistic, mixed ? 2 : 1)),
           h("td", { class: "num" }, pval(p.p)), h("td", { class: "num" }, p.p_holm !== null && p.p_holm < 0.05 ? h("strong", {}, pval(p.p_holm)) : pval(p.p_holm))))))),
     h("p", { class: "correlation" }, h("strong", {}, "Pearson r (IoU, reward)"), ` = ${num(c.r)}, p = ${pval(c.p)}, n = ${c.n}`, c.note ? h("span", { class: "muted" }, ` (${c.note})`) : ""));
 }
@@ -34,10 +37,10 @@ function scopeSection(r, scope) {
 async function load() {
   const r = await loadData(`/api/admin/results${query()}`);
   if (!r) return;
-  const who = [r.include_pilots ? "pilots and bots included" : "live participants only", r.include_excluded ? "excluded included" : "excluded left out"];
+  const who = [r.include_pilots ? "pilots and bots included" : "live participants only", r.include_excluded ? "excluded included" : "excluded left out", r.include_rule_excluded ? "rule-excluded included" : "rule-excluded left out"];
   fill(
     h("h1", {}, "Results"),
-    h("p", { class: "muted" }, `${r.n_participants} completed participants (${who.join(", ")}). Mean ± SE with n per condition; "All robots" pools every participant × robot. `,
+    h("p", { class: "muted" }, `${r.n_participants} completed participants (${who.join(", ")}). Mean ± SE with n per condition. Per robot: Kruskal-Wallis and Mann-Whitney; "All robots": a mixed model with a random intercept per participant (each answers for every robot). `,
       h("a", { href: r.figures.statistics_csv, id: "statistics-csv" }, "statistics.csv"), " · ",
       h("a", { href: r.figures.results_png, download: "results.png" }, "figure as PNG")),
     r.n_participants === 0 ? h("div", { class: "notice warn", id: "no-data" }, "No participant counts yet. Pilots and bots are left out by default: tick “pilots & bots” above to see theirs.") : null,

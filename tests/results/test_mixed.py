@@ -1,0 +1,77 @@
+"""The "all robots" mixed model: it equals statsmodels' formula fit of the same model, finds a
+condition effect under large between-person differences, keeps its false-positive rate where
+pooling observations would not, and says why when it cannot be fitted."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import statsmodels.formula.api as smf
+from scipy import stats
+
+from app.results.mixed import Observed, mixed_tests
+
+CONDITIONS = ("belief", "static", "random")
+ROBOTS = ("robot_a", "robot_b", "pr2")
+
+
+def _study(rng: np.random.Generator, n: int, effect: float, person_sd: float) -> list[Observed]:
+    """n people x 3 robots, each robot under another condition (a Latin square by person)."""
+    out = []
+    for i in range(n):
+        person = rng.normal(0, person_sd)
+        for k, robot in enumerate(ROBOTS):
+            cond = CONDITIONS[(i + k) % 3]
+            value = person + 0.3 * k + (effect if cond == "belief" else 0.0) + rng.normal(0, 0.5)
+            out.append(Observed(f"p{i}", robot, cond, float(value)))
+    return out
+
+
+def test_the_likelihood_ratio_equals_statsmodels_formula_fits() -> None:
+    obs = _study(np.random.default_rng(3), 30, 0.6, 1.0)
+    test, pairs = mixed_tests(obs, CONDITIONS)
+    df = {k: [getattr(o, k) for o in obs] for k in ("participant", "robot", "condition", "value")}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        full = smf.mixedlm(
+            "value ~ C(condition) + C(robot)", df, groups=np.array(df["participant"])
+        )
+        reduced = smf.mixedlm("value ~ C(robot)", df, groups=np.array(df["participant"]))
+        llf_full = full.fit(reml=False).llf
+        llf_reduced = reduced.fit(reml=False).llf
+    lr = 2 * (llf_full - llf_reduced)
+    assert test.statistic == pytest.approx(lr, rel=1e-4)
+    assert test.p == pytest.approx(stats.chi2.sf(lr, 2), rel=1e-3)
+    assert (test.df, test.n_participants, sum(test.n.values())) == (2, 30, 90)
+    assert [(p.a, p.b) for p in pairs] == [
+        ("belief", "static"),
+        ("belief", "random"),
+        ("static", "random"),
+    ]
+    # belief is higher: static - belief and random - belief are negative, random vs static ~ 0.
+    assert pairs[0].statistic is not None and pairs[0].statistic < -2
+    assert pairs[1].statistic is not None and pairs[1].statistic < -2
+    assert pairs[0].p_holm is not None and pairs[0].p_holm < 0.05
+    assert pairs[2].p_holm is not None and pairs[2].p_holm > 0.05
+
+
+def test_no_effect_gives_few_false_positives_under_large_person_differences() -> None:
+    rng = np.random.default_rng(11)
+    hits = sum(
+        (mixed_tests(_study(rng, 24, 0.0, 2.0), CONDITIONS)[0].p or 1.0) < 0.05 for _ in range(30)
+    )
+    assert hits <= 4  # about 5% of 30; a test that ignored the design would not be calibrated
+
+
+def test_a_model_that_cannot_be_fitted_says_why() -> None:
+    rng = np.random.default_rng(5)
+    same = [Observed(f"p{i}", "robot_a", CONDITIONS[i % 3], 4.0) for i in range(9)]
+    test, pairs = mixed_tests(same, CONDITIONS)
+    assert test.statistic is None and test.note == "every value is the same"
+    assert all(p.p is None and p.note for p in pairs)
+    one = [o for o in _study(rng, 6, 0.0, 1.0) if o.condition == "belief"]
+    assert mixed_tests(one, CONDITIONS)[0].note == "needs at least two conditions with data"
+    few = _study(rng, 2, 0.0, 1.0)
+    assert "too few" in mixed_tests(few, CONDITIONS)[0].note
