@@ -386,7 +386,7 @@ class ParticipantRecord:
 
     `rules` is the study's exclusion rules evaluated now from the stored answers;
     `rules_recorded` is what the server recorded as the answers arrived (None before migration
-    0007); `rules_changed` says the two differ because the study file's rules changed since.
+    0008); `rules_changed` says the two differ because the study file's rules changed since.
 
     In the API this is a row of the participants table (the robots summarised); a participant's
     page (`app.admin.present.ParticipantPage`) adds what is hidden here.
@@ -485,6 +485,7 @@ class ParticipantRecord:
             dropped=self.dropped,
             external_id=self.external_id,
             excluded_by_experimenter=self.exclusion is not None,
+            timed_out=self.timed_out_at is not None,
         )
 
     @computed_field  # type: ignore[prop-decorator]

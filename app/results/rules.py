@@ -243,6 +243,7 @@ def decide(
     dropped: bool,
     external_id: str | None,
     excluded_by_experimenter: bool,
+    timed_out: bool = False,
 ) -> tuple[Decision, str]:
     """The platform decision for one participant, with its reason."""
     if external_id is None:
@@ -264,6 +265,8 @@ def decide(
     if status == "refused_browser":
         screened = next((r.reason for r in outcome.fired if r.rule == "refused_browser"), None)
         return "return", screened or "refused by the browser check"
+    if timed_out:
+        return "return", "did not complete (timed out)"
     if dropped:
         return "return", "did not complete (dropped out)"
     return "pending", "in progress"

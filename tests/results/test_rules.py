@@ -180,7 +180,7 @@ def test_the_migration_adds_and_removes_the_outcomes_table(database_url: str) ->
     upgrade(database_url)
     engine = create_engine(database_url)
     assert "rule_outcomes" in inspect(engine).get_table_names()
-    command.downgrade(alembic_config(database_url), "0006")
+    command.downgrade(alembic_config(database_url), "0007")
     assert "rule_outcomes" not in inspect(engine).get_table_names()
     assert "participants" in inspect(engine).get_table_names()
     upgrade(database_url)

@@ -1,7 +1,7 @@
 """each participant's exclusion-rule outcome, recorded as their answers arrive
 
-Revision ID: 0007
-Revises: 0006
+Revision ID: 0008
+Revises: 0007
 Create Date: 2026-12-16 05:10:00
 
 `rule_outcomes`: one row per participant with the study's exclusion rules that fired (rule
@@ -17,8 +17,8 @@ from alembic import op
 
 from app.db.models import UTCDateTime
 
-revision: str = '0007'
-down_revision: str | None = '0006'
+revision: str = '0008'
+down_revision: str | None = '0007'
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
