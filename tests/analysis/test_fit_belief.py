@@ -77,6 +77,7 @@ def test_the_outputs_load_back_into_the_simulation_and_the_planner(
         "not_completed": 0,
         "pilot": 0,
         "excluded": 0,
+        "rules": 0,
     }
     assert {h["model"] for h in robot["heldout"]} == {
         "mrf (pl)",

@@ -66,13 +66,15 @@ def test_the_statistics_are_the_dashboards(study: SyntheticStudy, report: Path) 
     rows = list(csv.DictReader(text.splitlines()))
     assert list(rows[0]) == list(STAT_COLUMNS)
     n_people = len(study.made.completed) - len(study.made.excluded)
+    # Over all robots the test is the mixed model (each participant answers for every robot).
     kw = [
-        r for r in rows if r["kind"] == "kruskal" and r["scope"] == "all" and r["measure"] == "iou"
+        r for r in rows if r["kind"] == "mixedlm" and r["scope"] == "all" and r["measure"] == "iou"
     ]
+    assert int(kw[0]["n_participants"]) == n_people
     assert int(kw[0]["n"]) == n_people * len(study.data.design.robots)
     assert float(kw[0]["p"]) < 0.05
     kinds = {r["kind"] for r in rows}
-    assert kinds == {"summary", "kruskal", "mannwhitney", "pearson"}
+    assert kinds == {"summary", "kruskal", "mannwhitney", "mixedlm", "mixedlm_pair", "pearson"}
     assert all(r["n"] for r in rows)  # n next to every number
     md = (report / "statistics.md").read_text()
     assert "## All robots" in md and "(n=" in md and "Pearson r" in md

@@ -129,6 +129,15 @@ def test_a_failed_attention_check_is_excluded_flagged_and_listed_for_rejection(
             page.check("#toggle-include_rule_excluded")
             expect(page).to_have_url(f"{url}/admin/results?include_rule_excluded=true")
             expect(page.locator("main")).to_contain_text("2 completed participants")
+            expect(page.locator('section.scope[data-scope="all"] .method')).to_contain_text(
+                "random intercept per participant"
+            )
+            page.wait_for_function(
+                "() => { const i = document.querySelector('#results-figure');"
+                " return i && i.complete && i.naturalWidth > 100; }",
+                timeout=60_000,
+            )
+            _shots(page, "results")
 
             # The platform decisions: lists to paste, one per decision.
             page.goto(f"{url}/admin/decisions")

@@ -88,7 +88,12 @@ def test_an_excluded_bot_and_a_dropout_change_nothing_in_a_fit(
     sets, report = load_drawing_sets(mixed, inclusion=SYNTHETIC_PARTICIPANTS)
     b = sets["robot_a"]
     _same(a, b)
-    assert report.left_out == {"not_completed": (1, 2), "pilot": (0, 0), "excluded": (1, DRAWINGS)}
+    assert report.left_out == {
+        "not_completed": (1, 2),
+        "pilot": (0, 0),
+        "excluded": (1, DRAWINGS),
+        "rules": (0, 0),
+    }
     options = FitOptions(model="mrf", replicates=10, holdout=0, seed=0)
     fit_a, fit_b = fit_mrf_with_ci(a, options), fit_mrf_with_ci(b, options)
     assert fit_a.params == fit_b.params
