@@ -14,7 +14,6 @@ from sqlalchemy.orm import Session
 from app.db import models as db
 from app.results.data import load_study
 
-
 RULE_PAGES = frozenset({"browser_check", "consent", "instructions", "ratings"})
 """The page kinds whose answers the rules read (the browser check's verdict, a declined consent,
 the comprehension and attention checks, the ratings); completion is seen by the status."""
@@ -31,9 +30,9 @@ def record_outcome(
     Returns:
         the participant's stored outcome (None when nothing was evaluated).
     """
-    if page_key is not None and participant.status == "started":
-        if page_key.rsplit(".", 1)[-1] not in RULE_PAGES:
-            return None
+    kind = page_key.rsplit(".", 1)[-1] if page_key is not None else None
+    if kind is not None and kind not in RULE_PAGES and participant.status == "started":
+        return None
     study_id, public_id = participant.study_id, participant.public_id
     data = load_study(session, study_id, public_id=public_id, hand_paths=False)
     p = data.participant(public_id)
