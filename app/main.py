@@ -17,7 +17,7 @@ from app import __version__
 from app.admin.auth import AdminAuth
 from app.api.database import DatabaseBusyError, RequestDatabase
 from app.api.errors import document_errors, install_error_handlers
-from app.api.headers import SecurityHeaders
+from app.api.headers import MTURK_FRAME_HOSTS, SecurityHeaders
 from app.api.limits import BodySizeLimit
 from app.api.routes import (
     admin,
@@ -93,12 +93,14 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
         hosts = [h.strip() for h in settings.trusted_proxies.split(",") if h.strip()]
         app.add_middleware(ProxyHeadersMiddleware, trusted_hosts=hosts)
     recruitment = runtime.context.config.recruitment
+    mturk = recruitment.platform == "mturk"
+    submit_hosts = recruitment.mturk_submit_hosts if mturk else []
+    frame_hosts = dict.fromkeys([*MTURK_FRAME_HOSTS, *submit_hosts]) if mturk else {}
     app.add_middleware(
         SecurityHeaders,
         production=settings.environment == "production",
-        participant_frame_hosts=tuple(f"https://{h}" for h in recruitment.mturk_submit_hosts)
-        if recruitment.platform == "mturk"
-        else (),
+        participant_frame_hosts=tuple(f"https://{h}" for h in frame_hosts),
+        participant_form_hosts=tuple(f"https://{h}" for h in submit_hosts),
     )
     install_error_handlers(app)
     app.add_exception_handler(DatabaseBusyError, _busy)

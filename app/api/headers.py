@@ -6,7 +6,8 @@ three.js player (`static/viewer/`, its GLB textures as `blob:` URLs) and the das
 nothing from elsewhere and run no inline script. Inline `style` attributes are allowed (the pages
 set a few, and CSS cannot run code). Framing: only by the server's own pages, and the
 participant page by MTurk when the study recruits there (its HITs show the study in a frame
-and take the answer by a form posted to MTurk). HSTS only in production, where a TLS proxy
+on the worker site, `MTURK_FRAME_HOSTS`, and take the answer by a form posted to the
+`turkSubmitTo` host). HSTS only in production, where a TLS proxy
 stands in front (`README.md`, Production).
 """
 
@@ -22,6 +23,9 @@ DOCS_PATHS = ("/docs", "/redoc")
 """The API documentation pages (dashboard login only): FastAPI's Swagger UI and ReDoc run an
 inline script and load their bundles from jsDelivr."""
 _DOCS_CDN = "https://cdn.jsdelivr.net"
+MTURK_FRAME_HOSTS = ("worker.mturk.com", "workersandbox.mturk.com")
+"""Where MTurk workers see a HIT, framing the study's page (the sandbox's worker site has the
+sandbox's submit host's name); the older www.mturk.com frames too, as a submit host."""
 
 
 def content_security_policy(
@@ -64,7 +68,8 @@ def _headers(policy: str, *, frame_options: bool, production: bool) -> list[tupl
 
 class SecurityHeaders:
     """Adds the security headers to every HTTP response (the participant page `/` may be
-    framed by `participant_frame_hosts`, the recruitment platform)."""
+    framed by `participant_frame_hosts`, the recruitment platform, and post its forms to
+    `participant_form_hosts`)."""
 
     def __init__(
         self,
@@ -72,6 +77,7 @@ class SecurityHeaders:
         *,
         production: bool,
         participant_frame_hosts: tuple[str, ...] = (),
+        participant_form_hosts: tuple[str, ...] = (),
     ) -> None:
         self.app = app
         framed = bool(participant_frame_hosts)
@@ -80,7 +86,7 @@ class SecurityHeaders:
         )
         self._participant = _headers(
             content_security_policy(
-                frame_hosts=participant_frame_hosts, form_hosts=participant_frame_hosts
+                frame_hosts=participant_frame_hosts, form_hosts=participant_form_hosts
             ),
             frame_options=not framed,
             production=production,

@@ -72,11 +72,13 @@ def test_an_mturk_study_page_may_be_framed_by_mturk(
     runtime = make_runtime(study_data)
     with serving(create_app(runtime=runtime)) as url, httpx.Client(base_url=url) as c:
         page = c.get("/").headers
+        csp = page["content-security-policy"]
+        # Workers see HITs on worker.mturk.com (the sandbox's on workersandbox.mturk.com).
         assert (
-            "frame-ancestors 'self' https://www.mturk.com https://workersandbox.mturk.com"
-            in (page["content-security-policy"])
+            "frame-ancestors 'self' https://worker.mturk.com https://workersandbox.mturk.com "
+            "https://www.mturk.com" in csp
         )
-        assert "form-action 'self' https://www.mturk.com" in page["content-security-policy"]
+        assert "form-action 'self' https://www.mturk.com https://workersandbox.mturk.com;" in csp
         assert "x-frame-options" not in page
         other = c.get("/admin/login").headers
         assert "mturk" not in other["content-security-policy"]
