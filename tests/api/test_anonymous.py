@@ -4,11 +4,12 @@ event row): they are counted in memory and shown on /healthz (issue 11, defect 6
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import httpx
 import pytest
-from sqlalchemy import Connection, event, func, select
+from sqlalchemy import Connection, Engine, event, func, select
 
 from app.db.models import Event
 from app.db.session import READ
@@ -30,6 +31,17 @@ class WriteCounter:
     def __call__(self, connection: Connection) -> None:
         if not connection.get_execution_options().get(READ):
             self.writes += 1
+
+
+@contextmanager
+def counting_writes(engine: Engine) -> Iterator[WriteCounter]:
+    """The write transactions begun on `engine` while the block runs."""
+    writes = WriteCounter()
+    event.listen(engine, "begin", writes)
+    try:
+        yield writes
+    finally:
+        event.remove(engine, "begin", writes)
 
 
 @pytest.fixture
@@ -90,14 +102,10 @@ def test_strangers_cannot_make_the_server_write(served: tuple[StudyRuntime, str]
         assert known.page()["key"] == "browser_check"
         with runtime.sessions() as s:
             events = s.scalar(select(func.count()).select_from(Event))
-        writes = WriteCounter()
-        event.listen(runtime.engine, "begin", writes)
-        try:
-            statuses: list[int] = []
+        statuses: list[int] = []
+        with counting_writes(runtime.engine) as writes:
             for _ in range(5):
                 statuses += [r.status_code for r in _bad_requests(c)]
-        finally:
-            event.remove(runtime.engine, "begin", writes)
         assert len(statuses) >= 150
         assert all(400 <= s < 500 for s in statuses), statuses
         assert writes.writes == 0
@@ -138,16 +146,9 @@ def test_an_unknown_tokens_write_takes_no_write_lock(served: tuple[StudyRuntime,
     with serving(create_app(runtime=runtime)) as other, httpx.Client(base_url=other) as c:
         p.client = c
         assert p.submit(GOOD_BROWSER, key="browser_check").json()["advanced"]
-        writes = WriteCounter()
-        event.listen(runtime.engine, "begin", writes)
-        try:
-            body = {"submission_id": sid(), "data": {"agree": True}}
-            r = c.post(
-                "/api/participant/pages/consent",
-                json=body,
-                headers={"Authorization": f"Bearer {UNKNOWN}"},
-            )
-            assert r.status_code == 401
-        finally:
-            event.remove(runtime.engine, "begin", writes)
+        body = {"submission_id": sid(), "data": {"agree": True}}
+        stranger = {"Authorization": f"Bearer {UNKNOWN}"}
+        with counting_writes(runtime.engine) as writes:
+            r = c.post("/api/participant/pages/consent", json=body, headers=stranger)
+        assert r.status_code == 401
         assert writes.writes == 0

@@ -113,6 +113,8 @@ def test_the_dashboard_viewer_and_docs_work_under_the_policy(
         page.locator("#play").click()
         expect(page.locator("#status")).to_contain_text("/", timeout=30_000)
         page.screenshot(path=str(SHOTS / "csp_viewer.png"))
+        page.set_viewport_size({"width": 1024, "height": 640})
+        page.screenshot(path=str(SHOTS / "csp_viewer_1024x640.png"))
         # The API docs (Swagger UI and ReDoc from their CDN, when it can be reached: the
         # policy allows it, and this machine may be offline).
         for path in ("/docs", "/redoc"):
