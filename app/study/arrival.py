@@ -5,8 +5,9 @@ same browser always comes back as the same participant (`app.study.flow.enter`).
 with a platform id the study already knows is one of:
 
 - a participant the browser check refused (a phone, no WebGL) who never got past it: they
-  start again from the beginning on this browser (`restart`); they left nothing but the
-  refusal, which stays in the event log;
+  start again from the beginning on this browser (`restart`), if the study still takes
+  newcomers (open, a place free); they left nothing but the refusal, which stays in the event
+  log;
 - a participant changing device, when `recruitment.allow_device_change`: they continue where
   they were on this browser, and the other browser's session ends (`change_device`);
 - anyone else: already taken.
@@ -14,10 +15,15 @@ with a platform id the study already knows is one of:
 Both need the platform's own id of this submission, which the platform puts in the link
 beside the participant id and which only the platform and the participant see (Prolific's
 SESSION_ID, MTurk's assignmentId), to equal the one stored at entry. A participant id alone is
-no secret (it appears in every study's link and data), so it never opens a session. A
-resume is refused when the first entry had no such id, after `recruitment.max_device_changes`,
-and on a phone when the study does not allow phones. No path creates a second participant
-for a platform id, so nobody takes the study twice.
+no secret (it appears in every study's link and data), so it never opens or takes over a
+session: a participant whose first entry had no such id can neither restart nor resume. A
+resume is also refused after `recruitment.max_device_changes`, and on a phone when the study
+does not allow phones. No path creates a second participant for a platform id, so nobody takes
+the study twice.
+
+Until the submission's id matches, the sender is nobody known: the refusal is counted in
+memory (`app.api.errors`), never written, so a stranger looping over random tokens with a known
+participant id cannot make the server write.
 
 Entries that end the visit (already taken, recruitment closed or full) carry the end state's
 code or way back (`app.study.ends`) in the error's `end`.
@@ -33,10 +39,10 @@ from sqlalchemy.orm import Session
 
 from app.db.models import PageVisit, Participant, utcnow
 from app.study.answers import EntryRequest
-from app.study.assignment import counting
+from app.study.assignment import holding_places, lock_study, time_limit
 from app.study.config import EndState
 from app.study.context import StudyContext, hash_token, log
-from app.study.controls import read_controls
+from app.study.controls import Pool, entry_pool, read_controls
 from app.study.ends import platform_return
 from app.study.entry import PlatformEntry, parse_entry
 from app.study.errors import (
@@ -46,7 +52,7 @@ from app.study.errors import (
     StudyError,
 )
 from app.study.flow import enter
-from app.study.pages.browser_check import MOBILE_MARKERS
+from app.study.pages.browser_check import phone_user_agent
 
 
 def arrive(
@@ -99,13 +105,16 @@ def _ending(ctx: StudyContext, exc: StudyError, state: EndState, e: PlatformEntr
 
 
 def _check_places(session: Session, ctx: StudyContext, entry: PlatformEntry) -> None:
-    """Turn a newcomer away once `recruitment.max_participants` live places are held."""
+    """Turn a newcomer away once `recruitment.max_participants` live places are held: by the
+    completed and by everyone under way, consented or not, so a crowd arriving at once cannot
+    overshoot (`lock_study`: entries are counted one after the other)."""
     cap = ctx.config.recruitment.max_participants
     if cap is None or entry.pool != "live" or read_controls(session, ctx.study_id).pilot_mode:
         return
+    lock_study(session, ctx.study_id)
     now = utcnow()
     cutoff = dt.timedelta(minutes=ctx.config.design.cutoff_minutes)
-    holds = counting(ctx.study_id, "live", cutoff, now)
+    holds = holding_places(ctx.study_id, cutoff, now, time_limit(ctx.config))
     held = session.scalar(select(func.count()).select_from(Participant).where(holds)) or 0
     if held >= cap:
         raise RecruitmentClosedError(
@@ -136,14 +145,19 @@ def _return(
     token_hash: str,
     user_agent: str | None,
 ) -> None:
-    same = same_submission(p, entry)
-    if never_past_the_browser_check(p) and same is not False:
-        restart(session, ctx, p, token_hash, user_agent)
+    if same_submission(p, entry) is not True:
+        # Nobody known sent this (see the module's description): nothing is logged.
+        raise AlreadyTakenError("you have already started this study; it can be taken once")
+    if never_past_the_browser_check(p):
+        _check_places(session, ctx, entry)
+        restart(
+            session, ctx, p, entry_pool(session, ctx.study_id, entry.pool), token_hash, user_agent
+        )
         return
-    # Refusals are logged against the participant by the error handler (`participant_id`):
-    # this transaction is rolled back.
+    # The submission's id proves who this is: refusals are logged against them by the error
+    # handler (`participant_id`; this transaction is rolled back).
     rec = ctx.config.recruitment
-    if not rec.allow_device_change or same is not True:
+    if not rec.allow_device_change:
         raise AlreadyTakenError(
             "you have already started this study; it can be taken once", participant_id=p.id
         )
@@ -153,7 +167,7 @@ def _return(
             "please continue on the device you used last",
             participant_id=p.id,
         )
-    if not ctx.config.browser.allow_phones and any(m in (user_agent or "") for m in MOBILE_MARKERS):
+    if not ctx.config.browser.allow_phones and phone_user_agent(user_agent):
         raise EntryRefusedError(
             "this study needs a desktop or laptop computer: please continue on a computer",
             participant_id=p.id,
@@ -162,9 +176,15 @@ def _return(
 
 
 def restart(
-    session: Session, ctx: StudyContext, p: Participant, token_hash: str, user_agent: str | None
+    session: Session,
+    ctx: StudyContext,
+    p: Participant,
+    pool: Pool,
+    token_hash: str,
+    user_agent: str | None,
 ) -> None:
-    """A participant the browser check refused starts again, from the browser check."""
+    """A participant the browser check refused starts again, from the browser check, in `pool`
+    (as a newcomer would: pilot mode may have been turned on since)."""
     now = utcnow()
     refused = (p.browser or {}).get("refused")
     log(
@@ -177,6 +197,7 @@ def restart(
         previous_started_at=p.started_at.isoformat(),
     )
     p.token_sha256 = token_hash
+    p.pool = pool
     p.status = "started"
     p.browser = None
     p.user_agent = (user_agent or "")[:512] or None

@@ -2,11 +2,12 @@
 
 Each participant meets every robot of the study once, under one condition per robot. A
 condition is drawn from the least-filled (robot, condition) cells, ties broken at random. The
-count includes completed participants and those who consented within the cut-off, and only
-participants of the same pool: pilots and bots are balanced among themselves and never shift
-the live study. Runs inside the consent transaction, which holds the database's write lock
-(SQLite `BEGIN IMMEDIATE`; a row lock on the study elsewhere), so two arrivals at the same
-moment are counted one after the other.
+count includes completed participants and those who consented within the cut-off and are
+within the study's time limit, and only participants of the same pool: pilots and bots are
+balanced among themselves and never shift the live study. Runs inside the consent
+transaction, which holds the database's write lock (SQLite `BEGIN IMMEDIATE`; a row lock on the
+study elsewhere, `lock_study`), so two arrivals at the same moment are counted one after the
+other.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from collections import Counter, defaultdict
 from collections.abc import Callable, Mapping, Sequence
 from typing import TypeVar
 
-from sqlalchemy import ColumnElement, and_, func, or_, select
+from sqlalchemy import ColumnElement, SQLColumnExpression, and_, func, or_, select
 from sqlalchemy.orm import Session
 
 from app.db.models import Assignment, Participant, Study, utcnow
@@ -30,23 +31,76 @@ Cell = tuple[str, str]
 T = TypeVar("T")
 
 
-def counting(
-    study_id: int, pool: str, cutoff: dt.timedelta, now: dt.datetime
+def lock_study(session: Session, study_id: int) -> None:
+    """Serialise the transactions that count places or cells (consent, a newcomer's entry) on
+    databases with row locks (SQLite's write lock already does). Always taken after the
+    transaction's participant row, if any, so the one lock order cannot deadlock. FOR NO KEY
+    UPDATE: it does not wait for the key-share locks that foreign-key checks of other
+    transactions hold on the study row, which FOR UPDATE would deadlock with."""
+    session.execute(select(Study.id).where(Study.id == study_id).with_for_update(key_share=True))
+
+
+def _under_way(
+    since: SQLColumnExpression[dt.datetime | None],
+    cutoff: dt.timedelta,
+    now: dt.datetime,
+    time_limit: dt.timedelta | None,
 ) -> ColumnElement[bool]:
-    """The participants that hold their cells: completed, or consented within the cut-off (and
-    not timed out)."""
+    """Started, `since` within the cut-off, and neither timed out nor over the time limit
+    (timed out by the clock: the participant need not come back to be let go)."""
+    clauses = [
+        Participant.status == "started",
+        since >= now - cutoff,
+        Participant.timed_out_at.is_(None),
+    ]
+    if time_limit is not None:
+        clauses.append(Participant.started_at >= now - time_limit)
+    return and_(*clauses)
+
+
+def counting(
+    study_id: int,
+    pool: str,
+    cutoff: dt.timedelta,
+    now: dt.datetime,
+    time_limit: dt.timedelta | None = None,
+) -> ColumnElement[bool]:
+    """The participants that hold their cells: completed, or consented within the cut-off and
+    still under way (`time_limit`: the study's, None without one)."""
     return and_(
         Participant.study_id == study_id,
         Participant.pool == pool,
         or_(
             Participant.status == "completed",
-            and_(
-                Participant.status == "started",
-                Participant.consented_at >= now - cutoff,
-                Participant.timed_out_at.is_(None),
+            _under_way(Participant.consented_at, cutoff, now, time_limit),
+        ),
+    )
+
+
+def holding_places(
+    study_id: int, cutoff: dt.timedelta, now: dt.datetime, time_limit: dt.timedelta | None
+) -> ColumnElement[bool]:
+    """The live participants that hold one of `recruitment.max_participants` places:
+    completed, or entered (consented or not yet) within the cut-off and still under way."""
+    return and_(
+        Participant.study_id == study_id,
+        Participant.pool == "live",
+        or_(
+            Participant.status == "completed",
+            _under_way(
+                func.coalesce(Participant.consented_at, Participant.started_at),
+                cutoff,
+                now,
+                time_limit,
             ),
         ),
     )
+
+
+def time_limit(config: StudyConfig) -> dt.timedelta | None:
+    """The study's time limit (`recruitment.time_limit_minutes`), None without one."""
+    minutes = config.recruitment.time_limit_minutes
+    return None if minutes is None else dt.timedelta(minutes=minutes)
 
 
 def cell_counts(session: Session, holds: ColumnElement[bool]) -> Counter[Cell]:
@@ -124,17 +178,13 @@ def assign(
     """
     rng = rng or random.SystemRandom()
     now = now or utcnow()
-    # Serialise concurrent consents on databases with row locks (SQLite holds the write lock).
-    # FOR NO KEY UPDATE: it does not wait for the key-share locks that foreign-key checks of
-    # other consents hold on the study row, which FOR UPDATE would deadlock with.
-    session.execute(
-        select(Study.id).where(Study.id == participant.study_id).with_for_update(key_share=True)
-    )
+    lock_study(session, participant.study_id)
     holds = counting(
         participant.study_id,
         participant.pool,
         dt.timedelta(minutes=config.design.cutoff_minutes),
         now,
+        time_limit(config),
     )
     cells = cell_counts(session, holds)
     order = choose_order(config, order_counts(session, holds), rng)

@@ -4,6 +4,7 @@ and neither opens a second way through the study."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import pytest
@@ -11,6 +12,7 @@ from sqlalchemy import func, select
 
 from app.db.models import Event, PageVisit
 from app.db.models import Participant as ParticipantRow
+from app.study.controls import set_controls
 from app.study.runtime import StudyRuntime
 from tests.conftest import StudyData
 from tests.participant import GOOD_BROWSER, Participant, serve_study
@@ -87,14 +89,47 @@ def test_only_a_participant_who_never_got_past_the_browser_check_starts_again(
     assert _row(runtime).device_changes == 1
 
 
-def test_a_refused_participant_without_a_session_id_may_start_again(
-    client: httpx.Client,
+def test_a_refused_participant_without_a_session_id_cannot_be_taken_over(
+    client: httpx.Client, runtime: StudyRuntime
 ) -> None:
+    # Entered without SESSION_ID: nothing proves that a new browser is the same person, and
+    # the PROLIFIC_PID alone is public.
     link = {"PROLIFIC_PID": "pid-no-session"}
-    _on_phone(client, link)
-    desktop = Participant(client, link)
-    assert desktop.enter().status_code == 200
-    assert desktop.page()["kind"] == "browser_check"
+    phone = _on_phone(client, link)
+    for params in (link, {**link, "SESSION_ID": "s-claimed"}):
+        r = Participant(client, params).enter()
+        assert r.status_code == 409 and r.json()["end"]["state"] == "already_taken"
+    assert phone.page()["kind"] == "refused_browser"
+    assert _row(runtime).status == "refused_browser"
+    assert _events(runtime, "restarted_after_browser_refusal") == []
+
+
+def test_a_restart_is_an_entry_the_study_must_still_take(
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
+) -> None:
+    study_data["recruitment"].update(max_participants=1)
+    rt = make_runtime(study_data)
+    with serve_study(rt) as client:
+        _on_phone(client, LINK)
+        other = Participant(client, {**LINK, "PROLIFIC_PID": "pid-other", "SESSION_ID": "s-o"})
+        assert other.enter().status_code == 200  # the one place
+        full = Participant(client, LINK).enter()
+        assert full.status_code == 403 and full.json()["end"]["state"] == "closed"
+        assert "all the participants" in full.json()["detail"]
+        other.go_to("consent")
+        other.submit({"agree": False})  # the place is free again...
+        with rt.sessions() as s, s.begin():
+            set_controls(s, rt.context.study_id, recruitment_open=False)
+        closed = Participant(client, LINK).enter()  # ...but recruitment is closed
+        assert closed.status_code == 403 and "not taking" in closed.json()["detail"]
+        with rt.sessions() as s, s.begin():
+            set_controls(s, rt.context.study_id, recruitment_open=True, pilot_mode=True)
+        assert Participant(client, LINK).enter().status_code == 200
+    with rt.sessions() as s:
+        row = s.scalars(
+            select(ParticipantRow).where(ParticipantRow.external_id == LINK["PROLIFIC_PID"])
+        ).one()
+    assert (row.status, row.pool) == ("started", "pilot")  # a newcomer now would be a pilot
 
 
 @pytest.mark.both_databases
@@ -132,9 +167,10 @@ def test_a_platform_id_alone_opens_no_session(client: httpx.Client, runtime: Stu
         assert r.status_code == 409 and r.json()["end"]["state"] == "already_taken"
     assert victim.page()["kind"] == "demographics"
     assert _row(runtime).device_changes == 0
-    with runtime.sessions() as s:
-        refused = s.scalars(select(Event).where(Event.kind == "request_rejected")).all()
-    assert [e.participant_id for e in refused] == [_row(runtime).id] * 2
+    # Nobody known sent those: counted in memory, not written (a stranger looping over random
+    # tokens cannot make the server write).
+    assert _events(runtime, "request_rejected") == []
+    assert client.get("/healthz").json()["anonymous_refusals"] == {"409": 2}
 
 
 def test_a_participant_who_entered_without_a_session_id_cannot_move(
@@ -171,3 +207,18 @@ def test_device_changes_are_limited_and_can_be_switched_off(
     with serve_study(rt) as client:
         Participant(client, LINK).enter()
         assert Participant(client, LINK).enter().status_code == 409
+
+
+@pytest.mark.both_databases
+def test_a_crowd_arriving_at_once_gets_only_the_places_there_are(
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
+) -> None:
+    study_data["recruitment"].update(max_participants=3)
+    rt = make_runtime(study_data)
+    crowd = [{**LINK, "PROLIFIC_PID": f"pid-{i}", "SESSION_ID": f"s-{i}"} for i in range(12)]
+    with serve_study(rt) as client, ThreadPoolExecutor(len(crowd)) as pool:
+        # Entered, not yet consented: each already holds a place.
+        statuses = list(pool.map(lambda link: Participant(client, link).enter().status_code, crowd))
+    assert sorted(statuses) == [200] * 3 + [403] * 9
+    with rt.sessions() as s:
+        assert s.scalar(select(func.count()).select_from(ParticipantRow)) == 3

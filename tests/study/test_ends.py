@@ -107,13 +107,14 @@ def test_each_end_state_has_its_own_prolific_code(
         assert closed.status_code == 403
         assert closed.json()["end"]["state"] == "closed"
         assert closed.json()["end"]["code"] == "CLOSED01"
+        # Neither entry proved to be a known participant: counted in memory, not logged.
+        assert client.get("/healthz").json()["anonymous_refusals"] == {"403": 1, "409": 1}
 
     with rt.sessions() as s:
         data = load_study(s, rt.context.study_id)
         refused = s.scalars(
             select(Event).where(Event.kind == "request_rejected").order_by(Event.id)
         ).all()
-        pid1 = s.scalar(select(ParticipantRow.id).where(ParticipantRow.external_id == "pid1"))
         timed_out = s.scalar(select(Event.participant_id).where(Event.kind == "timed_out"))
     ends = {p.external_id: (p.end_state, p.state) for p in data.participants}
     assert ends == {
@@ -122,10 +123,7 @@ def test_each_end_state_has_its_own_prolific_code(
         "pid3": ("screened_out", "refused_browser"),
         "pid4": ("timed_out", "dropped"),
     }
-    # The already-taken entry is logged against the participant (a stranger's refusal, the
-    # closed one, is only counted: /healthz anonymous_refusals).
-    taken = [e for e in refused if e.data["path"] == "/api/participants"]
-    assert [(e.participant_id, e.data["status"]) for e in taken] == [(pid1, 409)]
+    assert [e for e in refused if e.data["path"] == "/api/participants"] == []
     assert timed_out is not None
 
 
@@ -258,5 +256,6 @@ def test_a_timed_out_participant_frees_their_place(
         assert Participant(client, _link(2)).enter().status_code == 403
         with rt.sessions() as s, s.begin():
             s.scalars(select(ParticipantRow)).one().started_at -= dt.timedelta(minutes=31)
-        assert first.page()["kind"] == "timed_out"
+        # Over time, whether or not they ever come back to be told so.
         assert Participant(client, _link(3)).enter().status_code == 200
+        assert first.page()["kind"] == "timed_out"

@@ -17,6 +17,11 @@ from app.viewer.renderer import is_software_renderer
 MOBILE_MARKERS = ("Mobi", "Android", "iPhone", "iPod", "Windows Phone")
 
 
+def phone_user_agent(user_agent: str | None) -> bool:
+    """Whether a browser's User-Agent says it is a phone."""
+    return any(m in (user_agent or "") for m in MOBILE_MARKERS)
+
+
 class BrowserCheckAnswer(Strict):
     """What the browser found out about itself."""
 
@@ -44,7 +49,7 @@ def content(call: PageCall) -> BrowserCheckContent:
 
 def store(call: PageCall, a: BrowserCheckAnswer) -> str | None:
     p, rules = call.participant, call.config.browser
-    phone = a.is_phone or any(m in (p.user_agent or "") for m in MOBILE_MARKERS)
+    phone = a.is_phone or phone_user_agent(p.user_agent)
     software = a.webgl and is_software_renderer(a.renderer)
     p.browser = a.model_dump(mode="json") | {
         "phone_by_user_agent": phone,
