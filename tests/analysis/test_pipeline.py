@@ -132,6 +132,7 @@ def test_a_fit_replans_the_study_and_the_report_compares_prediction_and_outcome(
     _ok(
         "analysis.report",
         *("--db", live.settings.database_url, "--out", str(report), "--include-pilots"),
+        "--include-rule-excluded",  # the sloppy bot fails the attention check
         *("--prediction", str(simulation)),
     )
     rows = list(csv.DictReader(io.StringIO((report / "prediction.csv").read_text())))
@@ -164,7 +165,7 @@ def test_a_fit_replans_the_study_and_the_report_compares_prediction_and_outcome(
     _ok(
         "analysis.report",
         *("--db", live.settings.database_url, "--out", str(tmp_path / "report_random")),
-        *("--include-pilots", "--prediction", str(random_tables)),
+        *("--include-pilots", "--include-rule-excluded", "--prediction", str(random_tables)),
     )
     tables = _table_rows((tmp_path / "report_random" / "prediction.md").read_text())
     assert {(t["predicted"], t["same"]) for t in tables.values()} == {("random", "NO")}

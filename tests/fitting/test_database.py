@@ -49,7 +49,12 @@ def test_the_drawings_come_back_with_their_histories(database: str) -> None:
     first = [s for s, p in zip(ds.seen, ds.participant_index, strict=True) if p == 0]
     for a, b in itertools.pairwise(first):
         assert b[: len(a)] == a and len(b) == len(a) + 1
-    assert report.left_out == {"not_completed": (0, 0), "pilot": (0, 0), "excluded": (0, 0)}
+    assert report.left_out == {
+        "not_completed": (0, 0),
+        "pilot": (0, 0),
+        "excluded": (0, 0),
+        "rules": (0, 0),
+    }
     # live participants only by default, as in the results: the synthetic ones are pilots
     with pytest.raises(DatabaseReadError, match=r"no drawings to fit.*completed live participants"):
         load_drawing_sets(database)
