@@ -80,9 +80,9 @@ DbDep = Annotated[Db, Depends(get_db)]
 
 
 class KnownParticipants:
-    """Participants this process has authenticated, by token hash (participants are never
-    deleted, so one once known stays known; every request is still authenticated in its own
-    transaction). Bounded: when full it starts again, costing each participant one read."""
+    """Participants this process has authenticated, by token hash (every request is still
+    authenticated in its own transaction; a token refused there is dropped). Bounded: when
+    full it starts again, costing each participant one read."""
 
     MAX = 200_000
 
@@ -97,6 +97,11 @@ class KnownParticipants:
         if len(self._ids) >= self.MAX:
             self._ids = {}
         self._ids[token_sha256] = participant_id
+
+    def discard(self, token_sha256: str) -> None:
+        """Forget a token the database no longer knows (replaced by a device change or a
+        restart): its requests are strangers' again."""
+        self._ids.pop(token_sha256, None)
 
 
 def known_participants(request: Request) -> KnownParticipants:
@@ -121,7 +126,11 @@ class Me:
         self.known = known_participants(request)
 
     def _participant(self, session: Session, *, lock: bool) -> Participant:
-        p = authenticate(session, self.context, self.token, lock=lock)
+        try:
+            p = authenticate(session, self.context, self.token, lock=lock)
+        except NotAuthenticatedError:
+            self.known.discard(self.token_sha256)
+            raise
         # The error handlers log refusals against the participant.
         self.request.state.participant_id = p.id
         self.known.add(self.token_sha256, p.id)

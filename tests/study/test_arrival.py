@@ -222,3 +222,18 @@ def test_a_crowd_arriving_at_once_gets_only_the_places_there_are(
     assert sorted(statuses) == [200] * 3 + [403] * 9
     with rt.sessions() as s:
         assert s.scalar(select(func.count()).select_from(ParticipantRow)) == 3
+
+
+def test_the_old_devices_token_is_a_strangers_after_a_device_change(
+    client: httpx.Client, runtime: StudyRuntime
+) -> None:
+    first = Participant(client, LINK)
+    first.enter()
+    page = first.go_to("demographics")
+    assert Participant(client, LINK).enter().status_code == 200  # continued elsewhere
+    answer = first.good_answer(page)
+    for _ in range(3):  # the old tab keeps trying
+        assert client.get("/api/participant/page", headers=first.headers).status_code == 401
+        assert first.submit(answer, key=page["key"]).status_code == 401
+    assert _events(runtime, "request_rejected") == []
+    assert client.get("/healthz").json()["anonymous_refusals"] == {"401": 6}
