@@ -69,12 +69,12 @@ from app.results.data import Inclusion
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.settings import Settings
 from app.study.answers import EntryRequest, PageSubmission
+from app.study.arrival import arrive
 from app.study.flow import (
     authenticate,
     current_page,
     end_play,
     ensure_demonstrations,
-    enter,
     hash_token,
     start_play,
     submit_page,
@@ -180,7 +180,7 @@ def enrol(rt: StudyRuntime) -> Enrolled:
     """Enter, pass the pages before the robots, and read the trajectories' order."""
     token = base64.urlsafe_b64encode(secrets.token_bytes(32)).rstrip(b"=").decode()
     with transaction(rt.sessions) as s:
-        p, _ = enter(s, rt.context, EntryRequest(token=token, params={}, bot=True), "bench_fit")
+        p, _ = arrive(s, rt.context, EntryRequest(token=token, params={}, bot=True), "bench_fit")
         pid = p.id
     th = hash_token(token)
     answers: dict[str, dict[str, Any]] = {

@@ -48,6 +48,11 @@ def paragraphs(text: str) -> list[str]:
     return [b.strip() for b in blocks if b.strip()]
 
 
+def with_minutes(text: str, minutes: int) -> str:
+    """A study text with `{minutes}` replaced by the advertised duration (`app.study.duration`)."""
+    return text.replace("{minutes}", str(minutes))
+
+
 def hash_token(token: str) -> str:
     """What is stored of a participant token."""
     return hashlib.sha256(token.encode()).hexdigest()
@@ -101,7 +106,7 @@ def study_info(config: StudyConfig, minutes: int) -> StudyInfo:
     t = config.texts
 
     def text(s: str) -> list[str]:
-        return paragraphs(s.replace("{minutes}", str(minutes)))
+        return paragraphs(with_minutes(s, minutes))
 
     return StudyInfo(
         id=config.id,

@@ -142,8 +142,3 @@ def forget_cached() -> None:
     """Drop the cached estimates (a test that changes participants' times)."""
     with _lock:
         _cache.clear()
-
-
-def with_minutes(text: str, minutes: int) -> str:
-    """A study text with `{minutes}` replaced by the advertised duration."""
-    return text.replace("{minutes}", str(minutes))

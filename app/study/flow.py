@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 from app.db.models import PageVisit, Participant, utcnow
 from app.db.session import bookkeeping
 from app.results.outcomes import record_outcome
-from app.study.answers import EntryRequest, PageSubmission
+from app.study.answers import PageSubmission
 from app.study.context import (
     StudyContext,
     hash_token,
@@ -30,7 +30,7 @@ from app.study.context import (
 from app.study.controls import entry_pool
 from app.study.demonstrations import end_play, ensure_demonstrations, start_play
 from app.study.ends import time_out
-from app.study.entry import parse_entry
+from app.study.entry import PlatformEntry
 from app.study.errors import (
     AlreadyTakenError,
     NotAuthenticatedError,
@@ -77,9 +77,14 @@ __all__ = [
 
 
 def enter(
-    session: Session, ctx: StudyContext, req: EntryRequest, user_agent: str | None
+    session: Session,
+    ctx: StudyContext,
+    entry: PlatformEntry,
+    token_hash: str,
+    user_agent: str | None,
 ) -> tuple[Participant, bool]:
-    """The participant for an entry link: created, or found again for a retried entry.
+    """The participant for an entry link (`entry`, read by `app.study.arrival.arrive`):
+    created, or found again for a retried entry.
 
     Returns:
         the participant and whether it already existed (same token: a retry or a reload).
@@ -88,8 +93,6 @@ def enter(
         EntryRefusedError: bad platform parameters, an MTurk preview, or no anonymous entry.
         AlreadyTakenError: this platform id has already started the study.
     """
-    entry = parse_entry(ctx.config, dict(req.params), bot=req.bot)
-    token_hash = hash_token(req.token)
     same = session.scalar(select(Participant).where(Participant.token_sha256 == token_hash))
     if same is not None:
         if same.study_id != ctx.study_id or same.external_id != entry.external_id:

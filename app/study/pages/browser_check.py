@@ -8,8 +8,8 @@ from typing import Annotated
 from pydantic import Field
 
 from app.study.answers import Strict, Text
-from app.study.context import browser_requirements, paragraphs
-from app.study.duration import cached_estimate, with_minutes
+from app.study.context import browser_requirements, paragraphs, with_minutes
+from app.study.duration import cached_estimate
 from app.study.pages.base import PageCall, PageType
 from app.study.views import BrowserCheckContent
 from app.viewer.renderer import is_software_renderer
