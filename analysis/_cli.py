@@ -3,6 +3,7 @@ benchmark's JSON file and a free loopback port for the servers benchmarks start.
 
 from __future__ import annotations
 
+import argparse
 import json
 import socket
 import sys
@@ -11,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from app.errors import CalibrateError
+from app.results.data import Inclusion
 
 
 def run_cli(main: Callable[[], int]) -> None:
@@ -21,6 +23,32 @@ def run_cli(main: Callable[[], int]) -> None:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
     sys.exit(code)
+
+
+def add_inclusion_arguments(parser: argparse.ArgumentParser, verb: str) -> None:
+    """The results' inclusion switches (`Inclusion`), e.g. `verb` "count" or "fit"."""
+    parser.add_argument(
+        "--include-pilots", action="store_true", help=f"{verb} pilot and bot participants too"
+    )
+    parser.add_argument(
+        "--include-excluded",
+        action="store_true",
+        help=f"{verb} participants an experimenter excluded too",
+    )
+    parser.add_argument(
+        "--include-rule-excluded",
+        action="store_true",
+        help=f"{verb} participants the study's exclusion rules exclude too",
+    )
+
+
+def inclusion_from(args: argparse.Namespace) -> Inclusion:
+    """The `Inclusion` that `add_inclusion_arguments`' switches ask for."""
+    return Inclusion(
+        include_pilots=args.include_pilots,
+        include_excluded=args.include_excluded,
+        include_rule_excluded=args.include_rule_excluded,
+    )
 
 
 def write_json(path: Path, data: Any) -> None:

@@ -2,7 +2,7 @@
 
 python -m analysis.fit_belief --db DATABASE_URL [--study ID] [--robot ID ...]
                               [--model mrf|bayes|both] [--method pl|grid] [--out FILE] [--json]
-                              [--include-pilots] [--include-excluded]
+                              [--include-pilots] [--include-excluded] [--include-rule-excluded]
                               [--replicates B] [--holdout F] [--seed S]
 
 Reads every drawing (pre-study trials and main-study drawing-mode estimates) with the hand paths
@@ -17,7 +17,8 @@ of the demonstrations watched before it, and fits, per robot:
 
 The drawings are those of the participants the results count, read through the same data layer
 with the same rules as the dashboard and `analysis.report`: completed, live (not pilots or
-bots), not excluded; `--include-pilots` and `--include-excluded` widen it as there. The report
+bots), not excluded by an experimenter nor by the study's exclusion rules; `--include-pilots`,
+`--include-excluded` and `--include-rule-excluded` widen it as there. The report
 says how many participants and drawings each rule left out.
 
 Each estimate has a 95% bootstrap interval over participants; goodness of fit (log-likelihood
@@ -56,14 +57,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from analysis._cli import run_cli
+from analysis._cli import add_inclusion_arguments, inclusion_from, run_cli
 from app.fitting.database import describe, load_drawing_sets
 from app.fitting.figure import draw_fit_figure
 from app.fitting.output import write_human_params, write_planner_params
 from app.fitting.pipeline import FitOptions, RobotFit, fit_robot
 from app.fitting.report import FitReport, LeftOut
 from app.planning.params import load_planner_params
-from app.results.data import Inclusion
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import load_robot
 from app.robots.truth import reachability
@@ -94,10 +94,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the parameter file to write")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument(
-        "--include-pilots", action="store_true", help="fit pilot and bot participants too"
-    )
-    p.add_argument("--include-excluded", action="store_true", help="fit excluded participants too")
+    add_inclusion_arguments(p, "fit")
     p.add_argument("--replicates", type=int, default=1000, help="bootstrap replicates")
     p.add_argument("--holdout", type=float, default=0.2, help="held-out participant fraction")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and the split")
@@ -157,9 +154,7 @@ def _summary(report: FitReport) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the fit; return the exit status."""
     args = parse_args(argv)
-    inclusion = Inclusion(
-        include_pilots=args.include_pilots, include_excluded=args.include_excluded
-    )
+    inclusion = inclusion_from(args)
     sets, loaded = load_drawing_sets(
         args.db, study=args.study, robots=args.robot, inclusion=inclusion
     )
@@ -215,6 +210,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         studies=loaded.studies,
         include_pilots=inclusion.include_pilots,
         include_excluded=inclusion.include_excluded,
+        include_rule_excluded=inclusion.include_rule_excluded,
         included=describe(inclusion),
         left_out={
             rule: LeftOut(participants=n, drawings=k) for rule, (n, k) in loaded.left_out.items()

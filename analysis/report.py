@@ -28,7 +28,7 @@ from pathlib import Path
 
 from sqlalchemy.orm import Session
 
-from analysis._cli import run_cli
+from analysis._cli import add_inclusion_arguments, inclusion_from, run_cli
 from app.results.compute import compute_heatmaps, compute_results
 from app.results.data import Inclusion, find_study, load_study
 from app.results.db import open_results_database
@@ -109,17 +109,7 @@ def main() -> int:
     parser.add_argument("--db", required=True, help="database URL, e.g. sqlite:///calibrate.db")
     parser.add_argument("--study", help="study row id or config id (default: the newest)")
     parser.add_argument("--out", required=True, type=Path, help="folder to write to")
-    parser.add_argument(
-        "--include-pilots", action="store_true", help="count pilot and bot participants too"
-    )
-    parser.add_argument(
-        "--include-excluded", action="store_true", help="count excluded participants too"
-    )
-    parser.add_argument(
-        "--include-rule-excluded",
-        action="store_true",
-        help="count participants the study's exclusion rules exclude too",
-    )
+    add_inclusion_arguments(parser, "count")
     parser.add_argument("--config-dir", type=Path, default=DEFAULT_CONFIG_DIR)
     parser.add_argument(
         "--prediction",
@@ -127,11 +117,7 @@ def main() -> int:
         help="an analysis.simulate output folder to compare with what participants did",
     )
     args = parser.parse_args()
-    inclusion = Inclusion(
-        include_pilots=args.include_pilots,
-        include_excluded=args.include_excluded,
-        include_rule_excluded=args.include_rule_excluded,
-    )
+    inclusion = inclusion_from(args)
     written = write_report(
         args.db,
         args.out,

@@ -206,8 +206,12 @@ def load_drawing_sets(
 def describe(inclusion: Inclusion) -> str:
     """Who counts, in words."""
     pools = "live and pilot participants" if inclusion.include_pilots else "live participants"
-    excluded = ", excluded ones too" if inclusion.include_excluded else ", not excluded"
-    return f"completed {pools}{excluded}"
+    manual = "included" if inclusion.include_excluded else "left out"
+    rules = "included" if inclusion.include_rule_excluded else "left out"
+    return (
+        f"completed {pools}; those an experimenter excluded {manual}; "
+        f"those the study's exclusion rules exclude {rules}"
+    )
 
 
 __all__ = [

@@ -107,13 +107,14 @@ class FitReport(_Report):
 
     Attributes:
         included: who counted, in words (the results' inclusion rules).
-        left_out: per rule (not_completed, pilot, excluded), what it removed.
+        left_out: per rule (not_completed, pilot, excluded, rules), what it removed.
     """
 
     database: str
     studies: list[str]
     include_pilots: bool
     include_excluded: bool
+    include_rule_excluded: bool
     included: str
     left_out: dict[str, LeftOut]
     skipped_without_paths: int

@@ -60,6 +60,7 @@ def test_the_outputs_load_back_into_the_simulation_and_the_planner(
         "--db",
         database,
         "--include-pilots",
+        "--include-rule-excluded",
         "--study",
         BENCH_STUDY_ID,
         "--replicates",
@@ -73,6 +74,8 @@ def test_the_outputs_load_back_into_the_simulation_and_the_planner(
     (robot,) = report["robots"]
     assert robot["robot_id"] == "robot_a" and robot["n_drawings"] == 40
     assert report["include_pilots"] is True and report["include_excluded"] is False
+    assert report["include_rule_excluded"] is True
+    assert report["included"].endswith("the study's exclusion rules exclude included")
     assert {k: v["participants"] for k, v in report["left_out"].items()} == {
         "not_completed": 0,
         "pilot": 0,

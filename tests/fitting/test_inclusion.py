@@ -106,7 +106,8 @@ def test_the_switches_are_the_results_switches(databases: tuple[str, str]) -> No
     sets, report = load_drawing_sets(mixed, inclusion=everyone)
     assert sets["robot_a"].n_participants == PEOPLE + 1
     assert report.left_out["excluded"] == (0, 0) and report.left_out["not_completed"] == (1, 2)
-    with pytest.raises(DatabaseReadError, match="completed live participants, not excluded"):
+    live_only = "completed live participants; those an experimenter excluded left out"
+    with pytest.raises(DatabaseReadError, match=live_only):
         load_drawing_sets(mixed)  # every synthetic participant is a bot: the pilot pool
     # The dashboard's and the report's records admit exactly the participants the fit read.
     engine = open_results_database(mixed)
