@@ -179,11 +179,12 @@ class PlannerCheck:
     @property
     def matches(self) -> bool:
         """Participants saw demonstrations, all planned with the prediction's file."""
-        return (
-            bool(self.observed)
-            and self.predicted is not None
-            and set(self.observed) <= {self.predicted}
-        )
+        return _all_match(self.observed, self.predicted)
+
+
+def _all_match(observed: tuple[object, ...], predicted: object | None) -> bool:
+    """Something was observed, and all of it is the predicted value."""
+    return bool(observed) and predicted is not None and set(observed) <= {predicted}
 
 
 def _same(matches: bool, observed: tuple[object, ...]) -> str:
@@ -216,11 +217,7 @@ class LayoutCheck:
     @property
     def matches(self) -> bool:
         """Participants played games, all on the table the prediction played."""
-        return (
-            bool(self.observed)
-            and self.predicted is not None
-            and set(self.observed) <= {self.predicted}
-        )
+        return _all_match(self.observed, self.predicted)
 
 
 @dataclass(frozen=True)
