@@ -70,6 +70,11 @@ class EntryRequest(Strict):
         default_factory=dict, max_length=32
     )
     bot: bool = Field(default=False, description="An automated participant (pilot pool only).")
+    previous_token: Token | None = Field(
+        default=None,
+        description="The token this browser held before it asked to start again (a browser "
+        "the browser check refused checks itself again): proof that it is the same browser.",
+    )
 
 
 class EmptyAnswer(Strict):

@@ -16,7 +16,8 @@ Both need the platform's own id of this submission, which the platform puts in t
 beside the participant id and which only the platform and the participant see (Prolific's
 SESSION_ID, MTurk's assignmentId), to equal the one stored at entry. A participant id alone is
 no secret (it appears in every study's link and data), so it never opens or takes over a
-session: a participant whose first entry had no such id can neither restart nor resume. A
+session: a participant whose first entry had no such id can neither restart nor resume on
+another browser (their own refused browser restarts by sending its token along). A
 resume is also refused after `recruitment.max_device_changes`, and on a phone when the study
 does not allow phones. No path creates a second participant for a platform id, so nobody takes
 the study twice.
@@ -83,7 +84,10 @@ def arrive(
                 .with_for_update()
             )
             if p is not None:
-                _return(session, ctx, p, entry, token_hash, user_agent)
+                held = req.previous_token is not None and hmac.compare_digest(
+                    hash_token(req.previous_token), p.token_sha256
+                )
+                _return(session, ctx, p, entry, token_hash, user_agent, same_browser=held)
                 return p, True
         if known is None:
             _check_places(session, ctx, entry)
@@ -144,11 +148,16 @@ def _return(
     entry: PlatformEntry,
     token_hash: str,
     user_agent: str | None,
+    *,
+    same_browser: bool,
 ) -> None:
-    if same_submission(p, entry) is not True:
+    """`same_browser`: the entry carries the participant's current token as its previous one,
+    so it is their own browser checking itself again, with or without a submission id."""
+    refused = never_past_the_browser_check(p)
+    if same_submission(p, entry) is not True and not (refused and same_browser):
         # Nobody known sent this (see the module's description): nothing is logged.
         raise AlreadyTakenError("you have already started this study; it can be taken once")
-    if never_past_the_browser_check(p):
+    if refused:
         _check_places(session, ctx, entry)
         restart(
             session, ctx, p, entry_pool(session, ctx.study_id, entry.pool), token_hash, user_agent

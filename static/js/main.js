@@ -69,7 +69,12 @@ function messagePage(title, texts, end = null, kind = "message", reason = null) 
 // A new session on the next load: the server restarts a participant the browser check refused
 // (app/study/arrival.py); anyone else gets their own page again or "already taken".
 function startAgain() {
-  if (tokenKey) localStorage.removeItem(tokenKey);
+  if (tokenKey) {
+    // The old token goes with the new entry: it shows the server this is the same browser.
+    const old = localStorage.getItem(tokenKey);
+    if (old) localStorage.setItem(`${tokenKey}:previous`, old);
+    localStorage.removeItem(tokenKey);
+  }
   window.location.reload();
 }
 
@@ -150,8 +155,10 @@ async function boot() {
   // From here on, an answer kept from before a reload or from a closed tab is in storage
   // until the server has answered it; nothing below writes over it.
   setToken(token, storageKey);
+  const previous = localStorage.getItem(`${tokenKey}:previous`);
   try {
-    await post("/api/participants", { token, params });
+    await post("/api/participants", previous ? { token, params, previous_token: previous } : { token, params });
+    localStorage.removeItem(`${tokenKey}:previous`);
   } catch (err) {
     if (err instanceof ApiError && err.status === 409) { messagePage("Thank you for your interest", info.already_taken, err.end, "already_taken", err.message); return; }
     if (err instanceof ApiError && err.status === 403 && err.end) { messagePage("This study is closed", info.closed, err.end, "closed"); return; }

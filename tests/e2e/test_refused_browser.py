@@ -111,6 +111,31 @@ def test_a_phone_is_refused_and_starts_again_on_a_desktop(
     assert row.status == "started" and row.consented_at is None and row.browser is not None
 
 
+def test_a_refused_browser_checks_itself_again_without_a_session_id(
+    browser: Browser, live_server: str, runtime: StudyRuntime
+) -> None:
+    # No SESSION_ID in the link: only this browser's own token lets it start again.
+    phone = new_page(
+        browser,
+        412,
+        915,
+        screen={"width": 412, "height": 915},
+        is_mobile=True,
+        has_touch=True,
+        user_agent=PHONE_UA,
+    )
+    phone.goto(_url(live_server, _link("e2e-recheck")))
+    wait_kind(phone, "browser_check")
+    phone.get_by_role("button", name="Continue").click()
+    wait_kind(phone, "refused_browser")
+    phone.get_by_role("button", name="Check this browser again").click()
+    wait_kind(phone, "browser_check")
+    close(phone)
+    with runtime.sessions() as s:
+        row = s.scalars(select(ParticipantRow)).one()
+    assert row.status == "started" and row.browser is None
+
+
 def _in_browser(browser: Browser, server: str, who: Participant) -> Page:
     """The browser of the participant `who` drove over HTTP (its token in localStorage)."""
     page = new_page(browser, 1024, 640)

@@ -99,9 +99,18 @@ def test_a_refused_participant_without_a_session_id_cannot_be_taken_over(
     for params in (link, {**link, "SESSION_ID": "s-claimed"}):
         r = Participant(client, params).enter()
         assert r.status_code == 409 and r.json()["end"]["state"] == "already_taken"
+    stranger = Participant(client, link)
+    assert stranger.enter(previous_token=Participant(client).token).status_code == 409
     assert phone.page()["kind"] == "refused_browser"
     assert _row(runtime).status == "refused_browser"
     assert _events(runtime, "restarted_after_browser_refusal") == []
+    # The refused browser itself checks again ("Check this browser again"): its old token
+    # shows it is the same browser.
+    again = Participant(client, link)
+    r = again.enter(previous_token=phone.token)
+    assert r.status_code == 200 and r.json()["resumed"]
+    assert again.page()["kind"] == "browser_check"
+    assert client.get("/api/participant/page", headers=phone.headers).status_code == 401
 
 
 def test_a_restart_is_an_entry_the_study_must_still_take(
