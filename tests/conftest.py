@@ -24,6 +24,7 @@ from typing import Any
 import httpx
 import pytest
 from fastapi import FastAPI
+from playwright.sync_api import Browser, sync_playwright
 from sqlalchemy import Connection, create_engine
 from sqlalchemy.engine import make_url
 
@@ -31,6 +32,7 @@ from app.main import create_app
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.settings import Settings
 from app.study.runtime import StudyRuntime, build_runtime
+from tests.browser import launch_chromium
 from tests.server import serving
 
 REPO = Path(__file__).resolve().parents[1]
@@ -154,6 +156,17 @@ def _postgres_admin(url: str) -> Iterator[Connection]:
 def database_url(new_database_url: Callable[[str], str]) -> str:
     """An empty database of the test's backend."""
     return new_database_url("db")
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    """Debian's Chromium under Playwright, one per test module (tests/browser.py)."""
+    with sync_playwright() as p:
+        b = launch_chromium(p)
+        try:
+            yield b
+        finally:
+            b.close()
 
 
 @pytest.fixture(scope="session")

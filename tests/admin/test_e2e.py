@@ -6,30 +6,19 @@ Screenshots of every page go to `test-output/admin/`.
 from __future__ import annotations
 
 import csv
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
-import pytest
-from playwright.sync_api import Browser, Page, expect, sync_playwright
+from playwright.sync_api import Browser, Page, expect
 
 from app.bots import run_bots
 from app.study.runtime import StudyRuntime
 from tests.admin.conftest import PASSWORD, client_for, login
-from tests.browser import launch_chromium
 from tests.conftest import REPO
 
 SHOTS = REPO / "test-output" / "admin"
+SHOTS.mkdir(parents=True, exist_ok=True)
 N = 3
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    """Debian's Chromium under Playwright."""
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        b = launch_chromium(p)
-        yield b
-        b.close()
 
 
 def _shot(page: Page, name: str) -> None:

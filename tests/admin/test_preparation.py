@@ -3,25 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
-import pytest
-from playwright.sync_api import Browser, expect, sync_playwright
+from playwright.sync_api import Browser, expect
 
 from app.study.prepare import Background, PreparedStudy, SequenceStore
 from app.study.runtime import StudyRuntime
 from tests.admin.conftest import PASSWORD, client_for, login
 from tests.admin.test_e2e import SHOTS
-from tests.browser import launch_chromium
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        b = launch_chromium(p)
-        yield b
-        b.close()
 
 
 def still_preparing(runtime: StudyRuntime, keep_random: int) -> StudyRuntime:

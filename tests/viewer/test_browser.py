@@ -21,11 +21,10 @@ import numpy.typing as npt
 import pytest
 from matplotlib.colors import rgb_to_hsv
 from PIL import Image
-from playwright.sync_api import Browser, Page, sync_playwright
+from playwright.sync_api import Browser, Page
 
 from app.robots.model import load_robot
 from app.viewer import Recorder, viewer_style
-from tests.browser import launch_chromium
 from tests.viewer.conftest import ROBOT_IDS, straight_demo
 
 REPO = Path(__file__).resolve().parents[2]
@@ -74,18 +73,6 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, dict[s
         httpd.shutdown()
         httpd.server_close()
         thread.join()
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    """Debian's Chromium under Playwright (Playwright cannot download browsers here)."""
-    # scripts/test.sh installs Debian's Chromium; a missing browser is a failure, not a skip.
-    with sync_playwright() as p:
-        b = launch_chromium(p)
-        try:
-            yield b
-        finally:
-            b.close()
 
 
 def fraction_of_hue(rgb: npt.NDArray[np.uint8], hue: float, tolerance: float = 10.0) -> float:
