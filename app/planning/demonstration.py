@@ -9,9 +9,12 @@ import numpy as np
 import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
-Condition = Literal["belief", "static", "random", "designed"]
-"""`designed`: a hand-designed pre-study trajectory; the others are the study's conditions."""
+Condition = Literal["belief", "static", "random", "adaptive", "designed"]
+"""`designed`: a hand-designed pre-study trajectory; the others are the study's conditions.
+`adaptive` plans each next demonstration from the participant's own estimate, during the study
+(app.planning.adaptive); its first demonstration is belief's."""
 CONDITIONS: tuple[Condition, ...] = ("belief", "static", "random")
+"""The paper's conditions: their sequences are planned before anyone arrives."""
 
 
 @dataclass(frozen=True)
