@@ -284,3 +284,6 @@ def downgrade() -> None:
     op.drop_table('participants')
     op.drop_table('studies')
     # ### end Alembic commands ###
+    if op.get_bind().dialect.name == "postgresql":
+        # the trigger went with its table; its function would outlive a downgrade
+        op.execute("DROP FUNCTION IF EXISTS events_append_only()")

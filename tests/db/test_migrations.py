@@ -61,6 +61,11 @@ def test_upgrade_is_idempotent_and_downgrade_removes_everything(database_url: st
     command.downgrade(alembic_config(url), "base")
     engine = create_engine(url)
     assert set(inspect(engine).get_table_names()) == {"alembic_version"}
+    if engine.dialect.name == "postgresql":
+        with engine.connect() as c:
+            q = "SELECT count(*) FROM pg_proc WHERE proname = 'events_append_only'"
+            left = c.scalar(text(q))
+        assert left == 0, "the append-only trigger's function outlived the downgrade"
     engine.dispose()
 
 
