@@ -143,6 +143,58 @@ def plan_given_pairs(
     return demos
 
 
+@dataclass(frozen=True)
+class GreedyStep:
+    """One step of Algorithm 4, greedy.
+
+    Attributes:
+        mismatch: sum |b' - f| after the chosen trajectory, b' the updated belief.
+        candidate: index of the chosen pair in the candidate list.
+        demo: its trajectory.
+        belief: b', the belief after it.
+    """
+
+    mismatch: float
+    candidate: int
+    demo: Demonstration
+    belief: FloatArray
+
+
+def greedy_step(
+    robot: Robot,
+    params: PlannerParams,
+    belief: FloatArray,
+    candidates: list[Pair],
+    remaining: list[int],
+    *,
+    index: int,
+    condition: Condition = "belief",
+) -> GreedyStep:
+    """Of the `remaining` candidates, the one whose trajectory, planned against `belief`,
+    leaves the least mismatch once the belief model has watched it (ties: the first)."""
+    model = belief_model(params)
+    truth = reachability(robot).reachable
+    best: GreedyStep | None = None
+    for i in remaining:
+        start, target = candidates[i]
+        d = plan_trajectory(
+            robot,
+            params,
+            start=start,
+            target=target,
+            belief=belief,
+            condition=condition,
+            index=index,
+        )
+        nb = model.update(belief, robot.grid, d.ee_path)
+        score = mismatch(nb, truth)
+        if best is None or score < best.mismatch:
+            best = GreedyStep(score, i, d, nb)
+    if best is None:
+        raise PlanningError(f"{robot.id}: no candidate pair left to choose from")
+    return best
+
+
 def plan_greedy(
     robot: Robot, params: PlannerParams, candidates: list[Pair], T: int | None
 ) -> list[Demonstration]:
@@ -152,10 +204,8 @@ def plan_greedy(
     the best next one improves the mismatch by less than `params.stop_epsilon` (at most
     len(candidates) trajectories).
     """
-    model = belief_model(params)
-    truth = reachability(robot).reachable
-    b = model.initial(robot.grid)
-    current = mismatch(b, truth)
+    b = belief_model(params).initial(robot.grid)
+    current = mismatch(b, reachability(robot).reachable)
     remaining = list(range(len(candidates)))
     demos: list[Demonstration] = []
     steps = len(candidates) if T is None else T
@@ -165,23 +215,12 @@ def plan_greedy(
             f"n_candidates is {len(candidates)}"
         )
     for k in range(steps):
-        best: tuple[float, int, Demonstration, FloatArray] | None = None
-        for i in remaining:
-            start, target = candidates[i]
-            d = plan_trajectory(
-                robot, params, start=start, target=target, belief=b, condition="belief", index=k
-            )
-            nb = model.update(b, robot.grid, d.ee_path)
-            score = mismatch(nb, truth)
-            if best is None or score < best[0]:
-                best = (score, i, d, nb)
-        assert best is not None
-        score, i, d, nb = best
-        if T is None and demos and current - score < params.stop_epsilon:
+        step = greedy_step(robot, params, b, candidates, remaining, index=k)
+        if T is None and demos and current - step.mismatch < params.stop_epsilon:
             break
-        demos.append(d)
-        remaining.remove(i)
-        b, current = nb, score
+        demos.append(step.demo)
+        remaining.remove(step.candidate)
+        b, current = step.belief, step.mismatch
     return demos
 
 
