@@ -295,15 +295,22 @@ def plan_adaptive_step(
     return AdaptiveStep(demo=step.demo, candidate=step.candidate, predicted_mismatch=step.mismatch)
 
 
+CANDIDATE_TOLERANCE = 1e-6
+"""How close (rad, m) a demonstration's start and target must be to a candidate's: the
+sequence cache keeps 9 significant digits (`app.planning.cache`), and distinct candidates lie
+at least a grid cell or a sampled start apart."""
+
+
 def candidate_of(robot: Robot, params: PlannerParams, seed: int, demo: Demonstration) -> int:
-    """Which of `candidate_pairs(robot, params, seed)` a (belief) demonstration used.
+    """Which of `candidate_pairs(robot, params, seed)` a (belief) demonstration used, matched on
+    its start and target (also when read back from the sequence cache, which rounds them).
 
     Raises:
         PlanningError: none has the demonstration's start and target.
     """
     for i, (start, target) in enumerate(candidate_pairs(robot, params, seed)):
-        if np.allclose(start, demo.start, rtol=0.0, atol=1e-9) and np.allclose(
-            target, demo.target, rtol=0.0, atol=1e-9
+        if np.allclose(start, demo.start, rtol=0.0, atol=CANDIDATE_TOLERANCE) and np.allclose(
+            target, demo.target, rtol=0.0, atol=CANDIDATE_TOLERANCE
         ):
             return i
     raise PlanningError(

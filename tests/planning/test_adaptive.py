@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,7 @@ from app.planning.adaptive import (
     marks_from_points,
     plan_adaptive_step,
 )
+from app.planning.cache import SequenceCache
 from app.planning.params import PlannerParams, load_planner_params
 from app.planning.remp import PLANNER_VERSION
 from app.planning.sequence import (
@@ -215,9 +217,14 @@ def test_refusals_name_the_field() -> None:
             AdaptiveInputs.from_dict(broken)
 
 
-def test_candidate_of_refuses_a_foreign_demonstration() -> None:
+def test_candidate_of_a_cached_sequence_and_of_a_foreign_demonstration(tmp_path: Path) -> None:
     robot = load_robot("robot_b")
     p = _small()
+    planned = plan_sequence(robot, "belief", 2, seed=0, params=p)
+    cached = SequenceCache(tmp_path).get(robot, "belief", 2, 0, p)  # rounded to 9 digits
+    assert not np.array_equal(cached.demos[1].start, planned.demos[1].start)
+    for fresh, stored in zip(planned.demos, cached.demos, strict=True):
+        assert candidate_of(robot, p, 0, stored) == candidate_of(robot, p, 0, fresh)
     demo = plan_sequence(robot, "random", 1, seed=0, params=p).demos[0]
     with pytest.raises(PlanningError, match="no candidate pair"):
         candidate_of(robot, p, 0, demo)
