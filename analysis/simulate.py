@@ -63,11 +63,11 @@ import argparse
 import csv
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import matplotlib
 
@@ -96,10 +96,17 @@ from app.human.params import (
     human_params_for,
     human_params_from,
 )
+from app.planning.adaptive import (
+    AdaptiveInputs,
+    candidate_of,
+    marks_from_mask,
+    plan_adaptive_step,
+)
 from app.planning.cache import SequenceCache
 from app.planning.demonstration import CONDITIONS, Condition
-from app.planning.params import load_planner_params, planner_params_for
+from app.planning.params import PlannerParams, load_planner_params, planner_params_for
 from app.planning.provenance import planner_params_path, read_planner_params
+from app.planning.remp import PLANNER_VERSION
 from app.planning.sequence import plan_sequence
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import Robot, load_robot
@@ -110,8 +117,15 @@ from app.study.prepare import collaboration_objects
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+TaskT = TypeVar("TaskT")
+ResultT = TypeVar("ResultT")
 
 DEFAULT_ROBOTS = ("robot_a", "robot_b", "pr2")
+SIMULATED: tuple[Condition, ...] = (*CONDITIONS, "adaptive")
+"""Every condition `--conditions` may name, in the order of their random streams (a run's
+numbers for a condition do not depend on which others it simulates)."""
+ADAPTIVE_STREAM = 50
+"""Key of the random streams of the estimates that drive the adaptive planner."""
 QUICK_ROBOTS = ("robot_a", "robot_b")
 """--quick leaves the PR2 out unless asked: its motions take seconds each to optimise."""
 QUICK_CANDIDATES = 3
@@ -146,6 +160,7 @@ class Settings:
     human_params: Path | None = None
     planner_params: Path | None = None
     layouts_from: Path | None = None
+    conditions: tuple[Condition, ...] = CONDITIONS
 
     def __post_init__(self) -> None:
         for name in ("max_t", "users", "games", "jobs"):
@@ -156,6 +171,13 @@ class Settings:
             raise ConfigError("--burn-in must be >= 0")
         if not self.robots:
             raise ConfigError("--robots names no robot")
+        if not self.conditions:
+            raise ConfigError("--conditions names no condition")
+        unknown = [c for c in self.conditions if c not in SIMULATED]
+        if unknown:
+            raise ConfigError(
+                f"--conditions: unknown {', '.join(unknown)}; choose from {' '.join(SIMULATED)}"
+            )
         if self.candidates is not None and self.candidates < self.max_t:
             raise ConfigError(
                 f"--candidates {self.candidates} is fewer than --max-T {self.max_t}: greedy "
@@ -196,24 +218,35 @@ class PlanTask:
 
 @dataclass(frozen=True)
 class PlanResult:
-    """The hand paths of a planned sequence; `seed` is the one that could be planned."""
+    """The hand paths of a planned sequence; `seed` is the one that could be planned.
+
+    `candidates`: for belief, the candidate pair (`candidate_pairs(robot, params, seed)`) of
+    each demonstration; empty for the other conditions.
+    """
 
     task: PlanTask
     seed: int
     paths: tuple[FloatArray, ...]
     seconds: float
+    candidates: tuple[int, ...] = ()
+
+
+def run_params(robot: Robot, planner_params: Path | None, candidates: int | None) -> PlannerParams:
+    """The planner's parameters for `robot` in this run (`--planner-params`, `--candidates`)."""
+    if planner_params is None:
+        params = planner_params_for(robot)
+    else:
+        params = load_planner_params(robot.id, planner_params)
+    if candidates is not None:
+        params = params.model_copy(update={"n_candidates": candidates})
+    return params
 
 
 def plan_task(task: PlanTask) -> PlanResult:
     """Plan one sequence; a random one whose waypoints cannot be planned is redrawn."""
     t0 = time.perf_counter()
     robot = load_robot(task.robot_id)
-    if task.planner_params is None:
-        params = planner_params_for(robot)
-    else:
-        params = load_planner_params(robot.id, task.planner_params)
-    if task.candidates is not None:
-        params = params.model_copy(update={"n_candidates": task.candidates})
+    params = run_params(robot, task.planner_params, task.candidates)
     seed = task.seed
     for attempt in range(MAX_RETRIES + 1):
         try:
@@ -231,15 +264,145 @@ def plan_task(task: PlanTask) -> PlanResult:
             f"{robot.id} {task.condition}: asked for {task.T} trajectories, got {len(seq.demos)}"
         )
     paths = tuple(d.ee_path for d in seq.demos)
-    return PlanResult(task=task, seed=seed, paths=paths, seconds=time.perf_counter() - t0)
+    chosen: tuple[int, ...] = ()
+    if task.condition == "belief":
+        chosen = tuple(candidate_of(robot, params, seed, d) for d in seq.demos)
+    return PlanResult(
+        task=task, seed=seed, paths=paths, seconds=time.perf_counter() - t0, candidates=chosen
+    )
+
+
+@dataclass(frozen=True)
+class AdaptiveTask:
+    """One simulated person's adaptive sequence (the planner's seed is belief's, `STUDY_SEED`).
+
+    Attributes:
+        robot_id, robot_index: the robot, and its place in `--robots` (a key of the streams).
+        user: the person.
+        T: the sequence's length.
+        seed: the run's `--seed` (of the estimates).
+        first: the hand path of belief's first demonstration, which is adaptive's first.
+        first_candidate: its candidate pair.
+        human: the simulated human's parameters.
+        burn_in: Gibbs sweeps of every estimate.
+        candidates, planner_params: as in `PlanTask`.
+    """
+
+    robot_id: str
+    robot_index: int
+    user: int
+    T: int
+    seed: int
+    first: FloatArray
+    first_candidate: int
+    human: HumanParams
+    burn_in: int
+    candidates: int | None
+    planner_params: Path | None
+
+
+@dataclass(frozen=True)
+class AdaptiveResult:
+    """One person's adaptive sequence.
+
+    Attributes:
+        task: what was planned.
+        paths: the hand paths of the T demonstrations.
+        candidates: the candidate pair of each demonstration.
+        marks_iou: IoU with the truth of the estimate marked after demonstration i, from which
+            demonstration i + 1 was planned (T - 1 entries).
+        predicted_mismatch: the planner's predicted sum |b - f| after demonstration i + 1.
+        seconds: wall time.
+    """
+
+    task: AdaptiveTask
+    paths: tuple[FloatArray, ...]
+    candidates: tuple[int, ...]
+    marks_iou: tuple[float, ...]
+    predicted_mismatch: tuple[float, ...]
+    seconds: float
+
+
+def adapt_task(task: AdaptiveTask) -> AdaptiveResult:
+    """The person watches demonstration i, marks the estimate the simulated human samples after
+    it (one Gibbs chain, as every estimate of the simulation), and demonstration i + 1 is the
+    adaptive planner's step from that mask, as in the study."""
+    t0 = time.perf_counter()
+    robot = load_robot(task.robot_id)
+    params = run_params(robot, task.planner_params, task.candidates)
+    human = SimulatedHuman(robot.grid, task.human)
+    truth = reachability(robot).reachable
+    paths, shown = [task.first], [task.first_candidate]
+    marks_iou, predicted = [], []
+    for i in range(task.T - 1):
+        rng = _rng(task.seed, task.robot_index, ADAPTIVE_STREAM, task.user, i)
+        estimate = human.after(paths, rng=rng, n_users=1, burn_in=task.burn_in)[0]
+        inputs = AdaptiveInputs(
+            robot_id=robot.id,
+            index=i + 1,
+            seed=STUDY_SEED,
+            exclude=tuple(shown),
+            marks=marks_from_mask(robot.grid, estimate),
+            params=params.model_dump(),
+            code_version=PLANNER_VERSION,
+        )
+        step = plan_adaptive_step(robot, inputs, params=params)
+        paths.append(step.demo.ee_path)
+        shown.append(step.candidate)
+        marks_iou.append(iou(estimate, truth))
+        predicted.append(step.predicted_mismatch)
+    return AdaptiveResult(
+        task=task,
+        paths=tuple(paths),
+        candidates=tuple(shown),
+        marks_iou=tuple(marks_iou),
+        predicted_mismatch=tuple(predicted),
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def adapt_tasks(settings: Settings, results: Sequence[PlanResult]) -> list[AdaptiveTask]:
+    """One adaptive sequence per person and robot, each starting with belief's first."""
+    if "adaptive" not in settings.conditions:
+        return []
+    tasks = []
+    for ri, robot_id in enumerate(settings.robots):
+        belief = next(
+            r for r in results if r.task.robot_id == robot_id and r.task.condition == "belief"
+        )
+        human = human_params(load_robot(robot_id), settings)
+        tasks += [
+            AdaptiveTask(
+                robot_id,
+                ri,
+                u,
+                settings.max_t,
+                settings.seed,
+                belief.paths[0],
+                belief.candidates[0],
+                human,
+                settings.burn_in,
+                settings.candidates,
+                settings.planner_params,
+            )
+            for u in range(settings.users)
+        ]
+    return tasks
 
 
 def plan_tasks(settings: Settings) -> list[PlanTask]:
-    """belief and static (planner seed 0) and one random sequence per person, per robot."""
+    """belief and static (planner seed 0) and one random sequence per person, per robot, for
+    the conditions simulated (belief's also for adaptive, whose first demonstration it is)."""
+    wanted = set(settings.conditions)
     tasks = []
     for robot_id in settings.robots:
-        conditions: list[tuple[Condition, int]] = [("belief", STUDY_SEED), ("static", STUDY_SEED)]
-        conditions += [("random", u) for u in range(settings.users)]
+        conditions: list[tuple[Condition, int]] = []
+        if wanted & {"belief", "adaptive"}:
+            conditions.append(("belief", STUDY_SEED))
+        if "static" in wanted:
+            conditions.append(("static", STUDY_SEED))
+        if "random" in wanted:
+            conditions += [("random", u) for u in range(settings.users)]
         tasks += [
             PlanTask(
                 robot_id,
@@ -255,39 +418,76 @@ def plan_tasks(settings: Settings) -> list[PlanTask]:
     return tasks
 
 
-def plan_all(settings: Settings, progress: Any) -> list[PlanResult]:
-    """Every sequence of the run, in `plan_tasks` order, on `settings.jobs` processes."""
-    tasks = plan_tasks(settings)
-    if settings.jobs == 1:
+def run_all(
+    work: Callable[[TaskT], ResultT],
+    tasks: Sequence[TaskT],
+    jobs: int,
+    progress: Any,
+    describe: Callable[[TaskT], str],
+) -> list[ResultT]:
+    """`work` on every task, in order, on `jobs` processes."""
+    if jobs == 1:
         results = []
         for t in tasks:
-            progress.set_postfix_str(f"planning {t.robot_id} {t.condition} (seed {t.seed})")
-            results.append(plan_task(t))
+            progress.set_postfix_str(describe(t))
+            results.append(work(t))
             progress.update(1)
         return results
-    done: dict[int, PlanResult] = {}
-    progress.set_postfix_str(f"planning on {settings.jobs} processes")
-    with ProcessPoolExecutor(max_workers=settings.jobs) as pool:
-        futures = {pool.submit(plan_task, t): i for i, t in enumerate(tasks)}
+    done: dict[int, ResultT] = {}
+    progress.set_postfix_str(f"{describe(tasks[0]).split()[0]} on {jobs} processes")
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(work, t): i for i, t in enumerate(tasks)}
         for f in as_completed(futures):
             done[futures[f]] = f.result()
             progress.update(1)
     return [done[i] for i in range(len(tasks))]
 
 
+def plan_all(settings: Settings, progress: Any) -> list[PlanResult]:
+    """Every sequence of the run, in `plan_tasks` order, on `settings.jobs` processes."""
+    return run_all(
+        plan_task,
+        plan_tasks(settings),
+        settings.jobs,
+        progress,
+        lambda t: f"planning {t.robot_id} {t.condition} (seed {t.seed})",
+    )
+
+
+def adapt_all(
+    settings: Settings, results: Sequence[PlanResult], progress: Any
+) -> list[AdaptiveResult]:
+    """Every person's adaptive sequence, in `adapt_tasks` order, on `settings.jobs` processes."""
+    return run_all(
+        adapt_task,
+        adapt_tasks(settings, results),
+        settings.jobs,
+        progress,
+        lambda t: f"adapting {t.robot_id} (person {t.user})",
+    )
+
+
 def distances_by_condition(
-    robot: Robot, results: Sequence[PlanResult]
+    robot: Robot,
+    results: Sequence[PlanResult],
+    adaptive: Sequence[AdaptiveResult],
+    conditions: Sequence[Condition],
 ) -> dict[Condition, FloatArray]:
     """Distances (m) from the cells to each demonstration's hand path, per condition.
 
     Returns:
-        belief and static: shape (max_T, rows, cols); random: (users, max_T, rows, cols).
+        belief and static: shape (max_T, rows, cols); random and adaptive (one sequence per
+        person): (users, max_T, rows, cols).
     """
     mine = [r for r in results if r.task.robot_id == robot.id]
     out: dict[Condition, FloatArray] = {}
-    for condition in CONDITIONS:
-        d = [path_distances(robot.grid, r.paths) for r in mine if r.task.condition == condition]
-        out[condition] = np.stack(d) if condition == "random" else d[0]
+    for condition in conditions:
+        if condition == "adaptive":
+            paths = [a.paths for a in adaptive if a.task.robot_id == robot.id]
+        else:
+            paths = [r.paths for r in mine if r.task.condition == condition]
+        d = [path_distances(robot.grid, p) for p in paths]
+        out[condition] = np.stack(d) if condition in ("random", "adaptive") else d[0]
     return out
 
 
@@ -488,7 +688,7 @@ def perfect_estimate_reward(game: GameParams) -> float:
     return expected_return(layout, human.probabilities, UniformRobot().probabilities, game)
 
 
-COLOURS = {"belief": "#1f77b4", "static": "#7f7f7f", "random": "#ff7f0e"}
+COLOURS = {"belief": "#1f77b4", "static": "#7f7f7f", "random": "#ff7f0e", "adaptive": "#2ca02c"}
 
 
 def plot(
@@ -504,7 +704,7 @@ def plot(
     robots = list(dict.fromkeys(s["robot"] for s in summary))
     fig, axes = plt.subplots(1, len(robots), figsize=(4.2 * len(robots), 3.6), squeeze=False)
     for ax, robot in zip(axes[0], robots, strict=True):
-        for condition in CONDITIONS:
+        for condition in SIMULATED:
             pts = sorted(
                 (s for s in summary if s["robot"] == robot and s["condition"] == condition),
                 key=lambda s: s["T"],
@@ -541,13 +741,67 @@ def plot_mixing(timings: dict[str, Any], path: Path, robot_names: dict[str, str]
             T = sorted(int(t) for t in by_t)
             for start in MIXING_STARTS:
                 m = [by_t[str(t)]["iou_mean"][start] for t in T]
-                label = f"{condition}, from {start}" if condition == "belief" else None
+                first = condition == next(iter(timings[robot]["mixing"]))
+                label = f"{condition}, from {start}" if first else None
                 ax.plot(T, m, START_STYLES[start], color=COLOURS[condition], lw=1.2, label=label)
         ax.set_title(robot_names.get(robot, robot))
         ax.set_xlabel("number of trajectories T")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("mean IoU, by the chains' start")
     axes[0][-1].legend(fontsize=7, loc="best", title="colour: condition", title_fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def adaptive_record(belief: PlanResult, adapted: Sequence[AdaptiveResult]) -> dict[str, Any]:
+    """What `run.json` says of a robot's adaptive sequences, per demonstration T >= 2: how
+    often a person was shown belief's pair, how many different pairs the people were shown,
+    the IoU of the estimates they were planned from, and the planner's predicted mismatch."""
+    by_t: dict[str, Any] = {}
+    for k in range(1, len(belief.candidates)):
+        chosen = [a.candidates[k] for a in adapted]
+        counts = {str(c): chosen.count(c) for c in sorted(set(chosen))}
+        by_t[str(k + 1)] = {
+            "belief_pair": belief.candidates[k],
+            "same_pair_as_belief": float(np.mean([c == belief.candidates[k] for c in chosen])),
+            "distinct_pairs": len(counts),
+            "pair_counts": counts,
+            "marks_iou_mean": float(np.mean([a.marks_iou[k - 1] for a in adapted])),
+            "predicted_mismatch_mean": float(
+                np.mean([a.predicted_mismatch[k - 1] for a in adapted])
+            ),
+        }
+    return {
+        "belief_pairs": list(belief.candidates),
+        "seconds_per_person": float(np.mean([a.seconds for a in adapted])),
+        "by_T": by_t,
+    }
+
+
+def plot_adaptive(timings: dict[str, Any], path: Path, robot_names: dict[str, str]) -> None:
+    """Per robot: the share of people the adaptive planner showed belief's pair at T, and how
+    many different pairs it showed them (of the candidates not yet shown)."""
+    robots = [r for r in timings if "adaptive" in timings[r]]
+    fig, axes = plt.subplots(
+        2, len(robots), figsize=(4.2 * len(robots), 5.6), squeeze=False, sharex="col"
+    )
+    for k, robot in enumerate(robots):
+        by_t = timings[robot]["adaptive"]["by_T"]
+        T = sorted(int(t) for t in by_t)
+        same = [by_t[str(t)]["same_pair_as_belief"] for t in T]
+        distinct = [by_t[str(t)]["distinct_pairs"] for t in T]
+        axes[0][k].plot(T, same, "-o", ms=3.5, color=COLOURS["adaptive"])
+        axes[0][k].set_ylim(-0.05, 1.05)
+        axes[0][k].set_title(robot_names.get(robot, robot))
+        axes[1][k].plot(T, distinct, "-o", ms=3.5, color=COLOURS["adaptive"])
+        axes[1][k].set_ylim(0, max(distinct) + 1)
+        axes[1][k].set_xlabel("demonstration T")
+        for ax in axes[:, k]:
+            ax.set_xticks(T)
+            ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("share of people shown\nbelief's pair at T")
+    axes[1][0].set_ylabel("different pairs shown\nat T (over people)")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -568,19 +822,21 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
     out.mkdir(parents=True, exist_ok=True)
     game = GameParams()
     robots = [load_robot(r, DEFAULT_CONFIG_DIR) for r in settings.robots]
-    n_plans = len(robots) * (2 + settings.users)
-    steps = n_plans + len(robots) * len(CONDITIONS) * settings.max_t
+    conditions = [c for c in SIMULATED if c in settings.conditions]
+    n_plans = len(plan_tasks(settings)) + len(robots) * settings.users * ("adaptive" in conditions)
+    steps = n_plans + len(robots) * len(conditions) * settings.max_t
     rows: list[Row] = []
     timings: dict[str, Any] = {}
     tables = {} if settings.layouts_from is None else study_layouts(robots, settings.layouts_from)
     started = time.perf_counter()
     with tqdm(total=steps, desc="simulate", unit="step") as progress:
         results = plan_all(settings, progress)
+        adaptive = adapt_all(settings, results, progress)
         planned = time.perf_counter()
         for ri, robot in enumerate(robots):
             truth = reachability(robot).reachable
             human = SimulatedHuman(robot.grid, human_params(robot, settings))
-            distances = distances_by_condition(robot, results)
+            distances = distances_by_condition(robot, results, adaptive, conditions)
             if robot.id in tables:
                 layouts = np.tile(tables[robot.id], (settings.games, 1))
             else:
@@ -589,7 +845,8 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
                 )
             t0 = time.perf_counter()
             mix: dict[str, dict[str, Any]] = {}
-            for ci, condition in enumerate(CONDITIONS):
+            for condition in conditions:
+                ci = SIMULATED.index(condition)
                 mix[condition] = {}
                 for T in range(1, settings.max_t + 1):
                     progress.set_postfix_str(f"{robot.id}: {condition}, T = {T}")
@@ -627,16 +884,21 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
                     )
                     progress.update(1)
             mine = [r for r in results if r.task.robot_id == robot.id]
+            adapted = [a for a in adaptive if a.task.robot_id == robot.id]
+            seconds = {c: sum(r.seconds for r in mine if r.task.condition == c) for c in conditions}
+            if adapted:
+                seconds["adaptive"] = sum(a.seconds for a in adapted)
             timings[robot.id] = {
-                "planning_seconds": {
-                    c: sum(r.seconds for r in mine if r.task.condition == c) for c in CONDITIONS
-                },
+                "planning_seconds": seconds,
                 "evaluation_seconds": time.perf_counter() - t0,
                 "mixing": mix,
                 "retried_random_seeds": {
                     str(r.task.seed): r.seed for r in mine if r.seed != r.task.seed
                 },
             }
+            if adapted:
+                belief = next(r for r in mine if r.task.condition == "belief")
+                timings[robot.id]["adaptive"] = adaptive_record(belief, adapted)
     summary = summarise(rows)
     write_csv(rows, out / "simulation.csv")
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
@@ -646,6 +908,8 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
     n_objects = sizes.pop() if len(sizes) == 1 else game.n_objects
     ceiling = perfect_estimate_reward(game.model_copy(update={"n_objects": n_objects}))
     plot_mixing(timings, out / "mixing.png", names)
+    if adaptive:
+        plot_adaptive(timings, out / "adaptive.png", names)
     plot(
         summary,
         "reward",
@@ -727,6 +991,14 @@ def main() -> int:
         "objects), as its participants do (default: random tables, half reachable)",
     )
     parser.add_argument(
+        "--conditions",
+        nargs="+",
+        choices=SIMULATED,
+        default=list(CONDITIONS),
+        help="conditions to simulate (default: the paper's three); adaptive plans each "
+        "person's next demonstration from the estimate they draw after each one",
+    )
+    parser.add_argument(
         "--candidates",
         type=int,
         help="candidate (start, target) pairs of the belief planner (default: its config; "
@@ -753,6 +1025,7 @@ def main() -> int:
         human_params=args.human_params,
         planner_params=args.planner_params,
         layouts_from=args.layouts_from,
+        conditions=tuple(dict.fromkeys(args.conditions)),
     )
     if q and settings.candidates is None:
         settings = replace(settings, candidates=max(QUICK_CANDIDATES, settings.max_t))
@@ -762,7 +1035,7 @@ def main() -> int:
         for s in summary:
             if s["T"] == T:
                 print(
-                    f"  {s['robot']:8s} {s['condition']:7s} "
+                    f"  {s['robot']:8s} {s['condition']:8s} "
                     f"IoU {s['iou_mean']:.3f} ± {s['iou_se']:.3f}  "
                     f"reward {s['reward_mean']:+.3f} ± {s['reward_se']:.3f}"
                 )
