@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from analysis import simulate
 from tests.analysis.cli import run_module
 
 TINY = ["--robots", "robot_b", "--max-T", "2", "--users", "3", "--games", "90", "--candidates", "2"]
@@ -87,3 +88,71 @@ def test_bad_options_are_clear_errors(tmp_path: Path) -> None:
     proc = _run("--robots", "r2d2", "--out", str(tmp_path))
     assert proc.returncode == 2 and "unknown robot 'r2d2'" in proc.stderr
     assert "Traceback" not in proc.stderr
+    proc = _run("--robots", "robot_b", "--conditions", "wild", "--out", str(tmp_path))
+    assert proc.returncode == 2 and "invalid choice: 'wild'" in proc.stderr
+
+
+ADAPTIVE = ["--robots", "robot_b", "--max-T", "3", "--users", "3", "--games", "60"]
+ADAPTIVE += ["--candidates", "4"]
+
+
+def test_the_adaptive_condition_beside_belief(tmp_path: Path) -> None:
+    cache = str(tmp_path / "cache")
+    conditions = ["--conditions", "belief", "adaptive"]
+    one = _run(*ADAPTIVE, *conditions, "--cache-dir", cache, "--out", str(tmp_path / "a"))
+    assert one.returncode == 0, one.stderr
+    assert "robot_b  adaptive IoU" in one.stdout
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert {(s["condition"], s["T"]) for s in summary} == {
+        (c, t) for c in ("belief", "adaptive") for t in (1, 2, 3)
+    }
+    with (tmp_path / "a" / "simulation.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert sum(r["condition"] == "adaptive" for r in rows) == 3 * 3
+    run = json.loads((tmp_path / "a" / "run.json").read_text())
+    assert run["settings"]["conditions"] == ["belief", "adaptive"]
+    record = run["robots"]["robot_b"]["adaptive"]
+    assert len(record["belief_pairs"]) == 3 and set(record["by_T"]) == {"2", "3"}
+    for t, step in record["by_T"].items():
+        assert sum(step["pair_counts"].values()) == 3
+        assert step["belief_pair"] == record["belief_pairs"][int(t) - 1]
+        assert 0.0 <= step["same_pair_as_belief"] <= 1.0 and 0.0 <= step["marks_iou_mean"] <= 1
+        # never a pair the person has seen: not belief's first, which everyone saw first
+        assert str(record["belief_pairs"][0]) not in step["pair_counts"]
+    assert set(run["robots"]["robot_b"]["mixing"]) == {"belief", "adaptive"}
+    img = np.asarray(Image.open(tmp_path / "a" / "adaptive.png").convert("RGB"))
+    assert img.shape[0] > 200 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
+    # the people's sequences do not depend on how many processes plan them
+    two = _run(
+        *ADAPTIVE, *conditions, "--jobs", "2", "--cache-dir", cache, "--out", str(tmp_path / "b")
+    )
+    assert two.returncode == 0, two.stderr
+    assert json.loads((tmp_path / "b" / "summary.json").read_text()) == summary
+    alone = _run(
+        *ADAPTIVE, "--conditions", "adaptive", "--cache-dir", cache, "--out", str(tmp_path / "c")
+    )
+    assert alone.returncode == 0, alone.stderr
+    only = json.loads((tmp_path / "c" / "summary.json").read_text())
+    assert only == [s for s in summary if s["condition"] == "adaptive"]
+
+
+def test_an_adaptive_person_sees_belief_first_then_new_pairs() -> None:
+    settings = simulate.Settings(
+        robots=("robot_b",),
+        max_t=3,
+        users=1,
+        games=1,
+        burn_in=30,
+        seed=0,
+        quick=False,
+        candidates=4,
+        conditions=("adaptive",),
+    )
+    (task,) = simulate.plan_tasks(settings)
+    belief = simulate.plan_task(task)
+    (person,) = simulate.adapt_tasks(settings, [belief])
+    result = simulate.adapt_task(person)
+    np.testing.assert_array_equal(result.paths[0], belief.paths[0])
+    assert result.candidates[0] == belief.candidates[0]
+    assert len(set(result.candidates)) == 3 and len(result.paths) == 3
+    assert len(result.marks_iou) == len(result.predicted_mismatch) == 2
