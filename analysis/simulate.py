@@ -1,6 +1,7 @@
 """Reproduce the paper's simulation study (supplementary S.III-S.IV, Fig. 4(b)).
 
-For each robot, condition (belief, static, random) and number of trajectories T = 1..max-T:
+For each robot, condition (belief, static, random; with `--conditions`, also adaptive) and
+number of trajectories T = 1..max-T:
 simulated people (the Gibbs model of SPEC §6) watch the first T demonstrations and draw an
 estimate; its IoU with the truth and the team's mean reward in the table-clearing game
 (SPEC §7) are averaged over the people.
@@ -8,6 +9,7 @@ estimate; its IoU with the truth and the team's mean reward in the table-clearin
 python -m analysis.simulate [--quick] [--robots ...] [--max-T 10] [--users 100] [--games 5000]
                             [--combine nearest|sum] [--human-params FILE]
                             [--planner-params FILE] [--layouts-from STUDY] [--out DIR]
+                            [--conditions belief static random adaptive]
 
 Protocol (choices, see the module's functions):
 - belief and static: one planned sequence per robot (planner seed 0), watched by every
@@ -18,6 +20,15 @@ Protocol (choices, see the module's functions):
   so this is distributed as a T-sequence, and it costs max-T motions per person instead of
   1 + 2 + ... + max-T. A person whose waypoints the planner cannot reach (a PlanningError)
   is redrawn with seed u + 100000 (then + 200000, ...); `run.json` lists every redraw.
+- adaptive (issue 16, `app.planning.adaptive`): every simulated person u has their own
+  sequence. The first demonstration is belief's; after demonstration i the person's estimate
+  is sampled (one Gibbs chain, as every estimate here, from its own stream) and its mask is the
+  marks the next demonstration is planned from. As for random, the first T of the max-T
+  sequence is the T-sequence (each step depends only on what came before), and the estimate
+  that is scored at T is a fresh draw given the same demonstrations: the simulated human's
+  estimate depends only on the demonstrations seen, so it is distributed as the marked one.
+  `run.json`'s `adaptive` (per robot) and `adaptive.png` say, per T, how often a person was
+  shown belief's pair and how many different pairs the people were shown.
 - A person is one Gibbs chain (burn-in `--burn-in` sweeps); their estimate drives both the IoU
   and their belief in the game (b(a) = 1 where they think the robot reaches, else 0).
 - `--games` games per (robot, condition, T), dealt round-robin to the people; the same random
@@ -46,7 +57,7 @@ Protocol (choices, see the module's functions):
 Outputs in --out: `simulation.csv` (one row per robot, condition, T and person),
 `summary.json` (a list of {robot, condition, T, iou_mean, iou_se, reward_mean, reward_se}),
 `run.json` (settings, parameters, timings and mixing), `iou.png`, `reward.png` and `mixing.png`
-(the mean IoU from each start of the mixing check).
+(the mean IoU from each start of the mixing check), and with adaptive `adaptive.png`.
 """
 
 from __future__ import annotations
