@@ -28,7 +28,9 @@ Protocol (choices, see the module's functions):
   that is scored at T is a fresh draw given the same demonstrations: the simulated human's
   estimate depends only on the demonstrations seen, so it is distributed as the marked one.
   `run.json`'s `adaptive` (per robot) and `adaptive.png` say, per T, how often a person was
-  shown belief's pair and how many different pairs the people were shown.
+  shown belief's pair and how many different pairs the people were shown;
+  `adaptive_maps.png` shows, for person 0, the map each planner planned the next demonstration
+  from (belief's b_t, the person's b_hat) with that demonstration.
 - A person is one Gibbs chain (burn-in `--burn-in` sweeps); their estimate drives both the IoU
   and their belief in the game (b(a) = 1 where they think the robot reaches, else 0).
 - `--games` games per (robot, condition, T), dealt round-robin to the people; the same random
@@ -57,7 +59,8 @@ Protocol (choices, see the module's functions):
 Outputs in --out: `simulation.csv` (one row per robot, condition, T and person),
 `summary.json` (a list of {robot, condition, T, iou_mean, iou_se, reward_mean, reward_se}),
 `run.json` (settings, parameters, timings and mixing), `iou.png`, `reward.png` and `mixing.png`
-(the mean IoU from each start of the mixing check), and with adaptive `adaptive.png`.
+(the mean IoU from each start of the mixing check), and with adaptive `adaptive.png` and
+`adaptive_maps.png`.
 """
 
 from __future__ import annotations
@@ -109,6 +112,7 @@ from app.human.params import (
 )
 from app.planning.adaptive import (
     AdaptiveInputs,
+    belief_from_marks,
     candidate_of,
     marks_from_mask,
     plan_adaptive_step,
@@ -118,7 +122,7 @@ from app.planning.demonstration import CONDITIONS, Condition
 from app.planning.params import PlannerParams, load_planner_params, planner_params_for
 from app.planning.provenance import planner_params_path, read_planner_params
 from app.planning.remp import PLANNER_VERSION
-from app.planning.sequence import plan_sequence
+from app.planning.sequence import belief_model, plan_sequence
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import Robot, load_robot
 from app.robots.truth import reachability
@@ -324,6 +328,7 @@ class AdaptiveResult:
             demonstration i + 1 was planned (T - 1 entries).
         predicted_mismatch: the planner's predicted sum |b - f| after demonstration i + 1.
         seconds: wall time.
+        marks: the estimates marked after demonstrations 0 .. T - 2 (rows, cols).
     """
 
     task: AdaptiveTask
@@ -332,6 +337,7 @@ class AdaptiveResult:
     marks_iou: tuple[float, ...]
     predicted_mismatch: tuple[float, ...]
     seconds: float
+    marks: tuple[BoolArray, ...] = ()
 
 
 def adapt_task(task: AdaptiveTask) -> AdaptiveResult:
@@ -344,7 +350,7 @@ def adapt_task(task: AdaptiveTask) -> AdaptiveResult:
     human = SimulatedHuman(robot.grid, task.human)
     truth = reachability(robot).reachable
     paths, shown = [task.first], [task.first_candidate]
-    marks_iou, predicted = [], []
+    marks, marks_iou, predicted = [], [], []
     for i in range(task.T - 1):
         rng = _rng(task.seed, task.robot_index, ADAPTIVE_STREAM, task.user, i)
         estimate = human.after(paths, rng=rng, n_users=1, burn_in=task.burn_in)[0]
@@ -360,6 +366,7 @@ def adapt_task(task: AdaptiveTask) -> AdaptiveResult:
         step = plan_adaptive_step(robot, inputs, params=params)
         paths.append(step.demo.ee_path)
         shown.append(step.candidate)
+        marks.append(estimate)
         marks_iou.append(iou(estimate, truth))
         predicted.append(step.predicted_mismatch)
     return AdaptiveResult(
@@ -369,6 +376,7 @@ def adapt_task(task: AdaptiveTask) -> AdaptiveResult:
         marks_iou=tuple(marks_iou),
         predicted_mismatch=tuple(predicted),
         seconds=time.perf_counter() - t0,
+        marks=tuple(marks),
     )
 
 
@@ -818,6 +826,76 @@ def plot_adaptive(timings: dict[str, Any], path: Path, robot_names: dict[str, st
     plt.close(fig)
 
 
+MAP_STEPS = 3
+"""Steps `adaptive_maps.png` shows."""
+
+
+def plot_adaptive_maps(
+    robots: Sequence[Robot],
+    settings: Settings,
+    results: Sequence[PlanResult],
+    adaptive: Sequence[AdaptiveResult],
+    path: Path,
+) -> None:
+    """What each planner plans demonstration k + 1 from, for person 0 of every robot: belief's
+    population b_k (the model's b_0 = 0.5 floor) and this person's b_hat from their marks (no
+    floor), each with the demonstration planned from it and the true region's outline."""
+    steps = min(MAP_STEPS, settings.max_t - 1)
+    fig, axes = plt.subplots(
+        len(robots),
+        2 * steps,
+        figsize=(2.3 * 2 * steps, 2.6 * len(robots)),
+        squeeze=False,
+        layout="constrained",
+    )
+    image = None
+    for row, robot in zip(axes, robots, strict=True):
+        g = robot.grid
+        params = run_params(robot, settings.planner_params, settings.candidates)
+        truth = reachability(robot).reachable
+        belief = next(
+            r for r in results if r.task.robot_id == robot.id and r.task.condition == "belief"
+        )
+        person = next(a for a in adaptive if a.task.robot_id == robot.id and a.task.user == 0)
+        for k in range(1, steps + 1):
+            panels = [
+                (
+                    belief_model(params).after(g, belief.paths[:k]),
+                    belief.paths,
+                    COLOURS["belief"],
+                    f"belief: b_{k}, demo {k + 1}",
+                ),
+                (
+                    belief_from_marks(g, marks_from_mask(g, person.marks[k - 1]), params.gamma),
+                    person.paths,
+                    COLOURS["adaptive"],
+                    f"person 0: b_hat, IoU {person.marks_iou[k - 1]:.2f}, demo {k + 1}",
+                ),
+            ]
+            for ax, (b, paths, colour, title) in zip(row[2 * k - 2 : 2 * k], panels, strict=True):
+                image = ax.imshow(b, origin="lower", extent=g.extent, vmin=0, vmax=1, cmap="Greys")
+                ax.contour(
+                    truth.astype(float),
+                    levels=[0.5],
+                    origin="lower",
+                    extent=g.extent,
+                    colors="#d35400",
+                    linewidths=1.0,
+                )
+                for p in paths[:k]:
+                    ax.plot(p[:, 0], p[:, 1], color=colour, lw=0.8, alpha=0.6)
+                ax.plot(paths[k][:, 0], paths[k][:, 1], color=colour, lw=2.2)
+                ax.set_title(title, fontsize=7)
+                ax.set_aspect("equal")
+                ax.set_xticks([])
+                ax.set_yticks([])
+        row[0].set_ylabel(robot.config.name, fontsize=9)
+    assert image is not None
+    fig.colorbar(image, ax=axes, shrink=0.6, label="belief planned from (orange: truth)")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def write_csv(rows: Sequence[Row], path: Path) -> None:
     """The tidy per-person table."""
     fields = list(Row.__dataclass_fields__)
@@ -921,6 +999,7 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
     plot_mixing(timings, out / "mixing.png", names)
     if adaptive:
         plot_adaptive(timings, out / "adaptive.png", names)
+        plot_adaptive_maps(robots, settings, results, adaptive, out / "adaptive_maps.png")
     plot(
         summary,
         "reward",

@@ -120,8 +120,9 @@ def test_the_adaptive_condition_beside_belief(tmp_path: Path) -> None:
         # never a pair the person has seen: not belief's first, which everyone saw first
         assert str(record["belief_pairs"][0]) not in step["pair_counts"]
     assert set(run["robots"]["robot_b"]["mixing"]) == {"belief", "adaptive"}
-    img = np.asarray(Image.open(tmp_path / "a" / "adaptive.png").convert("RGB"))
-    assert img.shape[0] > 200 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
+    for name in ("adaptive.png", "adaptive_maps.png"):
+        img = np.asarray(Image.open(tmp_path / "a" / name).convert("RGB"))
+        assert img.shape[0] > 200 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
     # the people's sequences do not depend on how many processes plan them
     two = _run(
         *ADAPTIVE, *conditions, "--jobs", "2", "--cache-dir", cache, "--out", str(tmp_path / "b")
@@ -155,4 +156,4 @@ def test_an_adaptive_person_sees_belief_first_then_new_pairs() -> None:
     np.testing.assert_array_equal(result.paths[0], belief.paths[0])
     assert result.candidates[0] == belief.candidates[0]
     assert len(set(result.candidates)) == 3 and len(result.paths) == 3
-    assert len(result.marks_iou) == len(result.predicted_mismatch) == 2
+    assert len(result.marks_iou) == len(result.predicted_mismatch) == len(result.marks) == 2
