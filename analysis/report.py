@@ -9,7 +9,11 @@ Reads the database only (never changes it) and writes to DIR:
   iou_vs_reward.png / .svg     estimate IoU against team reward, with Pearson r
   drawings_<robot>.png / .svg  the share of participants marking each cell or point reachable
   statistics.csv               one row per reported number (README: "statistics.csv")
-  statistics.md                the same as tables to read
+  statistics.md                the same as tables to read (with the IoU after each demonstration
+                               when a condition estimates between demonstrations)
+when a condition estimates between demonstrations (adaptive; a pre-study's trials), also:
+  iou_curve.png / .svg         the IoU after each demonstration per robot x condition (mean ± SE, n)
+  iou_curve.csv                one row per robot x condition x k (README: "iou_curve.csv")
 with `--prediction SIMULATION_DIR` (an `analysis.simulate --out` folder), also:
   prediction.png / .svg        predicted vs observed IoU and reward per robot x condition (n)
   prediction.csv               one row per robot x condition x measure, both sides' mean/SE/n
@@ -30,9 +34,10 @@ from sqlalchemy.orm import Session
 
 from analysis._cli import add_inclusion_arguments, inclusion_from, run_cli
 from app.results.compute import compute_heatmaps, compute_results
+from app.results.curves import compute_curves
 from app.results.data import Inclusion, find_study, load_study
 from app.results.db import open_results_database
-from app.results.figures import figure_bytes, heatmap_figure, result_figures
+from app.results.figures import curve_figure, figure_bytes, heatmap_figure, result_figures
 from app.results.prediction import (
     compare,
     comparison_csv,
@@ -41,7 +46,7 @@ from app.results.prediction import (
     load_prediction,
 )
 from app.results.study import robot_maps
-from app.results.tables import statistics_csv, statistics_markdown
+from app.results.tables import curve_csv, curve_markdown, statistics_csv, statistics_markdown
 from app.robots.config import DEFAULT_CONFIG_DIR
 
 
@@ -77,10 +82,14 @@ def write_report(
     for rid, rmap in maps.items():
         mine = [h for h in heat if h.robot_id == rid]
         figures[f"drawings_{rid}"] = heatmap_figure(mine, rmap, data.design.conditions)
-    texts = [
-        ("statistics.csv", statistics_csv(results)),
-        ("statistics.md", statistics_markdown(results)),
-    ]
+    curves = compute_curves(data, inclusion, {k: m.name for k, m in maps.items()})
+    markdown = statistics_markdown(results)
+    texts = [("statistics.csv", statistics_csv(results))]
+    if any(c.collects for c in curves.curves):
+        figures["iou_curve"] = curve_figure(curves)
+        texts.append(("iou_curve.csv", curve_csv(curves)))
+        markdown += "\n" + "\n".join(curve_markdown(curves)) + "\n"
+    texts.append(("statistics.md", markdown))
     if predicted is not None:
         comparison = compare(predicted, results, data, inclusion)
         figures["prediction"] = comparison_figure(comparison, results.conditions)

@@ -21,6 +21,7 @@ from sqlalchemy.orm import Session
 
 from app.db.models import Participant, Study
 from app.results.compute import Heatmap, Overview, Results
+from app.results.curves import IouCurves
 from app.results.data import (
     CheckRecord,
     DemographicsRecord,
@@ -250,22 +251,27 @@ class OverviewPage(Overview):
 
 @dataclass(frozen=True)
 class ResultsPage(Results):
-    """The results page: every scope's results and the figures' URLs."""
+    """The results page: every scope's results, the IoU after each demonstration, and the
+    figures' URLs."""
 
     study: StudyInfo
     figures: Mapping[str, str]
+    curves: IouCurves
 
 
-def results_page(results: Results, study: StudyInfo) -> ResultsPage:
+def results_page(results: Results, curves: IouCurves, study: StudyInfo) -> ResultsPage:
     """The results with the URLs of their figures and statistics."""
     q = query(study.id, results.inclusion)
     figures = {
         "results": f"{ADMIN_API}/figures/results.svg?{q}",
         "results_png": f"{ADMIN_API}/figures/results.png?{q}",
         "iou_vs_reward": f"{ADMIN_API}/figures/iou-vs-reward.svg?{q}",
+        "iou_curve": f"{ADMIN_API}/figures/iou-curve.svg?{q}",
+        "iou_curve_png": f"{ADMIN_API}/figures/iou-curve.png?{q}",
+        "iou_curve_csv": f"{ADMIN_API}/exports/iou_curve.csv?{q}",
         "statistics_csv": f"{ADMIN_API}/exports/statistics.csv?{q}",
     }
-    return extend(ResultsPage, results, study=study, figures=figures)
+    return extend(ResultsPage, results, study=study, figures=figures, curves=curves)
 
 
 @dataclass(frozen=True)
@@ -337,6 +343,11 @@ def exports_page(study: StudyInfo, tables: Mapping[str, str]) -> ExportsPage:
     files: list[tuple[str, str, Literal["csv", "zip", "json"]]] = [
         *((f"{t}.csv", d, "csv") for t, d in tables.items()),
         ("statistics.csv", "the results page's statistics, one row per reported number", "csv"),
+        (
+            "iou_curve.csv",
+            "the IoU after each demonstration, one row per robot x condition x k (mean, SE, n)",
+            "csv",
+        ),
         ("tables.zip", "every table's CSV in one archive", "zip"),
         (
             "dump.json",

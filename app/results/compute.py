@@ -52,7 +52,7 @@ from app.results.stats import (
     pearson,
     summarise,
 )
-from app.results.study import RobotMap, StudyDesign
+from app.results.study import RobotMap, StudyDesign, ordered_conditions
 
 FloatArray = npt.NDArray[np.float64]
 ALL = "all"
@@ -188,8 +188,7 @@ def observations(data: StudyData, inclusion: Inclusion) -> list[Observation]:
 
 
 def _conditions(design: StudyDesign, obs: Sequence[Observation]) -> tuple[str, ...]:
-    extra = sorted({o.condition for o in obs} - set(design.conditions))
-    return (*design.conditions, *extra)
+    return ordered_conditions([*design.conditions, *(o.condition for o in obs)])
 
 
 def _scope(

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from app.results.compute import measure_value, study_measures
+from app.results.curves import robot_steps
 from app.results.data import (
     DEFAULT_INCLUSION,
     ROBOT_PAGES,
@@ -36,7 +37,7 @@ from app.results.data import (
     StudyData,
 )
 from app.results.study import RobotMap
-from app.results.tables import STAT_COLUMNS
+from app.results.tables import CURVE_COLUMNS, STAT_COLUMNS
 
 Row = dict[str, Any]
 
@@ -50,8 +51,8 @@ _ROBOT = {
     "participant_id": "the participant's public id (join with participants.csv)",
     "robot_id": "the robot (robot_a, robot_b, pr2)",
     "robot_position": "when the participant met this robot: 1 = first",
-    "condition": "the demonstration condition shown for this robot (belief, static, random; "
-    "designed in a pre-study)",
+    "condition": "the demonstration condition shown for this robot (belief, static, random, "
+    "adaptive; designed in a pre-study)",
     **_FLAGS,
 }
 
@@ -161,6 +162,8 @@ COLUMNS: dict[str, dict[str, str]] = {
     },
     "query_points": {
         **_ROBOT,
+        "trial": "adaptive: the intermediate estimate after this many demonstrations; empty "
+        "for the estimation page's estimate",
         "point_id": "the query point (q01..)",
         "x": "the point on the study plane (m)",
         "y": "the point on the study plane (m)",
@@ -169,7 +172,8 @@ COLUMNS: dict[str, dict[str, str]] = {
     },
     "mask_cells": {
         **_ROBOT,
-        "trial": "pre-study: the trial the drawing followed; empty for the main study's estimate",
+        "trial": "the demonstrations seen before an intermediate drawing (a pre-study's trial, "
+        "or adaptive); empty for the estimation page's estimate",
         "row": "grid row, 0 at the smallest y",
         "col": "grid column, 0 at the smallest x",
         "x": "the cell's centre on the study plane (m)",
@@ -179,12 +183,26 @@ COLUMNS: dict[str, dict[str, str]] = {
     },
     "trial_drawings": {
         **_ROBOT,
-        "trial": "the trial, from 1: the drawing was painted after watching this many trajectories",
-        "design_id": "the designed trajectory of this trial (watched last)",
+        "trial": "the trial, from 1: the estimate was given after watching this many "
+        "demonstrations",
+        "design_id": "pre-study: the designed trajectory of this trial (watched last)",
         "seen_designs": "every designed trajectory watched by then, in order, separated by ';'",
-        "iou": "intersection over union of the drawing with the true workspace (grid cells)",
-        "n_selected": "cells painted",
-        "n_strokes": "paint and erase strokes",
+        "mode": "drawing, or query_points (an adaptive robot estimated by query points)",
+        "iou": "intersection over union with the true workspace (grid cells, or query points)",
+        "n_selected": "cells painted, or points selected",
+        "n_strokes": "paint and erase strokes (drawing mode)",
+        "selected_points": "selected query point ids, separated by ';' (query-point mode)",
+        "created_at": "submitted (UTC)",
+    },
+    "iou_by_demonstration": {
+        **_ROBOT,
+        "k": "demonstrations seen before the estimate (1..T)",
+        "estimate": "intermediate (given between demonstrations) or final (the estimation "
+        "page's, after all T)",
+        "mode": "query_points or drawing",
+        "iou": "intersection over union with the true workspace (points or grid cells), as the "
+        "server computed it when the estimate was stored",
+        "n_selected": "points selected or cells painted",
         "created_at": "submitted (UTC)",
     },
     "games": {
@@ -262,9 +280,14 @@ TABLE_DESCRIPTIONS = {
     "demonstrations": "one row per demonstration shown",
     "plays": "one row per play of a demonstration",
     "estimates": "one row per estimate (participant x robot)",
-    "query_points": "one row per participant x robot x query point (query-point mode)",
-    "mask_cells": "one row per cell of every drawn mask (drawing mode, pre-study trials too)",
-    "trial_drawings": "one row per pre-study drawing (participant x robot x trial)",
+    "query_points": "one row per query point of every query-point estimate (participant x "
+    "robot, intermediate estimates too)",
+    "mask_cells": "one row per cell of every drawn mask (drawing mode, intermediate drawings too)",
+    "trial_drawings": "one row per intermediate estimate, given between demonstrations (a "
+    "pre-study's trials; adaptive): participant x robot x trial",
+    "iou_by_demonstration": "one row per participant x robot x k for the robots estimated "
+    "after every demonstration (adaptive, pre-study): the IoU after k demonstrations, the "
+    "estimation page's at k = T",
     "games": "one row per collaboration game",
     "moves": "one row per move of a game",
     "ratings": "one row per Likert answer",
@@ -279,16 +302,22 @@ TABLE_DESCRIPTIONS = {
 STATISTICS_DESCRIPTION = (
     "one row per number the results report (dashboard download and `analysis.report`)"
 )
+CURVE_DESCRIPTION = (
+    "one row per robot x condition x k: the IoU after k demonstrations of the participants the "
+    "results count (dashboard download and `analysis.report`)"
+)
 
 
 def readme_section() -> str:
-    """The README's tables of every CSV's columns, from `COLUMNS` (and `STAT_COLUMNS`).
+    """The README's tables of every CSV's columns, from `COLUMNS` (and the results' tables,
+    `STAT_COLUMNS` and `CURVE_COLUMNS`).
 
     `python -m app.results.export` prints it; a test keeps the README's copy equal.
     """
     tables = [
         *((t, TABLE_DESCRIPTIONS[t], cols) for t, cols in COLUMNS.items()),
         ("statistics", STATISTICS_DESCRIPTION, STAT_COLUMNS),
+        ("iou_curve", CURVE_DESCRIPTION, CURVE_COLUMNS),
     ]
     parts = []
     for table, description, columns in tables:
@@ -516,13 +545,22 @@ class Exporter:
 
     def _query_points(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
-            e = r.estimate
             rmap = self.maps.get(r.robot_id)
-            if e is None or e.selected_points is None or rmap is None:
+            if rmap is None:
                 continue
-            chosen = set(e.selected_points)
-            for q in rmap.query_points:
-                yield _row("query_points", q, **ctx, point_id=q.id, selected=q.id in chosen)
+            for e in r.drawings:
+                if e.selected_points is None:
+                    continue
+                chosen = set(e.selected_points)
+                for q in rmap.query_points:
+                    yield _row(
+                        "query_points",
+                        q,
+                        **ctx,
+                        trial=e.trial,
+                        point_id=q.id,
+                        selected=q.id in chosen,
+                    )
 
     def _mask_cells(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
@@ -549,7 +587,26 @@ class Exporter:
     def _trial_drawings(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():
             for t in r.trials:
-                yield _row("trial_drawings", t, **ctx, seen_designs=_joined(t.seen_designs))
+                yield _row(
+                    "trial_drawings",
+                    t,
+                    **ctx,
+                    seen_designs=_joined(t.seen_designs),
+                    selected_points=_joined(t.selected_points),
+                )
+
+    def _iou_by_demonstration(self) -> Iterator[Row]:
+        for _, r, ctx in self._robot_rows():
+            if not r.trials:
+                continue
+            for k, final, d in robot_steps(r, self.data.design):
+                yield _row(
+                    "iou_by_demonstration",
+                    d,
+                    **ctx,
+                    k=k,
+                    estimate="final" if final else "intermediate",
+                )
 
     def _games(self) -> Iterator[Row]:
         for _, r, ctx in self._robot_rows():

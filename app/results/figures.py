@@ -22,13 +22,21 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from app.results.compute import Heatmap, Results, ScopeResult
+from app.results.curves import IouCurves
 from app.results.data import RobotRecord
 from app.results.mixed import METHOD_TEXT
 from app.results.study import RobotMap
 
 ImageFormat = Literal["png", "svg"]
-CONDITION_COLOURS = {"belief": "#2f6fde", "static": "#e08a2e", "random": "#3f9e5a"}
-_OTHER = ("#8e6bbf", "#c0504d", "#6b7a8f")
+CONDITION_COLOURS = {
+    "belief": "#2f6fde",
+    "static": "#e08a2e",
+    "random": "#3f9e5a",
+    "adaptive": "#b8327a",
+    "designed": "#6b5bbf",
+}
+"""The conditions' colours (the dashboard's CSS uses the same): distinct in hue and lightness."""
+_OTHER = ("#8c6d31", "#6b7a8f", "#c0504d")
 TRUTH = "#9fd4a3"
 TRUTH_EDGE = "#1b7f2a"
 ESTIMATE = "#2f6fde"
@@ -301,22 +309,30 @@ def _frame(ax: Axes, rmap: RobotMap) -> None:
 def heatmap_figure(
     heatmaps: Sequence[Heatmap], rmap: RobotMap, conditions: Sequence[str]
 ) -> Figure:
-    """One robot's estimates: a panel per condition (a row per demonstration step).
+    """One robot's estimates: a panel per condition after the last demonstration, then a row
+    (or more) per condition that also estimated after earlier ones (adaptive), a panel per step.
 
     Drawing: the share of participants who painted each cell. Query points: each point coloured
     by the share who selected it. The true workspace's boundary is drawn in green.
     """
     steps = sorted({h.step for h in heatmaps}) or [0]
     conds = [c for c in conditions if any(h.condition == c for h in heatmaps)] or list(conditions)
-    # Panels: a row per step and a column per condition; with one condition (a pre-study's
-    # designed trajectories) the steps run along rows of up to four instead.
+    cells: list[tuple[int, int, int, str]]
     if len(conds) == 1 and len(steps) > 1:
+        # One condition (a pre-study's designed trajectories): its steps in rows of up to four.
         ncols = min(4, len(steps))
         nrows = -(-len(steps) // ncols)
         cells = [(k // ncols, k % ncols, step, conds[0]) for k, step in enumerate(steps)]
     else:
-        nrows, ncols = len(steps), len(conds)
-        cells = [(i, j, step, c) for i, step in enumerate(steps) for j, c in enumerate(conds)]
+        last = steps[-1]
+        ncols = len(conds)
+        cells = [(0, j, last, c) for j, c in enumerate(conds)]
+        nrows = 1
+        for c in conds:
+            earlier = sorted({h.step for h in heatmaps if h.condition == c and h.step != last})
+            for k, step in enumerate(earlier):
+                cells.append((nrows + k // ncols, k % ncols, step, c))
+            nrows += -(-len(earlier) // ncols)
     rows_, cols_ = rmap.grid.shape
     panel_w = 3.4
     panel_h = float(np.clip(panel_w * rows_ / cols_, 2.2, 5.0))
@@ -328,8 +344,8 @@ def heatmap_figure(
     image: Any = None
     for i, j, step, c in cells:
         ax: Axes = axes[i][j]
-        ax.set_visible(True)
         h = next((x for x in heatmaps if x.condition == c and x.step == step), None)
+        ax.set_visible(True)
         if h is not None and h.cells is not None:
             image = ax.imshow(
                 h.cells,
@@ -379,7 +395,7 @@ def heatmap_figure(
         if len(steps) > 1:
             after = f"after {step} demonstration{'s' if step != 1 else ''}"
             # One condition (a pre-study): the suptitle names it, the panel its step.
-            head = f"{after}\n(n={n}{iou})" if len(conds) == 1 else f"{after}: {head}"
+            head = f"{after}\n(n={n}{iou})" if len(conds) == 1 else f"{c}, {after}\n(n={n}{iou})"
         ax.set_title(head, fontsize=9)
     if any(h.points is not None for h in heatmaps):
         fig.legend(handles=_point_legend(), loc="outside lower center", ncol=2, fontsize=8)
@@ -388,11 +404,15 @@ def heatmap_figure(
             image, ax=axes, shrink=0.8, label="share of participants marking it reachable"
         )
         cb.ax.tick_params(labelsize=7)
-    what = (
-        f"after each of the {conds[0]} trajectories"
-        if len(conds) == 1 and len(steps) > 1
-        else "by condition"
-    )
+    if len(conds) == 1 and len(steps) > 1:
+        what = f"after each of the {conds[0]} trajectories"
+    elif len(steps) > 1:
+        what = (
+            f"by condition after {steps[-1]} demonstrations (top row); below, "
+            "the estimates given after earlier ones"
+        )
+    else:
+        what = "by condition"
     fig.suptitle(
         f"{rmap.name}: estimates {what}\n(green line: the true reachable workspace)", fontsize=10
     )
@@ -402,7 +422,8 @@ def heatmap_figure(
 def estimate_figure(rmap: RobotMap, robot: RobotRecord, trial: int | None = None) -> Figure:
     """One participant's estimate of one robot over its true workspace, with the IoU.
 
-    With `trial`, the pre-study drawing painted after that trial instead.
+    With `trial`, the estimate given after that many demonstrations instead (a pre-study
+    trial's drawing, or an adaptive participant's intermediate estimate).
     """
     rows_, cols_ = rmap.grid.shape
     w = 4.6
@@ -411,7 +432,6 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord, trial: int | None = None
     )
     ax = fig.subplots()
     _truth_background(ax, rmap)
-    e = robot.estimate
     drawing = next((d for d in robot.drawings if d.trial == trial), None)
     m = drawing.cells(rmap.grid.shape) if drawing is not None else None
     if m is not None:
@@ -424,10 +444,13 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord, trial: int | None = None
             interpolation="nearest",
         )
     qs = rmap.query_points
-    if trial is None and (
-        robot.estimation_mode == "query_points" or (e is not None and e.selected_points is not None)
-    ):
-        chosen = set(e.selected_points or ()) if e is not None else set()
+    points = (
+        drawing.selected_points is not None
+        if drawing is not None
+        else trial is None and robot.estimation_mode == "query_points"
+    )
+    if points:
+        chosen = set(drawing.selected_points or ()) if drawing is not None else set()
         ax.scatter(
             [q.x for q in qs if q.id in chosen],
             [q.y for q in qs if q.id in chosen],
@@ -453,23 +476,18 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord, trial: int | None = None
     _truth_outline(ax, rmap)
     _arm(ax, rmap)
     _frame(ax, rmap)
-    if trial is not None:
-        what = (
-            "no drawing"
-            if drawing is None
-            else f"after trial {trial} ({drawing.design_id}): IoU {drawing.iou:.2f}, "
-            f"{drawing.n_selected} cells painted"
-        )
+    if drawing is None:
+        what = "no estimate yet" if trial is None else f"no estimate after {trial} demonstrations"
     else:
-        what = (
-            "no estimate yet"
-            if e is None
-            else f"IoU {e.iou:.2f}, {e.n_selected} "
-            + ("cells painted" if e.mode == "drawing" else "points selected")
-        )
+        marked = "points selected" if drawing.selected_points is not None else "cells painted"
+        what = f"IoU {drawing.iou:.2f}, {drawing.n_selected} {marked}"
+        if trial is not None:
+            design = f" ({drawing.design_id})" if drawing.design_id else ""
+            seen = f"demonstration{'s' if trial != 1 else ''}"
+            what = f"after {trial} {seen}{design}: {what}"
     ax.set_title(_wrap(f"{rmap.name} · {robot.condition} · {what}", 60), fontsize=9)
     handles: list[Any] = [matplotlib.patches.Patch(color=TRUTH, label="truly reachable")]
-    if robot.estimation_mode == "drawing" or trial is not None:
+    if not points:
         handles.append(matplotlib.patches.Patch(color=ESTIMATE, alpha=0.55, label="painted"))
     else:
         handles += [
@@ -479,6 +497,101 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord, trial: int | None = None
             *_point_legend(),
         ]
     fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=7)
+    return fig
+
+
+def curve_figure(curves: IouCurves) -> Figure:
+    """The IoU after each demonstration, a panel per robot: a line per condition that
+    estimates after every demonstration (mean, a band of ± SE, n at each point), and the
+    final estimate of the others as a point at T (mean ± SE)."""
+    robots = list(dict.fromkeys(c.robot_id for c in curves.curves)) or [""]
+    cols = min(3, len(robots))
+    rows = -(-len(robots) // cols)
+    fig = Figure(figsize=(4.2 * cols, 3.4 * rows + 0.9), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    conds = curves.conditions
+    T = curves.demonstrations
+    finals = [c for c in conds if not any(x.condition == c and x.collects for x in curves.curves)]
+    for k in range(len(robots), rows * cols):
+        axes[k // cols][k % cols].set_visible(False)
+    for g, rid in enumerate(robots):
+        ax: Axes = axes[g // cols][g % cols]
+        mine = [c for c in curves.curves if c.robot_id == rid]
+        for curve in mine:
+            colour = condition_colour(curve.condition, conds)
+            pts = [p for p in curve.points if p.mean is not None]
+            if not pts:
+                continue
+            x = np.array([p.k for p in pts], dtype=np.float64)
+            m = np.array([p.mean for p in pts], dtype=np.float64)
+            se = np.array([p.se or 0.0 for p in pts], dtype=np.float64)
+            if curve.collects:
+                ax.fill_between(x, m - se, m + se, color=colour, alpha=0.18, lw=0)
+                ax.plot(x, m, "-o", color=colour, ms=4, lw=1.8)
+                for xi, mi, p in zip(x, m, pts, strict=True):
+                    ax.annotate(
+                        f"n={p.n}",
+                        (xi, mi),
+                        textcoords="offset points",
+                        xytext=(0, 6),
+                        ha="center",
+                        fontsize=6.5,
+                        color=colour,
+                    )
+            else:
+                # Side by side just right of T, so the reference points do not hide each other.
+                dx = 0.2 * (finals.index(curve.condition) + 1)
+                ax.errorbar(
+                    x + dx, m, yerr=se, fmt="s", color=colour, ms=5, capsize=3, elinewidth=1
+                )
+                ax.annotate(
+                    f"n={pts[0].n}",
+                    (x[0] + dx, m[0] - se[0]),
+                    textcoords="offset points",
+                    xytext=(0, -9),
+                    ha="center",
+                    fontsize=6.5,
+                    color=colour,
+                )
+        if not any(p.n for c in mine for p in c.points):
+            ax.text(
+                0.5,
+                0.5,
+                "no estimates yet",
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                fontsize=9,
+                color="#555",
+            )
+        ax.set_title(mine[0].robot_label if mine else "", fontsize=9)
+        ax.set_xlim(0.6, T + 0.2 * len(finals) + 0.3)
+        ax.set_ylim(0, 1)
+        ax.set_xticks(range(1, T + 1))
+        ax.set_xlabel("demonstrations seen", fontsize=8)
+        ax.set_ylabel("estimate IoU", fontsize=8)
+        ax.tick_params(labelsize=8)
+        ax.grid(color="#eee", lw=0.6)
+        ax.set_axisbelow(True)
+    handles: list[Any] = []
+    for c in conds:
+        collects = any(x.condition == c and x.collects for x in curves.curves)
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color=condition_colour(c, conds),
+                marker="o" if collects else "s",
+                ls="-" if collects else "none",
+                label=c if collects else f"{c} (estimates at T only)",
+            )
+        )
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(4, len(handles)), fontsize=8)
+    fig.suptitle(
+        "IoU of the estimate after each demonstration\n"
+        f"mean, band and bars ± SE; n participant × robot per point; T = {T}",
+        fontsize=9,
+    )
     return fig
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -51,11 +52,16 @@ def _dummies(labels: Sequence[str], levels: Sequence[str]) -> FloatArray:
     return np.array([[float(x == lv) for lv in levels[1:]] for x in labels], dtype=np.float64)
 
 
+_WARNINGS = threading.Lock()
+"""`warnings.catch_warnings` changes the process's filters: two fits at once (the dashboard
+draws a page's figures in parallel requests) would restore each other's filters mid-fit."""
+
+
 def _fit(y: FloatArray, exog: FloatArray, groups: Sequence[str]) -> object:
     """The ML fit; a gradient method whose Hessian cannot be inverted at the boundary (no
     between-participant variance) is followed by Powell's, which needs no gradient."""
     model = MixedLM(y, exog, groups=np.asarray(groups))
-    with warnings.catch_warnings():
+    with _WARNINGS, warnings.catch_warnings():
         # Boundary fits and slow convergence warn; the estimates are still the ML ones.
         warnings.simplefilter("ignore")
         try:

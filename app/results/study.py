@@ -7,17 +7,18 @@ fields the results use are read, leniently, so an older snapshot still loads.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from app.errors import ConfigError
+from app.planning.demonstration import Condition
 from app.results.rules import DEFAULT_RULES, ExclusionRules
 from app.robots.config import DEFAULT_CONFIG_DIR
 from app.robots.model import load_robot
@@ -26,6 +27,16 @@ from app.robots.truth import QueryPoint, query_points, reachability
 from app.workspace.grid import Grid
 
 BoolArray = npt.NDArray[np.bool_]
+
+CONDITION_ORDER: tuple[str, ...] = get_args(Condition)
+"""The order conditions appear in everywhere in the results (tables, figures, exports):
+belief, static, random, adaptive, then a pre-study's designed; any other after them."""
+
+
+def ordered_conditions(conditions: Iterable[str]) -> tuple[str, ...]:
+    """`conditions` without repeats in `CONDITION_ORDER` (unknown ones after, by name)."""
+    known = {c: i for i, c in enumerate(CONDITION_ORDER)}
+    return tuple(sorted(set(conditions), key=lambda c: (known.get(c, len(known)), c)))
 
 
 class _Lenient(BaseModel):
@@ -77,7 +88,8 @@ class StudyDesign:
         title: its title.
         robots: robot ids in config order.
         estimation: each robot's estimation mode (query_points or drawing).
-        conditions: the demonstration conditions, in config order.
+        conditions: the demonstration conditions, in `CONDITION_ORDER` (not the config's:
+            every table and figure shows them in the same order).
         demonstrations: T, demonstrations per robot.
         cutoff_minutes: an unfinished participant unseen this long has dropped out.
         likert: the rating statements.
@@ -107,7 +119,7 @@ def design_from_snapshot(snapshot: Mapping[str, Any], source: str = "study") -> 
     except ValidationError as exc:
         raise ConfigError(f"{source}: the stored config cannot be read: {exc}") from exc
     # A pre-study has one condition, its hand-designed trajectories, whatever `design` says.
-    conditions = ("designed",) if s.kind == "prestudy" else tuple(s.design.conditions)
+    conditions = ("designed",) if s.kind == "prestudy" else ordered_conditions(s.design.conditions)
     return StudyDesign(
         key=s.id,
         kind=s.kind,

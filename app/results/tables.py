@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from app.results.compute import Results
+from app.results.curves import IouCurves
 from app.results.mixed import METHOD_TEXT
 
 STAT_COLUMNS: dict[str, str] = {
@@ -167,3 +168,76 @@ def statistics_markdown(results: Results) -> str:
     lines += ["", "Likert items:", ""]
     lines += [f"- {m.label}: {m.description}" for m in results.measures if m.key.startswith("s")]
     return "\n".join(lines) + "\n"
+
+
+CURVE_COLUMNS: dict[str, str] = {
+    "robot_id": "the robot",
+    "condition": "the demonstration condition",
+    "k": "demonstrations seen before the estimate (1..T)",
+    "estimate": "intermediate (an estimate between demonstrations: adaptive, a pre-study's "
+    "trials) or final (the estimation page's, after all T)",
+    "n": "participant x robot estimates behind the row",
+    "mean": "the mean IoU with the true workspace",
+    "sd": "the sample standard deviation",
+    "se": "the standard error of the mean",
+}
+"""The columns of `iou_curve.csv`: the IoU after each demonstration, by robot x condition."""
+
+
+def curve_rows(curves: IouCurves) -> list[dict[str, Any]]:
+    """One row per robot x condition x k with estimates (the keys of `CURVE_COLUMNS`)."""
+    T = curves.demonstrations
+    return [
+        {
+            "robot_id": c.robot_id,
+            "condition": c.condition,
+            "k": p.k,
+            "estimate": "intermediate" if c.collects and p.k < T else "final",
+            "n": p.n,
+            "mean": p.mean,
+            "sd": p.sd,
+            "se": p.se,
+        }
+        for c in curves.curves
+        for p in c.points
+    ]
+
+
+def curve_csv(curves: IouCurves) -> str:
+    """`iou_curve.csv`: empty fields for values a row does not have."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(CURVE_COLUMNS), lineterminator="\n")
+    w.writeheader()
+    for r in curve_rows(curves):
+        w.writerow({k: "" if v is None else v for k, v in r.items()})
+    return buf.getvalue()
+
+
+def curve_markdown(curves: IouCurves) -> list[str]:
+    """The curves as Markdown: per robot, a row per condition, a column per k."""
+    T = curves.demonstrations
+    lines = [
+        "## IoU after each demonstration",
+        "",
+        "Mean ± SE (n) of the estimate's IoU after k demonstrations. Conditions that estimate "
+        "after every demonstration (adaptive, a pre-study's trials) have a value at each k; the "
+        f"others estimate once, at k = T = {T}.",
+    ]
+    for rid in dict.fromkeys(c.robot_id for c in curves.curves):
+        mine = [c for c in curves.curves if c.robot_id == rid]
+        ks = sorted({p.k for c in mine for p in c.points} | {T})
+        rows = []
+        for c in mine:
+            at = {p.k: p for p in c.points}
+            cells = []
+            for k in ks:
+                p = at.get(k)
+                if p is None:
+                    cells.append("–")
+                    continue
+                se = f" ± {_num(p.se)}" if p.se is not None else ""
+                cells.append(f"{_num(p.mean)}{se} (n={p.n})")
+            rows.append([c.condition, *cells])
+        lines += ["", f"### {mine[0].robot_label}", ""]
+        lines += _table(["condition", *(f"k={k}" for k in ks)], rows)
+    return lines

@@ -17,7 +17,7 @@ from app.results.compute import compute_results
 from app.results.data import Inclusion
 from app.results.tables import STAT_COLUMNS, statistics_csv
 from tests.analysis.cli import run_module
-from tests.results.conftest import SyntheticStudy, make_synthetic
+from tests.results.conftest import ADAPTIVE, SyntheticStudy, make_synthetic
 
 OUT = Path(__file__).resolve().parents[2] / "test-output" / "report"
 
@@ -125,3 +125,31 @@ def test_a_prediction_that_is_not_a_simulation_of_the_study_is_one_clear_line(
     (other / "run.json").write_text(json.dumps({"settings": {"users": 3}}))
     no_field = _run(*args, str(other))
     assert no_field.returncode == 2 and "max_t" in no_field.stderr
+
+
+def test_an_adaptive_study_gets_four_conditions_and_the_curve(tmp_path: Path) -> None:
+    study = make_synthetic(tmp_path / "adaptive.db", n_completed=24, conditions=ADAPTIVE)
+    out = tmp_path / "out"
+    proc = _run("--db", study.url, "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    img = np.asarray(Image.open(out / "iou_curve.png").convert("RGB"))
+    assert img.shape[1] > 800 and len(np.unique(img.reshape(-1, 3), axis=0)) > 50
+    rows = list(csv.DictReader((out / "iou_curve.csv").read_text().splitlines()))
+    T = study.data.design.demonstrations
+    adaptive = [r for r in rows if r["condition"] == "adaptive"]
+    assert [int(r["k"]) for r in adaptive] == list(range(1, T + 1)) * len(study.data.design.robots)
+    stats = list(csv.DictReader((out / "statistics.csv").read_text().splitlines()))
+    order = [r["condition"] for r in stats if r["kind"] == "summary"][:4]
+    assert order == ["belief", "static", "random", "adaptive"]
+    md = (out / "statistics.md").read_text()
+    assert "## IoU after each demonstration" in md and "| adaptive |" in md
+    # Kept for a person to look at.
+    shown = OUT.parent / "report_adaptive"
+    shown.mkdir(parents=True, exist_ok=True)
+    for f in out.iterdir():
+        shutil.copy(f, shown / f.name)
+
+
+def test_a_study_without_intermediate_estimates_has_no_curve(report: Path) -> None:
+    assert not (report / "iou_curve.png").exists()
+    assert "IoU after each demonstration" not in (report / "statistics.md").read_text()

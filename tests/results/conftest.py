@@ -26,13 +26,20 @@ class SyntheticStudy:
     maps: dict[str, RobotMap]
 
 
-def make_synthetic(path: Path, *, seed: int = 7, n_completed: int = 36) -> SyntheticStudy:
-    """Write the default study (Robot B drawn) with synthetic participants to `path`."""
+def make_synthetic(
+    path: Path,
+    *,
+    seed: int = 7,
+    n_completed: int = 36,
+    conditions: tuple[str, ...] | None = None,
+) -> SyntheticStudy:
+    """Write the default study (Robot B drawn; `conditions` in place of its three) with
+    synthetic participants to `path`."""
     url = f"sqlite:///{path}"
     upgrade(url)
     engine = make_engine(url)
     sessions = make_sessionmaker(engine)
-    cfg = default_config()
+    cfg = default_config(conditions=conditions)
     design = design_from_snapshot(cfg)
     maps = robot_maps(design)
     with transaction(sessions) as s:
@@ -60,3 +67,16 @@ def make_synthetic(path: Path, *, seed: int = 7, n_completed: int = 36) -> Synth
 def synthetic(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SyntheticStudy]:
     """One synthetic study for the whole session (read only)."""
     yield make_synthetic(tmp_path_factory.mktemp("synthetic") / "study.db")
+
+
+ADAPTIVE = ("adaptive", "random", "belief", "static")
+"""A study with the adaptive condition, listed out of order (the results put it last)."""
+
+
+@pytest.fixture(scope="session")
+def adaptive(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SyntheticStudy]:
+    """A synthetic study with all four conditions, adaptive estimating between demonstrations
+    (read only)."""
+    yield make_synthetic(
+        tmp_path_factory.mktemp("adaptive") / "study.db", n_completed=48, conditions=ADAPTIVE
+    )

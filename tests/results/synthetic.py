@@ -26,16 +26,22 @@ from app.robots.config import DEFAULT_CONFIG_DIR
 from app.study.config import StudyConfig, load_study_config
 from app.workspace.mask import encode_mask
 
-SEEN = {"belief": 10, "random": 6, "static": 2}
-"""How many reachable cells a condition's demonstrations reveal."""
-LIKERT_MEAN = {"belief": 5.3, "random": 4.4, "static": 3.6}
+SEEN = {"belief": 10, "random": 6, "static": 2, "adaptive": 12}
+"""How many reachable cells a condition's demonstrations reveal (adaptive: all T of them; an
+estimate after k of T reveals the first k/T of those)."""
+LIKERT_MEAN = {"belief": 5.3, "random": 4.4, "static": 3.6, "adaptive": 5.0}
 PAGES = ("calibration", "estimation", "collaboration", "ratings")
 
 
-def default_config(drawing: tuple[str, ...] = ("robot_b",)) -> dict[str, Any]:
-    """The default study's config as the server snapshots it, with `drawing` robots drawn."""
+def default_config(
+    drawing: tuple[str, ...] = ("robot_b",), conditions: tuple[str, ...] | None = None
+) -> dict[str, Any]:
+    """The default study's config as the server snapshots it, with `drawing` robots drawn
+    (and `conditions` in place of the study file's)."""
     cfg: StudyConfig = load_study_config(DEFAULT_CONFIG_DIR / "study.toml")
     data = cfg.model_dump(mode="json")
+    if conditions is not None:
+        data["design"]["conditions"] = list(conditions)
     for r in data["robots"]:
         if r["id"] in drawing:
             r["estimation"] = "drawing"
@@ -100,16 +106,69 @@ class Made:
     excluded: list[str]
 
 
-def _estimate(rmap: RobotMap, condition: str, rng: np.random.Generator) -> np.ndarray:
+def _estimates(
+    rmap: RobotMap, condition: str, rng: np.random.Generator, steps: int = 1
+) -> list[np.ndarray]:
+    """The estimates after 1..`steps` of the demonstrations: the cells near the first k/steps
+    of the reachable cells they reveal."""
     rows, cols = np.nonzero(rmap.truth)
     k = min(len(rows), SEEN.get(condition, 4))
     pick = rng.choice(len(rows), size=k, replace=False)
     rr, cc = np.mgrid[0 : rmap.grid.shape[0], 0 : rmap.grid.shape[1]]
     radius = 0.22 * max(rmap.grid.shape) / 3
-    near = np.zeros(rmap.grid.shape, dtype=bool)
-    for i in pick:
-        near |= (rr - rows[i]) ** 2 + (cc - cols[i]) ** 2 <= radius**2
-    return near
+    out = []
+    for step in range(1, steps + 1):
+        near = np.zeros(rmap.grid.shape, dtype=bool)
+        for i in pick[: max(1, -(-k * step // steps))]:
+            near |= (rr - rows[i]) ** 2 + (cc - cols[i]) ** 2 <= radius**2
+        out.append(near)
+    return out
+
+
+def _add_estimate(
+    session: Any,
+    a: db.Assignment,
+    rmap: RobotMap,
+    believed: np.ndarray,
+    rng: np.random.Generator,
+    shown: list[db.DemonstrationShown],
+    trial: int | None = None,
+) -> None:
+    """`believed` as the assignment's estimate (`trial`: an intermediate one after `trial` of
+    the demonstrations `shown`), painted or by query points as the robot is estimated."""
+    between: dict[str, Any] = {}
+    if trial is not None:
+        between = {
+            "trial": trial,
+            "demonstration_id": shown[trial - 1].id,
+            "seen": list(range(trial)),
+        }
+    if a.estimation_mode == "drawing":
+        session.add(
+            db.Drawing(
+                assignment_id=a.id,
+                mode="drawing",
+                mask=encode_mask(believed),
+                strokes=[{"tool": "paint", "radius": 0.015, "points": [[0.0, 0.0]]}],
+                iou=iou(believed, rmap.truth),
+                n_selected=int(believed.sum()),
+                **between,
+            )
+        )
+        return
+    qs = rmap.query_points
+    cells, _ = rmap.grid.cell_index(np.array([(q.x, q.y) for q in qs]))
+    picked = [bool(believed[c[0], c[1]]) != bool(rng.random() < 0.08) for c in cells]
+    session.add(
+        db.Drawing(
+            assignment_id=a.id,
+            mode="query_points",
+            selected_points=[q.id for q, s in zip(qs, picked, strict=True) if s],
+            iou=iou(np.array(picked), np.array([q.reachable for q in qs])),
+            n_selected=int(sum(picked)),
+            **between,
+        )
+    )
 
 
 def _game(
@@ -250,8 +309,10 @@ def populate(
             )
             session.add(a)
             session.flush()
+            shown = []
             for i in range(design.demonstrations):
                 d = add_demonstration(session, a.id, i, t + dt.timedelta(seconds=7 * (i + 1)))
+                shown.append(d)
                 session.flush()
                 session.add(
                     db.DemonstrationPlay(
@@ -263,32 +324,15 @@ def populate(
                     )
                 )
             rmap = maps[rid]
-            believed = _estimate(rmap, cond, rng)
-            if a.estimation_mode == "drawing":
-                mask = encode_mask(believed)
-                session.add(
-                    db.Drawing(
-                        assignment_id=a.id,
-                        mode="drawing",
-                        mask=mask,
-                        strokes=[{"tool": "paint", "radius": 0.015, "points": [[0.0, 0.0]]}],
-                        iou=iou(believed, rmap.truth),
-                        n_selected=int(believed.sum()),
-                    )
-                )
+            if cond == "adaptive":
+                # An estimate after each demonstration but the last, then the estimation page's.
+                masks = _estimates(rmap, cond, rng, design.demonstrations)
+                for k, mask in enumerate(masks[:-1], start=1):
+                    _add_estimate(session, a, rmap, mask, rng, shown, trial=k)
+                believed = masks[-1]
             else:
-                qs = rmap.query_points
-                cells, _ = rmap.grid.cell_index(np.array([(q.x, q.y) for q in qs]))
-                picked = [bool(believed[c[0], c[1]]) != bool(rng.random() < 0.08) for c in cells]
-                session.add(
-                    db.Drawing(
-                        assignment_id=a.id,
-                        mode="query_points",
-                        selected_points=[q.id for q, s in zip(qs, picked, strict=True) if s],
-                        iou=iou(np.array(picked), np.array([q.reachable for q in qs])),
-                        n_selected=int(sum(picked)),
-                    )
-                )
+                believed = _estimates(rmap, cond, rng)[0]
+            _add_estimate(session, a, rmap, believed, rng, shown)
             layout, moves, total = _game(rmap, objects[rid], believed, rng)
             g = db.Game(
                 assignment_id=a.id,

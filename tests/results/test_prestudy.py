@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
+import csv
 import io
 import secrets
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from app.db.migrate import upgrade
 from app.db.models import Assignment, Drawing, Participant, utcnow
 from app.db.session import make_engine, make_sessionmaker, transaction
 from app.results.compute import compute_heatmaps
+from app.results.curves import compute_curves
 from app.results.data import Inclusion, load_study
 from app.results.export import Exporter
-from app.results.figures import figure_bytes, heatmap_figure
+from app.results.figures import curve_figure, figure_bytes, heatmap_figure
 from app.results.study import robot_maps
 from app.workspace.mask import encode_mask
 from tests.results.synthetic import add_demonstration, add_study
@@ -121,6 +124,20 @@ def test_prestudy_drawings_make_one_heatmap_per_trial(tmp_path: Path) -> None:
         "participant_id,robot_id,robot_position,condition,included,rules_fired,trial,design_id"
     )
     assert ex.write_csv("mask_cells", io.StringIO()) == PEOPLE * len(DESIGNS) * 31 * 42
+    steps = list(csv.DictReader(io.StringIO("".join(ex.iter_csv("iou_by_demonstration")))))
+    assert [(int(r["k"]), r["estimate"]) for r in steps[: len(DESIGNS)]] == [
+        (k, "intermediate") for k in range(1, len(DESIGNS) + 1)
+    ]
+    assert len(steps) == PEOPLE * len(DESIGNS)
+
+    # The curve: the IoU after each trial, the designed trajectories' only condition.
+    curves = compute_curves(data, Inclusion())
+    (curve,) = curves.curves
+    assert curve.condition == "designed" and curve.collects
+    assert [(p.k, p.n) for p in curve.points] == [(k, PEOPLE) for k in range(1, len(DESIGNS) + 1)]
+    assert [p.mean for p in curve.points] == pytest.approx([0.1 * k for k in (1, 2, 3)])
+    (OUT / "prestudy_iou_curve.png").write_bytes(figure_bytes(curve_figure(curves), "png"))
+
     first = next(r for r in data.participants[0].robots[0].trials if r.trial == 2)
     assert first.design_id == first.seen_designs[-1] and len(first.seen_designs) == 2
     assert first.cells((31, 42)) is not None

@@ -11,9 +11,10 @@ from app.admin.present import ExportsPage, exports_page
 from app.api.admin_deps import ReadSessionDep, StudyDataDep, StudyDep, ViewDep, require_admin
 from app.db.models import utcnow
 from app.results.compute import compute_results
+from app.results.curves import compute_curves
 from app.results.data import load_events
 from app.results.export import COLUMNS, TABLE_DESCRIPTIONS, Exporter, dump, dump_bytes
-from app.results.tables import statistics_csv
+from app.results.tables import curve_csv, statistics_csv
 
 router = APIRouter(
     prefix="/api/admin/exports", tags=["admin"], dependencies=[Depends(require_admin)]
@@ -43,6 +44,18 @@ def read_statistics_csv(*, view: ViewDep) -> Response:
         statistics_csv(results),
         media_type="text/csv; charset=utf-8",
         headers=_name(view.study.key, "statistics", "csv"),
+    )
+
+
+@router.get("/iou_curve.csv")
+def read_curve_csv(*, view: ViewDep) -> Response:
+    """The IoU after each demonstration per robot x condition x k, for the participants the
+    results count (`analysis.report` writes the same)."""
+    curves = compute_curves(view.data, view.inclusion, view.robot_names)
+    return Response(
+        curve_csv(curves),
+        media_type="text/csv; charset=utf-8",
+        headers=_name(view.study.key, "iou_curve", "csv"),
     )
 
 

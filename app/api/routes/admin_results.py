@@ -21,10 +21,12 @@ from app.admin.present import (
 from app.api.admin_deps import NO_STORE, ReadSessionDep, ViewDep, require_admin
 from app.api.deps import RuntimeDep
 from app.results.compute import compute_heatmaps, compute_overview, compute_results
+from app.results.curves import compute_curves
 from app.results.export import Exporter
 from app.results.figures import (
     ImageFormat,
     correlation_figure,
+    curve_figure,
     figure_bytes,
     heatmap_figure,
     results_figure,
@@ -82,9 +84,11 @@ def read_decisions(*, view: ViewDep) -> DecisionsPage:
 
 @router.get("/results")
 def read_results(*, view: ViewDep) -> ResultsPage:
-    """Every measure by condition, per robot and over all robots, with the paper's tests."""
+    """Every measure by condition, per robot and over all robots, with the paper's tests; the
+    IoU after each demonstration."""
     results = compute_results(view.data, view.inclusion, view.robot_names)
-    return results_page(results, view.study)
+    curves = compute_curves(view.data, view.inclusion, view.robot_names)
+    return results_page(results, curves, view.study)
 
 
 @router.get("/figures/results.{fmt}")
@@ -99,6 +103,13 @@ def read_correlation_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     """Estimate IoU against team reward with Pearson r, as PNG or SVG."""
     results = compute_results(view.data, view.inclusion, view.robot_names)
     return _image(figure_bytes(correlation_figure(results), fmt), fmt)
+
+
+@router.get("/figures/iou-curve.{fmt}")
+def read_curve_figure(*, view: ViewDep, fmt: Fmt) -> Response:
+    """The IoU after each demonstration per robot x condition (mean ± SE, n), as PNG or SVG."""
+    curves = compute_curves(view.data, view.inclusion, view.robot_names)
+    return _image(figure_bytes(curve_figure(curves), fmt), fmt)
 
 
 @router.get("/drawings")

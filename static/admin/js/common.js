@@ -122,7 +122,7 @@ export function num(x, digits = 2) {
 
 export function pval(p) {
   if (p === null || p === undefined) return "–";
-  return p < 0.001 ? "< .001" : p.toFixed(3);
+  return p < 0.001 ? "<\u00a0.001" : p.toFixed(3);  // never broken over two lines
 }
 
 export function pct(x) {

@@ -34,6 +34,33 @@ function scopeSection(r, scope) {
     h("p", { class: "correlation" }, h("strong", {}, "Pearson r (IoU, reward)"), ` = ${num(c.r)}, p = ${pval(c.p)}, n = ${c.n}`, c.note ? h("span", { class: "muted" }, ` (${c.note})`) : ""));
 }
 
+// The IoU after each demonstration: per robot a row per condition and a column per k; the
+// conditions that estimate only at the end have a value at T alone.
+function curveSection(r) {
+  const cv = r.curves;
+  if (!cv.curves.some((c) => c.collects)) return null;
+  const ks = Array.from({ length: cv.demonstrations }, (_, i) => i + 1);
+  const robots = [...new Set(cv.curves.map((c) => c.robot_id))];
+  const cell = (p) => (!p ? h("td", { class: "num muted" }, "–")
+    : h("td", { class: "num" }, `${num(p.mean)}${p.se !== null ? ` ± ${num(p.se)}` : ""} `, h("span", { class: "muted small" }, `(n=${p.n})`)));
+  return h("section", { class: "card", id: "iou-curve" },
+    h("h2", {}, "IoU after each demonstration"),
+    h("p", { class: "small muted" }, `Mean ± SE (n) of the estimate's IoU after k demonstrations, for the participants counted above. Conditions that ask for an estimate between demonstrations (adaptive; a pre-study's trials) have one at every k; the others estimate once, after all T = ${cv.demonstrations}. `,
+      h("a", { href: r.figures.iou_curve_csv, id: "iou-curve-csv" }, "iou_curve.csv"), " · ",
+      h("a", { href: r.figures.iou_curve_png, download: "iou_curve.png" }, "figure as PNG")),
+    h("img", { class: "figure", id: "iou-curve-figure", src: r.figures.iou_curve, alt: "IoU of the estimate after each demonstration, per robot and condition" }),
+    ...robots.map((rid) => {
+      const mine = cv.curves.filter((c) => c.robot_id === rid);
+      return h("div", { class: "curve-robot", "data-robot": rid },
+        h("h3", {}, mine[0].robot_label),
+        h("table", { class: "results-table curve-table" },
+          h("thead", {}, h("tr", {}, h("th", {}, "condition"), ...ks.map((k) => h("th", { class: "num" }, `after ${k}`)))),
+          h("tbody", {}, ...mine.map((c) => h("tr", { "data-condition": c.condition },
+            h("td", {}, condBadge(c.condition)),
+            ...ks.map((k) => cell(c.points.find((p) => p.k === k))))))));
+    }));
+}
+
 async function load() {
   const r = await loadData(`/api/admin/results${query()}`);
   if (!r) return;
@@ -46,6 +73,7 @@ async function load() {
     r.n_participants === 0 ? h("div", { class: "notice warn", id: "no-data" }, "No participant counts yet. Pilots and bots are left out by default: tick “pilots & bots” above to see theirs.") : null,
     h("section", { class: "card" }, h("img", { class: "figure", id: "results-figure", src: r.figures.results, alt: "bar charts of every measure by condition" })),
     ...r.scopes.map((s) => scopeSection(r, s)),
+    curveSection(r),
     h("section", { class: "card" }, h("h2", {}, "Estimate IoU against team reward"),
       h("img", { class: "figure", id: "correlation-figure", src: r.figures.iou_vs_reward, alt: "IoU against reward" })));
 }
