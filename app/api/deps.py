@@ -11,13 +11,14 @@ write lock.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from typing import Annotated, Concatenate, ParamSpec, TypeVar
+from typing import Annotated, Any, Concatenate, ParamSpec, TypeVar
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
 from app.api.database import RequestDatabase
+from app.api.recent import Recent
 from app.db.models import Participant
 from app.db.session import is_read
 from app.study.answers import is_token
@@ -104,6 +105,14 @@ class KnownParticipants:
         self._ids.pop(token_sha256, None)
 
 
+def overviews(request: Request) -> Recent[Any]:
+    """The app's recent dashboard overviews (`app.api.recent`; made on first use)."""
+    kept: Recent[Any] | None = getattr(request.app.state, "overviews", None)
+    if kept is None:
+        kept = request.app.state.overviews = Recent()
+    return kept
+
+
 def known_participants(request: Request) -> KnownParticipants:
     """The app's `KnownParticipants` (made on first use)."""
     known: KnownParticipants | None = getattr(request.app.state, "known_participants", None)
@@ -183,10 +192,12 @@ async def get_me(
 MeDep = Annotated[Me, Depends(get_me)]
 
 
-def get_session(runtime: RuntimeDep) -> Iterator[Session]:
-    """One write transaction for a dashboard request: committed when the handler returns."""
+def get_session(request: Request, runtime: RuntimeDep) -> Iterator[Session]:
+    """One write transaction for a dashboard request: committed when the handler returns; the
+    overviews this process keeps are then computed afresh (they may show what changed)."""
     with runtime.sessions() as session, session.begin():
         yield session
+    overviews(request).clear()
 
 
 # scope="function": the transaction commits (or rolls back) before the response is sent.

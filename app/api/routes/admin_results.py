@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Path, Response
+from fastapi import APIRouter, Depends, HTTPException, Path, Request, Response
 
 from app.admin.present import (
     DecisionsPage,
@@ -18,9 +18,19 @@ from app.admin.present import (
     preparation,
     results_page,
 )
-from app.api.admin_deps import NO_STORE, ReadSessionDep, ViewDep, require_admin
-from app.api.deps import RuntimeDep
-from app.results.compute import compute_heatmaps, compute_overview, compute_results
+from app.api.admin_deps import (
+    NO_STORE,
+    InclusionDep,
+    ReadSessionDep,
+    StudyDep,
+    StudyIdDep,
+    ViewDep,
+    read_maps,
+    read_study_data,
+    require_admin,
+)
+from app.api.deps import RuntimeDep, overviews
+from app.results.compute import Overview, compute_heatmaps, compute_overview, compute_results
 from app.results.curves import compute_curves
 from app.results.export import Exporter
 from app.results.figures import (
@@ -45,15 +55,30 @@ def _image(data: bytes, fmt: ImageFormat) -> Response:
 
 
 @router.get("/overview")
-def read_overview(*, session: ReadSessionDep, runtime: RuntimeDep, view: ViewDep) -> OverviewPage:
+def read_overview(
+    *,
+    request: Request,
+    session: ReadSessionDep,
+    runtime: RuntimeDep,
+    study_id: StudyIdDep,
+    study: StudyDep,
+    inclusion: InclusionDep,
+) -> OverviewPage:
     """Participants by state, the robot x condition cells, completion rate, median times."""
-    target = runtime.settings.admin_target_per_cell
-    ov = compute_overview(view.data, view.inclusion, target, view.robot_names)
-    controls = read_controls(session, view.data.study_id)
+
+    def compute() -> Overview:
+        # Reads every participant of the study: reused for a while (`app.api.recent`), so
+        # experimenters watching a launch do not starve its participants.
+        data = read_study_data(session, study_id)
+        names = {k: m.name for k, m in read_maps(data.design, runtime).items()}
+        return compute_overview(data, inclusion, runtime.settings.admin_target_per_cell, names)
+
+    ov = overviews(request).get((study_id, inclusion), compute)
+    controls = read_controls(session, study_id)
     return extend(
         OverviewPage,
         ov,
-        study=view.study,
+        study=study,
         recruitment_open=controls.recruitment_open,
         pilot_mode=controls.pilot_mode,
         planner_params=tuple(
@@ -66,10 +91,10 @@ def read_overview(*, session: ReadSessionDep, runtime: RuntimeDep, view: ViewDep
             for rid, r in runtime.prepared.robots.items()
             if r.planner_params is not None
         )
-        if view.study.served
+        if study.served
         else (),
-        preparation=preparation(runtime.prepared) if view.study.served else None,
-        advertised=estimate(session, runtime.context) if view.study.served else None,
+        preparation=preparation(runtime.prepared) if study.served else None,
+        advertised=estimate(session, runtime.context) if study.served else None,
     )
 
 
