@@ -7,6 +7,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
 
+import anyio.to_thread
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
@@ -32,7 +33,7 @@ from app.api.routes import (
 )
 from app.api.routes.pages import STATIC_DIR
 from app.settings import Settings
-from app.study.runtime import StudyRuntime, build_runtime
+from app.study.runtime import StudyRuntime, adaptive_dispatcher, build_runtime
 
 logger = logging.getLogger(__name__)
 
@@ -61,10 +62,21 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
     database = RequestDatabase(runtime)
 
     @asynccontextmanager
-    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
-        yield
-        # Page-view bookkeeping still waiting is written before the process ends.
-        await database.flush_touches()
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        # The adaptive condition's planner: a dispatcher thread and planner processes per
+        # server process, for as long as it serves.
+        dispatcher = adaptive_dispatcher(runtime)
+        if dispatcher is not None:
+            await anyio.to_thread.run_sync(dispatcher.start)
+        app.state.adaptive = dispatcher
+        try:
+            yield
+        finally:
+            app.state.adaptive = None
+            if dispatcher is not None:
+                await anyio.to_thread.run_sync(dispatcher.stop)
+            # Page-view bookkeeping still waiting is written before the process ends.
+            await database.flush_touches()
 
     # The API's documentation is served to a logged-in experimenter only (app.api.routes.docs).
     app = FastAPI(

@@ -115,6 +115,14 @@ class Settings(BaseSettings):
         description="Processes that plan and record demonstrations (only when something is not "
         "cached yet); 0: one per CPU core. The random pool is prepared behind the running server.",
     )
+    adaptive_workers: int = Field(
+        default=0,
+        ge=0,
+        le=64,
+        description="Processes per server process that plan and record the adaptive "
+        "condition's demonstrations while participants wait; 0: one per CPU core. Started only "
+        "when the study lists the adaptive condition.",
+    )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=1, le=65535)
 

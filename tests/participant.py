@@ -101,8 +101,7 @@ class Participant:
         demonstrations and the game as the page needs."""
         kind, c = page["kind"], page["content"]
         if kind == "calibration":
-            for d in c["demonstrations"]:
-                self.watch(d["index"], d["duration_s"] * c["min_watch_fraction"])
+            self.calibrate(c)
         elif kind == "trial" and not c["demonstration"]["watched"]:
             d = c["demonstration"]
             self.watch(d["index"], d["duration_s"] * c["min_watch_fraction"])
@@ -132,6 +131,47 @@ class Participant:
         if kind == "debrief":
             return {"comments": None}
         raise AssertionError(f"no answer for {kind}")
+
+    def calibrate(self, content: dict[str, Any]) -> None:
+        """Watch every demonstration in order; in the adaptive condition, mark the estimate
+        after each but the last (the test's own `answers["estimate"]`, else a valid one) and
+        wait until the next is ready."""
+        adaptive = content["adaptive"]
+        T = len(content["demonstrations"])
+        for k in range(T):
+            d = self.ready_demonstration(k)
+            if not d["watched"]:
+                self.watch(k, d["duration_s"] * content["min_watch_fraction"])
+            if adaptive is not None and k < T - 1 and k not in adaptive["estimated"]:
+                r = self.estimate(k, self.estimate_answer(adaptive["estimate"]))
+                assert r.status_code == 200, r.text
+
+    def estimate_answer(self, estimate: dict[str, Any]) -> dict[str, Any]:
+        """An estimate between demonstrations: the test's own, else a valid one."""
+        if "estimate" in self.answers:
+            return self.answers["estimate"](estimate)
+        if estimate["mode"] == "query_points":
+            return {"points": [q["id"] for q in estimate["query_points"]][:5]}
+        return band_drawing(estimate)
+
+    def estimate(
+        self, index: int, data: dict[str, Any], client_id: str | None = None
+    ) -> httpx.Response:
+        """POST the estimate after demonstration `index`."""
+        body = {"client_id": client_id or sid(), "data": data}
+        return self.post(f"/api/participant/demonstrations/{index}/estimate", body)
+
+    def ready_demonstration(self, index: int, timeout: float = 60.0) -> dict[str, Any]:
+        """Demonstration `index` of the calibration page, once it is ready (polled as the page
+        does)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            c = self.page()["content"]
+            d: dict[str, Any] = c["demonstrations"][index]
+            if d["state"] == "ready":
+                return d
+            assert time.monotonic() < deadline, f"demonstration {index} never got ready: {d}"
+            time.sleep((c["adaptive"] or {}).get("poll_ms", 500) / 1000)
 
     def watch(self, index: int, seconds: float) -> None:
         """Play demonstration `index` and end it once `seconds` have passed."""

@@ -181,6 +181,14 @@ class DemonstrationShown(Base):
     hand_path: Mapped[list[Any] | None] = mapped_column(JSON)
     planner_params_sha256: Mapped[str | None] = mapped_column(String(64))
     """SHA-256 of the planner parameter file it was planned with (app.planning.provenance)."""
+    source: Mapped[str | None] = mapped_column(String(16))
+    """`prepared` (planned before the study), `adaptive` (planned during it from the
+    participant's estimate: `adaptive_plan_id`) or `fallback` (the belief condition's, shown
+    because the adaptive plan was not ready by its deadline or failed); None on older rows."""
+    adaptive_plan_id: Mapped[int | None] = mapped_column(
+        # use_alter: demonstrations -> plans -> drawings -> demonstrations is a cycle
+        ForeignKey("adaptive_plans.id", name="fk_demonstration_adaptive_plan", use_alter=True)
+    )
     watched_at: Mapped[dt.datetime | None]
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
 
@@ -252,6 +260,52 @@ class Drawing(Base):
     iou: Mapped[float] = mapped_column(Float)
     n_selected: Mapped[int]
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class AdaptivePlan(Base):
+    """The adaptive condition's plan of demonstration `index` (>= 1) of an assignment, made
+    from the participant's estimate after demonstration `index` - 1 (`drawing_id`).
+
+    `inputs` is everything the planner was given (`app.planning.adaptive.AdaptiveInputs`:
+    the marks, the parameters, the seed, the candidates already shown, the planner's version),
+    so the demonstration can be planned again from the database alone. `status`: `pending`
+    (queued), `running` (claimed by `claimed_by`, a server process), `ready` (planned, recorded
+    and shown), `fallback` (not ready by `deadline_at`: the belief condition's demonstration
+    was shown; a result that came later is still stored here, never shown) or `failed` (the
+    planner raised `error`; the fallback was shown). `candidate` .. `predicted_mismatch` are
+    the planned demonstration (its recording, length and hand path), `plan_seconds` the time
+    planning and recording took in the worker.
+    """
+
+    __tablename__ = "adaptive_plans"
+    __table_args__ = (
+        UniqueConstraint("assignment_id", "index", name="uq_adaptive_plan_index"),
+        CheckConstraint(
+            "status IN ('pending', 'running', 'ready', 'fallback', 'failed')",
+            name="ck_adaptive_plan_status",
+        ),
+        CheckConstraint('"index" >= 1', name="ck_adaptive_plan_index"),
+        Index("ix_adaptive_plans_status", "status", "id"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id"))
+    index: Mapped[int]
+    status: Mapped[str] = mapped_column(String(16), default="pending")
+    drawing_id: Mapped[int] = mapped_column(ForeignKey("drawings.id"))
+    inputs: Mapped[dict[str, Any]]
+    candidate: Mapped[int | None]
+    recording: Mapped[str | None] = mapped_column(String(256))
+    duration_s: Mapped[float | None] = mapped_column(Float)
+    hand_path: Mapped[list[Any] | None] = mapped_column(JSON)
+    predicted_mismatch: Mapped[float | None] = mapped_column(Float)
+    plan_seconds: Mapped[float | None] = mapped_column(Float)
+    error: Mapped[str | None] = mapped_column(Text)
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    deadline_at: Mapped[dt.datetime]
+    claimed_at: Mapped[dt.datetime | None]
+    claimed_by: Mapped[str | None] = mapped_column(String(64))
+    finished_at: Mapped[dt.datetime | None]
 
 
 class Game(Base):

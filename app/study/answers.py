@@ -102,3 +102,11 @@ class MoveSubmission(Strict):
 
     submission_id: ClientId
     object_id: Annotated[Text, Field(max_length=16)]
+
+
+class EstimateSubmission(Strict):
+    """The adaptive condition's estimate between demonstrations: the estimation page's
+    answer (`data`: points, or mask and strokes) under a client-generated id."""
+
+    client_id: ClientId
+    data: dict[str, Any] = Field(default_factory=dict)

@@ -149,6 +149,20 @@ class CalibrationConfig(_Strict):
     )
 
 
+class AdaptiveConfig(_Strict):
+    """The adaptive condition: each next demonstration is planned from the participant's own
+    marked estimate while they wait (`app.study.adaptive`)."""
+
+    deadline_seconds: float = Field(
+        default=10.0,
+        ge=0.0,
+        le=300.0,
+        description="How long after an intermediate estimate its plan may take; a plan not "
+        "ready by then is replaced by the belief condition's precomputed demonstration (a "
+        "fallback, recorded as such). 0: always the fallback.",
+    )
+
+
 class BrowserConfig(_Strict):
     """Which browsers may take part."""
 
@@ -425,6 +439,22 @@ class TextsConfig(_Strict):
     trial: Text | None = Field(
         default=None, description="The pre-study's trial page: watch one motion, then draw."
     )
+    adaptive_estimate_query_points: Text = Field(
+        default="Before the next motion: click every point you now think the robot's hand can "
+        "reach. A guess is fine; you will see more motions and can change your mind later.",
+        description="The adaptive condition's short estimate between motions (query points).",
+    )
+    adaptive_estimate_drawing: Text = Field(
+        default="Before the next motion: paint the area you now think the robot's hand can "
+        "reach. A rough guess is fine; you will see more motions and can change your mind "
+        "later.",
+        description="The adaptive condition's short estimate between motions (drawing).",
+    )
+    adaptive_waiting: Text = Field(
+        default="Thank you. The robot is choosing its next motion to show you from your "
+        "answer; this takes a few seconds.",
+        description="Shown while the adaptive condition's next motion is being planned.",
+    )
 
 
 class StudyConfig(_Strict):
@@ -436,6 +466,7 @@ class StudyConfig(_Strict):
     robots: list[StudyRobotConfig] = Field(min_length=1)
     design: DesignConfig = DesignConfig()
     calibration: CalibrationConfig = CalibrationConfig()
+    adaptive: AdaptiveConfig = AdaptiveConfig()
     browser: BrowserConfig = BrowserConfig()
     recruitment: RecruitmentConfig
     consent: ConsentConfig
@@ -481,6 +512,7 @@ class StudyConfig(_Strict):
             if lacking:
                 raise ValueError(f"the collaboration page needs robots.collaboration for {lacking}")
         if self.kind == "main":
+            self._check_adaptive()
             if "trials" in self.pages.per_robot:
                 raise ValueError("pages.per_robot 'trials' belongs to a study of kind 'prestudy'")
             if any(r.designed for r in self.robots):
@@ -515,6 +547,20 @@ class StudyConfig(_Strict):
                 )
             if ac.after_item > len(self.likert.statements):
                 raise ValueError(f"attention_checks[{k}].after_item is past the last statement")
+
+    def _check_adaptive(self) -> None:
+        if "adaptive" not in self.design.conditions:
+            return
+        if "calibration" not in self.pages.per_robot:
+            raise ValueError(
+                "design.conditions 'adaptive' asks for estimates on the calibration page, "
+                "but pages.per_robot has none"
+            )
+        if self.design.demonstrations < 2:
+            raise ValueError(
+                "design.conditions 'adaptive' plans demonstrations 2..T from the estimates "
+                "after each one: design.demonstrations must be at least 2"
+            )
 
     def attention_check_at(self, position: int) -> tuple[int, AttentionCheckConfig] | None:
         """The attention check on the ratings page of the robot at `position`, with its number

@@ -1,8 +1,15 @@
-"""The demonstrations an assignment shows, and their plays (timed by the server)."""
+"""The demonstrations an assignment shows, and their plays (timed by the server).
+
+A prepared condition's demonstrations are recorded for the assignment all at once; the
+adaptive condition's first is belief's, and each later one is written when its plan is
+ready or falls back (`app.study.adaptive`), so an adaptive assignment has fewer rows until
+its calibration page is done.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Literal
 
 from sqlalchemy import bindparam, func, select
 from sqlalchemy.orm import Session, defer
@@ -52,6 +59,8 @@ def ensure_demonstrations(
     if shown:
         return shown
     seq = ctx.prepared.robots[asg.robot_id].sequence(asg.condition, asg.sequence_seed)
+    if asg.condition == "adaptive":
+        seq = seq[:1]  # the others are planned from the participant's estimates
     if asg.condition == "designed":
         # the participant's own order (and selection) of the designed trajectories
         order = designed_order(len(seq), ctx.config.design.demonstrations, asg.sequence_seed)
@@ -69,6 +78,7 @@ def ensure_demonstrations(
             # stored as JSON, its (x, y) pairs as lists: no copy of thousands of points
             hand_path=list(d.hand_path) or None,
             planner_params_sha256=source.sha256 if source else None,
+            source="prepared",
         )
         session.add(row)
         shown.append(row)
@@ -81,12 +91,16 @@ def _n_plays(session: Session, demo: DemonstrationShown) -> int:
 
 
 def demonstration_views(
-    session: Session, ctx: StudyContext, shown: Sequence[DemonstrationShown]
+    session: Session,
+    ctx: StudyContext,
+    shown: Sequence[DemonstrationShown],
+    coming: Sequence[Literal["planning", "waiting"]] = (),
 ) -> list[DemonstrationOut]:
-    """The demonstrations as a page shows them, with their plays so far."""
+    """The demonstrations as a page shows them, with their plays so far, then those still to
+    come (the adaptive condition's) in their states."""
     rows = session.execute(_PLAYS_OF, {"dids": [d.id for d in shown]})
     plays = {did: n for did, n in rows}
-    return [
+    out = [
         DemonstrationOut(
             index=d.index,
             recording_url=f"{ctx.recordings_url}/{d.recording}",
@@ -96,6 +110,18 @@ def demonstration_views(
         )
         for d in shown
     ]
+    out += [
+        DemonstrationOut(
+            index=len(shown) + k,
+            recording_url=None,
+            duration_s=None,
+            plays=0,
+            watched=False,
+            state=state,
+        )
+        for k, state in enumerate(coming)
+    ]
+    return out
 
 
 def _demos(
@@ -116,8 +142,15 @@ def _demos(
                 f"no demonstration {index} on this trial; it shows {page.trial - 1}"
             )
         return shown[index], shown
-    if not 0 <= index < len(shown):
-        raise NotFoundError(f"no demonstration {index}; this robot has 0..{len(shown) - 1}")
+    T = ctx.config.design.demonstrations
+    if not 0 <= index < T:
+        raise NotFoundError(f"no demonstration {index}; this robot has 0..{T - 1}")
+    if index >= len(shown):
+        # the adaptive condition's: planned once the estimate after the one before is in
+        raise NotReadyError(
+            f"motion {index + 1} is not ready yet: it is planned from your estimate after "
+            f"motion {index}"
+        )
     return shown[index], shown
 
 

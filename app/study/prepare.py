@@ -4,7 +4,8 @@ the random pool behind it.
 For each robot of the study: the true workspace and query points, the collaboration layout
 checked against the truth, the robot's model (its meshes, written once), and every
 demonstration sequence a participant can be assigned, each demonstration recorded into a small
-file on disk. The belief and static sequences, a pre-study's designed trajectories and the
+file on disk. The belief and static sequences (belief's also for the adaptive condition, whose
+first demonstration and fallbacks are belief's), a pre-study's designed trajectories and the
 first random sequence of each robot are prepared before `prepare_study` returns; the rest of
 the random pool is planned in the background by worker processes, and a participant is only
 ever assigned a sequence that is ready (`PreparedStudy.ready_seeds`). Planning goes through
@@ -35,6 +36,7 @@ from tqdm import tqdm
 
 from app.errors import ConfigError
 from app.game.state import Layout
+from app.planning.adaptive import candidate_of
 from app.planning.cache import SequenceCache
 from app.planning.demonstration import Condition, Demonstration
 from app.planning.designed import DesignedCache, DesignedTrajectory, designed_key
@@ -142,6 +144,9 @@ class PreparedDemonstration:
         target: the demonstration's target on the plane (m).
         hand_path: the hand's path on the plane (m), rounded to 10 µm for storage.
         design_id: a pre-study's designed trajectory, else None.
+        candidate: which of Algorithm 4's candidate pairs it is (`candidate_pairs`, seed 0):
+            set on belief's demonstrations in a study with the adaptive condition, whose
+            plans leave out the candidates a participant has already seen.
     """
 
     index: int
@@ -150,6 +155,7 @@ class PreparedDemonstration:
     target: tuple[float, float]
     hand_path: tuple[tuple[float, float], ...] = ()
     design_id: str | None = None
+    candidate: int | None = None
 
 
 @dataclass(frozen=True)
@@ -236,7 +242,10 @@ class PreparedRobot:
 
     def sequence(self, condition: str, seed: int) -> tuple[PreparedDemonstration, ...]:
         """The demonstrations of an assignment (for `designed`: every designed trajectory, in
-        config order; the participant's order is drawn from `seed` when they are shown)."""
+        config order; the participant's order is drawn from `seed` when they are shown; for
+        `adaptive`: belief's, its first demonstration and its fallbacks)."""
+        if condition == "adaptive":
+            condition = "belief"
         return self.sequences[(condition, seed if condition == "random" else 0)]
 
 
@@ -249,6 +258,8 @@ class PreparedStudy:
     robots: Mapping[str, PreparedRobot]
     recordings_dir: Path
     background: Background | None = None
+    inputs: Inputs | None = None
+    """What the planner's worker processes need (the adaptive condition's pool uses it too)."""
 
     def ready_seeds(self, robot_id: str) -> list[int]:
         """The random-pool seeds of `robot_id` a participant can be assigned now."""
@@ -322,11 +333,13 @@ def collaboration_objects(
 
 
 def _expected(config: StudyConfig, rcfg: StudyRobotConfig) -> int:
+    """How many sequences the robot will have: belief's job also plans static (and serves
+    adaptive), so they count as the sequences they are."""
     if config.kind != "main":
         return 1 if rcfg.designed else 0
-    return sum(
-        config.design.random_pool_size if c == "random" else 1 for c in config.design.conditions
-    )
+    conds = set(config.design.conditions)
+    planned = 2 if conds & {"belief", "adaptive"} else int("static" in conds)
+    return planned + (config.design.random_pool_size if "random" in conds else 0)
 
 
 def _digest(*parts: object) -> str:
@@ -347,8 +360,14 @@ def model_name(robot: Robot, renderer_version: str) -> str:
 
 
 def recording_name(robot: Robot, demo: Demonstration, renderer_version: str) -> str:
-    """File name (as served) of `demo`'s recording; stored as that name plus `.gz`."""
-    return _digest(robot.id, demo.to_dict(), renderer_version) + ".json"
+    """File name (as served) of `demo`'s recording; stored as that name plus `.gz`.
+
+    An adaptive demonstration is planned again from the database to check it, so its name
+    leaves out the one field that is not the plan's (the optimiser's wall time)."""
+    data = demo.to_dict()
+    if demo.condition == "adaptive":
+        del data["solve_seconds"]
+    return _digest(robot.id, data, renderer_version) + ".json"
 
 
 @dataclass(frozen=True)
@@ -374,6 +393,8 @@ class Inputs:
     fields: Mapping[str, str]
     planner_params: Path | None = None
     """The study's planner file (`design.planner_params`), or None for each robot's own."""
+    adaptive: bool = False
+    """The study lists the adaptive condition: belief's demonstrations name their candidate."""
 
 
 Result = dict[Key, tuple["PreparedDemonstration", ...]]
@@ -382,6 +403,24 @@ Result = dict[Key, tuple["PreparedDemonstration", ...]]
 @cache
 def _robot(robot_id: str, config_dir: Path) -> Robot:
     return load_robot(robot_id, config_dir)
+
+
+def worker_robot(inputs: Inputs, robot_id: str) -> Robot:
+    """A robot as a worker process holds it: loaded once per process."""
+    return _robot(robot_id, inputs.config_dir)
+
+
+def worker_params(inputs: Inputs, robot_id: str) -> PlannerParams:
+    """The planner parameters of `robot_id` in this study, read once per process."""
+    return _params(robot_id, inputs.config_dir, inputs.planner_params)
+
+
+def warm_worker(inputs: Inputs, robot_ids: tuple[str, ...]) -> None:
+    """Load the robots, their parameters and recorders, so a worker's first job pays none."""
+    for rid in robot_ids:
+        worker_params(inputs, rid)
+        _style(rid, inputs.config_dir)
+        _recorder(rid, inputs.config_dir)
 
 
 @cache
@@ -409,8 +448,13 @@ def _write(path: Path, data: bytes) -> None:
     tmp.replace(path)
 
 
-def _prepared(
-    inputs: Inputs, robot: Robot, demo: Demonstration, k: int, design_id: str | None = None
+def record(
+    inputs: Inputs,
+    robot: Robot,
+    demo: Demonstration,
+    k: int,
+    design_id: str | None = None,
+    candidate: int | None = None,
 ) -> PreparedDemonstration:
     """Record `demo` (unless already on disk) and describe it as shown."""
     name = recording_name(robot, demo, inputs.renderer_version)
@@ -425,6 +469,7 @@ def _prepared(
         target=(float(demo.target[0]), float(demo.target[1])),
         hand_path=tuple((round(float(x), 5), round(float(y), 5)) for x, y in demo.ee_path),
         design_id=design_id,
+        candidate=candidate,
     )
 
 
@@ -458,7 +503,7 @@ def run_job(inputs: Inputs, job: Job) -> Result:
         designed = DesignedCache(inputs.cache_dir)
         field = inputs.fields[job.robot_id]
         out[("designed", 0)] = tuple(
-            _prepared(
+            record(
                 inputs,
                 robot,
                 designed.get(
@@ -487,8 +532,12 @@ def run_job(inputs: Inputs, job: Job) -> Result:
                 f"the planner gave {len(seq.demos)} demonstrations for {robot.id} "
                 f"{cond} seed {seed}, the study needs design.demonstrations = {inputs.T}"
             )
+        candidates: list[int | None] = [None] * len(seq.demos)
+        if cond == "belief" and inputs.adaptive:
+            candidates = [candidate_of(robot, params, 0, d) for d in seq.demos]
         out[(cond, seed)] = tuple(
-            _prepared(inputs, robot, demo, k) for k, demo in enumerate(seq.demos)
+            record(inputs, robot, demo, k, candidate=c)
+            for k, (demo, c) in enumerate(zip(seq.demos, candidates, strict=True))
         )
     return out
 
@@ -503,7 +552,7 @@ def _jobs(config: StudyConfig, robots: list[Robot]) -> tuple[list[Job], list[Job
         return [Job(r.id, "designed") for r in by_size if config.robot(r.id).designed], []
     conds = config.design.conditions
     for r in by_size:
-        if "belief" in conds:
+        if "belief" in conds or "adaptive" in conds:
             first.append(Job(r.id, "belief"))
         elif "static" in conds:
             first.append(Job(r.id, "static"))
@@ -686,6 +735,7 @@ def prepare_study(
         designed={r.id: tuple(r.designed) for r in config.robots},
         fields=fields,
         planner_params=study_params,
+        adaptive="adaptive" in config.design.conditions,
     )
     first, rest = _jobs(config, loaded)
     if not background:
@@ -750,5 +800,9 @@ def prepare_study(
     elif pool is not None:
         pool.shutdown(wait=True)
     return PreparedStudy(
-        config=config, robots=robots, recordings_dir=recordings_dir, background=state
+        config=config,
+        robots=robots,
+        recordings_dir=recordings_dir,
+        background=state,
+        inputs=inputs,
     )

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +22,7 @@ from app.db.models import Study, utcnow
 from app.db.session import make_engine, make_sessionmaker, transaction
 from app.errors import ConfigError
 from app.settings import Settings
+from app.study.adaptive import Dispatcher
 from app.study.config import StudyConfig, load_study_config, production_problems
 from app.study.flow import StudyContext, log
 from app.study.prepare import PreparedStudy, prepare_study
@@ -88,6 +90,15 @@ def _study_row(sessions: sessionmaker[Session], config: StudyConfig) -> int:
             row.title = config.title
             row.updated_at = utcnow()
         return row.id
+
+
+def adaptive_dispatcher(runtime: StudyRuntime) -> Dispatcher | None:
+    """The adaptive condition's planner for one server process (not started), or None when
+    the study does not list the condition."""
+    if "adaptive" not in runtime.context.config.design.conditions:
+        return None
+    workers = runtime.settings.adaptive_workers or os.cpu_count() or 1
+    return Dispatcher(runtime.sessions, runtime.context, workers=workers)
 
 
 def build_runtime(settings: Settings) -> StudyRuntime:

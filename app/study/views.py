@@ -91,10 +91,16 @@ class DemonstrationOut(_Out):
     """One demonstration on the calibration page."""
 
     index: int
-    recording_url: str
-    duration_s: float
+    recording_url: str | None = Field(description="None until the demonstration is ready.")
+    duration_s: float | None = Field(description="None until the demonstration is ready.")
     plays: int
     watched: bool
+    state: Literal["ready", "planning", "waiting"] = Field(
+        default="ready",
+        description="The adaptive condition's demonstrations after the first: `planning` "
+        "(the estimate after the one before is in; it is being planned), `waiting` (that "
+        "estimate is still to come), `ready`. Always `ready` in the other conditions.",
+    )
 
 
 class CalibrationContent(_Out):
@@ -104,6 +110,9 @@ class CalibrationContent(_Out):
     viewer_url: str
     demonstrations: list[DemonstrationOut]
     min_watch_fraction: float
+    adaptive: AdaptiveOut | None = Field(
+        default=None, description="The adaptive condition's estimates between demonstrations."
+    )
 
 
 class GridOut(_Out):
@@ -148,6 +157,28 @@ class EstimationContent(_Out):
     )
     query_points: list[QueryPointOut]
     brush_radius: float
+
+
+class AdaptiveOut(_Out):
+    """The adaptive condition on the calibration page: after each demonstration but the last,
+    the participant marks their estimate (`POST .../demonstrations/{i}/estimate`), and the
+    next demonstration is planned from it."""
+
+    estimate: EstimationContent = Field(
+        description="The marking canvas, as the estimation page's, with its own short text."
+    )
+    estimated: list[int] = Field(description="The demonstrations whose estimate is given.")
+    waiting: list[str] = Field(description="What to show while the next one is planned.")
+    poll_ms: int = Field(description="How often to ask again while one is `planning`.")
+
+
+class EstimateOut(_Out):
+    """An estimate between the adaptive condition's demonstrations was stored."""
+
+    index: int = Field(description="The demonstration it follows.")
+    next: Literal["planning", "ready"] = Field(
+        description="Whether the next demonstration is still being planned or ready."
+    )
 
 
 class TrialContent(_Out):

@@ -1,15 +1,17 @@
-"""Plays of the calibration page's demonstrations: each start and end is logged and checked."""
+"""Plays of the calibration page's demonstrations: each start and end is logged and checked;
+the adaptive condition's estimates between them."""
 
 from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path
+from fastapi import APIRouter, Path, Request
 
 from app.api.deps import MeDep
-from app.study.answers import ActionSubmission
+from app.study.answers import ActionSubmission, EstimateSubmission
 from app.study.flow import end_play, start_play
-from app.study.views import ErrorOut, PlayOut
+from app.study.pages.calibration import give_estimate
+from app.study.views import ErrorOut, EstimateOut, PlayOut
 
 router = APIRouter(prefix="/api/participant/demonstrations", tags=["demonstrations"])
 
@@ -39,3 +41,20 @@ async def end_demonstration_play(
 ) -> PlayOut:
     """Play `number` of demonstration `index` reached its end (checked against its start)."""
     return await me.write(end_play, index, number, body.submission_id)
+
+
+@router.post("/{index}/estimate", responses=_ERRORS)
+async def create_estimate(
+    *,
+    request: Request,
+    me: MeDep,
+    index: Index,
+    body: EstimateSubmission,
+) -> EstimateOut:
+    """The adaptive condition: the participant's estimate after demonstration `index`; the
+    next demonstration is planned from it (poll the page until it is `ready`)."""
+    out = await me.write(give_estimate, index, body.client_id, body.data)
+    dispatcher = getattr(request.app.state, "adaptive", None)
+    if dispatcher is not None and out.next == "planning":
+        dispatcher.notify()  # committed: this process's dispatcher claims it at once
+    return out

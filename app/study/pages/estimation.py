@@ -97,7 +97,7 @@ def drawn(pr: PreparedRobot, a: EstimationAnswer, **where: int | None) -> Drawin
     )
 
 
-def _selected(pr: PreparedRobot, a: EstimationAnswer, assignment_id: int) -> Drawing:
+def _selected(pr: PreparedRobot, a: EstimationAnswer, **where: int | None) -> Drawing:
     if a.points is None:
         raise InvalidAnswerError("field 'data.points': this page asks for the selected points")
     unknown = sorted(set(a.points) - {q.id for q in pr.query_points})
@@ -108,12 +108,18 @@ def _selected(pr: PreparedRobot, a: EstimationAnswer, assignment_id: int) -> Dra
     chosen = set(a.points)
     picked = [q.id in chosen for q in pr.query_points]
     return Drawing(
-        assignment_id=assignment_id,
         mode="query_points",
         selected_points=sorted(chosen),
         iou=iou(np.array(picked), np.array([q.reachable for q in pr.query_points])),
         n_selected=len(chosen),
+        **where,
     )
+
+
+def estimated(pr: PreparedRobot, mode: str, a: EstimationAnswer, **where: int | None) -> Drawing:
+    """The `Drawing` row of an estimate in the assignment's estimation `mode` (the other
+    mode's answer is refused, naming the field)."""
+    return _selected(pr, a, **where) if mode == "query_points" else drawn(pr, a, **where)
 
 
 def plane_view_out(ctx: StudyContext, pr: PreparedRobot) -> PlaneViewOut:
@@ -126,16 +132,17 @@ def plane_view_out(ctx: StudyContext, pr: PreparedRobot) -> PlaneViewOut:
     )
 
 
-def content(call: PageCall) -> EstimationContent:
-    pr = call.robot
-    drawing = call.assignment.estimation_mode == "drawing"
-    t = call.texts
+def estimation_content(
+    ctx: StudyContext, pr: PreparedRobot, mode: str, texts: tuple[str, str]
+) -> EstimationContent:
+    """The marking canvas of robot `pr` in `mode`, with `texts` (drawing, query points)."""
+    drawing = mode == "drawing"
     return EstimationContent(
-        paragraphs=paragraphs(t.estimation_drawing if drawing else t.estimation_query_points),
+        paragraphs=paragraphs(texts[0] if drawing else texts[1]),
         mode="drawing" if drawing else "query_points",
         grid=grid_out(pr),
         arm=list(pr.arm),
-        view=plane_view_out(call.ctx, pr),
+        view=plane_view_out(ctx, pr),
         view_up=pr.view_up,
         query_points=[]
         if drawing
@@ -144,12 +151,15 @@ def content(call: PageCall) -> EstimationContent:
     )
 
 
+def content(call: PageCall) -> EstimationContent:
+    t = call.texts
+    texts = (t.estimation_drawing, t.estimation_query_points)
+    return estimation_content(call.ctx, call.robot, call.assignment.estimation_mode, texts)
+
+
 def store(call: PageCall, a: EstimationAnswer) -> str | None:
-    asg, pr = call.assignment, call.robot
-    if asg.estimation_mode == "query_points":
-        call.session.add(_selected(pr, a, asg.id))
-    else:
-        call.session.add(drawn(pr, a, assignment_id=asg.id))
+    asg = call.assignment
+    call.session.add(estimated(call.robot, asg.estimation_mode, a, assignment_id=asg.id))
     return None
 
 
