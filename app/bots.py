@@ -282,7 +282,9 @@ class Bot:
         raise UnexpectedResponseError("no option of the comprehension question was accepted")
 
     def on_calibration(self, page: dict[str, Any]) -> dict[str, Any]:
-        """Watch every demonstration to the end (the first one also twice, as a replay)."""
+        """Watch every demonstration to the end (the first one also twice, as a replay); in
+        the adaptive condition, mark the estimate after each but the last and wait for the
+        next to be planned."""
         content = page["content"]
         demos = content["demonstrations"]
         if any(d["watched"] for d in demos):
@@ -293,10 +295,61 @@ class Bot:
         if len(demos) > 1:
             self.refused("POST", f"{base}/1/plays", {"submission_id": _sid()}, 409)
         fraction = float(content["min_watch_fraction"])
-        for d in demos:
-            for _ in range(2 if d["index"] == 0 else 1):
+        adaptive = content["adaptive"]
+        for k in range(len(demos)):
+            d = demos[k] if adaptive is None else self.ready_demonstration(k)
+            for _ in range(2 if k == 0 else 1):
                 self.watch(d, fraction)
+            if adaptive is not None and k < len(demos) - 1:
+                self.estimate(page, k, adaptive["estimate"])
         return self.advance(page, {})
+
+    def ready_demonstration(self, index: int) -> dict[str, Any]:
+        """Demonstration `index` of the calibration page once it is planned (polled as the
+        page does; the server shows the belief condition's when planning runs late)."""
+        waited = 0.0
+        while True:
+            content = self.page()["content"]
+            d: dict[str, Any] = content["demonstrations"][index]
+            if d["state"] == "ready":
+                return d
+            if d["state"] != "planning":
+                raise UnexpectedResponseError(f"motion {index + 1} is {d['state']}, not planned")
+            if waited > RETRY_SECONDS:
+                raise UnexpectedResponseError(f"motion {index + 1} was never ready")
+            pause = content["adaptive"]["poll_ms"] / 1000
+            time.sleep(pause)
+            waited += pause
+
+    def estimate(self, page: dict[str, Any], index: int, canvas: dict[str, Any]) -> None:
+        """The estimate after motion `index`: refused answers first (the wrong mode's, after
+        the last motion, before the next motion is watched), then a valid one, then again."""
+        path = f"/api/participant/demonstrations/{index}/estimate"
+        T = len(page["content"]["demonstrations"])
+        if canvas["mode"] == "query_points":
+            ids = [q["id"] for q in canvas["query_points"]]
+            good: dict[str, Any] = {"points": ids[(self.result.index + index) % 2 :: 2]}
+            wrong: dict[str, Any] = band_drawing({**canvas})
+            self.refused("POST", path, {"client_id": _sid(), "data": {"points": ["nope"]}}, 422)
+        else:
+            good = band_drawing(canvas, index)
+            wrong = {"points": []}
+            rows = len(good["mask"])
+            short = {**good, "mask": good["mask"][: rows - 1]}
+            self.refused("POST", path, {"client_id": _sid(), "data": short}, 422)
+        self.refused("POST", path, {"client_id": _sid(), "data": wrong}, 422)
+        last = f"/api/participant/demonstrations/{T - 1}/estimate"
+        self.refused("POST", last, {"client_id": _sid(), "data": good}, 404)
+        if index + 1 <= T - 2:
+            ahead = f"/api/participant/demonstrations/{index + 1}/estimate"
+            self.refused("POST", ahead, {"client_id": _sid(), "data": good}, 409)
+        body = {"client_id": _sid(), "data": good}
+        first = self.ok("POST", path, body)
+        if first.get("index") != index or first.get("next") not in ("planning", "ready"):
+            raise UnexpectedResponseError(f"an estimate was answered {first}")
+        if self.case == "retrier" and self.ok("POST", path, body) != first:
+            raise UnexpectedResponseError("a retried estimate was answered differently")
+        self.refused("POST", path, {"client_id": _sid(), "data": good}, 409)  # given already
 
     def watch(self, demo: dict[str, Any], fraction: float) -> None:
         """Play a demonstration and end the play once it has run long enough."""

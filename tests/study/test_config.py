@@ -96,3 +96,34 @@ def test_the_page_plan_lists_every_page_once() -> None:
         parse_page_key("robotx.ratings")
     with pytest.raises(ValueError):
         parse_page_key("admin")
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d["adaptive"].update(deadline_seconds=-1), "adaptive.deadline_seconds"),
+        (lambda d: d["adaptive"].update(deadline_seconds=3600), "adaptive.deadline_seconds"),
+        (lambda d: d["adaptive"].update(deadline="soon"), "adaptive.deadline"),
+        (lambda d: d["design"].update(demonstrations=1), "at least 2"),
+        (
+            lambda d: d["pages"].update(per_robot=["estimation", "ratings"]),
+            "pages.per_robot has none",
+        ),
+    ],
+)
+def test_the_adaptive_condition_is_checked(edit: Any, message: str) -> None:
+    data = _data()
+    data["design"]["conditions"] = ["belief", "adaptive"]
+    data["adaptive"] = {"deadline_seconds": 5}
+    edit(data)
+    with pytest.raises(ConfigError, match=message):
+        parse_study_config(data, "study.toml")
+
+
+def test_the_adaptive_condition_is_listed_with_a_deadline() -> None:
+    data = _data()
+    data["design"]["conditions"] = ["belief", "static", "random", "adaptive"]
+    assert parse_study_config(data).adaptive.deadline_seconds == 10.0  # the default
+    data["adaptive"] = {"deadline_seconds": 0}
+    cfg = parse_study_config(data)
+    assert cfg.design.conditions[-1] == "adaptive" and cfg.adaptive.deadline_seconds == 0

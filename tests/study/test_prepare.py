@@ -143,3 +143,30 @@ def test_a_job_claimed_by_a_live_process_is_left_to_it(tmp_path: Path) -> None:
     mine.write_text(done.stdout.strip())
     again = _claim(inputs, job)
     assert again == mine and again.read_text() == str(os.getpid())
+
+
+def test_an_adaptive_study_prepares_belief_with_its_candidates(
+    tmp_path: Path, planner_cache: Path
+) -> None:
+    data = small_study_data()
+    data["design"].update(conditions=["adaptive"])
+    path = tmp_path / "study.toml"
+    path.write_text(dump_toml(data))
+    prepared = prepare_study(
+        load_study_config(path),
+        config_dir=CONFIG_DIR,
+        cache_dir=planner_cache,
+        renderer_version=renderer_version(CONFIG_DIR),
+        show_progress=False,
+        workers=1,
+    )
+    status = prepared.status()
+    assert status.done
+    for rid, r in prepared.robots.items():
+        assert sorted(r.sequences) == [("belief", 0), ("static", 0)]
+        assert r.sequence("adaptive", 0) == r.sequences[("belief", 0)]
+        candidates = [d.candidate for d in r.sequence("belief", 0)]
+        assert all(c is not None for c in candidates) and len(set(candidates)) == len(candidates)
+        assert {d.candidate for d in r.sequences[("static", 0)]} == {None}
+        assert status.robots[rid].sequences == status.robots[rid].expected == 2
+    assert prepared.inputs is not None and prepared.inputs.adaptive
