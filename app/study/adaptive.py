@@ -52,6 +52,7 @@ from app.planning.adaptive import (
 )
 from app.planning.remp import PLANNER_VERSION
 from app.study.context import StudyContext, log
+from app.study.demonstrations import shown_row
 from app.study.prepare import (
     Inputs,
     PreparedDemonstration,
@@ -167,19 +168,7 @@ def _fallback_row(
     ctx: StudyContext, asg: Assignment, plan_id: int, index: int
 ) -> DemonstrationShown:
     pr = ctx.prepared.robots[asg.robot_id]
-    d = _belief(pr)[index]
-    return DemonstrationShown(
-        assignment_id=asg.id,
-        index=index,
-        recording=d.recording,
-        duration_s=d.duration_s,
-        target_x=d.target[0],
-        target_y=d.target[1],
-        hand_path=list(d.hand_path) or None,
-        planner_params_sha256=pr.planner_params.sha256 if pr.planner_params else None,
-        source="fallback",
-        adaptive_plan_id=plan_id,
-    )
+    return shown_row(pr, asg.id, index, _belief(pr)[index], "fallback", plan_id)
 
 
 def fall_back(
@@ -238,13 +227,15 @@ def fall_back_overdue(session: Session, ctx: StudyContext, plans: Iterable[Adapt
 
 @dataclass(frozen=True)
 class PlanResult:
-    """A planned and recorded adaptive demonstration, as a worker sends it back."""
+    """A planned and recorded adaptive demonstration, as a worker sends it back.
 
-    candidate: int
-    recording: str
-    duration_s: float
-    target: tuple[float, float]
-    hand_path: tuple[tuple[float, float], ...]
+    Attributes:
+        demonstration: as shown (its `candidate` set).
+        predicted_mismatch: the planner's mismatch after it, under the participant's belief.
+        plan_seconds: planning and recording, in the worker.
+    """
+
+    demonstration: PreparedDemonstration
     predicted_mismatch: float
     plan_seconds: float
 
@@ -255,13 +246,8 @@ def plan_in_worker(inputs: Inputs, plan_inputs: dict[str, object]) -> PlanResult
     a = AdaptiveInputs.from_dict(dict(plan_inputs))
     robot = worker_robot(inputs, a.robot_id)
     step = plan_adaptive_step(robot, a)
-    shown = record(inputs, robot, step.demo, a.index, candidate=step.candidate)
     return PlanResult(
-        candidate=step.candidate,
-        recording=shown.recording,
-        duration_s=shown.duration_s,
-        target=shown.target,
-        hand_path=shown.hand_path,
+        demonstration=record(inputs, robot, step.demo, a.index, candidate=step.candidate),
         predicted_mismatch=float(step.predicted_mismatch),
         plan_seconds=time.perf_counter() - start,
     )
@@ -310,11 +296,12 @@ def finish(
             .values(error=(error or "")[:4000], finished_at=now)
         )
         return session.get_one(AdaptivePlan, plan_id).status
+    d = result.demonstration
     values = {
-        "candidate": result.candidate,
-        "recording": result.recording,
-        "duration_s": result.duration_s,
-        "hand_path": [list(xy) for xy in result.hand_path],
+        "candidate": d.candidate,
+        "recording": d.recording,
+        "duration_s": d.duration_s,
+        "hand_path": [list(xy) for xy in d.hand_path],
         "predicted_mismatch": result.predicted_mismatch,
         "plan_seconds": result.plan_seconds,
         "finished_at": now,
@@ -341,20 +328,7 @@ def finish(
     plan = session.get_one(AdaptivePlan, plan_id)
     asg = session.get_one(Assignment, plan.assignment_id)
     pr = ctx.prepared.robots[asg.robot_id]
-    session.add(
-        DemonstrationShown(
-            assignment_id=asg.id,
-            index=plan.index,
-            recording=result.recording,
-            duration_s=result.duration_s,
-            target_x=result.target[0],
-            target_y=result.target[1],
-            hand_path=[list(xy) for xy in result.hand_path] or None,
-            planner_params_sha256=pr.planner_params.sha256 if pr.planner_params else None,
-            source="adaptive",
-            adaptive_plan_id=plan_id,
-        )
-    )
+    session.add(shown_row(pr, asg.id, plan.index, d, "adaptive", plan_id))
     session.flush()
     log(
         session,

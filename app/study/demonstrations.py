@@ -24,6 +24,7 @@ from app.db.models import (
 from app.planning.designed import designed_order
 from app.study.context import StudyContext, log
 from app.study.errors import ConflictError, NotFoundError, NotReadyError, WrongPageError
+from app.study.prepare import PreparedDemonstration, PreparedRobot
 from app.study.state import assignment_for, current_page, once
 from app.study.views import DemonstrationOut, PlayOut
 
@@ -65,25 +66,40 @@ def ensure_demonstrations(
         # the participant's own order (and selection) of the designed trajectories
         order = designed_order(len(seq), ctx.config.design.demonstrations, asg.sequence_seed)
         seq = tuple(seq[i] for i in order)
-    source = ctx.prepared.robots[asg.robot_id].planner_params
+    pr = ctx.prepared.robots[asg.robot_id]
     for k, d in enumerate(seq):
-        row = DemonstrationShown(
-            assignment_id=asg.id,
-            index=k,
-            recording=d.recording,
-            duration_s=d.duration_s,
-            target_x=d.target[0],
-            target_y=d.target[1],
-            design_id=d.design_id,
-            # stored as JSON, its (x, y) pairs as lists: no copy of thousands of points
-            hand_path=list(d.hand_path) or None,
-            planner_params_sha256=source.sha256 if source else None,
-            source="prepared",
-        )
+        row = shown_row(pr, asg.id, k, d, "prepared")
         session.add(row)
         shown.append(row)
     session.flush()
     return shown
+
+
+def shown_row(
+    pr: PreparedRobot,
+    assignment_id: int,
+    index: int,
+    d: PreparedDemonstration,
+    source: Literal["prepared", "adaptive", "fallback"],
+    plan_id: int | None = None,
+) -> DemonstrationShown:
+    """The row of demonstration `index` of an assignment, shown as `d`; `plan_id` the adaptive
+    plan it shows (or stands in for, as a fallback)."""
+    params = pr.planner_params
+    return DemonstrationShown(
+        assignment_id=assignment_id,
+        index=index,
+        recording=d.recording,
+        duration_s=d.duration_s,
+        target_x=d.target[0],
+        target_y=d.target[1],
+        design_id=d.design_id,
+        # stored as JSON, its (x, y) pairs as lists: no copy of thousands of points
+        hand_path=list(d.hand_path) or None,
+        planner_params_sha256=params.sha256 if params else None,
+        source=source,
+        adaptive_plan_id=plan_id,
+    )
 
 
 def _n_plays(session: Session, demo: DemonstrationShown) -> int:

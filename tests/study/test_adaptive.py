@@ -394,11 +394,11 @@ def test_a_stored_adaptive_sequence_is_planned_again_from_the_database_alone(
     try:
         again = [pool.submit(plan_in_worker, study_inputs(rt.context), p.inputs) for p in plans]
         for plan, fut in zip(plans, again, strict=True):
-            result = fut.result(timeout=120)
+            again_shown = fut.result(timeout=120).demonstration
             d = shown[plan.id]
-            assert (result.candidate, result.recording) == (plan.candidate, d.recording)
-            assert [list(xy) for xy in result.hand_path] == d.hand_path
-            assert result.target == (d.target_x, d.target_y)
+            assert (again_shown.candidate, again_shown.recording) == (plan.candidate, d.recording)
+            assert [list(xy) for xy in again_shown.hand_path] == d.hand_path
+            assert again_shown.target == (d.target_x, d.target_y)
             stored = rt.prepared.recordings_dir / f"{d.recording}.gz"
             assert read_motion(stored.read_bytes())  # what the participant's player loaded
     finally:
