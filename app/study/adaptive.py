@@ -245,7 +245,7 @@ def plan_in_worker(inputs: Inputs, plan_inputs: dict[str, object]) -> PlanResult
     start = time.perf_counter()
     a = AdaptiveInputs.from_dict(dict(plan_inputs))
     robot = worker_robot(inputs, a.robot_id)
-    step = plan_adaptive_step(robot, a)
+    step = plan_adaptive_step(robot, a, params=worker_params(inputs, a.robot_id))
     return PlanResult(
         demonstration=record(inputs, robot, step.demo, a.index, candidate=step.candidate),
         predicted_mismatch=float(step.predicted_mismatch),
