@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import itertools
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -109,8 +110,28 @@ def scored_sequence(
     )
 
 
+_PAIRS: weakref.WeakKeyDictionary[Robot, dict[tuple[str, int], list[Pair]]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
 def candidate_pairs(robot: Robot, params: PlannerParams, seed: int) -> list[Pair]:
-    """The (start, target) pairs Algorithm 4 chooses among: spread-out targets from G."""
+    """The (start, target) pairs Algorithm 4 chooses among: spread-out targets from G.
+
+    Computed once per robot object, parameters and seed (a third to a half of an adaptive
+    step's time otherwise; the arrays are read-only, the list a fresh copy)."""
+    known = _PAIRS.setdefault(robot, {})
+    key = (params.model_dump_json(), seed)
+    if key not in known:
+        pairs = _candidate_pairs(robot, params, seed)
+        for start, target in pairs:
+            start.setflags(write=False)
+            target.setflags(write=False)
+        known[key] = pairs
+    return list(known[key])
+
+
+def _candidate_pairs(robot: Robot, params: PlannerParams, seed: int) -> list[Pair]:
     rng = np.random.default_rng(seed)
     starts = start_set(robot, params, seed)
     targets = farthest_points(target_set(robot, params, starts), params.n_candidates, rng)

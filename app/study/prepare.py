@@ -47,6 +47,7 @@ from app.planning.provenance import (
     read_planner_params,
     resolve_study_path,
 )
+from app.planning.sequence import candidate_pairs
 from app.robots.model import Robot, load_robot
 from app.robots.outline import arm_outline
 from app.robots.truth import QueryPoint, query_points, reachability
@@ -416,9 +417,10 @@ def worker_params(inputs: Inputs, robot_id: str) -> PlannerParams:
 
 
 def warm_worker(inputs: Inputs, robot_ids: tuple[str, ...]) -> None:
-    """Load the robots, their parameters and recorders, so a worker's first job pays none."""
+    """Load the robots, their parameters, candidate pairs (belief's, seed 0) and recorders, so
+    an adaptive planner process's first job pays none of it."""
     for rid in robot_ids:
-        worker_params(inputs, rid)
+        candidate_pairs(worker_robot(inputs, rid), worker_params(inputs, rid), 0)
         _style(rid, inputs.config_dir)
         _recorder(rid, inputs.config_dir)
 
