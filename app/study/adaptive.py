@@ -253,6 +253,19 @@ def plan_in_worker(inputs: Inputs, plan_inputs: dict[str, object]) -> PlanResult
     )
 
 
+def _worker_init(inputs: Inputs, robot_ids: tuple[str, ...], parent: int) -> None:
+    """A planner process: leave when the server process that started it is gone (killed,
+    not stopped), rather than linger; then warm up."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    warm_worker(inputs, robot_ids)
+
+
 def _noop() -> None:
     """Submitted once per worker at start-up, so each process starts (and warms) at once."""
 
@@ -265,8 +278,8 @@ def start_pool(inputs: Inputs, robot_ids: tuple[str, ...], workers: int) -> Proc
     pool = ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context("spawn"),
-        initializer=warm_worker,
-        initargs=(inputs, robot_ids),
+        initializer=_worker_init,
+        initargs=(inputs, robot_ids, os.getpid()),
     )
     for _ in range(workers):
         pool.submit(_noop)

@@ -6,10 +6,14 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import os
+import subprocess
+import sys
 import time
 import tomllib
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import httpx
@@ -32,7 +36,7 @@ from app.robots.model import load_robot
 from app.study.adaptive import Dispatcher, plan_in_worker, start_pool, study_inputs
 from app.study.runtime import StudyRuntime
 from app.viewer import read_motion
-from tests.conftest import DEFAULT_STUDY, StudyData
+from tests.conftest import DEFAULT_STUDY, REPO, StudyData
 from tests.participant import Participant, sid
 from tests.server import serving
 
@@ -403,3 +407,39 @@ def test_a_stored_adaptive_sequence_is_planned_again_from_the_database_alone(
             assert read_motion(stored.read_bytes())  # what the participant's player loaded
     finally:
         pool.shutdown()
+
+
+def test_planner_processes_leave_with_a_killed_server(tmp_path: Path) -> None:
+    script = f"""
+import sys, time
+from pathlib import Path
+from app.study.adaptive import start_pool
+from app.study.prepare import Inputs
+here = Path({str(tmp_path)!r})
+inputs = Inputs(config_dir=Path({str(DEFAULT_STUDY.parent)!r}), cache_dir=here,
+                recordings_dir=here, renderer_version="test", T=2, designed={{}}, fields={{}})
+pool = start_pool(inputs, ("robot_a",), 2)
+while len(pool._processes) < 2:
+    time.sleep(0.05)
+print(" ".join(str(p) for p in pool._processes), flush=True)
+time.sleep(600)
+"""
+    with subprocess.Popen(
+        [sys.executable, "-c", script], cwd=REPO, stdout=subprocess.PIPE, text=True
+    ) as server:
+        try:
+            assert server.stdout is not None
+            workers = [int(p) for p in server.stdout.readline().split()]
+            assert len(workers) == 2 and all(_alive(p) for p in workers)
+        finally:
+            server.kill()  # as kill -9: no shutdown runs
+    wait_for(lambda: not any(_alive(p) for p in workers), 20)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    return state != "Z"
