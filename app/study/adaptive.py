@@ -66,7 +66,7 @@ from app.workspace.mask import decode_mask
 
 logger = logging.getLogger(__name__)
 
-POLL_MS = 500
+POLL_MS = 300
 """How often an adaptive calibration page asks whether its next demonstration is ready."""
 OPEN = ("pending", "running")
 SEED = 0

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import secrets
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -94,13 +95,12 @@ def database(
         conn.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
 
 
-@pytest.fixture(scope="module")
-def target(
-    tmp_path_factory: pytest.TempPathFactory, planner_cache: Path, database: str
-) -> Iterator[Target]:
-    folder = tmp_path_factory.mktemp("fuzz")
+@contextmanager
+def _served(
+    folder: Path, planner_cache: Path, database: str, data: dict[str, Any]
+) -> Iterator[tuple[Target, Participant]]:
     study = folder / "study.toml"
-    study.write_text(dump_toml(small_study_data()))
+    study.write_text(dump_toml(data))
     runtime = build_runtime(
         Settings(
             database_url=database,
@@ -110,6 +110,7 @@ def target(
             admin_password=PASSWORD,
             # the fuzzer's wrong passwords must not lock its own login out
             admin_max_failures=10_000,
+            adaptive_workers=1,
         )
     )
     app = create_app(runtime=runtime)
@@ -117,8 +118,33 @@ def target(
         p = Participant(c)
         assert p.enter().status_code == 200
         assert c.post("/api/admin/session", json={"password": PASSWORD}).status_code == 200
-        yield Target(url, app.openapi(), p.token, c.cookies[COOKIE_NAME])
+        yield Target(url, app.openapi(), p.token, c.cookies[COOKIE_NAME]), p
     runtime.engine.dispose()
+
+
+@pytest.fixture(scope="module")
+def target(
+    tmp_path_factory: pytest.TempPathFactory, planner_cache: Path, database: str
+) -> Iterator[Target]:
+    folder = tmp_path_factory.mktemp("fuzz")
+    with _served(folder, planner_cache, database, small_study_data()) as (served, _):
+        yield served
+
+
+@pytest.fixture(scope="module")
+def adaptive_target(
+    tmp_path_factory: pytest.TempPathFactory, planner_cache: Path, database: str
+) -> Iterator[Target]:
+    """An adaptive participant on the calibration page, its first motion watched: where the
+    estimates between motions are taken."""
+    data = small_study_data()
+    data["id"] = "fuzz-adaptive"
+    data["design"].update(conditions=["adaptive"])
+    folder = tmp_path_factory.mktemp("fuzz-adaptive")
+    with _served(folder, planner_cache, database, data) as (served, p):
+        c = p.go_to("calibration")["content"]
+        p.watch(0, c["demonstrations"][0]["duration_s"] * c["min_watch_fraction"])
+        yield served
 
 
 def _schema(target: Target) -> schemathesis.BaseSchema:
@@ -145,7 +171,13 @@ def admin_api(target: Target) -> schemathesis.BaseSchema:
     )
 
 
+@pytest.fixture(scope="module")
+def adaptive_api(adaptive_target: Target) -> schemathesis.BaseSchema:
+    return _schema(adaptive_target).include(path_regex="^/api/participant/demonstrations")
+
+
 participants = schemathesis.pytest.from_fixture("participant_api")
+adaptive = schemathesis.pytest.from_fixture("adaptive_api")
 experimenter = schemathesis.pytest.from_fixture("admin_api")
 
 
@@ -167,3 +199,9 @@ def test_the_participant_api_holds_its_schema(case: FuzzCase, target: Target) ->
 @FUZZ
 def test_the_dashboard_api_holds_its_schema(case: FuzzCase, target: Target) -> None:
     _call(case, target, {"Cookie": f"{COOKIE_NAME}={target.cookie}"})
+
+
+@adaptive.parametrize()
+@FUZZ
+def test_the_adaptive_estimates_hold_their_schema(case: FuzzCase, adaptive_target: Target) -> None:
+    _call(case, adaptive_target, {"Authorization": f"Bearer {adaptive_target.token}"})
