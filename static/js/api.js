@@ -29,11 +29,14 @@ export function setToken(value, storageKey) {
 // -- answers kept across reloads ---------------------------------------------------------------
 // A list in sending order: a page's answer can follow a game move that was kept before it.
 
+// An answer's own id: `submission_id`, or `client_id` (an adaptive estimate's).
+const answerId = (body) => (body && (body.submission_id || body.client_id)) || null;
+
 function readKept() {
   if (!keptKey) return [];
   try {
     const list = JSON.parse(localStorage.getItem(keptKey) || "[]");
-    return Array.isArray(list) ? list.filter((x) => x && x.path && x.body && x.body.submission_id) : [];
+    return Array.isArray(list) ? list.filter((x) => x && x.path && answerId(x.body)) : [];
   } catch (err) {
     return [];
   }
@@ -49,11 +52,11 @@ function writeKept(list) {
 }
 
 function keep(item) {
-  writeKept([...readKept().filter((x) => x.body.submission_id !== item.body.submission_id), item]);
+  writeKept([...readKept().filter((x) => answerId(x.body) !== answerId(item.body)), item]);
 }
 
 function forget(id) {
-  writeKept(readKept().filter((x) => x.body.submission_id !== id));
+  writeKept(readKept().filter((x) => answerId(x.body) !== id));
 }
 
 // -- ids --------------------------------------------------------------------------------------
@@ -127,7 +130,7 @@ async function attempt(method, path, body) {
 
 // Send a request until the server answers it (2xx or 4xx). `saving` shows a saving notice.
 export async function request(method, path, body, { saving = false } = {}) {
-  const id = method !== "GET" && keptKey && body && body.submission_id;
+  const id = method !== "GET" && keptKey && answerId(body);
   if (id) keep({ method, path, body });
   let tries = 0;
   let slowTimer = null;

@@ -262,12 +262,14 @@ export function markingWidget(c, texts) {
 
 const isEmpty = (a) => (a.points ? a.points.length === 0 : !a.mask.some((r) => r.includes("1")));
 
-// A whole card that asks for an estimate: `title`, `texts`, the widget and its button
-// (`button`, id `id`), after the nodes `before` (another way out of the page).
-// `submit(answer, error)` sends it; an empty answer is first questioned once, as the
-// participant may not have meant it.
-export function markingCard({ title, texts, content, button = "Continue", id = "continue", before = [], submit }) {
-  const widget = markingWidget(content, texts);
+const textOf = (t) => (typeof t === "string" ? t : t.map((x) => (typeof x === "string" ? x : x.textContent)).join(""));
+
+// A whole card that asks for an estimate: `title`, `texts` (a paragraph is a string, or a
+// list of strings and elements, such as a link back), the widget and its button (`button`,
+// id `id`). `submit(answer, error)` sends it; an empty answer is first questioned once, as
+// the participant may not have meant it.
+export function markingCard({ title, texts, content, button = "Continue", id = "continue", submit }) {
+  const widget = markingWidget(content, texts.map(textOf));
   const error = errorLine();
   const go = h("button", { class: "primary", type: "button", id }, button);
   let confirmedEmpty = false;
@@ -284,7 +286,7 @@ export function markingCard({ title, texts, content, button = "Continue", id = "
     { class: "card" },
     h("h1", {}, title),
     ...paragraphs(texts),
-    h("div", { class: "plane-wrap" }, widget.stage, h("div", { class: "plane-side-wrap" }, widget.side, error.el, actions(...before, go))),
+    h("div", { class: "plane-wrap" }, widget.stage, h("div", { class: "plane-side-wrap" }, widget.side, error.el, actions(go))),
     widget.live.el,
   );
 }
