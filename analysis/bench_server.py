@@ -237,6 +237,9 @@ class Ledger:
     pages: list[str] = dataclasses.field(default_factory=list)
     human_moves: int = 0
     ratings: int = 0
+    # The adaptive condition: (robot position, demonstration index, seconds from the estimate's
+    # POST to the page saying that demonstration is ready), one per estimate sent.
+    adaptive_waits: list[tuple[int, int, float]] = dataclasses.field(default_factory=list)
 
 
 class Person:
@@ -251,11 +254,15 @@ class Person:
         think_s: float,
         deadline: float,
         rng: random.Random,
+        mark_s: float | None = None,
     ) -> None:
         self.http = http
         self.rec = rec
         self.index = index
         self.think_s = think_s
+        # The adaptive condition's estimate between demonstrations (on average; default: a
+        # pause like any other).
+        self.mark_s = think_s if mark_s is None else mark_s
         self.deadline = deadline
         self.rng = rng
         self.token = _token()
@@ -363,8 +370,11 @@ class Person:
                 await self.think(0.5)
             raise GaveUpError("no comprehension option accepted")
         if kind == "calibration":
-            for d in c["demonstrations"]:
-                await self.watch(d, float(c["min_watch_fraction"]))
+            if c.get("adaptive"):
+                await self.adaptive_calibration(page)
+            else:
+                for d in c["demonstrations"]:
+                    await self.watch(d, float(c["min_watch_fraction"]))
             return await self.submit(key, {})
         if kind == "trial":
             await self.watch(c["demonstration"], float(c["min_watch_fraction"]))
@@ -397,6 +407,39 @@ class Person:
         if kind == "debrief":
             return await self.submit(key, {"comments": f"bench participant {self.index}"})
         raise GaveUpError(f"unknown page kind {kind}")
+
+    async def adaptive_calibration(self, page: dict[str, Any]) -> None:
+        """Watch each demonstration; after each but the last, mark an estimate, then read the
+        page (as the browser does, every `poll_ms`) until the next demonstration is ready."""
+        c = page["content"]
+        demos = list(c["demonstrations"])
+        estimate, poll_s = c["adaptive"]["estimate"], c["adaptive"]["poll_ms"] / 1000
+        base = "/api/participant/demonstrations"
+        for i in range(len(demos)):
+            if demos[i]["state"] != "ready":
+                raise GaveUpError(f"demonstration {i} is {demos[i]['state']}, not ready")
+            await self.watch(demos[i], float(c["min_watch_fraction"]))
+            if i == len(demos) - 1:
+                break
+            await asyncio.sleep(self.mark_s * self.rng.uniform(0.5, 1.5))  # marking it
+            if estimate["mode"] == "query_points":
+                ids = [q["id"] for q in estimate["query_points"]]
+                data: dict[str, Any] = {"points": ids[(self.index + i) % 2 :: 2]}
+            else:
+                data = band_drawing(estimate, i)
+            body = {"client_id": uuid.uuid4().hex, "data": data}
+            t0 = time.monotonic()
+            await self.ok(
+                "POST",
+                f"{base}/{i}/estimate",
+                "POST /api/participant/demonstrations/{i}/estimate",
+                body,
+            )
+            while demos[i + 1]["state"] != "ready":
+                await asyncio.sleep(poll_s)
+                demos[i + 1] = (await self.page())["content"]["demonstrations"][i + 1]
+            wait = time.monotonic() - t0
+            self.ledger.adaptive_waits.append((page["robot"]["position"], i + 1, wait))
 
     async def watch(self, demo: dict[str, Any], fraction: float) -> None:
         """Play a demonstration to its required length, then end the play."""
@@ -454,6 +497,7 @@ async def drive(
     n: int,
     *,
     think_s: float,
+    mark_s: float | None = None,
     ramp_s: float,
     timeout_min: float,
     request_timeout: float,
@@ -476,7 +520,9 @@ async def drive(
         t0 = time.monotonic()
         deadline = t0 + timeout_min * 60
         people = [
-            Person(c, rec, i, think_s=think_s, deadline=deadline, rng=random.Random(i))
+            Person(
+                c, rec, i, think_s=think_s, mark_s=mark_s, deadline=deadline, rng=random.Random(i)
+            )
             for i, c in enumerate(clients)
         ]
 
@@ -616,15 +662,26 @@ def _context(config: Any, study_id: int) -> Any:
 # ----------------------------------------------------------------------------- the server
 
 
-def bench_study(path: Path, base: Path) -> str:
-    """Write the benchmark's study file (the default study, shortened); returns its id."""
+def bench_study(
+    path: Path,
+    base: Path,
+    *,
+    demonstrations: int = 2,
+    conditions: list[str] | None = None,
+    watch_fraction: float = 0.1,
+) -> str:
+    """Write the benchmark's study file (the default study, shortened to `demonstrations` per
+    robot, a play counting as watched after `watch_fraction` of it, its `conditions` if given);
+    returns its id."""
     from analysis.bench_fit import _dump_toml as dump_toml  # the analyses' TOML writer
 
     with base.open("rb") as fh:
         data = tomllib.load(fh)
     data["id"] = "bench-" + data["id"]
-    data["design"].update(demonstrations=2, random_pool_size=3)
-    data["calibration"] = {"min_watch_fraction": 0.1, "clock_slack_seconds": 0.0}
+    data["design"].update(demonstrations=demonstrations, random_pool_size=3)
+    if conditions is not None:
+        data["design"]["conditions"] = conditions
+    data["calibration"] = {"min_watch_fraction": watch_fraction, "clock_slack_seconds": 0.0}
     data["recruitment"].update(completion_code="BENCH-CODE")
     path.write_text(dump_toml(data))
     return str(data["id"])
@@ -746,9 +803,17 @@ def tree_cpu_seconds(pid: int) -> float:
 class Server:
     """The server this benchmark started, which `kill_and_restart` can `kill -9`."""
 
-    def __init__(self, database_url: str, study: Path, cache_dir: Path, workers: int, log: Path):
+    def __init__(
+        self,
+        database_url: str,
+        study: Path,
+        cache_dir: Path,
+        workers: int,
+        log: Path,
+        extra: list[str] | None = None,
+    ):
         self.args: tuple[str, Path, Path, int, Path, list[str]]
-        self.args = (database_url, study, cache_dir, workers, log, [])
+        self.args = (database_url, study, cache_dir, workers, log, extra or [])
         self.proc, self.url = start_server(*self.args)
         self.port = int(urlsplit(self.url).port or 0)
         self.cpu_s = 0.0  # of the processes killed, since `mark`
