@@ -97,10 +97,11 @@ function demonstrations(r) {
 function trialMaps(r) {
   if (!r.trials.length) return null;
   return h("div", { class: "trials" },
-    h("h3", {}, `Drawings after each trial (${r.trials.length})`),
+    h("h3", {}, `Estimates between demonstrations (${r.trials.length})`),
     h("div", { class: "trial-grid" }, ...r.trials.map((t) => h("figure", { class: "trial" },
-      h("img", { class: "estimate-map", src: t.map_url, alt: `drawing after trial ${t.trial}`, loading: "lazy" }),
-      h("figcaption", { class: "small" }, `trial ${t.trial}: ${t.design_id || "?"} · IoU ${num(t.iou)}`)))));
+      h("img", { class: "estimate-map", src: t.map_url, alt: `estimate after ${t.trial} demonstrations`, loading: "lazy" }),
+      // A pre-study trial names its designed trajectory; an adaptive estimate has none.
+      h("figcaption", { class: "small" }, `after ${t.trial}${t.design_id ? `: ${t.design_id}` : ""} · IoU ${num(t.iou)}`)))));
 }
 
 function robotCard(r) {
