@@ -14,6 +14,9 @@ Reads the database only (never changes it) and writes to DIR:
 when a condition estimates between demonstrations (adaptive; a pre-study's trials), also:
   iou_curve.png / .svg         the IoU after each demonstration per robot x condition (mean ± SE, n)
   iou_curve.csv                one row per robot x condition x k (README: "iou_curve.csv")
+when a robot is adaptive, also:
+  adaptive_plans_by_robot.csv  per robot: plans ready / fallback / failed, planning seconds and
+                               latency p50 / p95 (every participant of the pools shown; README)
 with `--prediction SIMULATION_DIR` (an `analysis.simulate --out` folder), also:
   prediction.png / .svg        predicted vs observed IoU and reward per robot x condition (n)
   prediction.csv               one row per robot x condition x measure, both sides' mean/SE/n
@@ -38,6 +41,7 @@ from app.results.curves import compute_curves
 from app.results.data import Inclusion, find_study, load_study
 from app.results.db import open_results_database
 from app.results.figures import curve_figure, figure_bytes, heatmap_figure, result_figures
+from app.results.plans import compute_plans
 from app.results.prediction import (
     compare,
     comparison_csv,
@@ -46,7 +50,14 @@ from app.results.prediction import (
     load_prediction,
 )
 from app.results.study import robot_maps
-from app.results.tables import curve_csv, curve_markdown, statistics_csv, statistics_markdown
+from app.results.tables import (
+    curve_csv,
+    curve_markdown,
+    plan_csv,
+    plan_markdown,
+    statistics_csv,
+    statistics_markdown,
+)
 from app.robots.config import DEFAULT_CONFIG_DIR
 
 
@@ -89,6 +100,10 @@ def write_report(
         figures["iou_curve"] = curve_figure(curves)
         texts.append(("iou_curve.csv", curve_csv(curves)))
         markdown += "\n" + "\n".join(curve_markdown(curves)) + "\n"
+    plans = compute_plans(data, inclusion, {k: m.name for k, m in maps.items()})
+    if plans.robots:
+        texts.append(("adaptive_plans_by_robot.csv", plan_csv(plans)))
+        markdown += "\n" + "\n".join(plan_markdown(plans)) + "\n"
     texts.append(("statistics.md", markdown))
     if predicted is not None:
         comparison = compare(predicted, results, data, inclusion)

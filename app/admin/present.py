@@ -35,6 +35,7 @@ from app.results.data import (
     VisitRecord,
     record,
 )
+from app.results.plans import PlanSummaries
 from app.results.study import RobotMap
 from app.study.controls import Controls
 from app.study.duration import DurationEstimate
@@ -257,9 +258,12 @@ class ResultsPage(Results):
     study: StudyInfo
     figures: Mapping[str, str]
     curves: IouCurves
+    plans: PlanSummaries
 
 
-def results_page(results: Results, curves: IouCurves, study: StudyInfo) -> ResultsPage:
+def results_page(
+    results: Results, curves: IouCurves, plans: PlanSummaries, study: StudyInfo
+) -> ResultsPage:
     """The results with the URLs of their figures and statistics."""
     q = query(study.id, results.inclusion)
     figures = {
@@ -270,8 +274,9 @@ def results_page(results: Results, curves: IouCurves, study: StudyInfo) -> Resul
         "iou_curve_png": f"{ADMIN_API}/figures/iou-curve.png?{q}",
         "iou_curve_csv": f"{ADMIN_API}/exports/iou_curve.csv?{q}",
         "statistics_csv": f"{ADMIN_API}/exports/statistics.csv?{q}",
+        "adaptive_plans_csv": f"{ADMIN_API}/exports/adaptive_plans.csv?{query(study.id)}",
     }
-    return extend(ResultsPage, results, study=study, figures=figures, curves=curves)
+    return extend(ResultsPage, results, study=study, figures=figures, curves=curves, plans=plans)
 
 
 @dataclass(frozen=True)

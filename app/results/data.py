@@ -194,12 +194,56 @@ class DemonstrationRecord:
     recording_url: str | None = None
     planner_params_sha256: str | None = None
     """SHA-256 of the planner parameter file it was planned with (None before migration 0006)."""
+    source: str | None = None
+    """prepared (planned before the study), adaptive (planned from the participant's estimate,
+    plan `adaptive_plan_id`) or fallback (belief's, the plan not ready in time); None on rows
+    stored before migration 0009."""
+    adaptive_plan_id: int | None = None
 
     @computed_field(alias="plays")  # type: ignore[prop-decorator]
     @property
     def n_plays(self) -> int:
         """How often it was played."""
         return len(self.plays)
+
+
+@dataclass(frozen=True)
+class AdaptivePlanRecord:
+    """The adaptive condition's plan of demonstration `index` (from 1), made from the estimate
+    given after demonstration `index` - 1 (`drawing_id`).
+
+    Attributes:
+        status: pending, running, ready (shown), fallback (not ready by `deadline_at`: belief's
+            demonstration was shown) or failed (the planner raised `error`; the fallback shown).
+        plan_seconds: planning and recording in the worker (s).
+        inputs: what the planner was given (`app.planning.adaptive.AdaptiveInputs.to_dict`).
+    """
+
+    id: int
+    index: int
+    status: str
+    drawing_id: int
+    candidate: int | None
+    recording: str | None
+    duration_s: float | None
+    predicted_mismatch: float | None
+    plan_seconds: float | None
+    error: str | None
+    created_at: dt.datetime
+    deadline_at: dt.datetime
+    claimed_at: dt.datetime | None
+    claimed_by: str | None
+    finished_at: dt.datetime | None
+    inputs: Annotated[Mapping[str, Any], Hidden]
+    hand_path: Annotated[tuple[Any, ...] | None, Hidden]
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def latency_s(self) -> float | None:
+        """From the estimate's arrival (the plan queued) to the plan finished (s)."""
+        if self.finished_at is None:
+            return None
+        return (self.finished_at - self.created_at).total_seconds()
 
 
 @dataclass(frozen=True)
@@ -308,7 +352,9 @@ class RobotRecord:
 
     Attributes:
         estimate: the main study's estimate (None before it, and in a pre-study).
-        trials: the pre-study's drawings, by trial.
+        trials: the estimates given between demonstrations (a pre-study's trials; adaptive),
+            by trial = the demonstrations seen.
+        plans: the adaptive condition's plans, by index (empty for the other conditions).
         ratings: by item (s1, s2, ...).
         seconds: seconds on each of the robot's pages (`ROBOT_PAGES`), None when not submitted.
     """
@@ -325,6 +371,7 @@ class RobotRecord:
     ratings: tuple[RatingRecord, ...]
     trials: tuple[DrawingRecord, ...]
     seconds: Mapping[str, float | None]
+    plans: tuple[AdaptivePlanRecord, ...] = ()
     robot_name: str | None = None
     estimate_map_url: str | None = None
 
@@ -648,8 +695,8 @@ def load_study(
         """The study's rows of `model` by `key`; `path`: the tables that lead to participants,
         each with its join condition."""
         q = select(model)
-        if model is db.DemonstrationShown and not hand_paths:
-            q = q.options(defer(db.DemonstrationShown.hand_path))
+        if model in (db.DemonstrationShown, db.AdaptivePlan) and not hand_paths:
+            q = q.options(defer(model.hand_path))
         for table, on in path:
             q = q.join(table, on)
         return _grouped(list(session.scalars(q.where(in_study).order_by(model.id))), key)
@@ -678,6 +725,7 @@ def load_study(
     demos_by = of_assignment(db.DemonstrationShown)
     plays_by = of_child(db.DemonstrationPlay, db.DemonstrationShown, "demonstration_id")
     drawings_by = of_assignment(db.Drawing)
+    plans_by = of_assignment(db.AdaptivePlan)
     games_by = of_assignment(db.Game)
     moves_by = of_child(db.Move, db.Game, "game_id")
     ratings_by = of_assignment(db.Rating)
@@ -733,6 +781,15 @@ def load_study(
                 for r in sorted(ratings_by.get(a.id, []), key=lambda r: r.item)
             ),
             seconds={k: seconds.get(f"robot{a.position}.{k}") for k in ROBOT_PAGES},
+            plans=tuple(
+                record(
+                    AdaptivePlanRecord,
+                    x,
+                    inputs=dict(x.inputs or {}),
+                    **({} if hand_paths else {"hand_path": None}),
+                )
+                for x in sorted(plans_by.get(a.id, []), key=lambda x: x.index)
+            ),
         )
 
     def person(p: db.Participant) -> ParticipantRecord:

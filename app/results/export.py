@@ -37,7 +37,7 @@ from app.results.data import (
     StudyData,
 )
 from app.results.study import RobotMap
-from app.results.tables import CURVE_COLUMNS, STAT_COLUMNS
+from app.results.tables import CURVE_COLUMNS, PLAN_COLUMNS, STAT_COLUMNS
 
 Row = dict[str, Any]
 
@@ -141,6 +141,9 @@ COLUMNS: dict[str, dict[str, str]] = {
         "watched_at": "when it was first watched to the end (UTC)",
         "planner_params_sha256": "SHA-256 of the planner parameter file it was planned with "
         "(the study's design.planner_params or the robot file's; empty before migration 0006)",
+        "source": "prepared (planned before the study), adaptive (planned during it from the "
+        "participant's estimate: adaptive_plans.csv) or fallback (belief's, the adaptive plan "
+        "not ready by its deadline or failed); empty before migration 0009",
     },
     "plays": {
         **_ROBOT,
@@ -204,6 +207,30 @@ COLUMNS: dict[str, dict[str, str]] = {
         "server computed it when the estimate was stored",
         "n_selected": "points selected or cells painted",
         "created_at": "submitted (UTC)",
+        "next_source": "adaptive: how the demonstration after this estimate was made, adaptive "
+        "(planned from it) or fallback (belief's); empty for the final estimate",
+    },
+    "adaptive_plans": {
+        **_ROBOT,
+        "plan_index": "the demonstration planned (from 0; 1 is the first planned during the "
+        "study), from the estimate given after demonstration plan_index - 1",
+        "status": "ready (shown), fallback (not ready by the deadline: belief's shown), failed "
+        "(the planner raised: belief's shown), pending or running",
+        "shown": "the source of the demonstration shown at plan_index: adaptive or fallback "
+        "(empty until it is shown)",
+        "candidate": "the start/target candidate chosen (index into the robot's candidate pairs)",
+        "predicted_mismatch": "the planner's objective: sum over the grid of |belief from the "
+        "participant's estimate, updated by this demonstration - truth|",
+        "plan_seconds": "the worker's seconds to plan and record it",
+        "latency_s": "created_at to finished_at (s): the estimate's arrival to the plan finished",
+        "deadline_s": "created_at to deadline_at (s)",
+        "created_at": "queued, as the estimate arrived (UTC)",
+        "claimed_at": "a server process took it (UTC)",
+        "claimed_by": "that process",
+        "deadline_at": "not finished by then, the fallback is shown (UTC)",
+        "finished_at": "planned and recorded (UTC); a fallback's result may come later",
+        "recording": "the planned motion file (under /recordings/)",
+        "error": "why the planner failed",
     },
     "games": {
         **_ROBOT,
@@ -294,6 +321,8 @@ TABLE_DESCRIPTIONS = {
     "page_visits": "one row per page a participant reached",
     "checks": "one row per comprehension or attention-check answer",
     "exclusions": "one row per exclusion decision",
+    "adaptive_plans": "one row per adaptive plan (participant x robot x demonstration planned "
+    "during the study); the planner's inputs, to re-plan it, are in dump.json",
     "decisions": "one row per crowd-platform participant: what to tell the platform "
     '(README: "Approving and rejecting on the platform")',
 }
@@ -301,6 +330,10 @@ TABLE_DESCRIPTIONS = {
 
 STATISTICS_DESCRIPTION = (
     "one row per number the results report (dashboard download and `analysis.report`)"
+)
+PLANS_DESCRIPTION = (
+    "one row per adaptive robot and one for all: how its plans went (`analysis.report`; the "
+    "results page shows the same)"
 )
 CURVE_DESCRIPTION = (
     "one row per robot x condition x k: the IoU after k demonstrations of the participants the "
@@ -310,7 +343,7 @@ CURVE_DESCRIPTION = (
 
 def readme_section() -> str:
     """The README's tables of every CSV's columns, from `COLUMNS` (and the results' tables,
-    `STAT_COLUMNS` and `CURVE_COLUMNS`).
+    `STAT_COLUMNS`, `CURVE_COLUMNS`, `PLAN_COLUMNS`).
 
     `python -m app.results.export` prints it; a test keeps the README's copy equal.
     """
@@ -318,6 +351,7 @@ def readme_section() -> str:
         *((t, TABLE_DESCRIPTIONS[t], cols) for t, cols in COLUMNS.items()),
         ("statistics", STATISTICS_DESCRIPTION, STAT_COLUMNS),
         ("iou_curve", CURVE_DESCRIPTION, CURVE_COLUMNS),
+        ("adaptive_plans_by_robot", PLANS_DESCRIPTION, PLAN_COLUMNS),
     ]
     parts = []
     for table, description, columns in tables:
@@ -599,6 +633,7 @@ class Exporter:
         for _, r, ctx in self._robot_rows():
             if not r.trials:
                 continue
+            source = {d.index: d.source for d in r.demonstrations}
             for k, final, d in robot_steps(r, self.data.design):
                 yield _row(
                     "iou_by_demonstration",
@@ -606,6 +641,21 @@ class Exporter:
                     **ctx,
                     k=k,
                     estimate="final" if final else "intermediate",
+                    # Demonstration k (from 0) is the one shown after the estimate after k.
+                    next_source=None if final else source.get(k),
+                )
+
+    def _adaptive_plans(self) -> Iterator[Row]:
+        for _, r, ctx in self._robot_rows():
+            shown = {d.index: d.source for d in r.demonstrations}
+            for x in r.plans:
+                yield _row(
+                    "adaptive_plans",
+                    x,
+                    **ctx,
+                    plan_index=x.index,
+                    shown=shown.get(x.index),
+                    deadline_s=(x.deadline_at - x.created_at).total_seconds(),
                 )
 
     def _games(self) -> Iterator[Row]:

@@ -17,6 +17,7 @@ from typing import Any
 from app.results.compute import Results
 from app.results.curves import IouCurves
 from app.results.mixed import METHOD_TEXT
+from app.results.plans import PLAN_STATUSES, PlanSummaries
 
 STAT_COLUMNS: dict[str, str] = {
     "scope": "a robot id, or 'all' (every participant x robot observation)",
@@ -241,3 +242,77 @@ def curve_markdown(curves: IouCurves) -> list[str]:
         lines += ["", f"### {mine[0].robot_label}", ""]
         lines += _table(["condition", *(f"k={k}" for k in ks)], rows)
     return lines
+
+
+PLAN_COLUMNS: dict[str, str] = {
+    "robot_id": "the robot, or 'all' (every adaptive robot)",
+    "n": "adaptive plans made (one per adaptive demonstration after the first)",
+    **{f"n_{s}": f"plans {s}" for s in PLAN_STATUSES},
+    "plan_seconds_p50": "median seconds the worker took to plan and record a demonstration",
+    "plan_seconds_p95": "95th percentile of the same",
+    "latency_p50": "median seconds from the participant's estimate arriving to the plan "
+    "finished (queueing included)",
+    "latency_p95": "95th percentile of the same",
+    "n_timed": "finished plans behind the four percentiles",
+    "deadline_seconds": "the plans' deadline (median, s): not ready by then, belief's "
+    "demonstration is shown (fallback)",
+    "participants": "participants whose plans these are (every state, the pools shown)",
+}
+"""The columns of `adaptive_plans_by_robot.csv` (`analysis.report`)."""
+
+
+def plan_rows(plans: PlanSummaries) -> list[dict[str, Any]]:
+    """One row per robot and one for all robots (the keys of `PLAN_COLUMNS`)."""
+    return [
+        {
+            "robot_id": x.robot_id,
+            "n": x.n,
+            **{f"n_{s}": x.statuses.get(s, 0) for s in PLAN_STATUSES},
+            "plan_seconds_p50": x.plan_seconds_p50,
+            "plan_seconds_p95": x.plan_seconds_p95,
+            "latency_p50": x.latency_p50,
+            "latency_p95": x.latency_p95,
+            "n_timed": x.n_timed,
+            "deadline_seconds": x.deadline_seconds,
+            "participants": x.participants,
+        }
+        for x in plans.robots
+    ]
+
+
+def plan_csv(plans: PlanSummaries) -> str:
+    """`adaptive_plans_by_robot.csv`: empty fields for values a row does not have."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(PLAN_COLUMNS), lineterminator="\n")
+    w.writeheader()
+    for r in plan_rows(plans):
+        w.writerow({k: "" if v is None else v for k, v in r.items()})
+    return buf.getvalue()
+
+
+def plan_markdown(plans: PlanSummaries) -> list[str]:
+    """The adaptive plans per robot as Markdown."""
+    who = "live and pilot (bots included)" if plans.include_pilots else "live"
+    lines = [
+        "## Adaptive plans",
+        "",
+        "Each adaptive demonstration after the first, planned during the study from the "
+        "participant's estimate: ready (shown), fallback (not ready by the deadline: belief's "
+        "shown), failed (the planner raised: belief's shown). Seconds: the worker's planning "
+        "and recording; latency: the estimate's arrival to the plan finished (p50 / p95, over "
+        f"the finished plans, n). Every participant of the {who} pool, whatever their state.",
+        "",
+    ]
+    rows = [
+        [
+            x.robot_label,
+            str(x.n),
+            *(str(x.statuses.get(s, 0)) for s in ("ready", "fallback", "failed")),
+            f"{_num(x.plan_seconds_p50)} / {_num(x.plan_seconds_p95)}",
+            f"{_num(x.latency_p50)} / {_num(x.latency_p95)} (n={x.n_timed})",
+            _num(x.deadline_seconds, 1),
+        ]
+        for x in plans.robots
+    ]
+    header = ["robot", "plans", "ready", "fallback", "failed", "plan s p50 / p95"]
+    return lines + _table([*header, "latency s p50 / p95", "deadline s"], rows)

@@ -78,9 +78,15 @@ def test_the_results_api_has_four_conditions_and_the_curve(adaptive_url: tuple[s
         assert {x["k"] for x in rows} == {"1", "2", "3", "4"}
         names = {x["name"] for x in c.get("/api/admin/exports", params=q).json()["exports"]}
         assert {"iou_curve.csv", "iou_by_demonstration.csv"} <= names
-        # The live study has no adaptive robot: its results have no curve to draw.
+        plans = r["plans"]["robots"]
+        assert [x["robot_id"] for x in plans] == ["robot_a", "robot_b", "pr2", "all"]
+        assert plans[-1]["n"] == sum(x["n"] for x in plans[:-1]) > 0
+        assert set(plans[-1]["statuses"]) == {"ready", "fallback", "failed", "pending", "running"}
+        per_plan = list(csv.DictReader(io.StringIO(c.get(r["figures"]["adaptive_plans_csv"]).text)))
+        assert len(per_plan) >= plans[-1]["n"]  # the export holds every pool
+        # The live study has no adaptive robot: no curve to draw, no plans.
         live = c.get("/api/admin/results").json()
-        assert live["curves"]["any_intermediate"] is False
+        assert live["curves"]["any_intermediate"] is False and live["plans"]["robots"] == []
 
 
 @pytest.mark.parametrize(("width", "height"), [(1280, 900), (1024, 640)])
@@ -116,12 +122,18 @@ def test_the_results_page_shows_the_curve(
         expect(adaptive.locator("td")).to_have_count(5)
         expect(adaptive.locator("td").nth(1)).to_contain_text("(n=")
         expect(rows.nth(0).locator("td").nth(1)).to_have_text("–")  # belief: only at T
+        plans = page.locator("#adaptive-plans tbody tr")
+        expect(plans).to_have_count(4)
+        expect(plans.last).to_contain_text("All robots")
         # Nothing wider than the window: the page scrolls down, never sideways.
         overflow = page.evaluate("document.documentElement.scrollWidth - window.innerWidth")
         assert overflow <= 0, overflow
         SHOTS.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(SHOTS / f"adaptive_results_{width}x{height}.png"), full_page=True)
         curve.screenshot(path=str(SHOTS / f"adaptive_curve_{width}x{height}.png"))
+        page.locator("#adaptive-plans").screenshot(
+            path=str(SHOTS / f"adaptive_plans_{width}x{height}.png")
+        )
     finally:
         context.close()
     assert errors == [], errors

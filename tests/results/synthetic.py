@@ -133,7 +133,7 @@ def _add_estimate(
     rng: np.random.Generator,
     shown: list[db.DemonstrationShown],
     trial: int | None = None,
-) -> None:
+) -> db.Drawing:
     """`believed` as the assignment's estimate (`trial`: an intermediate one after `trial` of
     the demonstrations `shown`), painted or by query points as the robot is estimated."""
     between: dict[str, Any] = {}
@@ -144,23 +144,20 @@ def _add_estimate(
             "seen": list(range(trial)),
         }
     if a.estimation_mode == "drawing":
-        session.add(
-            db.Drawing(
-                assignment_id=a.id,
-                mode="drawing",
-                mask=encode_mask(believed),
-                strokes=[{"tool": "paint", "radius": 0.015, "points": [[0.0, 0.0]]}],
-                iou=iou(believed, rmap.truth),
-                n_selected=int(believed.sum()),
-                **between,
-            )
+        d = db.Drawing(
+            assignment_id=a.id,
+            mode="drawing",
+            mask=encode_mask(believed),
+            strokes=[{"tool": "paint", "radius": 0.015, "points": [[0.0, 0.0]]}],
+            iou=iou(believed, rmap.truth),
+            n_selected=int(believed.sum()),
+            **between,
         )
-        return
-    qs = rmap.query_points
-    cells, _ = rmap.grid.cell_index(np.array([(q.x, q.y) for q in qs]))
-    picked = [bool(believed[c[0], c[1]]) != bool(rng.random() < 0.08) for c in cells]
-    session.add(
-        db.Drawing(
+    else:
+        qs = rmap.query_points
+        cells, _ = rmap.grid.cell_index(np.array([(q.x, q.y) for q in qs]))
+        picked = [bool(believed[c[0], c[1]]) != bool(rng.random() < 0.08) for c in cells]
+        d = db.Drawing(
             assignment_id=a.id,
             mode="query_points",
             selected_points=[q.id for q, s in zip(qs, picked, strict=True) if s],
@@ -168,7 +165,53 @@ def _add_estimate(
             n_selected=int(sum(picked)),
             **between,
         )
+    session.add(d)
+    session.flush()
+    return d
+
+
+PLAN_OUTCOMES = {"ready": 0.85, "fallback": 0.1, "failed": 0.05}
+"""How often a synthetic adaptive plan is ready in time, falls back, or fails."""
+
+
+def add_plan(
+    session: Any,
+    a: db.Assignment,
+    estimate: db.Drawing,
+    shown: db.DemonstrationShown,
+    rng: np.random.Generator,
+    deadline_s: float = 5.0,
+) -> db.AdaptivePlan:
+    """The plan of demonstration `shown` from `estimate`, as the server would have stored it
+    (a ready one is shown; otherwise belief's demonstration was, as a fallback)."""
+    status = str(rng.choice(list(PLAN_OUTCOMES), p=list(PLAN_OUTCOMES.values())))
+    created = estimate.created_at or db.utcnow()
+    seconds = float(rng.lognormal(np.log(0.9), 0.35)) + (deadline_s if status == "fallback" else 0)
+    queued = float(rng.uniform(0.01, 0.2))
+    done = status != "failed"
+    plan = db.AdaptivePlan(
+        assignment_id=a.id,
+        index=shown.index,
+        status=status,
+        drawing_id=estimate.id,
+        inputs={"robot_id": a.robot_id, "index": shown.index, "seed": 0, "exclude": []},
+        candidate=int(rng.integers(0, 400)) if done else None,
+        recording=f"{secrets.token_hex(16)}.viser" if done else None,
+        duration_s=6.0 if done else None,
+        predicted_mismatch=float(rng.uniform(200, 400)) if done else None,
+        plan_seconds=seconds if done else None,
+        error=None if done else "PlanningError: synthetic failure",
+        created_at=created,
+        deadline_at=created + dt.timedelta(seconds=deadline_s),
+        claimed_at=created + dt.timedelta(seconds=queued),
+        claimed_by="synthetic:1",
+        finished_at=created + dt.timedelta(seconds=queued + seconds) if done else None,
     )
+    session.add(plan)
+    session.flush()
+    shown.source = "adaptive" if status == "ready" else "fallback"
+    shown.adaptive_plan_id = plan.id if status == "ready" else None
+    return plan
 
 
 def _game(
@@ -312,6 +355,7 @@ def populate(
             shown = []
             for i in range(design.demonstrations):
                 d = add_demonstration(session, a.id, i, t + dt.timedelta(seconds=7 * (i + 1)))
+                d.source = "prepared"
                 shown.append(d)
                 session.flush()
                 session.add(
@@ -328,7 +372,8 @@ def populate(
                 # An estimate after each demonstration but the last, then the estimation page's.
                 masks = _estimates(rmap, cond, rng, design.demonstrations)
                 for k, mask in enumerate(masks[:-1], start=1):
-                    _add_estimate(session, a, rmap, mask, rng, shown, trial=k)
+                    between = _add_estimate(session, a, rmap, mask, rng, shown, trial=k)
+                    add_plan(session, a, between, shown[k], rng)
                 believed = masks[-1]
             else:
                 believed = _estimates(rmap, cond, rng)[0]

@@ -41,6 +41,7 @@ from app.results.figures import (
     heatmap_figure,
     results_figure,
 )
+from app.results.plans import compute_plans
 from app.study.controls import read_controls
 from app.study.duration import estimate
 
@@ -110,10 +111,11 @@ def read_decisions(*, view: ViewDep) -> DecisionsPage:
 @router.get("/results")
 def read_results(*, view: ViewDep) -> ResultsPage:
     """Every measure by condition, per robot and over all robots, with the paper's tests; the
-    IoU after each demonstration."""
+    IoU after each demonstration; the adaptive condition's plans."""
     results = compute_results(view.data, view.inclusion, view.robot_names)
     curves = compute_curves(view.data, view.inclusion, view.robot_names)
-    return results_page(results, curves, view.study)
+    plans = compute_plans(view.data, view.inclusion, view.robot_names)
+    return results_page(results, curves, plans, view.study)
 
 
 @router.get("/figures/results.{fmt}")

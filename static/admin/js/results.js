@@ -61,6 +61,32 @@ function curveSection(r) {
     }));
 }
 
+// The adaptive condition's plans per robot: how many were shown as planned, fell back to
+// belief's demonstration or failed, and how long planning took.
+function plansSection(r) {
+  const rows = r.plans.robots;
+  if (!rows.length) return null;
+  const secs = (a, b) => `${num(a, 2)} / ${num(b, 2)}`;
+  return h("section", { class: "card", id: "adaptive-plans" },
+    h("h2", {}, "Adaptive plans"),
+    h("p", { class: "small muted" }, "Each adaptive demonstration after the first is planned during the study from the participant's estimate. Ready: planned before its deadline and shown. Fallback: not ready by the deadline, so the belief condition's demonstration was shown. Failed: the planner raised; belief's was shown. Planning: the worker's seconds to plan and record; latency: from the estimate's arrival to the plan finished, queueing included (p50 / p95 over the finished plans). ",
+      `Every participant of the ${r.plans.include_pilots ? "live and pilot pools (bots included)" : "live pool"}, whatever their state. `,
+      h("a", { href: r.figures.adaptive_plans_csv, id: "adaptive-plans-csv" }, "adaptive_plans.csv"), " (one row per plan)"),
+    h("table", { class: "results-table plans-table" },
+      h("thead", {}, h("tr", {}, h("th", {}, "robot"), h("th", { class: "num" }, "plans"), h("th", { class: "num" }, "ready"), h("th", { class: "num" }, "fallback"), h("th", { class: "num" }, "failed"),
+        h("th", { class: "num" }, "waiting"), h("th", { class: "num" }, "planning s p50 / p95"), h("th", { class: "num" }, "latency s p50 / p95"), h("th", { class: "num" }, "deadline s"))),
+      h("tbody", {}, ...rows.map((x) => h("tr", { "data-robot": x.robot_id, class: x.robot_id === "all" ? "total" : null },
+        h("td", {}, x.robot_label, h("div", { class: "small muted" }, `${x.participants} participant${x.participants === 1 ? "" : "s"}`)),
+        h("td", { class: "num" }, String(x.n)),
+        h("td", { class: "num ready" }, String(x.statuses.ready)),
+        h("td", { class: "num fallback" }, x.statuses.fallback ? h("strong", {}, String(x.statuses.fallback)) : "0"),
+        h("td", { class: "num failed" }, x.statuses.failed ? h("strong", {}, String(x.statuses.failed)) : "0"),
+        h("td", { class: "num" }, String(x.statuses.pending + x.statuses.running)),
+        h("td", { class: "num" }, secs(x.plan_seconds_p50, x.plan_seconds_p95)),
+        h("td", { class: "num" }, secs(x.latency_p50, x.latency_p95), " ", h("span", { class: "muted small" }, `(n=${x.n_timed})`)),
+        h("td", { class: "num" }, num(x.deadline_seconds, 1)))))));
+}
+
 async function load() {
   const r = await loadData(`/api/admin/results${query()}`);
   if (!r) return;
@@ -74,6 +100,7 @@ async function load() {
     h("section", { class: "card" }, h("img", { class: "figure", id: "results-figure", src: r.figures.results, alt: "bar charts of every measure by condition" })),
     ...r.scopes.map((s) => scopeSection(r, s)),
     curveSection(r),
+    plansSection(r),
     h("section", { class: "card" }, h("h2", {}, "Estimate IoU against team reward"),
       h("img", { class: "figure", id: "correlation-figure", src: r.figures.iou_vs_reward, alt: "IoU against reward" })));
 }
