@@ -10,6 +10,7 @@ from typing import Any
 
 import httpx
 import pytest
+from playwright.sync_api import Page
 
 from app.bots import CASES, run_bots
 from app.main import create_app
@@ -112,3 +113,21 @@ def admin_client(admin_url: str) -> Iterator[httpx.Client]:
     with client_for(admin_url) as c:
         login(c)
         yield c
+
+
+def log_in_page(page: Page, url: str) -> None:
+    """Log a browser page in through the login form (its context keeps the cookie)."""
+    page.goto(f"{url}/admin/login")
+    page.fill("#password", PASSWORD)
+    page.click("#submit")
+    page.wait_for_url(f"{url}/admin")
+
+
+def image_loaded(page: Page, selector: str) -> None:
+    """Wait until the image has decoded with a real size (a broken one has width 0)."""
+    page.wait_for_function(
+        "(s) => { const i = document.querySelector(s);"
+        " return i && i.complete && i.naturalWidth > 100; }",
+        arg=selector,
+        timeout=60_000,
+    )

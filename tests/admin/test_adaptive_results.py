@@ -16,7 +16,7 @@ from playwright.sync_api import Browser, expect
 from app.db.session import transaction
 from app.results.study import design_from_snapshot, robot_maps
 from app.study.runtime import StudyRuntime
-from tests.admin.conftest import PASSWORD, client_for, login
+from tests.admin.conftest import client_for, image_loaded, log_in_page, login
 from tests.conftest import REPO
 from tests.results.conftest import ADAPTIVE
 from tests.results.synthetic import add_study, default_config, populate
@@ -100,18 +100,10 @@ def test_the_results_page_shows_the_curve(
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.on("response", lambda r: errors.append(f"{r.status} {r.url}") if r.status >= 400 else None)
     try:
-        page.goto(f"{url}/admin/login")
-        page.fill("#password", PASSWORD)
-        page.click("#submit")
-        page.wait_for_url(f"{url}/admin")
+        log_in_page(page, url)
         page.goto(f"{url}/admin/results?study={study_id}")
         for img in ("#results-figure", "#iou-curve-figure", "#correlation-figure"):
-            page.wait_for_function(
-                "(s) => { const i = document.querySelector(s);"
-                " return i && i.complete && i.naturalWidth > 100; }",
-                arg=img,
-                timeout=60_000,
-            )
+            image_loaded(page, img)
         head = page.locator("section.scope").first.locator(".results-table thead th")
         expect(head).to_have_text(["measure", *ORDER, "Kruskal-Wallis H", "p", "n"])
         curve = page.locator("#iou-curve")

@@ -13,7 +13,7 @@ from playwright.sync_api import Browser, Page, expect
 
 from app.bots import run_bots
 from app.study.runtime import StudyRuntime
-from tests.admin.conftest import PASSWORD, client_for, login
+from tests.admin.conftest import PASSWORD, client_for, image_loaded, login
 from tests.conftest import REPO
 
 SHOTS = REPO / "test-output" / "admin"
@@ -23,16 +23,6 @@ N = 3
 
 def _shot(page: Page, name: str) -> None:
     page.screenshot(path=str(SHOTS / f"{name}.png"), full_page=True)
-
-
-def _image_loaded(page: Page, selector: str) -> None:
-    """Wait until the image has decoded with a real size (a broken one has width 0)."""
-    page.wait_for_function(
-        "(s) => { const i = document.querySelector(s);"
-        " return i && i.complete && i.naturalWidth > 100; }",
-        arg=selector,
-        timeout=60_000,
-    )
 
 
 def test_an_experimenter_runs_the_study_from_the_dashboard(
@@ -112,7 +102,7 @@ def test_an_experimenter_runs_the_study_from_the_dashboard(
         expect(page).to_have_url(f"{url}/admin/participants/{public_id}?include_pilots=true")
         expect(page.locator("section.robot")).to_have_count(2)
         for k in (1, 2):
-            _image_loaded(page, f"section.robot:nth-of-type({k}) img.estimate-map")
+            image_loaded(page, f"section.robot:nth-of-type({k}) img.estimate-map")
         expect(page.locator("table.moves").first).to_be_visible()
         expect(page.locator("#timeline tbody tr").first).to_contain_text("browser_check")
         page.locator("button.play-demo").first.click()
@@ -157,8 +147,8 @@ def test_an_experimenter_runs_the_study_from_the_dashboard(
         page.goto(
             f"{url}/admin/results?include_pilots=true&include_excluded=true&include_rule_excluded=true"
         )
-        _image_loaded(page, "#results-figure")
-        _image_loaded(page, "#correlation-figure")
+        image_loaded(page, "#results-figure")
+        image_loaded(page, "#correlation-figure")
         expect(page.locator("section.scope")).to_have_count(3)
         expect(page.locator("section.scope").last.locator(".results-table tbody tr")).to_have_count(
             6
@@ -172,7 +162,7 @@ def test_an_experimenter_runs_the_study_from_the_dashboard(
         # Drawings and study control.
         page.goto(f"{url}/admin/drawings?include_pilots=true")
         for rid in ("robot_a", "robot_b"):
-            _image_loaded(page, f'section[data-robot="{rid}"] img')
+            image_loaded(page, f'section[data-robot="{rid}"] img')
         _shot(page, "08_drawings")
         page.goto(f"{url}/admin/control")
         expect(page.locator("#recruitment-state")).to_have_text("open")

@@ -36,13 +36,14 @@ def test_the_plans_are_counted_per_robot_with_their_seconds(adaptive: SyntheticS
         assert x.n == sum(x.statuses.values()) and tuple(x.statuses) == PLAN_STATUSES
         assert x.statuses["ready"] == sum(pl.status == "ready" for pl in plans)
         timed = [pl for pl in plans if pl.finished_at is not None]
-        seconds = [pl.plan_seconds for pl in timed]
-        latency = [pl.latency_s for pl in timed]
+        seconds = [pl.plan_seconds or 0.0 for pl in timed]
+        latency = [pl.latency_s or 0.0 for pl in timed]
         assert x.n_timed == len(timed) > 0
         assert x.plan_seconds_p50 == pytest.approx(np.percentile(seconds, 50))
         assert x.plan_seconds_p95 == pytest.approx(np.percentile(seconds, 95))
         assert x.latency_p95 == pytest.approx(np.percentile(latency, 95))
-        assert x.latency_p50 is not None and x.latency_p50 >= x.plan_seconds_p50 > 0
+        assert x.latency_p50 is not None and x.plan_seconds_p50 is not None
+        assert x.latency_p50 >= x.plan_seconds_p50 > 0
         assert x.deadline_seconds == pytest.approx(5.0)
         assert x.participants == len({p.public_id for p, _ in robots})
     assert {r.plans and r.plans[0].index for p in live for r in p.robots if r.plans} == {1}
