@@ -46,6 +46,7 @@ from app.study.state import (
     TERMINAL_KEYS,
     advance,
     assignment_for,
+    assignments_of,
     current_page,
     once,
     parse_answer,
@@ -233,7 +234,7 @@ def missing_answers(
         v.page_key: v
         for v in session.scalars(select(PageVisit).where(PageVisit.participant_id == p.id))
     }
-    positions = {a.position for a in p.assignments}
+    positions = {a.position for a in assignments_of(session, p)}
     for key in plan:
         page = parse_page_key(key)
         v = visits.get(key)

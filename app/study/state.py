@@ -13,8 +13,9 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
-from sqlalchemy import Table, bindparam, insert, select
-from sqlalchemy.orm import Session
+from sqlalchemy import Table, bindparam, insert, inspect, select
+from sqlalchemy.orm import Session, object_session
+from sqlalchemy.orm.attributes import set_committed_value
 
 from app.config_files import format_validation_error
 from app.db.models import Assignment, PageVisit, Participant, Submission, utcnow
@@ -38,10 +39,27 @@ def current_page(p: Participant) -> PageRef:
     return parse_page_key(p.page_plan[p.page_index])
 
 
+_ASSIGNMENTS = (
+    select(Assignment)
+    .where(Assignment.participant_id == bindparam("pid"))
+    .order_by(Assignment.position)
+)
+
+
+def assignments_of(session: Session, p: Participant) -> list[Assignment]:
+    """`p.assignments`, loaded (once per session, as the relationship would) by a statement
+    built once: the relationship's lazy load costs several times the query."""
+    if "assignments" in inspect(p).unloaded:
+        rows = list(session.scalars(_ASSIGNMENTS, {"pid": p.id}))
+        set_committed_value(p, "assignments", rows)
+    return p.assignments
+
+
 def assignment_for(p: Participant, page: PageRef) -> Assignment:
     """The assignment of a per-robot page, or `NotFoundError`."""
     pos = page.robot_position
-    for a in p.assignments:
+    session = object_session(p)
+    for a in assignments_of(session, p) if session is not None else p.assignments:
         if a.position == pos:
             return a
     raise NotFoundError(f"no robot at position {pos} for this participant")
