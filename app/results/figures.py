@@ -336,7 +336,10 @@ def heatmap_figure(
     rows_, cols_ = rmap.grid.shape
     panel_w = 3.4
     panel_h = float(np.clip(panel_w * rows_ / cols_, 2.2, 5.0))
-    fig = Figure(figsize=(panel_w * ncols + 1.2, panel_h * nrows + 0.9), layout="constrained")
+    # Room for two-line panel titles above each row.
+    fig = Figure(
+        figsize=(panel_w * ncols + 1.2, (panel_h + 0.5) * nrows + 0.9), layout="constrained"
+    )
     axes = fig.subplots(nrows, ncols, squeeze=False)
     for i in range(nrows):
         for j in range(ncols):

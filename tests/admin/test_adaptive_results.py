@@ -126,6 +126,25 @@ def test_the_results_page_shows_the_curve(
         page.locator("#adaptive-plans").screenshot(
             path=str(SHOTS / f"adaptive_plans_{width}x{height}.png")
         )
+
+        # An adaptive participant's page: the estimates between demonstrations, by k.
+        with client_for(url) as c:
+            login(c)
+            people = c.get("/api/admin/participants", params={"study": str(study_id)}).json()
+        who = next(
+            p["public_id"]
+            for p in people
+            if p["state"] == "completed" and p["robots"][0]["condition"] == "adaptive"
+        )
+        page.goto(f"{url}/admin/participants/{who}?study={study_id}")
+        first = page.locator("section.robot").first
+        expect(first.locator(".trials figcaption")).to_have_count(3)
+        expect(first.locator(".trials figcaption").first).to_contain_text("after 1 · IoU")
+        for k in (1, 2, 3):
+            first.locator(".trials img").nth(k - 1).scroll_into_view_if_needed()  # lazy images
+            image_loaded(page, f"section.robot .trials figure:nth-child({k}) img")
+        expect(first.locator(".source.adaptive").first).to_contain_text("planned from their")
+        first.screenshot(path=str(SHOTS / f"adaptive_participant_{width}x{height}.png"))
     finally:
         context.close()
     assert errors == [], errors

@@ -143,6 +143,12 @@ def test_an_adaptive_study_gets_four_conditions_and_the_curve(tmp_path: Path) ->
     assert order == ["belief", "static", "random", "adaptive"]
     md = (out / "statistics.md").read_text()
     assert "## IoU after each demonstration" in md and "| adaptive |" in md
+    assert "## Adaptive plans" in md
+    plans = list(csv.DictReader((out / "adaptive_plans_by_robot.csv").read_text().splitlines()))
+    assert [r["robot_id"] for r in plans] == [*study.data.design.robots, "all"]
+    live = [p for p in study.data.participants if p.pool == "live"]
+    assert int(plans[-1]["n"]) == sum(len(r.plans) for p in live for r in p.robots)
+    assert float(plans[-1]["latency_p95"]) >= float(plans[-1]["plan_seconds_p50"]) > 0
     # Kept for a person to look at.
     shown = OUT.parent / "report_adaptive"
     shown.mkdir(parents=True, exist_ok=True)
@@ -152,4 +158,5 @@ def test_an_adaptive_study_gets_four_conditions_and_the_curve(tmp_path: Path) ->
 
 def test_a_study_without_intermediate_estimates_has_no_curve(report: Path) -> None:
     assert not (report / "iou_curve.png").exists()
+    assert not (report / "adaptive_plans_by_robot.csv").exists()
     assert "IoU after each demonstration" not in (report / "statistics.md").read_text()

@@ -88,7 +88,9 @@ function demonstrations(r) {
     play.addEventListener("click", () => {
       frame.replaceChildren(h("iframe", { class: "viewer", src: d.viewer_url, title: `demonstration ${d.index + 1}` }));
     });
-    return h("li", {}, play, " ", `${d.duration_s.toFixed(1)} s, played ${d.plays}×`, d.watched_at ? "" : h("span", { class: "muted" }, " (not watched to the end)"));
+    // How an adaptive demonstration was made: planned from their estimate, or belief's in its place.
+    const made = { adaptive: " · planned from their estimate", fallback: " · belief's (the plan was not ready in time)" }[d.source] || "";
+    return h("li", {}, play, " ", `${d.duration_s.toFixed(1)} s, played ${d.plays}×`, made ? h("span", { class: `small source ${d.source}` }, made) : null, d.watched_at ? "" : h("span", { class: "muted" }, " (not watched to the end)"));
   }));
   if (!r.demonstrations.length) return h("p", { class: "muted" }, "Not shown yet.");
   return h("div", {}, list, frame);
@@ -114,7 +116,7 @@ function robotCard(r) {
         kv([
           ["estimate", e ? `${e.mode === "drawing" ? "drawn" : "query points"}, IoU ${num(e.iou)}` : "none yet"],
           ["marked", e ? `${e.n_selected} ${e.mode === "drawing" ? "cells" : "points"}${e.n_strokes !== null ? ` in ${e.n_strokes} strokes` : ""}` : null],
-          ["sequence", r.condition === "random" ? `random pool #${r.sequence_seed}` : "the condition's planned sequence"],
+          ["sequence", r.condition === "random" ? `random pool #${r.sequence_seed}` : r.condition === "adaptive" ? "belief's first, then planned from their estimates" : "the condition's planned sequence"],
           ...Object.entries(r.seconds).map(([k, v]) => [`time on ${k}`, duration(v)]),
         ])),
       h("div", {},
