@@ -6,15 +6,23 @@ from __future__ import annotations
 import csv
 import datetime as dt
 import io
+from collections.abc import Callable
 
 import numpy as np
 import pytest
+from sqlalchemy.orm import Session
 
-from app.results.data import Inclusion
+from app.db.migrate import upgrade
+from app.db.session import make_engine, make_sessionmaker, transaction
+from app.results.curves import compute_curves
+from app.results.data import Inclusion, load_study
+from app.results.db import open_results_database
 from app.results.export import COLUMNS, Exporter, dump
 from app.results.plans import PLAN_STATUSES, compute_plans
+from app.results.study import design_from_snapshot, robot_maps
 from app.results.tables import PLAN_COLUMNS, plan_csv, plan_markdown
-from tests.results.conftest import SyntheticStudy
+from tests.results.conftest import ADAPTIVE, SyntheticStudy
+from tests.results.synthetic import add_study, default_config, populate
 
 
 def test_the_plans_are_counted_per_robot_with_their_seconds(adaptive: SyntheticStudy) -> None:
@@ -99,3 +107,37 @@ def test_the_plans_and_demonstration_sources_are_exported(adaptive: SyntheticStu
     out = dump(data, [], key="k", title="t", exported_at=dt.datetime.now(dt.UTC))
     kept = [pl for p in out["participants"] for r in p["robots"] for pl in r["plans"]]
     assert kept and all(pl["inputs"]["index"] == pl["index"] for pl in kept)
+
+
+@pytest.mark.both_databases
+def test_the_plans_and_intermediate_estimates_read_back_from_either_database(
+    new_database_url: Callable[[str], str],
+) -> None:
+    url = new_database_url("adaptive")
+    upgrade(url)
+    engine = make_engine(url)
+    cfg = default_config(conditions=ADAPTIVE)
+    design = design_from_snapshot(cfg)
+    maps = robot_maps(design)
+    with transaction(make_sessionmaker(engine)) as s:
+        study = add_study(s, cfg)
+        populate(s, study, design, maps, n_completed=8, seed=5)
+        study_id = study.id
+    engine.dispose()
+    reader = open_results_database(url)  # the dashboard's and the report's read-only engine
+    try:
+        with Session(reader) as s, s.begin():
+            data = load_study(s, study_id)
+            light = load_study(s, study_id, hand_paths=False)
+    finally:
+        reader.dispose()
+    robots = [r for p in data.participants for r in p.robots if r.condition == "adaptive"]
+    T = design.demonstrations
+    assert robots and all([x.index for x in r.plans] == list(range(1, T)) for r in robots)
+    assert all([t.trial for t in r.trials] == list(range(1, T)) for r in robots)
+    assert all(x.hand_path is None for p in light.participants for r in p.robots for x in r.plans)
+    assert all(d.source is not None for r in robots for d in r.demonstrations)
+    total = compute_plans(data, Inclusion()).robots[-1]
+    assert total.n == len(robots) * (T - 1) and total.n_timed > 0
+    curve = compute_curves(data, Inclusion())
+    assert {len(c.points) for c in curve.curves if c.condition == "adaptive"} == {T}
