@@ -32,6 +32,7 @@ import socket
 import threading
 import time
 import traceback
+from collections import deque
 from collections.abc import Iterable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -69,6 +70,11 @@ logger = logging.getLogger(__name__)
 POLL_MS = 300
 """How often an adaptive calibration page asks whether its next demonstration is ready."""
 OPEN = ("pending", "running")
+_OPEN_PLANS = (
+    select(AdaptivePlan.id, AdaptivePlan.status, AdaptivePlan.deadline_at, Assignment.robot_id)
+    .join(Assignment, Assignment.id == AdaptivePlan.assignment_id)
+    .where(AdaptivePlan.status.in_(OPEN))
+)
 SEED = 0
 """The candidate pairs' seed: belief's (`app.study.prepare` plans belief with seed 0)."""
 
@@ -355,17 +361,22 @@ def finish(
     return "ready"
 
 
-def claim(session: Session, claimed_by: str, n: int) -> list[tuple[int, dict[str, object]]]:
-    """Take up to `n` pending plans still in time for `claimed_by`, oldest first: (id, inputs).
+def claim(
+    session: Session, claimed_by: str, ids: Sequence[int]
+) -> list[tuple[int, dict[str, object]]]:
+    """Take the plans `ids` that are still pending and in time for `claimed_by`: (id, inputs).
 
     Rows another process is claiming right now are skipped (PostgreSQL), or wait for SQLite's
     write lock; the update re-checks the status, so a plan is claimed once."""
     now = utcnow()
     rows = session.execute(
         select(AdaptivePlan.id, AdaptivePlan.inputs)
-        .where(AdaptivePlan.status == "pending", AdaptivePlan.deadline_at > now)
+        .where(
+            AdaptivePlan.id.in_(ids),
+            AdaptivePlan.status == "pending",
+            AdaptivePlan.deadline_at > now,
+        )
         .order_by(AdaptivePlan.id)
-        .limit(n)
         .with_for_update(skip_locked=True)
     ).all()
     out: list[tuple[int, dict[str, object]]] = []
@@ -421,6 +432,8 @@ class Dispatcher:
         self._running: dict[Future[PlanResult], int] = {}
         self._done: list[tuple[int, PlanResult | None, str | None]] = []
         self._lost: list[int] = []  # plans whose worker process died: back to the queue
+        self._robots: dict[int, str] = {}  # running plan -> its robot
+        self._seconds: dict[str, deque[float]] = {}  # robot -> its latest plans' seconds
         self._broken = False
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -492,25 +505,36 @@ class Dispatcher:
             self._start_pool()
         now = utcnow()
         with read_transaction(self.sessions) as s:
-            open_plans = s.execute(
-                select(AdaptivePlan.id, AdaptivePlan.status, AdaptivePlan.deadline_at).where(
-                    AdaptivePlan.status.in_(OPEN)
-                )
-            ).all()
-        overdue = [pid for pid, _, due in open_plans if due <= now]
+            open_plans = s.execute(_OPEN_PLANS).all()
+        overdue = [pid for pid, _, due, _ in open_plans if due <= now]
         if overdue:
             with transaction(self.sessions) as s:
                 for pid in overdue:
                     fall_back(s, self.ctx, pid, "fallback")
         free = self.workers - len(self._running)
-        pending = sum(1 for _, status, due in open_plans if status == "pending" and due > now)
-        if free > 0 and pending and self._pool is not None and not self._broken:
+        # Oldest first, but only plans that can still be ready in time: under overload a plan
+        # that would miss its deadline anyway falls back, and its worker serves one that won't.
+        feasible = [
+            pid
+            for pid, status, due, robot_id in open_plans
+            if status == "pending" and (due - now).total_seconds() > self._needs(robot_id)
+        ]
+        if free > 0 and feasible and self._pool is not None and not self._broken:
             with transaction(self.sessions) as s:
-                claimed = claim(s, self.name, free)
+                claimed = claim(s, self.name, sorted(feasible)[:free])
             for plan_id, inputs in claimed:
                 self._submit(plan_id, inputs)
-        upcoming = [(due - now).total_seconds() for _, _, due in open_plans if due > now]
+        upcoming = [(due - now).total_seconds() for _, _, due, _ in open_plans if due > now]
         return max(0.01, min([self.poll_s, *upcoming]))
+
+    def _needs(self, robot_id: str) -> float:
+        """How long a plan of `robot_id` takes here lately (s): the median of the last ones,
+        at most half the deadline, so plans keep being tried (and timed) when all run late."""
+        seen = sorted(self._seconds.get(robot_id, ()))
+        if not seen:
+            return 0.0
+        typical = 1.1 * seen[len(seen) // 2] + 0.1
+        return min(typical, 0.5 * self.ctx.config.adaptive.deadline_seconds)
 
     def _submit(self, plan_id: int, inputs: dict[str, object]) -> None:
         assert self._pool is not None
@@ -521,12 +545,14 @@ class Dispatcher:
             self._lost.append(plan_id)
             return
         self._running[fut] = plan_id
+        self._robots[plan_id] = str(inputs["robot_id"])
         self.planned.append(plan_id)
         fut.add_done_callback(lambda _f: self._wake.set())
 
     def _store_done(self) -> None:
         for fut in [f for f in self._running if f.done()]:
             plan_id = self._running.pop(fut)
+            robot_id = self._robots.pop(plan_id, None)
             if fut.cancelled():
                 continue  # stopping: the plan is handed back
             exc = fut.exception()
@@ -534,15 +560,19 @@ class Dispatcher:
                 self._broken = True
                 self._lost.append(plan_id)
             elif exc is None:
-                self._done.append((plan_id, fut.result(), None))
+                planned = fut.result()
+                if robot_id is not None:
+                    times = self._seconds.setdefault(robot_id, deque(maxlen=15))
+                    times.append(planned.plan_seconds)
+                self._done.append((plan_id, planned, None))
             else:
                 text = "".join(traceback.format_exception_only(type(exc), exc)).strip()
                 logger.warning("adaptive plan %d failed: %s", plan_id, text)
                 self._done.append((plan_id, None, text))
         while self._done:
-            plan_id, result, error = self._done[0]
+            plan_id, outcome, error = self._done[0]
             with transaction(self.sessions) as s:
-                finish(s, self.ctx, plan_id, self.name, result, error)
+                finish(s, self.ctx, plan_id, self.name, outcome, error)
             self._done.pop(0)
         if self._lost:
             with transaction(self.sessions) as s:

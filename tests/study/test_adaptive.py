@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 import tomllib
+from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -443,3 +444,27 @@ def _alive(pid: int) -> bool:
         return False
     state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
     return state != "Z"
+
+
+def test_a_plan_that_cannot_be_ready_in_time_is_left_to_fall_back(
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
+) -> None:
+    rt = make_runtime(adaptive_study(study_data, deadline=3.0), adaptive_workers=1)
+    with served(rt) as (app, client):
+        app.state.adaptive.stop()
+        p, page = at_calibration(client)
+        assert p.estimate(0, p.estimate_answer(page["content"]["adaptive"]["estimate"])).json()
+        (plan,) = rows(rt, AdaptivePlan)
+        late = Dispatcher(rt.sessions, rt.context, workers=1, poll_s=0.05)
+        for rid in rt.prepared.robots:  # this process has seen its plans take 5 s lately
+            late._seconds[rid] = deque([5.0])
+        assert late._needs(rid) == 1.5  # at most half the deadline
+        wait_for(lambda: (plan.deadline_at - dt.datetime.now(dt.UTC)).total_seconds() < 1.4)
+        late.start()
+        try:
+            p.ready_demonstration(1, timeout=20)
+        finally:
+            late.stop()
+        assert late.planned == []
+        (plan,) = rows(rt, AdaptivePlan)
+        assert (plan.status, plan.claimed_by) == ("fallback", None)
