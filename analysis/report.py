@@ -12,7 +12,8 @@ Reads the database only (never changes it) and writes to DIR:
   statistics.md                the same as tables to read (with the IoU after each demonstration
                                when a condition estimates between demonstrations)
 when a condition estimates between demonstrations (adaptive; a pre-study's trials), also:
-  iou_curve.png / .svg         the IoU after each demonstration per robot x condition (mean ± SE, n)
+  iou_curve.png / .svg         the IoU after each demonstration per robot x condition (mean ± SE,
+                               n); with --prediction, the simulation's at every k, dashed
   iou_curve.csv                one row per robot x condition x k (README: "iou_curve.csv")
 when a robot is adaptive, also:
   adaptive_plans_by_robot.csv  per robot: plans ready / fallback / failed, planning seconds and
@@ -48,6 +49,7 @@ from app.results.prediction import (
     comparison_figure,
     comparison_markdown,
     load_prediction,
+    predicted_curves,
 )
 from app.results.study import robot_maps
 from app.results.tables import (
@@ -97,7 +99,8 @@ def write_report(
     markdown = statistics_markdown(results)
     texts = [("statistics.csv", statistics_csv(results))]
     if any(c.collects for c in curves.curves):
-        figures["iou_curve"] = curve_figure(curves)
+        expected = predicted_curves(predicted, data.design.demonstrations) if predicted else None
+        figures["iou_curve"] = curve_figure(curves, expected, predicted.users if predicted else 0)
         texts.append(("iou_curve.csv", curve_csv(curves)))
         markdown += "\n" + "\n".join(curve_markdown(curves)) + "\n"
     plans = compute_plans(data, inclusion, {k: m.name for k, m in maps.items()})

@@ -503,10 +503,22 @@ def estimate_figure(rmap: RobotMap, robot: RobotRecord, trial: int | None = None
     return fig
 
 
-def curve_figure(curves: IouCurves) -> Figure:
+PredictedCurve = Sequence[tuple[int, float, float | None]]
+"""A simulation's IoU after k demonstrations: (k, mean, SE) for k = 1..T."""
+
+
+def curve_figure(
+    curves: IouCurves,
+    predicted: Mapping[tuple[str, str], PredictedCurve] | None = None,
+    predicted_n: int = 0,
+) -> Figure:
     """The IoU after each demonstration, a panel per robot: a line per condition that
     estimates after every demonstration (mean, a band of ± SE, n at each point), and the
-    final estimate of the others as a point at T (mean ± SE)."""
+    final estimate of the others as a point at T (mean ± SE).
+
+    `predicted`, by (robot, condition): a simulation's prediction at every k (`predicted_n`
+    simulated people each), drawn dashed in the condition's colour.
+    """
     robots = list(dict.fromkeys(c.robot_id for c in curves.curves)) or [""]
     cols = min(3, len(robots))
     rows = -(-len(robots) // cols)
@@ -567,6 +579,22 @@ def curve_figure(curves: IouCurves) -> Figure:
                 fontsize=9,
                 color="#555",
             )
+        for c in conds:
+            line = (predicted or {}).get((rid, c))
+            if line:
+                ax.errorbar(
+                    [k for k, _, _ in line],
+                    [m for _, m, _ in line],
+                    yerr=[se or 0.0 for _, _, se in line],
+                    color=condition_colour(c, conds),
+                    ls="--",
+                    lw=1.1,
+                    marker="o",
+                    mfc="white",
+                    ms=4,
+                    capsize=2,
+                    alpha=0.8,
+                )
         ax.set_title(mine[0].robot_label if mine else "", fontsize=9)
         ax.set_xlim(0.6, T + 0.2 * len(finals) + 0.3)
         ax.set_ylim(0, 1)
@@ -587,6 +615,18 @@ def curve_figure(curves: IouCurves) -> Figure:
                 marker="o" if collects else "s",
                 ls="-" if collects else "none",
                 label=c if collects else f"{c} (estimates at T only)",
+            )
+        )
+    if predicted:
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color="#555",
+                ls="--",
+                marker="o",
+                mfc="white",
+                label=f"predicted (analysis.simulate, n={predicted_n} each)",
             )
         )
     fig.legend(handles=handles, loc="outside lower center", ncol=min(4, len(handles)), fontsize=8)

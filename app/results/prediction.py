@@ -457,3 +457,15 @@ def comparison_figure(comparison: Comparison, conditions: Sequence[str]) -> Figu
     ]
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
     return fig
+
+
+def predicted_curves(
+    prediction: Prediction, T: int
+) -> dict[tuple[str, str], list[tuple[int, float, float | None]]]:
+    """The simulation's IoU after k = 1..T demonstrations, by (robot, condition), for the
+    IoU-after-each-demonstration figure (`app.results.figures.curve_figure`)."""
+    out: dict[tuple[str, str], list[tuple[int, float, float | None]]] = {}
+    for e in sorted(prediction.entries, key=lambda e: e.T):
+        if 1 <= e.T <= T:
+            out.setdefault((e.robot, e.condition), []).append((e.T, e.iou_mean, e.iou_se))
+    return out

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from app.results.curves import compute_curves
 from app.results.data import Inclusion
 from app.results.export import COLUMNS, Exporter
 from app.results.figures import curve_figure, estimate_figure, figure_bytes, heatmap_figure
+from app.results.prediction import compare, load_prediction, predicted_curves
 from app.results.study import ordered_conditions
 from app.results.tables import CURVE_COLUMNS, curve_csv, curve_markdown, statistics_markdown
 from tests.results.conftest import SyntheticStudy
@@ -161,3 +163,46 @@ def test_the_figures_show_the_curve_and_the_steps(adaptive: SyntheticStudy) -> N
     assert "after 1 demonstration:" in title and "IoU" in title
     assert "None" not in title
     (OUT / "adaptive_estimate_after_1.png").write_bytes(figure_bytes(fig, "png"))
+
+
+def test_a_prediction_is_drawn_beside_the_curve(adaptive: SyntheticStudy, tmp_path: Path) -> None:
+    data = adaptive.data
+    T = data.design.demonstrations
+    entries = [
+        {
+            "robot": rid,
+            "condition": c,
+            "T": k,
+            "iou_mean": 0.1 * k + (0.05 if c == "adaptive" else 0.0),
+            "iou_se": 0.02,
+            "reward_mean": 1.0,
+            "reward_se": 0.1,
+        }
+        for rid in data.design.robots
+        for c in ("belief", "adaptive")
+        for k in range(1, 7)
+    ]
+    (tmp_path / "summary.json").write_text(json.dumps(entries))
+    (tmp_path / "run.json").write_text(json.dumps({"settings": {"users": 30, "max_t": 6}}))
+    prediction = load_prediction(tmp_path)
+    expected = predicted_curves(prediction, T)
+    assert sorted(expected) == sorted(
+        (r, c) for r in data.design.robots for c in ("belief", "adaptive")
+    )
+    assert [k for k, _, _ in expected[("robot_a", "adaptive")]] == list(range(1, T + 1))
+    names = {k: m.name for k, m in adaptive.maps.items()}
+    fig = curve_figure(compute_curves(data, Inclusion(), names), expected, prediction.users)
+    dashed = [
+        line
+        for ax in fig.axes
+        for line in ax.get_lines()
+        if line.get_linestyle() == "--" and np.size(line.get_xdata()) == T
+    ]
+    assert len(dashed) == 2 * len(data.design.robots)
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "predicted (analysis.simulate, n=30 each)" in labels
+    (OUT / "adaptive_iou_curve_predicted.png").write_bytes(figure_bytes(fig, "png"))
+    # The comparison at T pairs adaptive with adaptive, as the other conditions.
+    comparison = compare(prediction, compute_results(data, Inclusion()), data, Inclusion())
+    paired = {(r.robot_id, r.condition) for r in comparison.rows if r.predicted_mean is not None}
+    assert ("robot_a", "adaptive") in paired and ("robot_a", "static") not in paired
