@@ -186,13 +186,17 @@ def print_adaptive(out: dict[str, Any]) -> None:
     )
     head = f"{'robot':10s} {'n':>4s} {'client p50':>10s} {'p95':>6s} {'max':>6s}"
     # db: the estimate stored -> the next demonstration written (planned or fallback)
-    print(f"{head} {'db p50':>7s} {'p95':>6s} {'max':>6s}  fallback failed  plan s  target")
+    # plan: one plan's planning and recording in a worker (p50 / p95), and their sum
+    print(
+        f"{head} {'db p50':>7s} {'p95':>6s} {'max':>6s}  fallback failed "
+        f"{'plan p50':>8s} {'p95':>6s} {'sum':>6s}  target"
+    )
     for robot_id, r in out["adaptive"].items():
-        c, d = r["client"], r["database"]
+        c, d, q = r["client"], r["database"], r["plan_seconds"]
         print(
             f"{robot_id:10s} {c['n']:4d} {c['p50_s']:10.2f} {c['p95_s']:6.2f} {c['max_s']:6.2f} "
             f"{d['p50_s']:7.2f} {d['p95_s']:6.2f} {d['max_s']:6.2f}  {r['fallbacks']:8d} "
-            f"{r['failed']:6d} {r['plan_seconds_total']:7.1f}  "
+            f"{r['failed']:6d} {q['p50_s']:8.2f} {q['p95_s']:6.2f} {r['plan_seconds_total']:6.0f}  "
             f"p95 <= {r['target_p95_s']:.0f} s {'met' if r['met'] else 'MISSED'}"
         )
     for p in out["adaptive_problems"]:
