@@ -468,3 +468,31 @@ def test_a_plan_that_cannot_be_ready_in_time_is_left_to_fall_back(
         assert late.planned == []
         (plan,) = rows(rt, AdaptivePlan)
         assert (plan.status, plan.claimed_by) == ("fallback", None)
+
+
+def test_a_failing_plan_falls_back_at_once_with_its_error(
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
+) -> None:
+    rt = make_runtime(adaptive_study(study_data, deadline=120.0), adaptive_workers=1)
+    with served(rt) as (app, client):
+        app.state.adaptive.stop()
+        p, page = at_calibration(client)
+        assert p.estimate(0, p.estimate_answer(page["content"]["adaptive"]["estimate"])).json()
+        (plan,) = rows(rt, AdaptivePlan)
+        with rt.sessions() as s, s.begin():  # made by a planner this server no longer runs
+            s.execute(
+                update(AdaptivePlan).values(inputs={**plan.inputs, "code_version": "0.0.0+old"})
+            )
+        began = time.monotonic()
+        d = Dispatcher(rt.sessions, rt.context, workers=1, poll_s=0.05)
+        d.start()
+        try:
+            p.ready_demonstration(1, timeout=60)
+        finally:
+            d.stop()
+        assert time.monotonic() - began < 60  # not at the deadline, 120 s away
+        (plan,) = rows(rt, AdaptivePlan)
+        assert plan.status == "failed" and "code_version" in (plan.error or "")
+        assert plan.finished_at is not None and plan.candidate is None
+        (shown,) = rows(rt, DemonstrationShown, DemonstrationShown.index == 1)
+        assert (shown.source, shown.adaptive_plan_id) == ("fallback", plan.id)
