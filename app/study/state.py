@@ -70,11 +70,11 @@ def assignment_for(p: Participant, page: PageRef) -> Assignment:
 _VISIT = select(PageVisit).where(
     PageVisit.participant_id == bindparam("pid"), PageVisit.page_key == bindparam("key")
 )
-_SUBMISSION = select(Submission).where(
-    Submission.participant_id == bindparam("pid"), Submission.client_id == bindparam("cid")
-)
 _submissions = Submission.__table__
 assert isinstance(_submissions, Table)
+_SUBMISSION = select(_submissions.c.request_sha256, _submissions.c.response).where(
+    _submissions.c.participant_id == bindparam("pid"), _submissions.c.client_id == bindparam("cid")
+)
 _INSERT_SUBMISSION = insert(_submissions)
 
 
@@ -141,7 +141,10 @@ def once(
         ConflictError: the id was already used for a different request.
     """
     h = _request_hash(endpoint, payload)
-    prior = session.scalar(_SUBMISSION, {"pid": participant.id, "cid": client_id})
+    # Columns, not an ORM object: the lookup runs for every answer and almost always finds none.
+    prior = (
+        session.connection().execute(_SUBMISSION, {"pid": participant.id, "cid": client_id}).first()
+    )
     if prior is not None:
         if prior.request_sha256 != h:
             raise ConflictError(
