@@ -4,13 +4,10 @@ A read transaction takes no lock: on SQLite (WAL mode) a deferred `BEGIN` reads 
 while a writer commits; on PostgreSQL it is `READ ONLY`. A write transaction on SQLite starts
 with `BEGIN IMMEDIATE`, taking the database's write lock up front, so two requests cannot both
 read "cell X is least filled" and then both write, and a writer never fails to upgrade from a
-reader halfway through. SQLite writers queue on locks of their own before `BEGIN IMMEDIATE`,
-rather than in SQLite's busy handler, which polls with sleeps of up to 100 ms (so with two
-server processes the write lock would sit free while both slept): within one process on a
-first-come, first-served lock (woken at once), then between the processes on an advisory
-file lock beside the database (`<file>-writer.lock`, polled within a millisecond; the kernel
-frees it when its process dies). The busy timeout still applies to anyone else writing. On
-PostgreSQL writes run concurrently under row locks.
+reader halfway through. Within one process SQLite writers queue on a lock of their own before
+`BEGIN IMMEDIATE` (first come, first served, woken at once), rather than in SQLite's busy
+handler, which polls with sleeps of up to 100 ms; between processes the busy timeout still
+applies. On PostgreSQL writes run concurrently under row locks.
 
 Every wait is bounded: the pool's checkout, SQLite's lock (`busy_timeout_ms`), PostgreSQL's
 lock and statement time-outs. A request that runs out of time fails with `OperationalError`
@@ -20,10 +17,7 @@ or `sqlalchemy.exc.TimeoutError`, which the web layer answers with 503 and `Retr
 from __future__ import annotations
 
 import datetime as dt
-import fcntl
-import os
 import threading
-import time
 from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -86,44 +80,6 @@ class _FifoLock:
         self._cond.notify_all()
 
 
-class _FileLock:
-    """The database's writer lock between processes: `flock` on a file beside the database.
-
-    Only the thread holding the process's own `_FifoLock` takes it, so one descriptor per
-    process suffices (opened again in a new process: a forked child must not share it).
-    """
-
-    def __init__(self, path: str) -> None:
-        self.path = path
-        self._fd: int | None = None
-        self._pid = 0
-
-    def _descriptor(self) -> int:
-        if self._fd is None or self._pid != os.getpid():
-            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o600)
-            self._pid = os.getpid()
-        return self._fd
-
-    def acquire(self, timeout: float) -> bool:
-        fd = self._descriptor()
-        deadline = time.monotonic() + timeout
-        delay = 0.0001
-        while True:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                return True
-            except BlockingIOError:
-                pass
-            if time.monotonic() >= deadline:
-                return False
-            time.sleep(delay)
-            delay = min(2 * delay, 0.001)
-
-    def release(self) -> None:
-        if self._fd is not None and self._pid == os.getpid():
-            fcntl.flock(self._fd, fcntl.LOCK_UN)
-
-
 def make_engine(
     url: str,
     *,
@@ -171,8 +127,6 @@ def make_engine(
         **({} if memory else pool_args),
     )
     write_lock = _FifoLock()
-    database = make_url(url).database
-    file_lock = None if memory or database is None else _FileLock(f"{database}-writer.lock")
     timeout_s = busy_timeout_ms / 1000
 
     @event.listens_for(engine, "connect")
@@ -187,26 +141,12 @@ def make_engine(
         cursor.execute("PRAGMA synchronous=NORMAL")
         cursor.close()
 
-    def _take_locks() -> bool:
-        start = time.monotonic()
-        if not write_lock.acquire(timeout_s):
-            return False
-        if file_lock is None or file_lock.acquire(timeout_s - (time.monotonic() - start)):
-            return True
-        write_lock.release()
-        return False
-
-    def _give_locks() -> None:
-        if file_lock is not None:
-            file_lock.release()
-        write_lock.release()
-
     @event.listens_for(engine, "begin")
     def _on_begin(connection: Connection) -> None:
         if connection.get_execution_options().get(READ):
             connection.exec_driver_sql("BEGIN")
             return
-        if not _take_locks():
+        if not write_lock.acquire(timeout_s):
             raise OperationalError(
                 "BEGIN IMMEDIATE", {}, Exception("database is locked (waited for the writer)")
             )
@@ -216,12 +156,12 @@ def make_engine(
         except BaseException:
             # SQLAlchemy may already have rolled back (and so released) for the failed BEGIN.
             if connection.info.pop("calibrate_write_lock", False):
-                _give_locks()
+                write_lock.release()
             raise
 
     def _on_end(connection: Connection) -> None:
         if connection.info.pop("calibrate_write_lock", False):
-            _give_locks()
+            write_lock.release()
 
     event.listen(engine, "commit", _on_end)
     event.listen(engine, "rollback", _on_end)
@@ -231,7 +171,7 @@ def make_engine(
         # A connection returned without commit or rollback (an invalidated one) gives the lock
         # back too, so no writer waits for a transaction that no longer exists.
         if record.info.pop("calibrate_write_lock", False):
-            _give_locks()
+            write_lock.release()
 
     return engine
 
