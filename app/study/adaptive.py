@@ -39,10 +39,17 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
 import numpy as np
-from sqlalchemy import select, update
+from sqlalchemy import ColumnElement, Select, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.db.models import AdaptivePlan, Assignment, DemonstrationShown, Drawing, utcnow
+from app.db.models import (
+    AdaptivePlan,
+    Assignment,
+    DemonstrationShown,
+    Drawing,
+    Participant,
+    utcnow,
+)
 from app.db.session import is_read, read_transaction, transaction
 from app.planning.adaptive import (
     AdaptiveInputs,
@@ -70,16 +77,30 @@ logger = logging.getLogger(__name__)
 POLL_MS = 300
 """How often an adaptive calibration page asks whether its next demonstration is ready."""
 OPEN = ("pending", "running")
-_OPEN_PLANS = (
-    select(AdaptivePlan.id, AdaptivePlan.status, AdaptivePlan.deadline_at, Assignment.robot_id)
-    .join(Assignment, Assignment.id == AdaptivePlan.assignment_id)
-    .where(AdaptivePlan.status.in_(OPEN))
-)
 SEED = 0
 """The candidate pairs' seed: belief's (`app.study.prepare` plans belief with seed 0)."""
 
 
 # ----------------------------------------------------------------------------- the request side
+
+
+def of_study(study_id: int) -> ColumnElement[bool]:
+    """Plans of study `study_id` only: a pilot and a main study may share a database, and each
+    server plans (with its own study's robots) only its own participants' plans."""
+    return AdaptivePlan.assignment_id.in_(
+        select(Assignment.id)
+        .join(Participant, Participant.id == Assignment.participant_id)
+        .where(Participant.study_id == study_id)
+    )
+
+
+def open_plans(study_id: int) -> Select[int, str, dt.datetime, str]:
+    """Study `study_id`'s open plans: id, status, deadline, robot."""
+    return (
+        select(AdaptivePlan.id, AdaptivePlan.status, AdaptivePlan.deadline_at, Assignment.robot_id)
+        .join(Assignment, Assignment.id == AdaptivePlan.assignment_id)
+        .where(AdaptivePlan.status.in_(OPEN), of_study(study_id))
+    )
 
 
 def study_inputs(ctx: StudyContext) -> Inputs:
@@ -195,7 +216,13 @@ def fall_back(
         return False
     plan = session.get_one(AdaptivePlan, plan_id)
     asg = session.get_one(Assignment, plan.assignment_id)
-    session.add(_fallback_row(ctx, asg, plan_id, plan.index))
+    if asg.robot_id not in ctx.prepared.robots:
+        # Its robot left the study file while the plan was open: nothing to show instead.
+        error = f"robot {asg.robot_id!r} is not in this study's file; nothing shown"
+        status = "failed"
+        plan.status, plan.error, plan.finished_at = status, error, now
+    else:
+        session.add(_fallback_row(ctx, asg, plan_id, plan.index))
     session.flush()
     log(
         session,
@@ -362,9 +389,10 @@ def finish(
 
 
 def claim(
-    session: Session, claimed_by: str, ids: Sequence[int]
+    session: Session, study_id: int, claimed_by: str, ids: Sequence[int]
 ) -> list[tuple[int, dict[str, object]]]:
-    """Take the plans `ids` that are still pending and in time for `claimed_by`: (id, inputs).
+    """Take study `study_id`'s plans among `ids` that are still pending and in time for
+    `claimed_by`: (id, inputs).
 
     Rows another process is claiming right now are skipped (PostgreSQL), or wait for SQLite's
     write lock; the update re-checks the status, so a plan is claimed once."""
@@ -375,6 +403,7 @@ def claim(
             AdaptivePlan.id.in_(ids),
             AdaptivePlan.status == "pending",
             AdaptivePlan.deadline_at > now,
+            of_study(study_id),
         )
         .order_by(AdaptivePlan.id)
         .with_for_update(skip_locked=True)
@@ -391,12 +420,23 @@ def claim(
     return out
 
 
-def release(session: Session, claimed_by: str) -> int:
-    """Hand `claimed_by`'s running plans back to the queue (a graceful stop); how many."""
+def release(
+    session: Session, study_id: int, claimed_by: str, ids: Sequence[int] | None = None
+) -> int:
+    """Hand `claimed_by`'s running plans of study `study_id` (those among `ids`, if given)
+    back to the queue (a graceful stop, or a planner process died); how many."""
+    where = [
+        AdaptivePlan.status == "running",
+        AdaptivePlan.claimed_by == claimed_by,
+        of_study(study_id),
+    ]
+    if ids is not None:
+        where.append(AdaptivePlan.id.in_(ids))
     done = session.execute(
         update(AdaptivePlan)
-        .where(AdaptivePlan.status == "running", AdaptivePlan.claimed_by == claimed_by)
+        .where(*where)
         .values(status="pending", claimed_by=None, claimed_at=None)
+        .execution_options(synchronize_session=False)
     )
     return int(done.rowcount)  # type: ignore[attr-defined]
 
@@ -470,7 +510,7 @@ class Dispatcher:
         try:
             self._store_done()
             with transaction(self.sessions) as s:
-                n = release(s, self.name)
+                n = release(s, self.ctx.study_id, self.name)
             if n:
                 logger.info("handed %d running adaptive plans back to the queue", n)
         except Exception:
@@ -505,26 +545,26 @@ class Dispatcher:
             self._start_pool()
         now = utcnow()
         with read_transaction(self.sessions) as s:
-            open_plans = s.execute(_OPEN_PLANS).all()
-        overdue = [pid for pid, _, due, _ in open_plans if due <= now]
-        if overdue:
-            with transaction(self.sessions) as s:
-                for pid in overdue:
-                    fall_back(s, self.ctx, pid, "fallback")
+            plans = s.execute(open_plans(self.ctx.study_id)).all()
+        known = self.ctx.prepared.robots
+        for pid, status, due, robot_id in plans:
+            if due <= now or (robot_id not in known and status == "pending"):
+                self._isolated(pid, "fallback" if robot_id in known else "failed")
+        plans = [p for p in plans if p[3] in known]
         free = self.workers - len(self._running)
         # Oldest first, but only plans that can still be ready in time: under overload a plan
         # that would miss its deadline anyway falls back, and its worker serves one that won't.
         feasible = [
             pid
-            for pid, status, due, robot_id in open_plans
+            for pid, status, due, robot_id in plans
             if status == "pending" and (due - now).total_seconds() > self._needs(robot_id)
         ]
         if free > 0 and feasible and self._pool is not None and not self._broken:
             with transaction(self.sessions) as s:
-                claimed = claim(s, self.name, sorted(feasible)[:free])
+                claimed = claim(s, self.ctx.study_id, self.name, sorted(feasible)[:free])
             for plan_id, inputs in claimed:
                 self._submit(plan_id, inputs)
-        upcoming = [(due - now).total_seconds() for _, _, due, _ in open_plans if due > now]
+        upcoming = [(due - now).total_seconds() for _, _, due, _ in plans if due > now]
         return max(0.01, min([self.poll_s, *upcoming]))
 
     def _needs(self, robot_id: str) -> float:
@@ -566,23 +606,36 @@ class Dispatcher:
                     times.append(planned.plan_seconds)
                 self._done.append((plan_id, planned, None))
             else:
-                text = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+                text = _error_text(exc)
                 logger.warning("adaptive plan %d failed: %s", plan_id, text)
                 self._done.append((plan_id, None, text))
-        while self._done:
-            plan_id, outcome, error = self._done[0]
-            with transaction(self.sessions) as s:
-                finish(s, self.ctx, plan_id, self.name, outcome, error)
-            self._done.pop(0)
+        # Each result in its own transaction: one that cannot be stored fails alone (and is
+        # kept for the next round only if even marking it failed did not work).
+        done, self._done = self._done, []
+        for plan_id, outcome, error in done:
+            try:
+                with transaction(self.sessions) as s:
+                    finish(s, self.ctx, plan_id, self.name, outcome, error)
+            except Exception as exc:
+                logger.exception("could not store adaptive plan %d", plan_id)
+                if not self._isolated(plan_id, "failed", _error_text(exc)):
+                    self._done.append((plan_id, outcome, error))
         if self._lost:
             with transaction(self.sessions) as s:
-                s.execute(
-                    update(AdaptivePlan)
-                    .where(
-                        AdaptivePlan.id.in_(self._lost),
-                        AdaptivePlan.status == "running",
-                        AdaptivePlan.claimed_by == self.name,
-                    )
-                    .values(status="pending", claimed_by=None, claimed_at=None)
-                )
+                release(s, self.ctx.study_id, self.name, self._lost)
             self._lost.clear()
+
+    def _isolated(self, plan_id: int, status: str, error: str | None = None) -> bool:
+        """Fall back plan `plan_id` (`status` as `fall_back`) in a transaction of its own, so a
+        plan that cannot be handled never stops the others; whether that worked."""
+        try:
+            with transaction(self.sessions) as s:
+                fall_back(s, self.ctx, plan_id, status, error)
+        except Exception:
+            logger.exception("adaptive plan %d could not fall back", plan_id)
+            return False
+        return True
+
+
+def _error_text(exc: BaseException) -> str:
+    return "".join(traceback.format_exception_only(type(exc), exc)).strip()

@@ -4,6 +4,7 @@ and re-planning a stored sequence from the database alone."""
 
 from __future__ import annotations
 
+import copy
 import datetime as dt
 import json
 import os
@@ -34,7 +35,7 @@ from app.db.models import Participant as ParticipantRow
 from app.main import create_app
 from app.planning.adaptive import AdaptiveInputs, plan_adaptive_step
 from app.robots.model import load_robot
-from app.study.adaptive import Dispatcher, plan_in_worker, start_pool, study_inputs
+from app.study.adaptive import OPEN, Dispatcher, plan_in_worker, start_pool, study_inputs
 from app.study.runtime import StudyRuntime
 from app.viewer import read_motion
 from tests.conftest import DEFAULT_STUDY, REPO, StudyData
@@ -496,3 +497,83 @@ def test_a_failing_plan_falls_back_at_once_with_its_error(
         assert plan.finished_at is not None and plan.candidate is None
         (shown,) = rows(rt, DemonstrationShown, DemonstrationShown.index == 1)
         assert (shown.source, shown.adaptive_plan_id) == ("fallback", plan.id)
+
+
+def one_robot_study(data: StudyData, study_id: str, robot_id: str) -> StudyData:
+    """`data` as study `study_id` with robot `robot_id` only."""
+    data = copy.deepcopy(data)
+    data["id"] = study_id
+    data["robots"] = [r for r in data["robots"] if r["id"] == robot_id]
+    data["attention_checks"] = [{**data["attention_checks"][0], "robot_position": 1}]
+    return data
+
+
+def test_a_dispatcher_plans_only_its_own_studys_plans(
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
+) -> None:
+    """A pilot and a main study on one database: each server plans its own participants'
+    plans only (with its own robots), whatever the other study has queued."""
+    data = adaptive_study(study_data)
+    a = make_runtime(one_robot_study(data, "study-a", "robot_b"), name="shared")
+    b = make_runtime(one_robot_study(data, "study-b", "robot_a"), name="shared")
+    with served(a) as (app, client):
+        app.state.adaptive.stop()  # A's server is down with its plan queued
+        p, page = at_calibration(client)
+        assert p.estimate(0, p.estimate_answer(page["content"]["adaptive"]["estimate"])).json()
+    (theirs,) = rows(a, AdaptivePlan)
+    with served(b) as (app, client):
+        p, page = at_calibration(client)
+        assert p.estimate(0, p.estimate_answer(page["content"]["adaptive"]["estimate"])).json()
+        p.ready_demonstration(1, timeout=30)
+        planned = list(app.state.adaptive.planned)
+    assert theirs.id not in planned and len(planned) == 1
+    other = rows(a, AdaptivePlan, AdaptivePlan.id == theirs.id)[0]
+    assert (other.status, other.claimed_by, other.error) == ("pending", None, None)
+    assert rows(a, DemonstrationShown, DemonstrationShown.adaptive_plan_id == theirs.id) == []
+    with served(a) as (app, client):  # A's server back: it plans its own
+        wait_for(lambda: rows(a, AdaptivePlan, AdaptivePlan.id == theirs.id)[0].status == "ready")
+        assert app.state.adaptive.planned == [theirs.id]
+
+
+def test_a_plan_that_cannot_be_handled_fails_alone(
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
+) -> None:
+    """A robot removed from the study file while its plans are open, and a result that cannot
+    be stored: each fails on its own, and the other plans are planned or fall back as usual."""
+    data = adaptive_study(study_data, deadline=120.0)
+    rt = make_runtime(data, name="study")
+    robots: dict[int, str] = {}
+    with served(rt) as (app, client):
+        app.state.adaptive.stop()
+        while sorted(robots.values()).count("robot_a") < 2 or "robot_b" not in robots.values():
+            assert len(robots) < 12, robots  # each participant meets a random robot first
+            p, page = at_calibration(client)
+            r = p.estimate(0, p.estimate_answer(page["content"]["adaptive"]["estimate"]))
+            assert r.status_code == 200
+            robots[rows(rt, AdaptivePlan)[-1].id] = assignment_of(rt, p).robot_id
+    late, *in_time = [pid for pid, rid in robots.items() if rid == "robot_a"]
+    of_b = [pid for pid, rid in robots.items() if rid == "robot_b"]
+    with rt.sessions() as s, s.begin():  # one of robot A's plans is overdue, with B's
+        past = dt.datetime.now(dt.UTC) - dt.timedelta(seconds=1)
+        overdue = [late, of_b[0]]
+        s.execute(update(AdaptivePlan).where(AdaptivePlan.id.in_(overdue)).values(deadline_at=past))
+    # The study file loses robot B: its open plans cannot be shown or fall back to anything.
+    without_b = make_runtime(one_robot_study(data, data["id"], "robot_a"), name="study")
+    d = Dispatcher(without_b.sessions, without_b.context, workers=1, poll_s=0.05)
+    d._done.append((10**9, None, "a plan that is not there"))  # a result that cannot be stored
+    d.start()
+    try:
+        wait_for(lambda: not rows(rt, AdaptivePlan, AdaptivePlan.status.in_(OPEN)))
+    finally:
+        d.stop()
+    assert d._done == [] and d.planned == in_time
+    status = {pl.id: (pl.status, pl.error) for pl in rows(rt, AdaptivePlan)}
+    assert status[late] == ("fallback", None)
+    assert {status[pid] for pid in in_time} == {("ready", None)}
+    for pid in of_b:
+        assert status[pid][0] == "failed" and "'robot_b'" in (status[pid][1] or "")
+    shown = {
+        d.adaptive_plan_id: d.source
+        for d in rows(rt, DemonstrationShown, DemonstrationShown.index == 1)
+    }
+    assert shown == {late: "fallback", **dict.fromkeys(in_time, "adaptive")}
