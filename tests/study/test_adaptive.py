@@ -19,9 +19,11 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import numpy as np
 import pytest
 from fastapi import FastAPI
-from sqlalchemy import func, select, update
+from sqlalchemy import create_engine, func, select, update
+from sqlalchemy.orm import Session
 
 from app.bots import run_bots
 from app.db.models import (
@@ -32,13 +34,28 @@ from app.db.models import (
     Event,
 )
 from app.db.models import Participant as ParticipantRow
+from app.errors import PlanningError
 from app.main import create_app
-from app.planning.adaptive import AdaptiveInputs, plan_adaptive_step
+from app.planning.adaptive import (
+    AdaptiveInputs,
+    marks_from_mask,
+    marks_from_points,
+    plan_adaptive_step,
+)
+from app.planning.params import (
+    DEFAULT_PARAMS_PATH,
+    PlannerParams,
+    load_planner_params,
+    planner_params_for,
+)
+from app.planning.remp import PLANNER_VERSION
 from app.robots.model import load_robot
+from app.robots.truth import query_points
 from app.study.adaptive import OPEN, Dispatcher, plan_in_worker, start_pool, study_inputs
 from app.study.runtime import StudyRuntime
 from app.viewer import read_motion
-from tests.conftest import DEFAULT_STUDY, REPO, StudyData
+from app.workspace.mask import decode_mask
+from tests.conftest import DEFAULT_STUDY, REPO, StudyData, dump_toml
 from tests.participant import Participant, sid
 from tests.server import serving
 
@@ -373,9 +390,19 @@ def test_bots_complete_an_all_adaptive_study_for_every_robot(
 
 
 def test_a_stored_adaptive_sequence_is_planned_again_from_the_database_alone(
-    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData, tmp_path: Path
 ) -> None:
-    rt = make_runtime(adaptive_study(study_data), adaptive_workers=1)
+    """A main study planned with its own parameter file (`design.planner_params`, here robot
+    A's gamma changed): each plan's inputs are rebuilt from the primary records (the estimate's
+    `drawings` row, the demonstrations shown before it, the study's parameters) and equal the
+    stored copy; re-planned from them, and as the README says, they give what was shown."""
+    with DEFAULT_PARAMS_PATH.open("rb") as fh:
+        tables = tomllib.load(fh)
+    tables["robot_a"]["gamma"] = 0.4
+    (tmp_path / "remp.toml").write_text(dump_toml(tables))
+    data = adaptive_study(study_data)
+    data["design"]["planner_params"] = "remp.toml"  # relative to the study file
+    rt = make_runtime(data, adaptive_workers=1)
     with served(rt) as (_app, client):
         Participant(client).take_study()
     with rt.sessions() as s:
@@ -386,14 +413,35 @@ def test_a_stored_adaptive_sequence_is_planned_again_from_the_database_alone(
                 select(DemonstrationShown).where(DemonstrationShown.source == "adaptive")
             )
         }
+        rebuilt = {plan.id: inputs_from_records(s, rt, plan) for plan in plans}
+        s.expunge_all()
     assert len(plans) == 2 * (T - 1) and {p.status for p in plans} == {"ready"}
-    # Here, in this process (its BLAS may run threads: the same path to 10 µm) ...
     for plan in plans:
-        inputs = AdaptiveInputs.from_dict(json.loads(json.dumps(plan.inputs)))
-        step = plan_adaptive_step(load_robot(inputs.robot_id, rt.settings.config_dir), inputs)
+        assert rebuilt[plan.id].to_dict() == json.loads(json.dumps(plan.inputs))
+    # Here, in this process (its BLAS may run threads: the same path to 10 µm), from the
+    # rebuilt inputs ...
+    for plan in plans:
+        inputs = rebuilt[plan.id]
+        robot = load_robot(inputs.robot_id, rt.settings.config_dir)
+        if inputs.robot_id == "robot_a":  # its robot file says another gamma
+            with pytest.raises(PlanningError, match=r"field 'params'.*gamma"):
+                plan_adaptive_step(robot, inputs)
+        step = plan_adaptive_step(robot, inputs, params=params_of(rt, inputs.robot_id))
         assert step.candidate == plan.candidate
         path = [[round(float(x), 5), round(float(y), 5)] for x, y in step.demo.ee_path]
         assert path == shown[plan.id].hand_path == plan.hand_path
+    # ... from the database alone, exactly as the README's snippet does ...
+    engine = create_engine(rt.settings.database_url)
+    try:
+        with engine.connect() as conn:
+            for row in conn.execute(select(AdaptivePlan).where(AdaptivePlan.status == "ready")):
+                inputs = AdaptiveInputs.from_dict(row.inputs)
+                params = PlannerParams.model_validate(inputs.params)  # the study's parameters
+                step = plan_adaptive_step(load_robot(inputs.robot_id), inputs, params=params)
+                assert step.candidate == row.candidate  # step.demo.ee_path is the hand path shown
+    finally:
+        engine.dispose()
+    assert sum(1 for pl in plans if pl.inputs["robot_id"] == "robot_a") == T - 1
     # ... and as the server's planner processes run (one BLAS thread): the same recording,
     # bit for bit (its name is a hash of the whole trajectory).
     pool = start_pool(study_inputs(rt.context), tuple(rt.prepared.robots), 1)
@@ -577,3 +625,61 @@ def test_a_plan_that_cannot_be_handled_fails_alone(
         for d in rows(rt, DemonstrationShown, DemonstrationShown.index == 1)
     }
     assert shown == {late: "fallback", **dict.fromkeys(in_time, "adaptive")}
+
+
+def params_of(rt: StudyRuntime, robot_id: str) -> PlannerParams:
+    """The study's planner parameters for `robot_id`: its design.planner_params file's table,
+    or the robot file's."""
+    path = rt.context.config.design.planner_params
+    if path is None:
+        return planner_params_for(load_robot(robot_id, rt.settings.config_dir))
+    return load_planner_params(robot_id, rt.settings.study_config_path.parent / path)
+
+
+def inputs_from_records(s: Session, rt: StudyRuntime, plan: AdaptivePlan) -> AdaptiveInputs:
+    """Plan `plan`'s inputs from the primary records, not its stored copy: the estimate (the
+    `drawings` row it names), the candidates of the demonstrations shown before it (an
+    adaptive one's from its plan; a prepared or fallback one is belief's, checked by its
+    recording), the study's parameters, the index and belief's seed."""
+    asg = s.get_one(Assignment, plan.assignment_id)
+    robot = load_robot(asg.robot_id, rt.settings.config_dir)
+    drawing = s.get_one(Drawing, plan.drawing_id)
+    assert (drawing.assignment_id, drawing.trial) == (asg.id, plan.index)
+    assert drawing.mode == asg.estimation_mode
+    if drawing.mode == "drawing":
+        assert drawing.mask is not None
+        marks = marks_from_mask(robot.grid, decode_mask(drawing.mask, robot.grid.shape))
+    else:
+        chosen = set(drawing.selected_points or ())
+        qs = query_points(robot)
+        marks = marks_from_points(
+            np.array([(q.x, q.y) for q in qs], dtype=np.float64),
+            np.array([q.id in chosen for q in qs], dtype=bool),
+        )
+    before = s.scalars(
+        select(DemonstrationShown)
+        .where(DemonstrationShown.assignment_id == asg.id, DemonstrationShown.index < plan.index)
+        .order_by(DemonstrationShown.index)
+    ).all()
+    assert [d.index for d in before] == list(range(plan.index))
+    assert drawing.demonstration_id == before[-1].id
+    belief = rt.prepared.robots[asg.robot_id].sequence("belief", 0)
+    exclude: list[int] = []
+    for d in before:
+        if d.source == "adaptive":
+            c = s.get_one(AdaptivePlan, d.adaptive_plan_id).candidate
+        else:
+            assert d.recording == belief[d.index].recording
+            c = belief[d.index].candidate
+        assert c is not None
+        if c not in exclude:
+            exclude.append(c)
+    return AdaptiveInputs(
+        robot_id=asg.robot_id,
+        index=plan.index,
+        seed=0,
+        exclude=tuple(exclude),
+        marks=marks,
+        params=params_of(rt, asg.robot_id).model_dump(mode="json"),
+        code_version=PLANNER_VERSION,
+    )
