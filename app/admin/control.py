@@ -8,7 +8,7 @@ them.
 
 from __future__ import annotations
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app.db.models import Event, Exclusion, Participant, utcnow
@@ -72,3 +72,13 @@ def active_exclusion(session: Session, participant_id: int) -> Exclusion | None:
         .where(Exclusion.participant_id == participant_id, Exclusion.revoked_at.is_(None))
         .order_by(Exclusion.id.desc())
     )
+
+
+_FINGERPRINT = select(func.count(), func.max(Exclusion.id), func.count(Exclusion.revoked_at))
+
+
+def decisions_fingerprint(session: Session) -> tuple[int, int, int]:
+    """A value that changes with every exclusion or re-inclusion stored, by any server process
+    (the rows are never deleted: each decision adds a row or sets its `revoked_at`)."""
+    n, last, revoked = session.execute(_FINGERPRINT).one()
+    return int(n), int(last or 0), int(revoked)

@@ -6,6 +6,7 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Request, Response
 
+from app.admin.control import decisions_fingerprint
 from app.admin.present import (
     DecisionsPage,
     DrawingsPage,
@@ -74,7 +75,9 @@ def read_overview(
         names = {k: m.name for k, m in read_maps(data.design, runtime).items()}
         return compute_overview(data, inclusion, runtime.settings.admin_target_per_cell, names)
 
-    ov = overviews(request).get((study_id, inclusion), compute)
+    # Keyed by the experimenters' decisions as stored, so a change made through another
+    # server process (or committed while this one read) is never hidden by a kept value.
+    ov = overviews(request).get((study_id, inclusion, decisions_fingerprint(session)), compute)
     controls = read_controls(session, study_id)
     return extend(
         OverviewPage,
