@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -43,7 +44,7 @@ def two_processes(
         second.engine.dispose()
 
 
-def _overview(c: httpx.Client) -> dict[str, object]:
+def _overview(c: httpx.Client) -> dict[str, Any]:
     r = c.get("/api/admin/overview", params={"include_pilots": True})  # the bots are pilots
     assert r.status_code == 200, r.text
     return r.json()
