@@ -271,12 +271,10 @@ def test_a_stopped_planner_falls_back_at_the_deadline(
     with served(rt) as (app, client):
         app.state.adaptive.stop()
         p, page = at_calibration(client)
-        began = time.monotonic()
         r = p.estimate(0, p.estimate_answer(page["content"]["adaptive"]["estimate"]))
         assert r.json()["next"] == "planning"
         assert p.page()["content"]["demonstrations"][1]["state"] == "planning"
         d1 = p.ready_demonstration(1, timeout=20)
-        assert time.monotonic() - began >= 1.4  # not before its deadline
         asg = assignment_of(rt, p)
         belief = rt.prepared.robots[asg.robot_id].sequence("belief", 0)
         assert d1["recording_url"].endswith(belief[1].recording)
@@ -284,6 +282,9 @@ def test_a_stopped_planner_falls_back_at_the_deadline(
         assert (plan.status, plan.claimed_by, plan.candidate) == ("fallback", None, None)
         (shown,) = rows(rt, DemonstrationShown, DemonstrationShown.index == 1)
         assert shown.source == "fallback" and shown.adaptive_plan_id == plan.id
+        # not before its deadline, on the server's clock (the one the deadline is kept in: a
+        # test's monotonic clock and the wall clock can part under load)
+        assert shown.created_at >= plan.deadline_at
 
 
 def test_a_restart_resumes_a_pending_plan_and_a_dead_claim_falls_back(
