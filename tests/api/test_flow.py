@@ -34,7 +34,13 @@ def _count(runtime: StudyRuntime, model: Any, *where: Any) -> int:
         return int(s.scalar(select(func.count()).select_from(model).where(*where)) or 0)
 
 
-def test_health_reports_database_and_prepared_study(client: httpx.Client) -> None:
+def test_health_reports_database_and_prepared_study(
+    client: httpx.Client, runtime: StudyRuntime
+) -> None:
+    # The random pool beyond each robot's first sequence is prepared behind the running
+    # server; under load it may still be recording its last one when this test starts.
+    background = runtime.prepared.background
+    assert background is None or background.wait(timeout=300)
     r = client.get("/healthz")
     assert r.status_code == 200
     h = r.json()
