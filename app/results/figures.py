@@ -42,6 +42,21 @@ TRUTH_EDGE = "#1b7f2a"
 ESTIMATE = "#2f6fde"
 
 
+def _no_estimates(ax: Any, **style: Any) -> None:
+    """The note a panel without any estimate shows in its middle."""
+    ax.text(
+        0.5,
+        0.5,
+        "no estimates yet",
+        transform=ax.transAxes,
+        ha="center",
+        va="center",
+        fontsize=9,
+        color="#555",
+        **style,
+    )
+
+
 def condition_colour(condition: str, conditions: Sequence[str]) -> str:
     """A condition's colour, the same in every figure."""
     if condition in CONDITION_COLOURS:
@@ -380,17 +395,8 @@ def heatmap_figure(
         _arm(ax, rmap)
         _frame(ax, rmap)
         if h is None or h.n == 0:
-            ax.text(
-                0.5,
-                0.5,
-                "no estimates yet",
-                transform=ax.transAxes,
-                ha="center",
-                va="center",
-                fontsize=9,
-                color="#555",
-                bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "#ccc"},
-                zorder=10,
+            _no_estimates(
+                ax, bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "#ccc"}, zorder=10
             )
         iou = "" if h is None or h.mean_iou is None else f", mean IoU {h.mean_iou:.2f}"
         n = 0 if h is None else h.n
@@ -569,16 +575,7 @@ def curve_figure(
                     color=colour,
                 )
         if not any(p.n for c in mine for p in c.points):
-            ax.text(
-                0.5,
-                0.5,
-                "no estimates yet",
-                transform=ax.transAxes,
-                ha="center",
-                va="center",
-                fontsize=9,
-                color="#555",
-            )
+            _no_estimates(ax)
         for c in conds:
             line = (predicted or {}).get((rid, c))
             if line:
