@@ -312,9 +312,14 @@ class Person:
         return await self.ok("GET", "/api/participant/page", "GET /api/participant/page")
 
     async def submit(self, key: str, data: dict[str, Any]) -> dict[str, Any]:
+        """A page's answer; one that advanced carries the next page (shown from it, as the
+        browser does, without reading the page again)."""
         body = {"submission_id": uuid.uuid4().hex, "data": data, "visible_ms": 5000}
         path = f"/api/participant/pages/{key}"
-        return await self.ok("POST", path, "POST /api/participant/pages/{key}", body)
+        answer = await self.ok("POST", path, "POST /api/participant/pages/{key}", body)
+        if answer["advanced"] and not answer.get("page"):
+            raise GaveUpError(f"{key}: an answer that advanced came without its page")
+        return answer
 
     async def run(self) -> Ledger:
         try:
@@ -329,6 +334,9 @@ class Person:
             "STUDY_ID": "bench",
             "SESSION_ID": secrets.token_hex(8),
         }
+        # The requests of static/js/main.js: the study's facts, the entry, the page; then
+        # each page's answer, which brings the next page.
+        await self.ok("GET", "/api/study", "GET /api/study")
         entry = {"token": self.token, "params": params}
         await self.ok("POST", "/api/participants", "POST /api/participants", entry)
         page = await self.page()
@@ -338,7 +346,7 @@ class Person:
             answer = await self.answer(page)
             if not answer["advanced"]:
                 raise GaveUpError(f"{page['key']} not accepted: {answer}")
-            page = await self.page()
+            page = answer["page"]
         self.ledger.completion_code = page["content"]["completion_code"]
         self.ledger.completed = bool(self.ledger.completion_code)
 
@@ -385,16 +393,22 @@ class Person:
                 return await self.submit(key, {"points": ids[self.index % 2 :: 2]})
             return await self.submit(key, band_drawing(c))
         if kind == "collaboration":
-            state = c
-            while not state["done"]:
-                left = [o["id"] for o in state["objects"] if o["taken_by"] is None]
-                move = {"submission_id": uuid.uuid4().hex, "object_id": self.rng.choice(left)}
-                await self.ok(
+            # As static/js/pages/collaboration.js: the table is kept here and updated from
+            # each move's answer (the objects the participant and the robot took).
+            left = {o["id"] for o in c["objects"] if o["taken_by"] is None}
+            done = bool(c["done"])
+            while not done:
+                move = {
+                    "submission_id": uuid.uuid4().hex,
+                    "object_id": self.rng.choice(sorted(left)),
+                }
+                m = await self.ok(
                     "POST", "/api/participant/game/moves", "POST /api/participant/game/moves", move
                 )
                 self.ledger.human_moves += 1
+                left -= {m["human_object"], m["robot_object"]}
+                done = bool(m["done"])
                 await self.think(0.5)
-                state = (await self.page())["content"]
             return await self.submit(key, {})
         if kind == "ratings":
             items = [i["key"] for i in c["items"]]
@@ -429,15 +443,21 @@ class Person:
                 data = band_drawing(estimate, i)
             body = {"client_id": uuid.uuid4().hex, "data": data}
             t0 = time.monotonic()
-            await self.ok(
+            given = await self.ok(
                 "POST",
                 f"{base}/{i}/estimate",
                 "POST /api/participant/demonstrations/{i}/estimate",
                 body,
             )
-            while demos[i + 1]["state"] != "ready":
-                await asyncio.sleep(poll_s)
+            # As calibration.js's waitFor: read the page at once when the answer says the
+            # next one is ready, else every `poll_ms` until it is.
+            wait = 0.0 if given["next"] == "ready" else poll_s
+            while True:
+                await asyncio.sleep(wait)
+                wait = poll_s
                 demos[i + 1] = (await self.page())["content"]["demonstrations"][i + 1]
+                if demos[i + 1]["state"] == "ready":
+                    break
             wait = time.monotonic() - t0
             self.ledger.adaptive_waits.append((page["robot"]["position"], i + 1, wait))
 
@@ -451,7 +471,9 @@ class Person:
         )
         await asyncio.sleep(float(demo["duration_s"]) * fraction + 0.3)
         end = f"{base}/{i}/plays/{started['number']}/end"
-        for _ in range(20):
+        # As calibration.js's endPlay: a play the server does not count as finished yet is
+        # ended again after 0.7 s, five times at most.
+        for attempt in range(6):
             r = await self.call(
                 "POST",
                 end,
@@ -462,7 +484,8 @@ class Person:
                 return
             if r.status_code != 409 or "not finished" not in r.text:
                 raise GaveUpError(f"ending a play: {r.status_code} {r.text[:200]}")
-            await asyncio.sleep(0.3)
+            if attempt < 5:
+                await asyncio.sleep(0.7)
         raise GaveUpError("a play never counted as watched")
 
 

@@ -5,7 +5,8 @@
 oTree-style: a bot is a script of page + answer steps. For every page it first sends answers
 that the server must refuse (wrong types, unknown fields, out-of-range values, the wrong page,
 a demonstration ended too early, a reused submission id) and checks each gets the expected 4xx,
-then sends a valid answer and checks the server moves it to the next page. Bots enter without
+then sends a valid answer and checks the server moves it to the next page, which comes with
+the answer (as the browser shows it, without reading the page again). Bots enter without
 platform parameters, as pilots, so they never count towards the live study's balance.
 
 The last line printed is `completed K/N`; the exit status is non-zero when any response was
@@ -175,11 +176,16 @@ class Bot:
         return first
 
     def advance(self, page: dict[str, Any], data: dict[str, Any]) -> dict[str, Any]:
-        """Submit and check the server moved on by exactly one page."""
-        answer = self.submit(page, data)
+        """Submit and check the server moved on by exactly one page; the next page."""
+        return self.moved_on(page, self.submit(page, data))
+
+    def moved_on(self, page: dict[str, Any], answer: dict[str, Any]) -> dict[str, Any]:
+        """The page an answer to `page` came back with, checked to be the one after it."""
         if not answer["advanced"]:
             raise UnexpectedResponseError(f"{page['key']}: not advanced: {answer}")
-        nxt = self.page()
+        nxt: dict[str, Any] | None = answer.get("page")
+        if nxt is None:
+            raise UnexpectedResponseError(f"{page['key']}: advanced without the next page")
         if nxt["key"] != answer["next_page"] or nxt["step"] != page["step"] + 1:
             raise UnexpectedResponseError(
                 f"after {page['key']} expected {answer['next_page']} at step "
@@ -275,10 +281,7 @@ class Bot:
         for choice in range(len(options)):
             answer = self.submit(page, {"choice": choice})
             if answer["advanced"]:
-                nxt = self.page()
-                if nxt["step"] != page["step"] + 1:
-                    raise UnexpectedResponseError("the comprehension check did not advance")
-                return nxt
+                return self.moved_on(page, answer)
         raise UnexpectedResponseError("no option of the comprehension question was accepted")
 
     def on_calibration(self, page: dict[str, Any]) -> dict[str, Any]:
@@ -410,17 +413,19 @@ class Bot:
             {"submission_id": _sid(), "object_id": "o99"},
             422,
         )
-        for _ in range(len(page["content"]["objects"]) + 1):
-            state = self.page()["content"]
-            left = [o["id"] for o in state["objects"] if o["taken_by"] is None]
-            if state["done"]:
+        # The table as the browser keeps it: updated from each move's answer.
+        objects = [o["id"] for o in page["content"]["objects"]]
+        taken = [o["id"] for o in page["content"]["objects"] if o["taken_by"] is not None]
+        done = bool(page["content"]["done"])
+        for _ in range(len(objects) + 1):
+            if done:
                 break
+            left = [o for o in objects if o not in taken]
             move = {"submission_id": _sid(), "object_id": left[-1]}
             answer = self.ok("POST", "/api/participant/game/moves", move)
             retried = self.case == "retrier"
             if retried and self.ok("POST", "/api/participant/game/moves", move) != answer:
                 raise UnexpectedResponseError("a retried move was answered differently")
-            taken = [o["id"] for o in state["objects"] if o["taken_by"] is not None]
             if taken:
                 self.refused(
                     "POST",
@@ -428,6 +433,8 @@ class Bot:
                     {"submission_id": _sid(), "object_id": taken[0]},
                     409,
                 )
+            taken += [o for o in (answer["human_object"], answer["robot_object"]) if o]
+            done = bool(answer["done"])
         else:
             raise UnexpectedResponseError("the game did not end")
         return self.advance(page, {})

@@ -189,26 +189,33 @@ class Participant:
         raise AssertionError("the play never counted as watched")
 
     def play_game(self) -> list[dict[str, Any]]:
-        """Take the first object left until the table is clear; the moves' answers."""
+        """Take the first object left until the table is clear; the moves' answers. The table
+        is read once and then kept from the moves' answers, as the browser keeps it."""
+        c = self.page()["content"]
+        left = [o["id"] for o in c["objects"] if o["taken_by"] is None]
+        done = c["done"]
         moves: list[dict[str, Any]] = []
-        while True:
-            c = self.page()["content"]
-            if c["done"]:
-                return moves
-            left = [o["id"] for o in c["objects"] if o["taken_by"] is None]
+        while not done:
             r = self.post(
                 "/api/participant/game/moves", {"submission_id": sid(), "object_id": left[0]}
             )
             assert r.status_code == 200, r.text
-            moves.append(r.json())
+            m = r.json()
+            moves.append(m)
+            left = [o for o in left if o not in (m["human_object"], m["robot_object"])]
+            done = m["done"]
+        return moves
 
-    def advance(self) -> Page:
-        """Answer the current page well; the next page."""
-        page = self.page()
+    def advance(self, page: Page | None = None) -> Page:
+        """Answer the current page (`page`, else read now) well; the next page, as the
+        answer brings it."""
+        page = page or self.page()
         r = self.submit(self.good_answer(page), key=page["key"])
         assert r.status_code == 200, r.text
-        assert r.json()["advanced"], r.json()
-        return self.page()
+        answer = r.json()
+        assert answer["advanced"] and answer["page"] is not None, answer
+        nxt: Page = answer["page"]
+        return nxt
 
     def go_to(self, kind: str, *, robot_position: int | None = None) -> Page:
         """Answer pages well until the current one is of `kind` (at that robot position)."""
@@ -218,7 +225,7 @@ class Participant:
             if page["kind"] == kind and (robot_position is None or pos == robot_position):
                 return page
             assert page["kind"] != "complete", f"reached the end before {kind}"
-            page = self.advance()
+            page = self.advance(page)
         raise AssertionError(f"never reached {kind}")
 
     def take_study(self) -> Page:

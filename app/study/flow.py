@@ -168,7 +168,8 @@ def _page_type(page: PageRef) -> PageType:
 def submit_page(
     session: Session, ctx: StudyContext, p: Participant, key: str, sub: PageSubmission
 ) -> SubmitOut:
-    """Store a page's answer and move on (idempotent by `sub.submission_id`).
+    """Store a page's answer and move on (idempotent by `sub.submission_id`); an answer that
+    advanced carries the page the participant is on now (`SubmitOut.page`).
 
     Raises:
         WrongPageError: `key` is not the current page (already submitted, or not reached).
@@ -206,7 +207,14 @@ def submit_page(
         SubmitOut,
     )
     record_outcome(session, p, key)  # the exclusion rules, as answers arrive
-    return out
+    if not out.advanced:
+        return out
+    # The page after the answer, viewed in the answer's own transaction: the browser needs no
+    # second request, and a page whose first view creates rows (its demonstrations, its game)
+    # creates them here instead of in a read that must run again as a write. `once` stores the
+    # answer without it, so a retried submission is shown the page the participant is on now,
+    # however far they have got since.
+    return out.model_copy(update={"page": view_page(session, ctx, p)})
 
 
 def _complete(call: PageCall) -> None:

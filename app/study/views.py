@@ -335,6 +335,12 @@ class SubmitOut(_Out):
     advanced: bool
     next_page: str
     message: str | None = None
+    page: PageOut | None = Field(
+        default=None,
+        description="When `advanced`: the participant's page now, exactly as "
+        "GET /api/participant/page would answer (and counted as its view), so the browser "
+        "shows it without asking again. None when the answer kept them on the page.",
+    )
 
 
 class PlayOut(_Out):

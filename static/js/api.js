@@ -173,17 +173,22 @@ export async function request(method, path, body, { saving = false } = {}) {
 
 // Send the answers kept from before the last reload (or from a closed tab), oldest first.
 // Each goes out with its own submission id, so one the server did store before the
-// connection dropped is not stored again.
+// connection dropped is not stored again. Resolves with the server's answer to the last of
+// them (a page answer's carries the page the participant is on now), or null when nothing
+// was kept or the last was refused.
 export async function resendKept() {
+  let last = null;
   for (const item of readKept()) {
     try {
-      await request(item.method, item.path, item.body, { saving: true });
+      last = await request(item.method, item.path, item.body, { saving: true });
     } catch (err) {
       // A 4xx: the page had moved on or the answer was refused; loading the page shows where
       // the participant is.
       if (!(err instanceof ApiError)) throw err;
+      last = null;
     }
   }
+  return last;
 }
 
 export const get = (path) => request("GET", path);

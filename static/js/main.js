@@ -79,13 +79,16 @@ function startAgain() {
 }
 
 // Submit the current page; resolves with the server's answer (or throws ApiError for 4xx).
+// An answer that moved on carries the next page: it is shown without asking the server again.
 async function submit(page, data) {
   const body = { submission_id: newSubmissionId(), data, visible_ms: visibleTime() };
   const answer = await post(`/api/participant/pages/${encodeURIComponent(page.key)}`, body, { saving: true });
-  if (answer.advanced) await load();
+  if (answer.advanced) await (answer.page ? render(answer.page) : load());
   return answer;
 }
 
+// Read the page the server says we are on and show it (the first load, a reload, the back
+// button, or after an answer that did not come with its page).
 async function load() {
   let page;
   try {
@@ -97,6 +100,10 @@ async function load() {
     }
     throw err;
   }
+  render(page);
+}
+
+function render(page) {
   const kind = pageKind(page.kind);
   app.classList.toggle("wide", kind.wide);
   setHeader(page);
@@ -165,9 +172,11 @@ async function boot() {
     if (err instanceof ApiError && err.status === 403) { messagePage("This link cannot start the study", [err.message]); return; }
     throw err;
   }
-  // The kept answers go out before the page is read, so the page shown is the one after them.
-  await resendKept();
-  await load();
+  // The kept answers go out before the page is read, so the page shown is the one after them
+  // (the page the last of them came back with, or else the page read now).
+  const after = await resendKept();
+  if (after && after.page) render(after.page);
+  else await load();
 }
 
 boot().catch(fail);

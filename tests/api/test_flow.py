@@ -24,7 +24,7 @@ from app.db.models import (
 )
 from app.db.models import Participant as ParticipantRow
 from app.study.runtime import StudyRuntime
-from tests.participant import Participant, sid
+from tests.participant import Participant, serve_study, sid
 
 pytestmark = pytest.mark.both_databases
 
@@ -122,6 +122,64 @@ def test_retried_submissions_are_stored_once_and_answered_the_same(
     assert p.page()["key"] == "instructions"
 
 
+def test_every_answer_brings_the_page_a_read_would_show(client: httpx.Client) -> None:
+    p = Participant(client)
+    p.enter()
+    page = p.page()
+    while page["kind"] != "complete":
+        r = p.submit(p.good_answer(page), key=page["key"])
+        assert r.status_code == 200, r.text
+        answer = r.json()
+        assert answer["advanced"] and answer["page"]["key"] == answer["next_page"]
+        # The calibration page and the game create their rows on this first view, in the
+        # answer's own transaction; a read afterwards shows the same.
+        assert answer["page"] == p.page()
+        page = answer["page"]
+    assert page["content"]["completion_code"] == "TESTCODE1"
+
+
+def test_a_retried_answer_brings_the_page_the_participant_is_on_now(
+    client: httpx.Client, runtime: StudyRuntime
+) -> None:
+    p = Participant(client)
+    p.enter()
+    page = p.go_to("demographics")
+    body = {"age": 40, "gender": "man", "robotics_experience": "none"}
+    same = sid()
+    first = p.submit(body, key=page["key"], submission_id=same).json()
+    assert first["page"]["key"] == "instructions"
+    # The participant goes on (another tab, or the answer's response was lost and the page
+    # read again); the lost answer's retry arrives later still.
+    p.advance(first["page"])
+    now = p.page()
+    assert now["key"] != "instructions"
+    again = p.submit(body, key=page["key"], submission_id=same).json()
+    assert {**again, "page": None} == {**first, "page": None}  # the stored answer
+    assert again["page"] == now  # and where they are now, not where they were
+    assert _count(runtime, Demographics) == 1
+    # What `once` stores is the answer, not the pages that come with it.
+    with runtime.sessions() as s:
+        stored = s.scalars(select(Submission).where(Submission.client_id == same)).one()
+    assert stored.response["page"] is None and stored.response["next_page"] == "instructions"
+
+
+def test_a_page_shown_from_an_answer_is_counted_as_one_view(runtime: StudyRuntime) -> None:
+    with serve_study(runtime) as client:
+        p = Participant(client)
+        p.enter()
+        first = p.page()  # the first load of the study page
+        page = p.advance(first)
+        page = p.advance(page)  # consent: the next pages are shown from the answers
+        assert page["kind"] == "demographics"
+        p.page()  # a reload: one more view
+    # The server writes its page-view bookkeeping on the way out.
+    with runtime.sessions() as s:
+        loads = {v.page_key: v.loads for v in s.scalars(select(PageVisit))}
+        row = s.scalars(select(ParticipantRow)).one()
+    assert loads == {"browser_check": 1, "consent": 1, "demographics": 2}
+    assert row.last_seen_at >= row.started_at
+
+
 def test_a_retried_move_is_played_once(client: httpx.Client, runtime: StudyRuntime) -> None:
     p = Participant(client)
     p.enter()
@@ -209,6 +267,7 @@ def test_the_comprehension_check_keeps_the_participant_until_answered(
     wrong = p.submit({"choice": 2}, key=page["key"])
     assert wrong.status_code == 200
     assert not wrong.json()["advanced"] and "Please read" in wrong.json()["message"]
+    assert wrong.json()["page"] is None  # the browser stays on the page it shows
     assert p.page()["key"] == "instructions"
     assert p.submit({"choice": 0}, key=page["key"]).json()["advanced"]
     with runtime.sessions() as s:

@@ -82,10 +82,14 @@ def test_an_answer_given_offline_is_sent_after_a_reload(
     except PlaywrightError as err:
         assert "ERR_INTERNET_DISCONNECTED" in str(err)
     page.context.set_offline(False)
+    reads: list[str] = []
+    page.on("request", lambda r: reads.append(r.url) if "/api/participant/" in r.url else None)
     page.goto(link)
     wait_kind(page, "calibration")
     assert stored(runtime, "offline-reload", client_id) == (1, 1, "robot1.calibration")
     assert page.evaluate(KEPT) == []
+    # The kept answer's response brought the page after it: nothing read it again.
+    assert [u.split("/api/participant/")[1] for u in reads] == ["pages/instructions"]
     # Another reload sends nothing again and stays on the page after.
     page.reload()
     wait_kind(page, "calibration")

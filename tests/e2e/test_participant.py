@@ -199,6 +199,11 @@ def do_ratings(page: Page, position: int) -> None:
 def test_a_participant_goes_from_the_link_to_the_completion_code(
     page: Page, live_server: str, runtime: StudyRuntime
 ) -> None:
+    reads: list[str] = []  # the page's own reads of its page (not this test's api_page)
+    page.on(
+        "request",
+        lambda r: reads.append(r.url) if r.url.endswith("/api/participant/page") else None,
+    )
     page.goto(f"{live_server}/?PROLIFIC_PID=e2e-p1&STUDY_ID=st1&SESSION_ID=se1")
     do_browser_check(page)
     do_consent(page)
@@ -223,6 +228,9 @@ def test_a_participant_goes_from_the_link_to_the_completion_code(
     href = page.locator("#return-link").get_attribute("href")
     assert href == "https://app.prolific.com/submissions/complete?cc=TESTCODE1"
     shot(page, "50_complete")
+    # Every page after the first came with the answer that led to it: the page was read only
+    # when the study page was opened and reloaded.
+    assert len(reads) == 2, reads
     # Reload and back button both keep showing the completion page.
     page.reload()
     wait_kind(page, "complete")

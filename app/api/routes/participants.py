@@ -50,5 +50,6 @@ async def submit_answer(
     key: PageKey,
     body: PageSubmission,
 ) -> SubmitOut:
-    """Store the answer of the current page and move on."""
+    """Store the answer of the current page and move on; the answer carries the next page
+    (as GET /api/participant/page returns it), so no second request is needed."""
     return await me.write(submit_page, key, body)
