@@ -7,8 +7,13 @@ Starts the server on 127.0.0.1 (or uses `--url`, which must be a loopback addres
 N scripted participants arrive within `--ramp-seconds` (as a Prolific launch does) and take
 the study like careful people: entry, every page, every demonstration played and ended once
 its required time has passed, the game, the ratings, with `--think-seconds` (on average)
-between actions. Like the browser, a participant retries a request the server could not take
-(503, a broken connection, a time-out) with back-off and the same submission id. Meanwhile
+between actions. A participant sends the requests the study page (`static/js/`) sends, no
+more and no fewer: the study's facts, the entry, one read of the page, then each page's answer,
+which brings the next page; the game is kept from the moves' answers, plays are ended (and
+ended again while the server does not count them finished) as `calibration.js` does. Static
+files, the player and the recordings, which a browser also fetches (without the database, and
+cached for good), are not. Like the browser, a participant retries a request the server could
+not take (503, a broken connection, a time-out) with back-off and the same submission id. Meanwhile
 `/healthz` and the dashboard are polled. Afterwards the database is checked: every participant
 the clients saw complete is complete with every answer stored exactly once, nothing was
 stored twice, and the robot x condition cells are as balanced as the design promises.

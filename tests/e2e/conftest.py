@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 
 import pytest
@@ -13,9 +14,16 @@ SHOTS = REPO / "test-output" / "e2e"
 SHOTS.mkdir(parents=True, exist_ok=True)
 
 
+def _viewport() -> dict[str, int]:
+    """1280 x 900, or `CALIBRATE_E2E_VIEWPORT=WxH` (to look at the pages on a small laptop's
+    1024 x 640 as well)."""
+    w, _, h = os.environ.get("CALIBRATE_E2E_VIEWPORT", "1280x900").partition("x")
+    return {"width": int(w), "height": int(h)}
+
+
 @pytest.fixture
 def page(browser: Browser) -> Iterator[Page]:
-    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    context = browser.new_context(viewport=_viewport())
     pg = context.new_page()
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))
