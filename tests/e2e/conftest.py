@@ -6,7 +6,7 @@ import os
 from collections.abc import Iterator
 
 import pytest
-from playwright.sync_api import Browser, Page
+from playwright.sync_api import Browser, Page, ViewportSize
 
 from tests.conftest import REPO
 
@@ -14,11 +14,11 @@ SHOTS = REPO / "test-output" / "e2e"
 SHOTS.mkdir(parents=True, exist_ok=True)
 
 
-def _viewport() -> dict[str, int]:
+def _viewport() -> ViewportSize:
     """1280 x 900, or `CALIBRATE_E2E_VIEWPORT=WxH` (to look at the pages on a small laptop's
     1024 x 640 as well)."""
     w, _, h = os.environ.get("CALIBRATE_E2E_VIEWPORT", "1280x900").partition("x")
-    return {"width": int(w), "height": int(h)}
+    return ViewportSize(width=int(w), height=int(h))
 
 
 @pytest.fixture
