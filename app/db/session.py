@@ -17,7 +17,10 @@ or `sqlalchemy.exc.TimeoutError`, which the web layer answers with 503 and `Retr
 from __future__ import annotations
 
 import datetime as dt
+import fcntl
+import os
 import threading
+import time
 from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -80,6 +83,67 @@ class _FifoLock:
         self._cond.notify_all()
 
 
+class _FileLock:
+    """The database's writer lock between server processes: `flock` on a file beside it.
+
+    Only the thread that holds its process's `_FifoLock` asks for it, so one open file per
+    process suffices. A blocked `flock` cannot time out, so a thread of its own waits in it
+    (outside the interpreter's lock, woken by the kernel the moment the other process lets
+    go, unlike a poll); a writer that gives up leaves that wait running, and the next writer
+    of the process takes over what it brings. The kernel frees the lock when its process dies,
+    so a `kill -9` never leaves it held.
+    """
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self._cond = threading.Condition(threading.Lock())
+        self._fd: int | None = None
+        self._pid = 0
+        self._held = False  # this process holds the file lock
+        self._wanted = False  # a writer waits for it
+        self._waiting = False  # the waiter thread is blocked in flock
+
+    def _descriptor(self) -> int:
+        if self._fd is None or self._pid != os.getpid():  # a forked child opens its own
+            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o600)
+            self._pid = os.getpid()
+            self._held = self._wanted = self._waiting = False
+        return self._fd
+
+    def acquire(self, timeout: float) -> bool:
+        with self._cond:
+            fd = self._descriptor()
+            if not self._held and not self._waiting:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    self._held = True
+                except BlockingIOError:
+                    self._waiting = True
+                    threading.Thread(
+                        target=self._wait, args=(fd,), name="sqlite-writer-lock", daemon=True
+                    ).start()
+            self._wanted = True
+            got = self._cond.wait_for(lambda: self._held, timeout=timeout)
+            self._wanted = False
+            return got
+
+    def _wait(self, fd: int) -> None:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        with self._cond:
+            self._waiting = False
+            if self._wanted:
+                self._held = True
+                self._cond.notify_all()
+            else:  # its writer gave up and no other came: the other process may have it
+                fcntl.flock(fd, fcntl.LOCK_UN)
+
+    def release(self) -> None:
+        with self._cond:
+            if self._held and self._pid == os.getpid() and self._fd is not None:
+                self._held = False
+                fcntl.flock(self._fd, fcntl.LOCK_UN)
+
+
 def make_engine(
     url: str,
     *,
@@ -127,7 +191,23 @@ def make_engine(
         **({} if memory else pool_args),
     )
     write_lock = _FifoLock()
+    database = make_url(url).database
+    file_lock = None if memory or database is None else _FileLock(f"{database}-writer.lock")
     timeout_s = busy_timeout_ms / 1000
+
+    def _take_locks() -> bool:
+        start = time.monotonic()
+        if not write_lock.acquire(timeout_s):
+            return False
+        if file_lock is None or file_lock.acquire(timeout_s - (time.monotonic() - start)):
+            return True
+        write_lock.release()
+        return False
+
+    def _give_locks() -> None:
+        if file_lock is not None:
+            file_lock.release()
+        write_lock.release()
 
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
@@ -146,7 +226,7 @@ def make_engine(
         if connection.get_execution_options().get(READ):
             connection.exec_driver_sql("BEGIN")
             return
-        if not write_lock.acquire(timeout_s):
+        if not _take_locks():
             raise OperationalError(
                 "BEGIN IMMEDIATE", {}, Exception("database is locked (waited for the writer)")
             )
@@ -156,12 +236,12 @@ def make_engine(
         except BaseException:
             # SQLAlchemy may already have rolled back (and so released) for the failed BEGIN.
             if connection.info.pop("calibrate_write_lock", False):
-                write_lock.release()
+                _give_locks()
             raise
 
     def _on_end(connection: Connection) -> None:
         if connection.info.pop("calibrate_write_lock", False):
-            write_lock.release()
+            _give_locks()
 
     event.listen(engine, "commit", _on_end)
     event.listen(engine, "rollback", _on_end)
@@ -171,7 +251,7 @@ def make_engine(
         # A connection returned without commit or rollback (an invalidated one) gives the lock
         # back too, so no writer waits for a transaction that no longer exists.
         if record.info.pop("calibrate_write_lock", False):
-            write_lock.release()
+            _give_locks()
 
     return engine
 
