@@ -4,10 +4,13 @@ A read transaction takes no lock: on SQLite (WAL mode) a deferred `BEGIN` reads 
 while a writer commits; on PostgreSQL it is `READ ONLY`. A write transaction on SQLite starts
 with `BEGIN IMMEDIATE`, taking the database's write lock up front, so two requests cannot both
 read "cell X is least filled" and then both write, and a writer never fails to upgrade from a
-reader halfway through. Within one process SQLite writers queue on a lock of their own before
-`BEGIN IMMEDIATE` (first come, first served, woken at once), rather than in SQLite's busy
-handler, which polls with sleeps of up to 100 ms; between processes the busy timeout still
-applies. On PostgreSQL writes run concurrently under row locks.
+reader halfway through. SQLite writers queue on locks of their own before `BEGIN IMMEDIATE`
+rather than in SQLite's busy handler, which polls with sleeps of up to 100 ms (so with two server
+processes the write lock would sit free while both slept): within one process on a first-come,
+first-served lock, then between processes on a `flock` beside the database (`<file>-writer.lock`,
+waited for in the kernel, freed by it when its process dies). The busy timeout still applies to
+anyone else writing (a migration, a `sqlite3` shell). On PostgreSQL writes run concurrently
+under row locks.
 
 Every wait is bounded: the pool's checkout, SQLite's lock (`busy_timeout_ms`), PostgreSQL's
 lock and statement time-outs. A request that runs out of time fails with `OperationalError`
