@@ -38,6 +38,10 @@ from sqlalchemy.orm import Session, sessionmaker
 READ = "calibrate_read"
 """Execution option that makes a transaction a read (no write lock, read-only)."""
 _BOOKKEEPING = "calibrate_bookkeeping"
+_PG_READ_ONLY = "postgresql_readonly"
+"""SQLAlchemy's option for psycopg's `read_only`: it begins with `BEGIN READ ONLY` (one round
+trip, not a `BEGIN` and a `SET TRANSACTION`); other databases ignore it."""
+_READ_OPTIONS = {READ: True, _PG_READ_ONLY: True}
 
 
 def is_sqlite(url: str) -> bool:
@@ -182,7 +186,8 @@ def make_engine(
 
         @event.listens_for(engine, "begin")
         def _on_begin_server(connection: Connection) -> None:
-            if connection.get_execution_options().get(READ):
+            options = connection.get_execution_options()
+            if options.get(READ) and not options.get(_PG_READ_ONLY):
                 connection.exec_driver_sql("SET TRANSACTION READ ONLY")
 
         return engine
@@ -280,7 +285,7 @@ def read_transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
     with factory() as session:
         session.autoflush = False
         session.info[READ] = True
-        session.connection(execution_options={READ: True})
+        session.connection(execution_options=_READ_OPTIONS)
         try:
             yield session
         finally:
@@ -296,7 +301,7 @@ def is_read(session: Session) -> bool:
 def read_connection(engine: Engine) -> Iterator[Connection]:
     """A connection whose transaction only reads (no write lock, e.g. for a health check)."""
     with engine.connect() as conn:
-        yield conn.execution_options(**{READ: True})
+        yield conn.execution_options(**_READ_OPTIONS)
 
 
 @dataclass
