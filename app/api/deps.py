@@ -72,9 +72,9 @@ class Db:
         return await self.database.write(lambda s: fn(s, self.context, *args, **kwargs))
 
 
-async def get_db(request: Request, context: ContextDep) -> Db:
+async def get_db(request: Request) -> Db:
     """Database work without a participant."""
-    return Db(request.app.state.database, context)
+    return Db(request.app.state.database, request.app.state.runtime.context)
 
 
 DbDep = Annotated[Db, Depends(get_db)]
@@ -178,15 +178,16 @@ class Me:
 
 async def get_me(
     request: Request,
-    context: ContextDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
 ) -> Me:
     """The participant's database work (authenticated inside each transaction); 401 at once
-    without a token of the right shape."""
+    without a token of the right shape. (The study is taken from the app, not through
+    `ContextDep`: each sub-dependency costs every participant request its solving.)"""
     token = credentials.credentials if credentials else None
     if token is None or not is_token(token):
         raise NotAuthenticatedError("no participant session: please open the study link again")
-    return Me(request, request.app.state.database, context, token)
+    runtime: StudyRuntime = request.app.state.runtime
+    return Me(request, request.app.state.database, runtime.context, token)
 
 
 MeDep = Annotated[Me, Depends(get_me)]
