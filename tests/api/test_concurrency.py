@@ -172,7 +172,8 @@ def test_page_views_are_counted_without_a_write_per_view(
             time.sleep(0.1)
         assert visit.loads >= 3
         assert seen > before
-    # What is still waiting when the server stops is written on the way out.
+    # What is still waiting when the server stops is written on the way out: the browser
+    # check's answer carried the consent page (one view), then four reads of it.
     with runtime.sessions() as s:
         visit = s.scalars(select(PageVisit).where(PageVisit.page_key == AGREE_PAGE)).one()
-        assert visit.loads == 4
+        assert visit.loads == 1 + 4
