@@ -23,13 +23,14 @@ from dataclasses import dataclass
 from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import Field, computed_field
-from sqlalchemy import select
+from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session, defer
 
 from app.db import models as db
 from app.errors import CalibrateError
 from app.results.rules import (
     Decision,
+    ExclusionRules,
     RecordedOutcome,
     RuleOutcome,
     RuleResult,
@@ -661,6 +662,66 @@ def _grouped(rows: Sequence[Any], key: str) -> dict[int, list[Any]]:
     return out
 
 
+def participant_rules(
+    rules: ExclusionRules,
+    p: db.Participant,
+    checks: Sequence[CheckRecord],
+    ratings: Sequence[Sequence[int]],
+) -> RuleOutcome:
+    """What `rules` say of one participant, given their check answers and, per robot in the
+    order met, their rating values: the one place the results and the outcome
+    recorded as answers arrive (`app.results.outcomes`) turn what is stored into the rules'
+    inputs."""
+    refused = (p.browser or {}).get("refused")
+    return evaluate(
+        rules,
+        status=p.status,
+        checks=checks,
+        seconds_total=(p.completed_at - p.started_at).total_seconds() if p.completed_at else None,
+        ratings=ratings,
+        browser_refused=str(refused) if refused is not None else None,
+    )
+
+
+_checks = db.CheckAnswer.__table__.c
+_CHECKS_OF = (
+    select(
+        _checks.kind,
+        _checks.page_key,
+        _checks.attempt,
+        _checks.answer,
+        _checks.correct,
+        _checks.created_at,
+    )
+    .where(_checks.participant_id == bindparam("pid"))
+    .order_by(_checks.id)
+)
+_ratings, _assignments = db.Rating.__table__.c, db.Assignment.__table__.c
+_RATINGS_OF = (
+    select(_ratings.assignment_id, _ratings.value)
+    .join_from(
+        db.Rating.__table__, db.Assignment.__table__, _ratings.assignment_id == _assignments.id
+    )
+    .where(_assignments.participant_id == bindparam("pid"))
+    .order_by(_assignments.position)
+)
+"""Built once: the rule inputs of one participant, read as columns (`rule_inputs`)."""
+
+
+def rule_inputs(
+    session: Session, participant_id: int
+) -> tuple[tuple[CheckRecord, ...], list[list[int]]]:
+    """One participant's check answers and rating values as `load_study` gives them to the
+    rules (`participant_rules`), read in two statements instead of a whole load."""
+    # through the session: what it holds unflushed of this answer must be read too
+    pid = {"pid": participant_id}
+    checks = tuple(CheckRecord(*row) for row in session.execute(_CHECKS_OF, pid))
+    by_robot: dict[int, list[int]] = {}
+    for assignment_id, value in session.execute(_RATINGS_OF, pid):
+        by_robot.setdefault(assignment_id, []).append(value)
+    return checks, list(by_robot.values())
+
+
 def load_study(
     session: Session,
     study_id: int,
@@ -806,6 +867,7 @@ def load_study(
         checks = tuple(record(CheckRecord, c) for c in checks_by.get(p.id, []))
         refused = (p.browser or {}).get("refused")
         recorded = outcomes_by.get(p.id)
+        rated = [[x.value for x in r.ratings] for r in robots]
         return record(
             ParticipantRecord,
             p,
@@ -817,16 +879,7 @@ def load_study(
             visits=visits,
             checks=checks,
             demographics=record(DemographicsRecord, demographics[0]) if demographics else None,
-            rules=evaluate(
-                design.exclusion,
-                status=p.status,
-                checks=checks,
-                seconds_total=(
-                    (p.completed_at - p.started_at).total_seconds() if p.completed_at else None
-                ),
-                ratings=[[x.value for x in r.ratings] for r in robots],
-                browser_refused=str(refused) if refused is not None else None,
-            ),
+            rules=participant_rules(design.exclusion, p, checks, rated),
             rules_recorded=_recorded(recorded[0]) if recorded else None,
             browser_refused=str(refused) if refused is not None else None,
         )

@@ -2,62 +2,105 @@
 the transaction that stores each answer, so what the rules said of a participant, and under
 which rules, is on record (`rule_outcomes`, and a `rules_evaluated` event for every change).
 
-The outcome is evaluated by the same code the results use (`app.results.data.load_study`), so
-the record and the dashboard agree until the study file's rules change.
+The outcome is evaluated by the same code the results use (`app.results.data`'s
+`participant_rules`, from the study's stored rules), so the record and the dashboard agree
+until the study file's rules change. It runs inside the write of every answer to a page the
+rules read, so it reads only the rules' inputs, as columns, and writes only a change.
 """
 
 from __future__ import annotations
 
-from sqlalchemy import select
+from typing import Any
+
+from pydantic import ValidationError
+from sqlalchemy import Table, bindparam, insert, select, update
 from sqlalchemy.orm import Session
 
 from app.db import models as db
-from app.results.data import load_study
+from app.errors import ConfigError
+from app.results.data import participant_rules, rule_inputs
+from app.results.rules import DEFAULT_RULES, ExclusionRules, RuleOutcome
 
 RULE_PAGES = frozenset({"browser_check", "consent", "instructions", "ratings"})
 """The page kinds whose answers the rules read (the browser check's verdict, a declined consent,
 the comprehension and attention checks, the ratings); completion is seen by the status."""
 
 
+def _table(model: type[db.Base]) -> Table:
+    t = model.__table__
+    assert isinstance(t, Table)
+    return t
+
+
+# Built once: building and keying a statement per call costs more than running it.
+_studies, _outcomes, _events = _table(db.Study), _table(db.RuleOutcome), _table(db.Event)
+_STUDY_RULES = select(_studies.c.config["exclusion"]).where(_studies.c.id == bindparam("sid"))
+_OUTCOME = select(_outcomes.c.id, _outcomes.c.rules_sha256, _outcomes.c.fired).where(
+    _outcomes.c.participant_id == bindparam("pid")
+)
+_INSERT_OUTCOME = insert(_outcomes)
+_UPDATE_OUTCOME = update(_outcomes).where(_outcomes.c.id == bindparam("row_id"))
+"""Sets the columns its parameters name."""
+_INSERT_EVENT = insert(_events)
+
+
+def study_rules(session: Session, study_id: int) -> ExclusionRules:
+    """The exclusion rules of the study's stored config, as `load_study` reads them
+    (`app.results.study.design_from_snapshot`: the defaults when the snapshot has none).
+
+    Raises:
+        ConfigError: the stored rules cannot be read.
+    """
+    stored = session.connection().execute(_STUDY_RULES, {"sid": study_id}).scalar_one()
+    if stored is None:
+        return DEFAULT_RULES
+    try:
+        return ExclusionRules.model_validate(stored)
+    except ValidationError as exc:
+        raise ConfigError(f"study {study_id}: the stored rules cannot be read: {exc}") from exc
+
+
 def record_outcome(
     session: Session, participant: db.Participant, page_key: str | None = None
-) -> db.RuleOutcome | None:
+) -> RuleOutcome | None:
     """Evaluate the study's rules for one participant and store the outcome when it changed.
 
     With `page_key` (the page just answered), nothing is read unless that page's answers or
     the participant's status can change the outcome, so the other pages cost nothing.
 
     Returns:
-        the participant's stored outcome (None when nothing was evaluated).
+        what the rules say of the participant (None when nothing was evaluated).
     """
     kind = page_key.rsplit(".", 1)[-1] if page_key is not None else None
     if kind is not None and kind not in RULE_PAGES and participant.status == "started":
         return None
-    study_id, public_id = participant.study_id, participant.public_id
-    data = load_study(session, study_id, public_id=public_id, hand_paths=False)
-    p = data.participant(public_id)
-    if p is None:
-        return None
-    outcome = p.rules
-    fired = [{"rule": r.rule, "reason": r.reason} for r in outcome.fired]
-    row = session.scalar(select(db.RuleOutcome).where(db.RuleOutcome.participant_id == p.id))
+    rules = study_rules(session, participant.study_id)
+    checks, ratings = rule_inputs(session, participant.id)
+    outcome = participant_rules(rules, participant, checks, ratings)
+    fired: list[dict[str, Any]] = [{"rule": r.rule, "reason": r.reason} for r in outcome.fired]
+    conn = session.connection()
+    row = conn.execute(_OUTCOME, {"pid": participant.id}).first()
     if row is not None and row.rules_sha256 == outcome.rules_sha256 and row.fired == fired:
-        return row
-    now = db.utcnow()
+        return outcome
+    values = {
+        "rules_sha256": outcome.rules_sha256,
+        "fired": fired,
+        "excluded": outcome.excluded,
+        "evaluated_at": db.utcnow(),
+    }
     if row is None:
-        row = db.RuleOutcome(participant_id=p.id)
-        session.add(row)
-    row.rules_sha256 = outcome.rules_sha256
-    row.fired = fired
-    row.excluded = outcome.excluded
-    row.evaluated_at = now
-    session.add(
-        db.Event(
-            study_id=study_id,
-            participant_id=p.id,
-            kind="rules_evaluated",
-            data={"rules_sha256": outcome.rules_sha256, "fired": fired},
-            created_at=now,
-        )
+        conn.execute(_INSERT_OUTCOME, {"participant_id": participant.id, **values})
+    else:
+        conn.execute(_UPDATE_OUTCOME, {"row_id": row.id, **values})
+    conn.execute(
+        _INSERT_EVENT,
+        {
+            "study_id": participant.study_id,
+            "participant_id": participant.id,
+            "kind": "rules_evaluated",
+            "page_key": None,
+            "data": {"rules_sha256": outcome.rules_sha256, "fired": fired},
+            "created_at": values["evaluated_at"],
+        },
     )
-    return row
+    return outcome
