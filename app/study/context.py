@@ -78,7 +78,8 @@ def log(
     if is_read(session):  # a pending row makes the read run again as a write
         session.add(Event(**row))
     else:
-        session.execute(_INSERT_EVENT, row)
+        # to the connection: an event is no reason to flush what the session holds pending
+        session.connection().execute(_INSERT_EVENT, row)
 
 
 _events = Event.__table__

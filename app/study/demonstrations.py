@@ -8,10 +8,12 @@ its calibration page is done.
 
 from __future__ import annotations
 
+import datetime as dt
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Literal
 
-from sqlalchemy import bindparam, func, select
+from sqlalchemy import Table, bindparam, func, insert, select, update
 from sqlalchemy.orm import Session, defer
 
 from app.db.models import (
@@ -46,10 +48,35 @@ _PLAYS_OF = (
     .where(DemonstrationPlay.demonstration_id.in_(bindparam("dids", expanding=True)))
     .group_by(DemonstrationPlay.demonstration_id)
 )
-_PLAY = select(DemonstrationPlay).where(
-    DemonstrationPlay.demonstration_id == bindparam("did"),
-    DemonstrationPlay.number == bindparam("n"),
+_shown, _plays = DemonstrationShown.__table__, DemonstrationPlay.__table__
+assert isinstance(_shown, Table) and isinstance(_plays, Table)
+_SHOWN_STATE = (
+    select(_shown.c.id, _shown.c.index, _shown.c.duration_s, _shown.c.watched_at)
+    .where(_shown.c.assignment_id == bindparam("aid"))
+    .order_by(_shown.c.index)
 )
+_PLAY = select(_plays.c.id, _plays.c.started_at, _plays.c.ended_at).where(
+    _plays.c.demonstration_id == bindparam("did"), _plays.c.number == bindparam("n")
+)
+_INSERT_PLAY = insert(_plays)
+_END_PLAY = update(_plays).where(_plays.c.id == bindparam("play_id"))
+_WATCHED = (
+    update(_shown)
+    .where(_shown.c.id == bindparam("did"), _shown.c.watched_at.is_(None))
+    .values(watched_at=bindparam("now"))
+)
+"""Plays are written as Core statements: a play is two small writes, and the ORM's unit of
+work cost more than both."""
+
+
+@dataclass(frozen=True)
+class ShownState:
+    """What a play needs of a demonstration shown (its row's columns, without the path)."""
+
+    id: int
+    index: int
+    duration_s: float
+    watched_at: dt.datetime | None
 
 
 def ensure_demonstrations(
@@ -102,10 +129,6 @@ def shown_row(
     )
 
 
-def _n_plays(session: Session, demo: DemonstrationShown) -> int:
-    return int(session.scalar(_N_PLAYS, {"did": demo.id}) or 0)
-
-
 def demonstration_views(
     session: Session,
     ctx: StudyContext,
@@ -142,7 +165,7 @@ def demonstration_views(
 
 def _demos(
     session: Session, ctx: StudyContext, p: Participant, index: int
-) -> tuple[DemonstrationShown, list[DemonstrationShown]]:
+) -> tuple[ShownState, list[ShownState]]:
     """Demonstration `index` of the current page, and every demonstration of the page."""
     page = current_page(p)
     if page.kind not in ("calibration", "trial"):
@@ -150,7 +173,13 @@ def _demos(
             "demonstrations play only on the calibration page; you are on " + page.key,
             current_page=page.key,
         )
-    shown = ensure_demonstrations(session, ctx, assignment_for(p, page))
+    asg = assignment_for(p, page)
+    shown = [ShownState(*r) for r in session.connection().execute(_SHOWN_STATE, {"aid": asg.id})]
+    if not shown:  # the page was not shown yet (a client that plays before it reads)
+        shown = [
+            ShownState(d.id, d.index, d.duration_s, d.watched_at)
+            for d in ensure_demonstrations(session, ctx, asg)
+        ]
     if page.trial is not None:
         # a trial page plays its own demonstration only
         if index != page.trial - 1:
@@ -186,8 +215,9 @@ def start_play(
         trial = current_page(p).trial is not None
         if not trial and index > 0 and shown[index - 1].watched_at is None:
             raise NotReadyError(f"please watch motion {index} to the end first")
-        number = 1 + _n_plays(session, demo)
-        session.add(DemonstrationPlay(demonstration_id=demo.id, number=number))
+        conn = session.connection()
+        number = 1 + int(conn.execute(_N_PLAYS, {"did": demo.id}).scalar_one())
+        conn.execute(_INSERT_PLAY, {"demonstration_id": demo.id, "number": number})
         _log_play(session, ctx, p, "play_started", index=index, number=number)
         return PlayOut(
             index=index,
@@ -206,7 +236,8 @@ def end_play(
 
     def action() -> PlayOut:
         demo, _ = _demos(session, ctx, p, index)
-        play = session.scalar(_PLAY, {"did": demo.id, "n": number})
+        conn = session.connection()
+        play = conn.execute(_PLAY, {"did": demo.id, "n": number}).first()
         if play is None:
             raise NotFoundError(f"motion {index + 1} has no play {number}")
         if play.ended_at is not None:
@@ -220,10 +251,9 @@ def end_play(
                 f"motion {index + 1} has not finished playing yet "
                 f"({elapsed:.1f} s of {demo.duration_s:.1f} s)"
             )
-        play.ended_at = now
-        play.watched_to_end = True
+        conn.execute(_END_PLAY, {"play_id": play.id, "ended_at": now, "watched_to_end": True})
         if demo.watched_at is None:
-            demo.watched_at = now
+            conn.execute(_WATCHED, {"did": demo.id, "now": now})
         _log_play(session, ctx, p, "play_ended", index=index, number=number, seconds=elapsed)
         return PlayOut(index=index, number=number, duration_s=demo.duration_s, watched=True)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from sqlalchemy import bindparam, select
+from sqlalchemy import Table, bindparam, insert, select, update
 from sqlalchemy.orm import Session
 
 from app.db.models import Assignment, Game, Move, Participant, utcnow
@@ -20,6 +20,18 @@ from app.study.views import MoveOut
 # Built once (building and keying a statement per call costs more than running it).
 _GAME = select(Game).where(Game.assignment_id == bindparam("aid"))
 _MOVES = select(Move).where(Move.game_id == bindparam("gid")).order_by(Move.id)
+_games, _moves = Game.__table__, Move.__table__
+assert isinstance(_games, Table) and isinstance(_moves, Table)
+_GAME_STATE = select(_games.c.id, _games.c.seed, _games.c.n_steps, _games.c.finished_at).where(
+    _games.c.assignment_id == bindparam("aid")
+)
+_TAKEN = select(_moves.c.object_id, _moves.c.step_reward).where(
+    _moves.c.game_id == bindparam("gid")
+)
+_INSERT_MOVE = insert(_moves)
+_UPDATE_GAME = update(_games).where(_games.c.id == bindparam("gid"))
+"""A move is written as Core statements (its game's layout, a JSON column, is not read: the
+prepared robot has the objects); sets the columns its parameters name."""
 
 
 def ensure_game(session: Session, ctx: StudyContext, asg: Assignment) -> Game:
@@ -80,8 +92,12 @@ def make_move(
             )
         asg = assignment_for(p, page)
         pr = ctx.prepared.robots[asg.robot_id]
-        game = ensure_game(session, ctx, asg)
-        moves = game_moves(session, game)
+        conn = session.connection()
+        game = conn.execute(_GAME_STATE, {"aid": asg.id}).first()
+        if game is None:  # the page was not shown yet (a client that moves before it reads)
+            ensure_game(session, ctx, asg)
+            game = conn.execute(_GAME_STATE, {"aid": asg.id}).one()
+        moves = conn.execute(_TAKEN, {"gid": game.id}).all()
         taken = {m.object_id for m in moves if m.object_id}
         by_id = {o.id: o for o in pr.objects}
         if object_id not in by_id:
@@ -99,21 +115,27 @@ def make_move(
         res = game_step(pr.layout, state, by_id[object_id].cell, UniformRobot(), rng, ctx.game)
         by_cell = {o.cell: o.id for o in pr.objects}
         robot_obj = by_cell[res.robot] if res.robot is not None else None
-        session.add(Move(game_id=game.id, step=step_no, actor="human", object_id=object_id))
-        session.add(
-            Move(
-                game_id=game.id,
-                step=step_no,
-                actor="robot",
-                object_id=robot_obj,
-                step_reward=res.reward,
-            )
+        now = utcnow()
+        conn.execute(
+            _INSERT_MOVE,
+            [
+                {
+                    "game_id": game.id,
+                    "step": step_no,
+                    "actor": actor,
+                    "object_id": obj,
+                    "step_reward": reward,
+                    "created_at": now,
+                }
+                for actor, obj, reward in (
+                    ("human", object_id, None),
+                    ("robot", robot_obj, res.reward),
+                )
+            ],
         )
-        game.n_steps = step_no
         total = sum((m.step_reward or 0.0) for m in moves) + res.reward
-        if res.done:
-            game.finished_at = utcnow()
-            game.total_reward = total
+        done = {"finished_at": now, "total_reward": total} if res.done else {}
+        conn.execute(_UPDATE_GAME, {"gid": game.id, "n_steps": step_no, **done})
         log(
             session,
             "move",

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
-from sqlalchemy import Table, bindparam, insert, inspect, select
+from sqlalchemy import Table, bindparam, insert, inspect, select, update
 from sqlalchemy.orm import Session, object_session
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -66,49 +66,63 @@ def assignment_for(p: Participant, page: PageRef) -> Assignment:
 
 
 # The request path's statements are built once: building and keying a statement per call
-# costs more than running it.
-_VISIT = select(PageVisit).where(
-    PageVisit.participant_id == bindparam("pid"), PageVisit.page_key == bindparam("key")
-)
+# costs more than running it. Writes go to the connection as Core statements: the ORM's unit
+# of work costs several times the statement, and nothing reads these rows back as objects.
+_visits = PageVisit.__table__
+_participants = Participant.__table__
 _submissions = Submission.__table__
+assert isinstance(_visits, Table) and isinstance(_participants, Table)
 assert isinstance(_submissions, Table)
+_VISIT = select(_visits.c.id, _visits.c.entered_at).where(
+    _visits.c.participant_id == bindparam("pid"), _visits.c.page_key == bindparam("key")
+)
+_INSERT_VISIT = insert(_visits)
+_CLOSE_VISIT = update(_visits).where(_visits.c.id == bindparam("vid"))
+_SET_PAGE_INDEX = update(_participants).where(_participants.c.id == bindparam("pid"))
+"""Each sets the columns its parameters name."""
 _SUBMISSION = select(_submissions.c.request_sha256, _submissions.c.response).where(
     _submissions.c.participant_id == bindparam("pid"), _submissions.c.client_id == bindparam("cid")
 )
 _INSERT_SUBMISSION = insert(_submissions)
 
 
-def visit(session: Session, p: Participant, key: str) -> PageVisit:
-    """The participant's visit of page `key`, recorded the first time it is needed."""
-    v = session.scalar(_VISIT, {"pid": p.id, "key": key})
-    if v is None:
-        v = PageVisit(
-            participant_id=p.id, page_key=key, page_kind=parse_page_key(key).kind, loads=0
-        )
-        session.add(v)
-        session.flush()
-    return v
-
-
 def advance(session: Session, ctx: StudyContext, p: Participant, visible_ms: int | None) -> None:
-    """Close the current page's visit and open the next page's."""
+    """Close the current page's visit and open the next page's (in a write transaction)."""
     now = utcnow()
     page = current_page(p)
-    v = visit(session, p, page.key)
-    v.submitted_at = now
-    v.seconds_on_page = (now - v.entered_at).total_seconds()
-    v.client_visible_ms = visible_ms
-    log(session, "page_submitted", study_id=ctx.study_id, participant=p, page_key=page.key)
-    p.page_index += 1
-    nxt = p.page_plan[p.page_index]
-    session.add(
-        PageVisit(
-            participant_id=p.id,
-            page_key=nxt,
-            page_kind=parse_page_key(nxt).kind,
-            entered_at=now,
-            loads=0,
+    conn = session.connection()
+    closed = {"submitted_at": now, "client_visible_ms": visible_ms}
+    v = conn.execute(_VISIT, {"pid": p.id, "key": page.key}).first()
+    if v is None:  # never recorded (a participant of an older server): entered now
+        conn.execute(
+            _INSERT_VISIT,
+            {
+                "participant_id": p.id,
+                "page_key": page.key,
+                "page_kind": page.kind,
+                "entered_at": now,
+                "loads": 0,
+                "seconds_on_page": 0.0,
+                **closed,
+            },
         )
+    else:
+        seconds = (now - v.entered_at).total_seconds()
+        conn.execute(_CLOSE_VISIT, {"vid": v.id, "seconds_on_page": seconds, **closed})
+    log(session, "page_submitted", study_id=ctx.study_id, participant=p, page_key=page.key)
+    index = p.page_index + 1
+    nxt = p.page_plan[index]
+    conn.execute(_SET_PAGE_INDEX, {"pid": p.id, "page_index": index})
+    set_committed_value(p, "page_index", index)  # stored: the row need not be flushed for it
+    conn.execute(
+        _INSERT_VISIT,
+        {
+            "participant_id": p.id,
+            "page_key": nxt,
+            "page_kind": parse_page_key(nxt).kind,
+            "entered_at": now,
+            "loads": 0,
+        },
     )
 
 
@@ -163,5 +177,6 @@ def once(
     if is_read(session):
         session.add(Submission(**row))
     else:
-        session.execute(_INSERT_SUBMISSION, row)
+        # to the connection: the session need not flush what the action left pending first
+        session.connection().execute(_INSERT_SUBMISSION, row)
     return result

@@ -4,6 +4,7 @@ that describes the person."""
 from __future__ import annotations
 
 from sqlalchemy import delete
+from sqlalchemy.orm.attributes import set_committed_value
 
 from app.db.models import PageVisit, utcnow
 from app.study.answers import Strict
@@ -60,7 +61,7 @@ def store(call: PageCall, a: ConsentAnswer) -> str | None:
     made = assign(
         session, ctx.config, p, rng=ctx.rng, now=now, ready_seeds=ctx.prepared.ready_seeds
     )
-    session.refresh(p, ["assignments"])
+    set_committed_value(p, "assignments", made)  # in position order, as the relationship
     call.log(
         "assigned",
         assignments=[

@@ -5,12 +5,17 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
-from sqlalchemy import select
+from sqlalchemy import Table, insert, select
 
 from app.db.models import Demographics
 from app.study.answers import Strict, Text
 from app.study.pages.base import PageCall, PageType
 from app.study.views import DemographicsContent
+
+_demographics = Demographics.__table__
+assert isinstance(_demographics, Table)
+_INSERT = insert(_demographics)
+"""Built once; the answer is written as a Core statement (no ORM unit of work)."""
 
 Gender = Literal["woman", "man", "non_binary", "self_describe", "prefer_not_to_say"]
 RoboticsExperience = Literal["none", "a_little", "some", "a_lot", "professional"]
@@ -38,14 +43,15 @@ def content(call: PageCall) -> DemographicsContent:
 
 
 def store(call: PageCall, a: DemographicsAnswer) -> str | None:
-    call.session.add(
-        Demographics(
-            participant_id=call.participant.id,
-            age=a.age,
-            gender=a.gender,
-            gender_self_described=a.gender_self_described,
-            robotics_experience=a.robotics_experience,
-        )
+    call.session.connection().execute(
+        _INSERT,
+        {
+            "participant_id": call.participant.id,
+            "age": a.age,
+            "gender": a.gender,
+            "gender_self_described": a.gender_self_described,
+            "robotics_experience": a.robotics_experience,
+        },
     )
     return None
 

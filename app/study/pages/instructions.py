@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pydantic import Field
-from sqlalchemy import func, select
+from sqlalchemy import Table, bindparam, func, insert, select
 
 from app.db.models import CheckAnswer
 from app.study.answers import Strict
@@ -19,13 +19,20 @@ class InstructionsAnswer(Strict):
     choice: int = Field(ge=0, le=100)
 
 
+_checks = CheckAnswer.__table__
+assert isinstance(_checks, Table)
+_ATTEMPTS = (
+    select(func.count())
+    .select_from(_checks)
+    .where(_checks.c.participant_id == bindparam("pid"), _checks.c.kind == bindparam("kind"))
+)
+INSERT_CHECK = insert(_checks)
+"""Built once; an answer to a check is written as a Core statement (no ORM unit of work)."""
+
+
 def attempts(call: PageCall, kind: str) -> int:
     """How many answers of check `kind` the participant has given."""
-    n = call.session.scalar(
-        select(func.count())
-        .select_from(CheckAnswer)
-        .where(CheckAnswer.participant_id == call.participant.id, CheckAnswer.kind == kind)
-    )
+    n = call.session.execute(_ATTEMPTS, {"pid": call.participant.id, "kind": kind}).scalar()
     return int(n or 0)
 
 
@@ -48,15 +55,16 @@ def store(call: PageCall, a: InstructionsAnswer) -> str | None:
             f"field 'data.choice': {a.choice} is not an option (0..{len(comp.options) - 1})"
         )
     correct = a.choice == comp.answer
-    call.session.add(
-        CheckAnswer(
-            participant_id=call.participant.id,
-            kind="comprehension",
-            page_key=call.page.key,
-            attempt=1 + attempts(call, "comprehension"),
-            answer=comp.options[a.choice],
-            correct=correct,
-        )
+    call.session.connection().execute(
+        INSERT_CHECK,
+        {
+            "participant_id": call.participant.id,
+            "kind": "comprehension",
+            "page_key": call.page.key,
+            "attempt": 1 + attempts(call, "comprehension"),
+            "answer": comp.options[a.choice],
+            "correct": correct,
+        },
     )
     return None if correct else comp.hint
 

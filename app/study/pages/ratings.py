@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from pydantic import Field
-from sqlalchemy import func, select
+from sqlalchemy import Table, func, insert, select
 
 from app.db.models import CheckAnswer, Rating
 from app.study.answers import Strict, Text
@@ -14,9 +14,14 @@ from app.study.config import StudyConfig
 from app.study.context import paragraphs
 from app.study.errors import InvalidAnswerError
 from app.study.pages.base import PageCall, PageType
+from app.study.pages.instructions import INSERT_CHECK
 from app.study.views import LikertItemOut, RatingsContent
 
 ATTENTION_KEY = "attention"
+_ratings = Rating.__table__
+assert isinstance(_ratings, Table)
+_INSERT_RATING = insert(_ratings)
+"""Built once: a page's ratings are written in one Core statement (no ORM unit of work)."""
 Likert = Annotated[int, Field(ge=1, le=7)]
 
 
@@ -60,27 +65,31 @@ def store(call: PageCall, a: RatingsAnswer) -> str | None:
         )
         raise InvalidAnswerError(f"field 'data.ratings': {'; '.join(parts)}")
     asg = call.assignment
-    for item in items:
-        value = a.ratings[item.key]
-        if item.key == ATTENTION_KEY:
-            assert call.page.robot_position is not None
-            found = call.config.attention_check_at(call.page.robot_position)
-            assert found is not None
-            number, ac = found
-            call.session.add(
-                CheckAnswer(
-                    participant_id=call.participant.id,
-                    kind="attention",
-                    page_key=call.page.key,
-                    attempt=number,
-                    answer=str(value),
-                    correct=value == ac.expected,
-                )
-            )
-        else:
-            call.session.add(
-                Rating(assignment_id=asg.id, item=item.key, statement=item.text, value=value)
-            )
+    conn = call.session.connection()
+    ratings = [
+        {"assignment_id": asg.id, "item": i.key, "statement": i.text, "value": a.ratings[i.key]}
+        for i in items
+        if i.key != ATTENTION_KEY
+    ]
+    if ratings:
+        conn.execute(_INSERT_RATING, ratings)
+    if ATTENTION_KEY in expected:
+        assert call.page.robot_position is not None
+        found = call.config.attention_check_at(call.page.robot_position)
+        assert found is not None
+        number, ac = found
+        value = a.ratings[ATTENTION_KEY]
+        conn.execute(
+            INSERT_CHECK,
+            {
+                "participant_id": call.participant.id,
+                "kind": "attention",
+                "page_key": call.page.key,
+                "attempt": number,
+                "answer": str(value),
+                "correct": value == ac.expected,
+            },
+        )
     return None
 
 
