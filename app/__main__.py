@@ -8,8 +8,8 @@ with a progress bar), then serves. Settings not given here come from the environ
 
 With `--workers N` the study is prepared once here, then N server processes share the port
 and the database (everything they share lives in it: participants, dashboard logins, the
-login lock-out). Use PostgreSQL for more than one worker: SQLite lets one process write at a
-time, so extra workers only wait for each other.
+login lock-out). On SQLite the workers' writes take turns on a file lock beside the database
+(`app.db.session`); PostgreSQL lets them write at once.
 """
 
 from __future__ import annotations
