@@ -84,6 +84,12 @@ class Settings(BaseSettings):
         le=120,
         description="How long a request waits for the database before it is answered 503.",
     )
+    db_synchronous_commit: bool = Field(
+        default=True,
+        description="PostgreSQL: each commit waits until it is on disk. Off, a crash of the "
+        "PostgreSQL server or machine (never of this server) may lose the last moments' "
+        "answers; SQLite's WAL mode makes that trade by default.",
+    )
     touch_interval_seconds: float = Field(
         default=1.0,
         gt=0,

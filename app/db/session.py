@@ -159,6 +159,7 @@ def make_engine(
     max_overflow: int = 10,
     pool_timeout_s: float = 10.0,
     statement_timeout_ms: int = 30_000,
+    synchronous_commit: bool = True,
 ) -> Engine:
     """An engine for `url`, configured for concurrent use by the study server.
 
@@ -167,6 +168,10 @@ def make_engine(
         pool_size: connections kept open; `max_overflow` more are opened under a burst.
         pool_timeout_s: longest wait for a pooled connection.
         statement_timeout_ms: PostgreSQL only: longest a statement may run.
+        synchronous_commit: PostgreSQL only: whether a commit waits for its WAL record to
+            reach the disk. Off, a crash of the PostgreSQL server or its machine (not of this
+            server) may lose the last moments' commits, the database still consistent: the
+            trade SQLite's WAL mode with `synchronous=NORMAL` makes.
     """
     pool_args: dict[str, Any] = {
         "pool_size": pool_size,
@@ -181,6 +186,7 @@ def make_engine(
                 f"-c lock_timeout={int(busy_timeout_ms)} "
                 f"-c statement_timeout={int(statement_timeout_ms)} "
                 "-c idle_in_transaction_session_timeout=60000"
+                + ("" if synchronous_commit else " -c synchronous_commit=off")
             )
         engine = create_engine(url, pool_pre_ping=True, connect_args=connect_args, **pool_args)
 

@@ -128,6 +128,7 @@ def build_runtime(settings: Settings) -> StudyRuntime:
         busy_timeout_ms=settings.sqlite_busy_timeout_ms,
         pool_size=settings.pool_size,
         max_overflow=settings.db_max_overflow,
+        synchronous_commit=settings.db_synchronous_commit,
     )
     sessions = make_sessionmaker(engine)
     study_id = _study_row(sessions, config)

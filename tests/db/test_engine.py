@@ -1,0 +1,53 @@
+"""The engine's two kinds of transaction as the database sees them, and its PostgreSQL settings."""
+
+from __future__ import annotations
+
+import pytest
+from sqlalchemy import text
+from sqlalchemy.exc import DBAPIError
+
+from app.db.migrate import upgrade
+from app.db.session import (
+    make_engine,
+    make_sessionmaker,
+    read_connection,
+    read_transaction,
+    transaction,
+)
+
+
+@pytest.mark.both_databases
+def test_reads_cannot_write_and_writes_after_them_can(database_url: str) -> None:
+    upgrade(database_url)
+    engine = make_engine(database_url)
+    sessions = make_sessionmaker(engine)
+    with transaction(sessions) as s:
+        s.execute(text("CREATE TABLE probe (n INTEGER)"))
+    for _ in range(2):  # the same pooled connection, read then write, twice
+        if engine.dialect.name == "postgresql":
+            with read_transaction(sessions) as s:
+                assert s.execute(text("SHOW transaction_read_only")).scalar() == "on"
+            with read_connection(engine) as conn:
+                assert conn.execute(text("SHOW transaction_read_only")).scalar() == "on"
+                with pytest.raises(DBAPIError, match="read-only"):
+                    conn.execute(text("INSERT INTO probe VALUES (1)"))
+        with transaction(sessions) as s:
+            if engine.dialect.name == "postgresql":
+                assert s.execute(text("SHOW transaction_read_only")).scalar() == "off"
+            s.execute(text("INSERT INTO probe VALUES (1)"))
+    with read_connection(engine) as conn:
+        assert conn.execute(text("SELECT count(*) FROM probe")).scalar() == 2
+    engine.dispose()
+
+
+@pytest.mark.both_databases
+def test_commits_wait_for_the_disk_unless_told_not_to(database_url: str) -> None:
+    upgrade(database_url)
+    for durable, expected in ((True, "on"), (False, "off")):
+        engine = make_engine(database_url, synchronous_commit=durable)
+        with read_connection(engine) as conn:
+            if engine.dialect.name == "postgresql":
+                assert conn.execute(text("SHOW synchronous_commit")).scalar() == expected
+            else:  # WAL mode with synchronous=NORMAL, whatever was asked for PostgreSQL
+                assert conn.execute(text("PRAGMA synchronous")).scalar() == 1
+        engine.dispose()
