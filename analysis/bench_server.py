@@ -1,22 +1,25 @@
 """Load benchmark of the study server: N participants at once through the whole real flow.
 
     python -m analysis.bench_server --participants N [--database-url URL] [--workers W]
-        [--url URL] [--json FILE] [--think-seconds S] [--ramp-seconds S]
+        [--url URL] [--json FILE] [--think-seconds S] [--ramp-seconds S] [--no-assets]
 
 Starts the server on 127.0.0.1 (or uses `--url`, which must be a loopback address), then lets
 N scripted participants arrive within `--ramp-seconds` (as a Prolific launch does) and take
 the study like careful people: entry, every page, every demonstration played and ended once
 its required time has passed, the game, the ratings, with `--think-seconds` (on average)
 between actions. A participant sends the requests the study page (`static/js/`) sends, no
-more and no fewer: the study's facts, the entry, one read of the page, then each page's answer,
-which brings the next page; the game is kept from the moves' answers, plays are ended (and
-ended again while the server does not count them finished) as `calibration.js` does. Static
-files, the player and the recordings, which a browser also fetches (without the database, and
-cached for good), are not. Like the browser, a participant retries a request the server could
-not take (503, a broken connection, a time-out) with back-off and the same submission id. Meanwhile
-`/healthz` and the dashboard are polled. Afterwards the database is checked: every participant
-the clients saw complete is complete with every answer stored exactly once, nothing was
-stored twice, and the robot x condition cells are as balanced as the design promises.
+more and no fewer: the study's facts, the entry, one read of the page, then each page's
+answer, which brings the next page; the game is kept from the moves' answers, plays are ended
+(and ended again while the server does not count them finished) as `calibration.js` does.
+Each also fetches, once, what a fresh browser fetches from the server besides the API: the
+study page, its modules and style sheets, and each recording and robot model the player and
+the table's picture load (`--no-assets`: the API requests only; the report gives the API
+requests' latencies on their own too). Like the browser, a participant retries a request the
+server could not take (503, a broken connection, a time-out) with back-off and the same
+submission id. Meanwhile `/healthz` and the dashboard are polled. Afterwards the database is
+checked: every participant the clients saw complete is complete with every answer stored
+exactly once, nothing was stored twice, and the robot x condition cells are as balanced as
+the design promises.
 
 The study is the default one (its robots, pages and conditions), shortened for the benchmark
 through its own study file only: two demonstrations per robot, a random pool of three, and
@@ -34,10 +37,12 @@ import asyncio
 import base64
 import contextlib
 import dataclasses
+import gzip
 import ipaddress
 import json
 import os
 import random
+import re
 import secrets
 import signal
 import subprocess
@@ -50,7 +55,7 @@ from collections import Counter, defaultdict
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlsplit
+from urllib.parse import urlencode, urljoin, urlsplit
 
 import httpx
 import numpy as np
@@ -65,6 +70,11 @@ REPO = Path(__file__).resolve().parents[1]
 DEFAULT_STUDY = REPO / "study_config" / "study.toml"
 ADMIN_PASSWORD = "bench-" + secrets.token_hex(8)
 RETRIABLE = {502, 503, 504}
+# What a page or module refers to: <script src> and <link href> in the HTML, @import in the CSS,
+# static and dynamic imports in the JavaScript modules.
+_HTML_REFS = re.compile(r'(?:src|href)="(/[^"]*)"')
+_CSS_REFS = re.compile(r'@import\s+(?:url\()?["\']([^"\']+)["\']')
+_JS_REFS = re.compile(r'(?:\bfrom|\bimport)\s*\(?\s*["\']([^"\']+\.js)["\']')
 
 
 # ----------------------------------------------------------------------------- measurements
@@ -260,8 +270,14 @@ class Person:
         deadline: float,
         rng: random.Random,
         mark_s: float | None = None,
+        assets: bool = True,
     ) -> None:
         self.http = http
+        # Fetch what a browser fetches besides the API (the study page, its modules and
+        # styles, the recordings and robot models the player loads), each once: a browser
+        # keeps modules for the page's life and recordings for good (immutable).
+        self.assets = assets
+        self.fetched: set[str] = set()
         self.rec = rec
         self.index = index
         self.think_s = think_s
@@ -277,21 +293,23 @@ class Person:
         await asyncio.sleep(self.think_s * scale * self.rng.uniform(0.5, 1.5))
 
     async def call(
-        self, method: str, path: str, endpoint: str, body: dict[str, Any] | None = None
+        self,
+        method: str,
+        path: str,
+        endpoint: str,
+        body: dict[str, Any] | None = None,
+        *,
+        auth: bool = True,
     ) -> Response:
         """A request, retried with back-off (same body, same submission id) until answered."""
         delay = 0.5
+        headers = {"Authorization": f"Bearer {self.token}"} if auth else {}
         while True:
             if time.monotonic() > self.deadline:
                 raise GaveUpError(f"deadline passed at {endpoint}")
             t0 = time.perf_counter()
             try:
-                r = await self.http.request(
-                    method,
-                    path,
-                    json=body,
-                    headers={"Authorization": f"Bearer {self.token}"},
-                )
+                r = await self.http.request(method, path, json=body, headers=headers)
             except TransportError as exc:
                 ms = (time.perf_counter() - t0) * 1000
                 self.rec.add(endpoint, None, ms, timed_out=exc.timed_out)
@@ -315,6 +333,38 @@ class Person:
 
     async def page(self) -> dict[str, Any]:
         return await self.ok("GET", "/api/participant/page", "GET /api/participant/page")
+
+    async def asset(self, path: str, endpoint: str) -> bytes:
+        """A file the browser loads (once; b"" when it has it already or assets are off)."""
+        if not self.assets or path in self.fetched:
+            return b""
+        self.fetched.add(path)
+        r = await self.call("GET", path, endpoint, auth=False)
+        if r.status_code != 200:
+            raise GaveUpError(f"{endpoint} {path}: {r.status_code}")
+        if r.headers.get("content-encoding") == "gzip":
+            return gzip.decompress(r.content)
+        return r.content
+
+    async def open_study_page(self, params: dict[str, str]) -> None:
+        """The study page and every module and style sheet it loads (static/index.html)."""
+        html = (await self.asset(f"/?{urlencode(params)}", "GET /")).decode()
+        todo = _HTML_REFS.findall(html)
+        while todo:
+            path = todo.pop(0)
+            if path in self.fetched or not path.startswith("/static/"):
+                continue
+            text = (await self.asset(path, "GET /static/{file}")).decode()
+            refs = _JS_REFS if path.endswith(".js") else _CSS_REFS
+            todo += [urlsplit(urljoin(path, ref)).path for ref in refs.findall(text)]
+
+    async def recording(self, url: str | None) -> None:
+        """A recording the player loads, with its robot's model."""
+        if not url or url in self.fetched:
+            return
+        body = await self.asset(url, "GET /recordings/{file}")
+        if body:
+            await self.asset(urljoin(url, json.loads(body)["model"]), "GET /recordings/{file}")
 
     async def submit(self, key: str, data: dict[str, Any]) -> dict[str, Any]:
         """A page's answer; one that advanced carries the next page (shown from it, as the
@@ -341,6 +391,7 @@ class Person:
         }
         # The requests of static/js/main.js: the study's facts, the entry, the page; then
         # each page's answer, which brings the next page.
+        await self.open_study_page(params)
         await self.ok("GET", "/api/study", "GET /api/study")
         entry = {"token": self.token, "params": params}
         await self.ok("POST", "/api/participants", "POST /api/participants", entry)
@@ -391,7 +442,10 @@ class Person:
             return await self.submit(key, {})
         if kind == "trial":
             await self.watch(c["demonstration"], float(c["min_watch_fraction"]))
+            await self.recording(c["view"]["still_url"])  # the drawing canvas (plane.js)
             return await self.submit(key, band_drawing(c, c["trial"]))
+        if kind in ("estimation", "collaboration"):
+            await self.recording(c["view"]["still_url"])  # the table's picture (plane.js)
         if kind == "estimation":
             if c["mode"] == "query_points":
                 ids = [q["id"] for q in c["query_points"]]
@@ -440,6 +494,7 @@ class Person:
             await self.watch(demos[i], float(c["min_watch_fraction"]))
             if i == len(demos) - 1:
                 break
+            await self.recording(estimate["view"]["still_url"])
             await asyncio.sleep(self.mark_s * self.rng.uniform(0.5, 1.5))  # marking it
             if estimate["mode"] == "query_points":
                 ids = [q["id"] for q in estimate["query_points"]]
@@ -470,6 +525,7 @@ class Person:
         """Play a demonstration to its required length, then end the play."""
         base = "/api/participant/demonstrations"
         i = demo["index"]
+        await self.recording(demo["recording_url"])  # loaded before the play is logged
         body = {"submission_id": uuid.uuid4().hex}
         started = await self.ok(
             "POST", f"{base}/{i}/plays", "POST /api/participant/demonstrations/{i}/plays", body
@@ -530,6 +586,7 @@ async def drive(
     timeout_min: float,
     request_timeout: float,
     fault: tuple[float, Callable[[], None]] | None = None,
+    assets: bool = True,
 ) -> tuple[list[Ledger], Recorder, float]:
     """Run `n` participants against `url`; returns their ledgers, the samples and the time.
 
@@ -549,7 +606,14 @@ async def drive(
         deadline = t0 + timeout_min * 60
         people = [
             Person(
-                c, rec, i, think_s=think_s, mark_s=mark_s, deadline=deadline, rng=random.Random(i)
+                c,
+                rec,
+                i,
+                think_s=think_s,
+                mark_s=mark_s,
+                deadline=deadline,
+                rng=random.Random(i),
+                assets=assets,
             )
             for i, c in enumerate(clients)
         ]
@@ -894,6 +958,11 @@ def summarise(
         "completed": sum(led.completed for led in ledgers),
         **_stats([s.ms for s in participant if s.status is not None]),
         "requests": len(participant),
+        # The API requests alone (the figures above include the files browsers fetch).
+        "api": {
+            "requests": len(api := [s for s in participant if " /api/" in s.endpoint]),
+            **_stats([s.ms for s in api if s.status is not None]),
+        },
         "status_counts": dict(statuses),
         "transport_errors": sum(s.status is None for s in rec.samples),
         # of which time-outs; the rest are connections closed or refused (a kept-alive
@@ -917,6 +986,11 @@ def print_report(out: dict[str, Any], elapsed: float) -> None:
     print(
         f"all participant requests: p50 {out['p50_ms']} ms, p95 {out['p95_ms']} ms, "
         f"p99 {out['p99_ms']} ms, max {out['max_ms']} ms"
+    )
+    a = out["api"]
+    print(
+        f"of which {a['requests']} API requests: p50 {a['p50_ms']} ms, p95 {a['p95_ms']} ms, "
+        f"p99 {a['p99_ms']} ms, max {a['max_ms']} ms"
     )
     print(
         f"statuses {out['status_counts']}, transport errors {out['transport_errors']} "
@@ -966,6 +1040,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--study-config", type=Path, default=DEFAULT_STUDY, help="base study")
     parser.add_argument(
+        "--no-assets",
+        action="store_true",
+        help="send only the API requests, not the study page's files, recordings and models "
+        "that browsers also fetch from the server",
+    )
+    parser.add_argument(
         "--kill-after",
         type=float,
         help="kill -9 the server this many seconds into the run, then start it again on the "
@@ -1014,6 +1094,7 @@ def main(argv: list[str] | None = None) -> int:
                         timeout_min=args.timeout_minutes,
                         request_timeout=args.request_timeout,
                         fault=fault,
+                        assets=not args.no_assets,
                     )
                 )
                 driver_cpu = time.process_time() - cpu0
