@@ -11,7 +11,7 @@ from __future__ import annotations
 import datetime as dt
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from sqlalchemy import Table, bindparam, func, insert, select, update
 from sqlalchemy.orm import Session, defer
@@ -23,6 +23,7 @@ from app.db.models import (
     Participant,
     utcnow,
 )
+from app.db.session import is_read
 from app.planning.designed import designed_order
 from app.study.context import StudyContext, log
 from app.study.errors import ConflictError, NotFoundError, NotReadyError, WrongPageError
@@ -51,10 +52,18 @@ _PLAYS_OF = (
 _shown, _plays = DemonstrationShown.__table__, DemonstrationPlay.__table__
 assert isinstance(_shown, Table) and isinstance(_plays, Table)
 _SHOWN_STATE = (
-    select(_shown.c.id, _shown.c.index, _shown.c.duration_s, _shown.c.watched_at)
+    select(
+        _shown.c.id,
+        _shown.c.index,
+        _shown.c.recording,
+        _shown.c.duration_s,
+        _shown.c.watched_at,
+        _shown.c.design_id,
+    )
     .where(_shown.c.assignment_id == bindparam("aid"))
     .order_by(_shown.c.index)
 )
+_INSERT_SHOWN = insert(_shown)
 _PLAY = select(_plays.c.id, _plays.c.started_at, _plays.c.ended_at).where(
     _plays.c.demonstration_id == bindparam("did"), _plays.c.number == bindparam("n")
 )
@@ -71,12 +80,31 @@ work cost more than both."""
 
 @dataclass(frozen=True)
 class ShownState:
-    """What a play needs of a demonstration shown (its row's columns, without the path)."""
+    """What pages and plays need of a demonstration shown: its row's columns but the path."""
 
     id: int
     index: int
+    recording: str
     duration_s: float
     watched_at: dt.datetime | None
+    design_id: str | None
+
+    @staticmethod
+    def of(d: DemonstrationShown) -> ShownState:
+        """The state of a row loaded as an object."""
+        return ShownState(d.id, d.index, d.recording, d.duration_s, d.watched_at, d.design_id)
+
+
+def shown_states(
+    session: Session, ctx: StudyContext, asg: Assignment, *, record: bool = True
+) -> list[ShownState]:
+    """`ensure_demonstrations` as columns (a page view and a play read only these: loading
+    the rows as objects costs several times the query); `record=False` only reads."""
+    # through the session: rows it holds unflushed (an adaptive plan's) are read too
+    rows = session.execute(_SHOWN_STATE, {"aid": asg.id}).all()
+    if rows or not record:
+        return [ShownState(*r) for r in rows]
+    return [ShownState.of(d) for d in ensure_demonstrations(session, ctx, asg)]
 
 
 def ensure_demonstrations(
@@ -94,12 +122,41 @@ def ensure_demonstrations(
         order = designed_order(len(seq), ctx.config.design.demonstrations, asg.sequence_seed)
         seq = tuple(seq[i] for i in order)
     pr = ctx.prepared.robots[asg.robot_id]
-    for k, d in enumerate(seq):
-        row = shown_row(pr, asg.id, k, d, "prepared")
-        session.add(row)
-        shown.append(row)
-    session.flush()
-    return shown
+    rows = [shown_values(pr, asg.id, k, d, "prepared") for k, d in enumerate(seq)]
+    if is_read(session):  # the pending rows make the read run again as a write
+        session.add_all(DemonstrationShown(**r) for r in rows)
+        session.flush()
+    elif rows:
+        # one statement for all: the unit of work cost more than the insert of the paths
+        session.connection().execute(_INSERT_SHOWN, rows)
+    return list(session.scalars(_SHOWN, {"aid": asg.id}))
+
+
+def shown_values(
+    pr: PreparedRobot,
+    assignment_id: int,
+    index: int,
+    d: PreparedDemonstration,
+    source: Literal["prepared", "adaptive", "fallback"],
+    plan_id: int | None = None,
+) -> dict[str, Any]:
+    """The columns of demonstration `index` of an assignment, shown as `d`; `plan_id` the
+    adaptive plan it shows (or stands in for, as a fallback)."""
+    params = pr.planner_params
+    return {
+        "assignment_id": assignment_id,
+        "index": index,
+        "recording": d.recording,
+        "duration_s": d.duration_s,
+        "target_x": d.target[0],
+        "target_y": d.target[1],
+        "design_id": d.design_id,
+        # stored as JSON, its (x, y) pairs as lists: no copy of thousands of points
+        "hand_path": list(d.hand_path) or None,
+        "planner_params_sha256": params.sha256 if params else None,
+        "source": source,
+        "adaptive_plan_id": plan_id,
+    }
 
 
 def shown_row(
@@ -110,29 +167,14 @@ def shown_row(
     source: Literal["prepared", "adaptive", "fallback"],
     plan_id: int | None = None,
 ) -> DemonstrationShown:
-    """The row of demonstration `index` of an assignment, shown as `d`; `plan_id` the adaptive
-    plan it shows (or stands in for, as a fallback)."""
-    params = pr.planner_params
-    return DemonstrationShown(
-        assignment_id=assignment_id,
-        index=index,
-        recording=d.recording,
-        duration_s=d.duration_s,
-        target_x=d.target[0],
-        target_y=d.target[1],
-        design_id=d.design_id,
-        # stored as JSON, its (x, y) pairs as lists: no copy of thousands of points
-        hand_path=list(d.hand_path) or None,
-        planner_params_sha256=params.sha256 if params else None,
-        source=source,
-        adaptive_plan_id=plan_id,
-    )
+    """`shown_values` as a row object."""
+    return DemonstrationShown(**shown_values(pr, assignment_id, index, d, source, plan_id))
 
 
 def demonstration_views(
     session: Session,
     ctx: StudyContext,
-    shown: Sequence[DemonstrationShown],
+    shown: Sequence[ShownState],
     coming: Sequence[Literal["planning", "waiting"]] = (),
 ) -> list[DemonstrationOut]:
     """The demonstrations as a page shows them, with their plays so far, then those still to
@@ -173,13 +215,7 @@ def _demos(
             "demonstrations play only on the calibration page; you are on " + page.key,
             current_page=page.key,
         )
-    asg = assignment_for(p, page)
-    shown = [ShownState(*r) for r in session.connection().execute(_SHOWN_STATE, {"aid": asg.id})]
-    if not shown:  # the page was not shown yet (a client that plays before it reads)
-        shown = [
-            ShownState(d.id, d.index, d.duration_s, d.watched_at)
-            for d in ensure_demonstrations(session, ctx, asg)
-        ]
+    shown = shown_states(session, ctx, assignment_for(p, page))
     if page.trial is not None:
         # a trial page plays its own demonstration only
         if index != page.trial - 1:

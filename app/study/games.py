@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import datetime as dt
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -9,6 +11,7 @@ from sqlalchemy import Table, bindparam, insert, select, update
 from sqlalchemy.orm import Session
 
 from app.db.models import Assignment, Game, Move, Participant, utcnow
+from app.db.session import is_read
 from app.game.policies import UniformRobot
 from app.game.runner import step as game_step
 from app.game.state import TableState
@@ -17,38 +20,71 @@ from app.study.errors import ConflictError, InvalidAnswerError, WrongPageError
 from app.study.state import assignment_for, current_page, once
 from app.study.views import MoveOut
 
-# Built once (building and keying a statement per call costs more than running it).
-_GAME = select(Game).where(Game.assignment_id == bindparam("aid"))
-_MOVES = select(Move).where(Move.game_id == bindparam("gid")).order_by(Move.id)
+# Built once (building and keying a statement per call costs more than running it). The game
+# is read and written as Core statements: its layout, a JSON column, is never read back (the
+# prepared robot has the objects), and the ORM's unit of work cost more than the statements.
 _games, _moves = Game.__table__, Move.__table__
 assert isinstance(_games, Table) and isinstance(_moves, Table)
 _GAME_STATE = select(_games.c.id, _games.c.seed, _games.c.n_steps, _games.c.finished_at).where(
     _games.c.assignment_id == bindparam("aid")
 )
-_TAKEN = select(_moves.c.object_id, _moves.c.step_reward).where(
-    _moves.c.game_id == bindparam("gid")
+_MOVES = (
+    select(_moves.c.step, _moves.c.actor, _moves.c.object_id, _moves.c.step_reward)
+    .where(_moves.c.game_id == bindparam("gid"))
+    .order_by(_moves.c.id)
 )
+_INSERT_GAME = insert(_games)
 _INSERT_MOVE = insert(_moves)
 _UPDATE_GAME = update(_games).where(_games.c.id == bindparam("gid"))
-"""A move is written as Core statements (its game's layout, a JSON column, is not read: the
-prepared robot has the objects); sets the columns its parameters name."""
+"""Sets the columns its parameters name."""
 
 
-def ensure_game(session: Session, ctx: StudyContext, asg: Assignment) -> Game:
+@dataclass(frozen=True)
+class GameState:
+    """What the page and a move need of an assignment's game."""
+
+    id: int
+    seed: int
+    n_steps: int
+    finished_at: dt.datetime | None
+
+
+@dataclass(frozen=True)
+class MoveState:
+    """One move of a game (the human's, then the robot's answer, per step)."""
+
+    step: int
+    actor: str
+    object_id: str | None
+    step_reward: float | None
+
+
+def game_state(session: Session, assignment_id: int) -> GameState | None:
+    """The assignment's game, if it was set up."""
+    row = session.execute(_GAME_STATE, {"aid": assignment_id}).first()
+    return None if row is None else GameState(*row)
+
+
+def ensure_game(session: Session, ctx: StudyContext, asg: Assignment) -> GameState:
     """The assignment's game, set up the first time it is needed."""
-    game = session.scalar(_GAME, {"aid": asg.id})
+    game = game_state(session, asg.id)
     if game is None:
         pr = ctx.prepared.robots[asg.robot_id]
-        game = Game(
-            assignment_id=asg.id,
-            layout=[
+        values = {
+            "assignment_id": asg.id,
+            "layout": [
                 {"id": o.id, "x": o.x, "y": o.y, "cell": list(o.cell), "reachable": o.reachable}
                 for o in pr.objects
             ],
-            seed=ctx.rng.randrange(2**31),
-        )
-        session.add(game)
-        session.flush()
+            "seed": ctx.rng.randrange(2**31),
+            "n_steps": 0,
+        }
+        if is_read(session):  # the pending row makes the read run again as a write
+            session.add(Game(**values))
+            session.flush()
+        else:
+            session.connection().execute(_INSERT_GAME, values)
+        game = GameState(*session.execute(_GAME_STATE, {"aid": asg.id}).one())
     return game
 
 
@@ -56,11 +92,12 @@ def as_actor(actor: str) -> Literal["human", "robot"]:
     return "human" if actor == "human" else "robot"
 
 
-def game_moves(session: Session, game: Game) -> list[Move]:
-    return list(session.scalars(_MOVES, {"gid": game.id}))
+def game_moves(session: Session, game: GameState) -> list[MoveState]:
+    """The game's moves in order."""
+    return [MoveState(*r) for r in session.execute(_MOVES, {"gid": game.id})]
 
 
-def move_views(moves: list[Move]) -> list[MoveOut]:
+def move_views(moves: list[MoveState]) -> list[MoveOut]:
     out: list[MoveOut] = []
     total = 0.0
     for human, robot in zip(moves[::2], moves[1::2], strict=False):
@@ -92,12 +129,8 @@ def make_move(
             )
         asg = assignment_for(p, page)
         pr = ctx.prepared.robots[asg.robot_id]
-        conn = session.connection()
-        game = conn.execute(_GAME_STATE, {"aid": asg.id}).first()
-        if game is None:  # the page was not shown yet (a client that moves before it reads)
-            ensure_game(session, ctx, asg)
-            game = conn.execute(_GAME_STATE, {"aid": asg.id}).one()
-        moves = conn.execute(_TAKEN, {"gid": game.id}).all()
+        game = ensure_game(session, ctx, asg)
+        moves = game_moves(session, game)
         taken = {m.object_id for m in moves if m.object_id}
         by_id = {o.id: o for o in pr.objects}
         if object_id not in by_id:
@@ -116,6 +149,7 @@ def make_move(
         by_cell = {o.cell: o.id for o in pr.objects}
         robot_obj = by_cell[res.robot] if res.robot is not None else None
         now = utcnow()
+        conn = session.connection()
         conn.execute(
             _INSERT_MOVE,
             [

@@ -13,11 +13,11 @@ from typing import Any, Literal
 from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
-from app.db.models import AdaptivePlan, DemonstrationShown, Drawing, Participant
+from app.db.models import AdaptivePlan, Drawing, Participant
 from app.study.adaptive import POLL_MS, enqueue, fall_back_overdue
 from app.study.answers import EmptyAnswer
 from app.study.context import StudyContext, paragraphs
-from app.study.demonstrations import demonstration_views, ensure_demonstrations
+from app.study.demonstrations import demonstration_views, ensure_demonstrations, shown_states
 from app.study.errors import ConflictError, NotFoundError, NotReadyError, WrongPageError
 from app.study.pages.base import PageCall, PageType
 from app.study.pages.estimation import EstimationAnswer, estimated, estimation_content
@@ -38,13 +38,13 @@ def _estimated(session: Session, assignment_id: int) -> list[int]:
 
 def content(call: PageCall) -> CalibrationContent:
     asg = call.assignment
-    shown = ensure_demonstrations(call.session, call.ctx, asg)
+    shown = shown_states(call.session, call.ctx, asg)
     adaptive = None
     coming: list[Literal["planning", "waiting"]] = []
     if asg.condition == "adaptive":
         plans = list(call.session.scalars(_PLANS, {"aid": asg.id}))
         if fall_back_overdue(call.session, call.ctx, plans):
-            shown = ensure_demonstrations(call.session, call.ctx, asg)
+            shown = shown_states(call.session, call.ctx, asg)
             plans = list(call.session.scalars(_PLANS, {"aid": asg.id}))
         queued = {p.index for p in plans}
         T = call.config.design.demonstrations
@@ -70,12 +70,11 @@ def content(call: PageCall) -> CalibrationContent:
     )
 
 
-def _not_done(call: PageCall) -> list[str]:
-    """What keeps the page from being left: motions not shown or watched, estimates missing."""
+def _not_done(call: PageCall, *, record: bool) -> list[str]:
+    """What keeps the page from being left: motions not shown or watched, estimates missing
+    (`record`: record the demonstrations first if they are not yet)."""
     asg = call.assignment
-    shown = call.session.scalars(
-        select(DemonstrationShown).where(DemonstrationShown.assignment_id == asg.id)
-    ).all()
+    shown = shown_states(call.session, call.ctx, asg, record=record)
     T = call.config.design.demonstrations
     watched = {d.index for d in shown if d.watched_at is not None}
     out = [f"motion {k + 1}" for k in range(T) if k not in watched]
@@ -86,8 +85,7 @@ def _not_done(call: PageCall) -> list[str]:
 
 
 def store(call: PageCall, a: EmptyAnswer) -> str | None:
-    ensure_demonstrations(call.session, call.ctx, call.assignment)
-    lacking = _not_done(call)
+    lacking = _not_done(call, record=True)
     if lacking:
         raise NotReadyError(
             "please watch every motion to the end first (not yet: " + ", ".join(lacking) + ")"
@@ -96,7 +94,7 @@ def store(call: PageCall, a: EmptyAnswer) -> str | None:
 
 
 def missing(call: PageCall) -> list[str]:
-    lacking = _not_done(call)
+    lacking = _not_done(call, record=False)
     if not lacking:
         return []
     if call.assignment.condition == "adaptive" and any("estimate" in m for m in lacking):

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from sqlalchemy import func, select
+from sqlalchemy import Table, bindparam, func, select
 
-from app.db.models import Game, Move
+from app.db.models import Move
 from app.study.answers import EmptyAnswer
 from app.study.context import paragraphs
 from app.study.errors import NotReadyError
-from app.study.games import as_actor, ensure_game, game_moves, move_views
+from app.study.games import as_actor, ensure_game, game_moves, game_state, move_views
 from app.study.pages.base import PageCall, PageType, grid_out
 from app.study.pages.estimation import plane_view_out
 from app.study.views import CollaborationContent, ObjectOut
@@ -50,13 +50,16 @@ def store(call: PageCall, a: EmptyAnswer) -> str | None:
     return None
 
 
+_moves = Move.__table__
+assert isinstance(_moves, Table)
+_N_MOVES = select(func.count()).select_from(_moves).where(_moves.c.game_id == bindparam("gid"))
+
+
 def missing(call: PageCall) -> list[str]:
-    game = call.session.scalar(select(Game).where(Game.assignment_id == call.assignment.id))
+    game = game_state(call.session, call.assignment.id)
     if game is None or game.finished_at is None:
         return ["game"]
-    n_moves = call.session.scalar(
-        select(func.count()).select_from(Move).where(Move.game_id == game.id)
-    )
+    n_moves = call.session.execute(_N_MOVES, {"gid": game.id}).scalar()
     return ["game moves"] if n_moves != 2 * game.n_steps else []
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
-from sqlalchemy import Table, insert, select
+from sqlalchemy import Table, bindparam, insert, select
 
 from app.db.models import Demographics
 from app.study.answers import Strict, Text
@@ -56,9 +56,12 @@ def store(call: PageCall, a: DemographicsAnswer) -> str | None:
     return None
 
 
+_ANSWERED = select(_demographics.c.id).where(_demographics.c.participant_id == bindparam("pid"))
+
+
 def missing(call: PageCall) -> list[str]:
-    q = select(Demographics.id).where(Demographics.participant_id == call.participant.id)
-    return ["demographics"] if call.session.scalar(q) is None else []
+    found = call.session.execute(_ANSWERED, {"pid": call.participant.id}).first()
+    return ["demographics"] if found is None else []
 
 
 PAGE = PageType("demographics", DemographicsAnswer, content, store, missing)

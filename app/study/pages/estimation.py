@@ -10,7 +10,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, StringConstraints, model_validator
 from pydantic import Strict as StrictMode
-from sqlalchemy import select
+from sqlalchemy import Table, bindparam, select
 
 from app.belief.model import iou
 from app.db.models import Drawing
@@ -163,11 +163,16 @@ def store(call: PageCall, a: EstimationAnswer) -> str | None:
     return None
 
 
+_drawings = Drawing.__table__
+assert isinstance(_drawings, Table)
+_ESTIMATE = select(_drawings.c.id).where(
+    _drawings.c.assignment_id == bindparam("aid"), _drawings.c.trial.is_(None)
+)
+
+
 def missing(call: PageCall) -> list[str]:
-    q = select(Drawing.id).where(
-        Drawing.assignment_id == call.assignment.id, Drawing.trial.is_(None)
-    )
-    return ["estimate"] if call.session.scalar(q) is None else []
+    found = call.session.execute(_ESTIMATE, {"aid": call.assignment.id}).first()
+    return ["estimate"] if found is None else []
 
 
 PAGE = PageType("estimation", EstimationAnswer, content, store, missing)

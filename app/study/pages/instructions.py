@@ -69,13 +69,16 @@ def store(call: PageCall, a: InstructionsAnswer) -> str | None:
     return None if correct else comp.hint
 
 
+_PASSED = select(_checks.c.id).where(
+    _checks.c.participant_id == bindparam("pid"),
+    _checks.c.kind == "comprehension",
+    _checks.c.correct.is_(True),
+)
+
+
 def missing(call: PageCall) -> list[str]:
-    passed = select(CheckAnswer.id).where(
-        CheckAnswer.participant_id == call.participant.id,
-        CheckAnswer.kind == "comprehension",
-        CheckAnswer.correct.is_(True),
-    )
-    return ["comprehension check"] if call.session.scalar(passed) is None else []
+    passed = call.session.execute(_PASSED, {"pid": call.participant.id}).first()
+    return ["comprehension check"] if passed is None else []
 
 
 PAGE = PageType("instructions", InstructionsAnswer, content, store, missing)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from pydantic import Field
-from sqlalchemy import Table, func, insert, select
+from sqlalchemy import Table, bindparam, func, insert, select
 
 from app.db.models import CheckAnswer, Rating
 from app.study.answers import Strict, Text
@@ -93,20 +93,29 @@ def store(call: PageCall, a: RatingsAnswer) -> str | None:
     return None
 
 
+_N_RATINGS = (
+    select(func.count()).select_from(_ratings).where(_ratings.c.assignment_id == bindparam("aid"))
+)
+_checks = CheckAnswer.__table__
+assert isinstance(_checks, Table)
+_ATTENTION = select(_checks.c.id).where(
+    _checks.c.participant_id == bindparam("pid"),
+    _checks.c.kind == "attention",
+    _checks.c.page_key == bindparam("key"),
+)
+
+
 def missing(call: PageCall) -> list[str]:
     items = _items(call)
-    n_ratings = call.session.scalar(
-        select(func.count()).select_from(Rating).where(Rating.assignment_id == call.assignment.id)
-    )
+    n_ratings = call.session.execute(_N_RATINGS, {"aid": call.assignment.id}).scalar()
     if n_ratings != len([i for i in items if i.key != ATTENTION_KEY]):
         return ["ratings"]
-    attention = select(CheckAnswer.id).where(
-        CheckAnswer.participant_id == call.participant.id,
-        CheckAnswer.kind == "attention",
-        CheckAnswer.page_key == call.page.key,
-    )
-    if any(i.key == ATTENTION_KEY for i in items) and call.session.scalar(attention) is None:
-        return ["attention check"]
+    if any(i.key == ATTENTION_KEY for i in items):
+        found = call.session.execute(
+            _ATTENTION, {"pid": call.participant.id, "key": call.page.key}
+        ).first()
+        if found is None:
+            return ["attention check"]
     return []
 
 

@@ -6,11 +6,11 @@ Trial j of a robot shows the participant's j-th designed trajectory; the stored 
 
 from __future__ import annotations
 
-from sqlalchemy import select
+from sqlalchemy import Table, bindparam, select
 
 from app.db.models import Drawing
 from app.study.context import paragraphs
-from app.study.demonstrations import demonstration_views, ensure_demonstrations
+from app.study.demonstrations import demonstration_views, shown_states
 from app.study.errors import NotReadyError
 from app.study.pages.base import PageCall, PageType, brush_radius, grid_out
 from app.study.pages.estimation import EstimationAnswer, drawn, plane_view_out
@@ -21,7 +21,7 @@ def content(call: PageCall) -> TrialContent:
     trial, t = call.page.trial, call.texts
     assert trial is not None and t.trial is not None
     pr = call.robot
-    shown = ensure_demonstrations(call.session, call.ctx, call.assignment)
+    shown = shown_states(call.session, call.ctx, call.assignment)
     return TrialContent(
         paragraphs=paragraphs(t.trial),
         draw_paragraphs=paragraphs(t.estimation_drawing),
@@ -41,7 +41,7 @@ def content(call: PageCall) -> TrialContent:
 def store(call: PageCall, a: EstimationAnswer) -> str | None:
     trial, asg = call.page.trial, call.assignment
     assert trial is not None
-    shown = ensure_demonstrations(call.session, call.ctx, asg)
+    shown = shown_states(call.session, call.ctx, asg)
     demo = shown[trial - 1]
     if demo.watched_at is None:
         raise NotReadyError("please watch the motion to the end before you draw")
@@ -52,11 +52,16 @@ def store(call: PageCall, a: EstimationAnswer) -> str | None:
     return None
 
 
+_drawings = Drawing.__table__
+assert isinstance(_drawings, Table)
+_DRAWING = select(_drawings.c.id).where(
+    _drawings.c.assignment_id == bindparam("aid"), _drawings.c.trial == bindparam("trial")
+)
+
+
 def missing(call: PageCall) -> list[str]:
-    q = select(Drawing.id).where(
-        Drawing.assignment_id == call.assignment.id, Drawing.trial == call.page.trial
-    )
-    return ["drawing"] if call.session.scalar(q) is None else []
+    where = {"aid": call.assignment.id, "trial": call.page.trial}
+    return ["drawing"] if call.session.execute(_DRAWING, where).first() is None else []
 
 
 PAGE = PageType("trial", EstimationAnswer, content, store, missing)
