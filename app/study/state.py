@@ -13,7 +13,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
-from sqlalchemy import Table, bindparam, insert, inspect, select, update
+from sqlalchemy import Table, bindparam, insert, select, update
 from sqlalchemy.orm import Session, object_session
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -49,7 +49,7 @@ _ASSIGNMENTS = (
 def assignments_of(session: Session, p: Participant) -> list[Assignment]:
     """`p.assignments`, loaded (once per session, as the relationship would) by a statement
     built once: the relationship's lazy load costs several times the query."""
-    if "assignments" in inspect(p).unloaded:
+    if "assignments" not in p.__dict__:  # where a loaded attribute is (`unloaded` costs more)
         rows = list(session.scalars(_ASSIGNMENTS, {"pid": p.id}))
         set_committed_value(p, "assignments", rows)
     return p.assignments
