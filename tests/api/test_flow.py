@@ -112,6 +112,7 @@ def test_retried_submissions_are_stored_once_and_answered_the_same(
     again = p.submit(body, key=page["key"], submission_id=same)
     assert first.status_code == again.status_code == 200
     assert first.json() == again.json()
+    assert first.json()["page"]["key"] == "instructions"
     assert _count(runtime, Demographics) == 1
     reused = p.submit({**body, "age": 41}, key=page["key"], submission_id=same)
     assert reused.status_code == 409 and "different answer" in reused.json()["detail"]
@@ -120,6 +121,18 @@ def test_retried_submissions_are_stored_once_and_answered_the_same(
     assert stale.status_code == 409
     assert stale.json()["current_page"] == "instructions"
     assert p.page()["key"] == "instructions"
+    # The participant goes on; a retry arriving later still gets the stored answer with the
+    # page they are on now, not the one they were on.
+    p.advance(first.json()["page"])
+    now = p.page()
+    late = p.submit(body, key=page["key"], submission_id=same).json()
+    assert {**late, "page": None} == {**first.json(), "page": None}
+    assert now["key"] != "instructions" and late["page"] == now
+    assert _count(runtime, Demographics) == 1
+    # What `once` stores is the answer, not the pages that come with it.
+    with runtime.sessions() as s:
+        stored = s.scalars(select(Submission).where(Submission.client_id == same)).one()
+    assert stored.response["page"] is None and stored.response["next_page"] == "instructions"
 
 
 def test_every_answer_brings_the_page_a_read_would_show(client: httpx.Client) -> None:
@@ -136,31 +149,6 @@ def test_every_answer_brings_the_page_a_read_would_show(client: httpx.Client) ->
         assert answer["page"] == p.page()
         page = answer["page"]
     assert page["content"]["completion_code"] == "TESTCODE1"
-
-
-def test_a_retried_answer_brings_the_page_the_participant_is_on_now(
-    client: httpx.Client, runtime: StudyRuntime
-) -> None:
-    p = Participant(client)
-    p.enter()
-    page = p.go_to("demographics")
-    body = {"age": 40, "gender": "man", "robotics_experience": "none"}
-    same = sid()
-    first = p.submit(body, key=page["key"], submission_id=same).json()
-    assert first["page"]["key"] == "instructions"
-    # The participant goes on (another tab, or the answer's response was lost and the page
-    # read again); the lost answer's retry arrives later still.
-    p.advance(first["page"])
-    now = p.page()
-    assert now["key"] != "instructions"
-    again = p.submit(body, key=page["key"], submission_id=same).json()
-    assert {**again, "page": None} == {**first, "page": None}  # the stored answer
-    assert again["page"] == now  # and where they are now, not where they were
-    assert _count(runtime, Demographics) == 1
-    # What `once` stores is the answer, not the pages that come with it.
-    with runtime.sessions() as s:
-        stored = s.scalars(select(Submission).where(Submission.client_id == same)).one()
-    assert stored.response["page"] is None and stored.response["next_page"] == "instructions"
 
 
 def test_a_page_shown_from_an_answer_is_counted_as_one_view(runtime: StudyRuntime) -> None:
