@@ -183,9 +183,9 @@ class Bot:
         """The page an answer to `page` came back with, checked to be the one after it."""
         if not answer["advanced"]:
             raise UnexpectedResponseError(f"{page['key']}: not advanced: {answer}")
-        nxt: dict[str, Any] | None = answer.get("page")
-        if nxt is None:
-            raise UnexpectedResponseError(f"{page['key']}: advanced without the next page")
+        # As the browser does: an answer the server could not show the next page with (it
+        # logged why) is followed by a read of the page.
+        nxt: dict[str, Any] = answer.get("page") or self.page()
         if nxt["key"] != answer["next_page"] or nxt["step"] != page["step"] + 1:
             raise UnexpectedResponseError(
                 f"after {page['key']} expected {answer['next_page']} at step "

@@ -11,6 +11,7 @@ behind. Demonstration plays and the game's moves live in `app.study.demonstratio
 
 from __future__ import annotations
 
+import logging
 import secrets
 
 from sqlalchemy import bindparam, select
@@ -52,6 +53,8 @@ from app.study.state import (
     parse_answer,
 )
 from app.study.views import PageOut, RobotInfo, SubmitOut
+
+logger = logging.getLogger(__name__)
 
 __all__ = [
     "StudyContext",
@@ -214,7 +217,15 @@ def submit_page(
     # creates them here instead of in a read that must run again as a write. `once` stores the
     # answer without it, so a retried submission is shown the page the participant is on now,
     # however far they have got since.
-    return out.model_copy(update={"page": view_page(session, ctx, p)})
+    # The view runs under a savepoint: if it fails (say a restart dropped a robot from the
+    # study file), the answer stays stored and the browser reads its page the usual way.
+    try:
+        with session.begin_nested():
+            page = view_page(session, ctx, p)
+    except Exception:
+        logger.exception("could not show the page after %s's answer; it is read instead", key)
+        return out
+    return out.model_copy(update={"page": page})
 
 
 def _complete(call: PageCall) -> None:
@@ -269,8 +280,7 @@ def view_page(session: Session, ctx: StudyContext, p: Participant) -> PageOut:
             count=len(ctx.config.robots),
             name=ctx.prepared.robots[assignment_for(p, page).robot_id].name,
         )
-    bookkeeping(session).loads[p.id, page.key] += 1
-    return PageOut(
+    out = PageOut(
         key=page.key,
         kind=page.kind,
         step=p.page_index + 1,
@@ -278,3 +288,5 @@ def view_page(session: Session, ctx: StudyContext, p: Participant) -> PageOut:
         robot=robot,
         content=_page_type(page).content(PageCall(session, ctx, p, page)),
     )
+    bookkeeping(session).loads[p.id, page.key] += 1  # a view that failed was not seen
+    return out

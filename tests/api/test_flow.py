@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import httpx
@@ -23,6 +24,8 @@ from app.db.models import (
     Submission,
 )
 from app.db.models import Participant as ParticipantRow
+from app.study.pages.base import PageCall
+from app.study.pages.registry import PAGES
 from app.study.runtime import StudyRuntime
 from tests.participant import Participant, serve_study, sid
 
@@ -166,6 +169,38 @@ def test_a_page_shown_from_an_answer_is_counted_as_one_view(runtime: StudyRuntim
         row = s.scalars(select(ParticipantRow)).one()
     assert loads == {"browser_check": 1, "consent": 1, "demographics": 2}
     assert row.last_seen_at >= row.started_at
+
+
+def test_an_answer_is_kept_when_the_page_after_it_cannot_be_shown(
+    runtime: StudyRuntime, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    calibration = PAGES["calibration"]
+
+    def fails_after_writing(call: PageCall) -> Any:
+        calibration.content(call)  # creates the page's demonstrations, then fails
+        raise RuntimeError("the page cannot be shown")
+
+    with serve_study(runtime) as client:
+        p = Participant(client)
+        p.enter()
+        page = p.go_to("instructions")
+        monkeypatch.setitem(
+            PAGES, "calibration", dataclasses.replace(calibration, content=fails_after_writing)
+        )
+        r = p.submit(p.good_answer(page), key=page["key"])
+        assert r.status_code == 200, r.text
+        answer = r.json()
+        assert answer["advanced"] and answer["page"] is None
+        assert answer["next_page"] == "robot1.calibration"
+        # What the failed view wrote is undone with it; the answer is not.
+        assert _count(runtime, DemonstrationShown) == 0
+        visit = PageVisit.page_key == "instructions"
+        assert _count(runtime, PageVisit, visit, PageVisit.submitted_at.is_not(None)) == 1
+        monkeypatch.setitem(PAGES, "calibration", calibration)
+        assert p.page()["key"] == "robot1.calibration"  # the browser reads it instead
+    with runtime.sessions() as s:
+        loads = {v.page_key: v.loads for v in s.scalars(select(PageVisit))}
+    assert loads["robot1.calibration"] == 1  # the failed view is not counted
 
 
 def test_a_retried_move_is_played_once(client: httpx.Client, runtime: StudyRuntime) -> None:
