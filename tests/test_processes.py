@@ -77,9 +77,23 @@ def test_a_kill_9_mid_run_loses_and_doubles_nothing(runtime: StudyRuntime) -> No
         assert not bots.is_alive()
         assert [(r.index, r.error) for r in results if not r.completed] == []
         assert httpx.get(f"{restarted.url}/healthz", timeout=10).json()["status"] == "ok"
+    _each_completed_once(runtime, 8)
+
+
+def test_two_worker_processes_serve_one_database(runtime: StudyRuntime) -> None:
+    # `python -m app --workers 2`: on SQLite their writes take turns on the writer file lock.
+    with server_processes() as start:
+        server = start(runtime, CALIBRATE_WORKERS="2")
+        results = run_bots(server.url, 6, concurrency=6)
+        assert [(r.index, r.error) for r in results if not r.completed] == []
+    _each_completed_once(runtime, 6)
+
+
+def _each_completed_once(runtime: StudyRuntime, n: int) -> None:
+    """`n` participants, all completed, every answer stored once, no move or submission twice."""
     with runtime.sessions() as s:
         people = s.scalars(select(Participant)).all()
-        assert len(people) == 8 and {p.status for p in people} == {"completed"}
+        assert len(people) == n and {p.status for p in people} == {"completed"}
         for p in people:
             assert missing_answers(s, runtime.context, p, before=p.page_plan[-1]) == []
         twice = s.execute(
