@@ -19,7 +19,7 @@ from collections import Counter, defaultdict
 from collections.abc import Callable, Mapping, Sequence
 from typing import TypeVar
 
-from sqlalchemy import ColumnElement, SQLColumnExpression, and_, func, or_, select
+from sqlalchemy import ColumnElement, SQLColumnExpression, and_, bindparam, func, or_, select
 from sqlalchemy.orm import Session
 
 from app.db.models import Assignment, Participant, Study, utcnow
@@ -37,7 +37,11 @@ def lock_study(session: Session, study_id: int) -> None:
     transaction's participant row, if any, so the one lock order cannot deadlock. FOR NO KEY
     UPDATE: it does not wait for the key-share locks that foreign-key checks of other
     transactions hold on the study row, which FOR UPDATE would deadlock with."""
-    session.execute(select(Study.id).where(Study.id == study_id).with_for_update(key_share=True))
+    session.execute(_LOCK_STUDY, {"sid": study_id})
+
+
+_LOCK_STUDY = select(Study.id).where(Study.id == bindparam("sid")).with_for_update(key_share=True)
+"""Built once (building and keying a statement per call costs more than running it)."""
 
 
 def _under_way(
@@ -187,7 +191,10 @@ def assign(
         time_limit(config),
     )
     cells = cell_counts(session, holds)
-    order = choose_order(config, order_counts(session, holds), rng)
+    # only the balanced order reads the orders held (every counted assignment's row)
+    balanced = config.design.robot_order == "balanced"
+    orders = order_counts(session, holds) if balanced else Counter[tuple[str, ...]]()
+    order = choose_order(config, orders, rng)
     conditions: list[Condition] = list(config.design.conditions)
     out: list[Assignment] = []
     for position, robot_id in enumerate(order):
