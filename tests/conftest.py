@@ -2,7 +2,7 @@
 
 Databases: a SQLite file per test; a test marked `both_databases` runs a second time on a new
 database of the PostgreSQL server named by `CALIBRATE_TEST_POSTGRES_URL` (scripts/test.sh
-starts one). Without that server such a run is skipped, and fails under CI (`CI=true`).
+starts one). Without that server such a run fails, naming the setting.
 
 The test study has two robots (Robot A with query points, Robot B with drawing), T = 2, a random
 pool of 3 and a short required watch time, so a whole participant takes seconds. Planned
@@ -105,9 +105,7 @@ def database_backend(request: pytest.FixtureRequest) -> str:
     backend: str = getattr(request, "param", "sqlite")
     if backend == "postgresql" and not POSTGRES_URL:
         message = "no PostgreSQL server: set CALIBRATE_TEST_POSTGRES_URL (scripts/test.sh does)"
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(message)
-        pytest.skip(message)
+        pytest.fail(message)
     return backend
 
 

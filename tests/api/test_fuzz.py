@@ -9,7 +9,6 @@ run takes the same requests each time; on SQLite, and on PostgreSQL when the sui
 
 from __future__ import annotations
 
-import os
 import secrets
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -84,9 +83,7 @@ def database(
         return
     if not POSTGRES_URL:
         message = "no PostgreSQL server: set CALIBRATE_TEST_POSTGRES_URL (scripts/test.sh does)"
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(message)
-        pytest.skip(message)
+        pytest.fail(message)
     name = f"calibrate_fuzz_{secrets.token_hex(6)}"
     with _postgres_admin(POSTGRES_URL) as conn:
         conn.exec_driver_sql(f'CREATE DATABASE "{name}"')

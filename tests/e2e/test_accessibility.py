@@ -12,7 +12,6 @@ browser check's minimum window are checked on their own.
 from __future__ import annotations
 
 import json
-import os
 from typing import Any
 
 import pytest
@@ -37,12 +36,10 @@ CONTROLS = (
 
 @pytest.fixture(autouse=True)
 def axe_installed() -> None:
-    """Skip without axe-core (scripts/test.sh installs it); under CI a missing one fails."""
+    """Fail without axe-core (scripts/test.sh installs it)."""
     if not AXE.exists():
         message = "axe-core missing: npm install --prefix tests/e2e/a11y (scripts/test.sh does)"
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(message)
-        pytest.skip(message)
+        pytest.fail(message)
 
 
 def new_page(browser: Browser, width: int, height: int, **options: Any) -> Page:

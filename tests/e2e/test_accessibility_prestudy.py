@@ -10,7 +10,7 @@ from playwright.sync_api import Browser
 
 from app.study.runtime import StudyRuntime
 
-# axe_installed: the autouse fixture that skips (or fails under CI) without axe-core.
+# axe_installed: the autouse fixture that fails without axe-core.
 from tests.e2e.test_accessibility import (  # noqa: F401
     axe_installed,
     check_page,

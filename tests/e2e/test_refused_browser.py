@@ -29,7 +29,7 @@ from tests.e2e.test_accessibility import (
 )
 from tests.participant import GOOD_BROWSER, Participant, serve_study
 
-__all__ = ["axe_installed"]  # the module's tests skip (or fail under CI) without axe-core
+__all__ = ["axe_installed"]  # the module's tests fail without axe-core
 
 CODES = {
     "declined": {"code": "NOCONSENT1"},
