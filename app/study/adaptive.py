@@ -60,7 +60,7 @@ from app.planning.adaptive import (
 )
 from app.planning.remp import PLANNER_VERSION
 from app.study.context import StudyContext, log
-from app.study.demonstrations import shown_row
+from app.study.demonstrations import shown_values
 from app.study.prepare import (
     Inputs,
     PreparedDemonstration,
@@ -195,7 +195,9 @@ def _fallback_row(
     ctx: StudyContext, asg: Assignment, plan_id: int, index: int
 ) -> DemonstrationShown:
     pr = ctx.prepared.robots[asg.robot_id]
-    return shown_row(pr, asg.id, index, _belief(pr)[index], "fallback", plan_id)
+    return DemonstrationShown(
+        **shown_values(pr, asg.id, index, _belief(pr)[index], "fallback", plan_id)
+    )
 
 
 def fall_back(
@@ -374,7 +376,7 @@ def finish(
     plan = session.get_one(AdaptivePlan, plan_id)
     asg = session.get_one(Assignment, plan.assignment_id)
     pr = ctx.prepared.robots[asg.robot_id]
-    session.add(shown_row(pr, asg.id, plan.index, d, "adaptive", plan_id))
+    session.add(DemonstrationShown(**shown_values(pr, asg.id, plan.index, d, "adaptive", plan_id)))
     session.flush()
     log(
         session,

@@ -159,18 +159,6 @@ def shown_values(
     }
 
 
-def shown_row(
-    pr: PreparedRobot,
-    assignment_id: int,
-    index: int,
-    d: PreparedDemonstration,
-    source: Literal["prepared", "adaptive", "fallback"],
-    plan_id: int | None = None,
-) -> DemonstrationShown:
-    """`shown_values` as a row object."""
-    return DemonstrationShown(**shown_values(pr, assignment_id, index, d, source, plan_id))
-
-
 def demonstration_views(
     session: Session,
     ctx: StudyContext,
