@@ -25,10 +25,10 @@ from typing import Any, TypeVar
 
 import anyio
 import anyio.to_thread
-from sqlalchemy import Table, bindparam, event, update
+from sqlalchemy import bindparam, event, update
 from sqlalchemy.orm import Session
 
-from app.db.models import PageVisit, Participant
+from app.db.models import PageVisit, Participant, table_of
 from app.db.session import Bookkeeping, bookkeeping, read_transaction, transaction
 from app.study.runtime import StudyRuntime
 
@@ -84,8 +84,7 @@ class Touches:
 
 def write_touches(session: Session, kept: Bookkeeping) -> None:
     """Store collected bookkeeping (rows in order, so concurrent writers lock rows alike)."""
-    p, v = Participant.__table__, PageVisit.__table__
-    assert isinstance(p, Table) and isinstance(v, Table)
+    p, v = table_of(Participant), table_of(PageVisit)
     conn = session.connection()
     if kept.seen:
         conn.execute(

@@ -683,7 +683,7 @@ def participant_rules(
     )
 
 
-_checks = db.CheckAnswer.__table__.c
+_checks = db.table_of(db.CheckAnswer).c
 _CHECKS_OF = (
     select(
         _checks.kind,
@@ -696,11 +696,13 @@ _CHECKS_OF = (
     .where(_checks.participant_id == bindparam("pid"))
     .order_by(_checks.id)
 )
-_ratings, _assignments = db.Rating.__table__.c, db.Assignment.__table__.c
+_ratings, _assignments = db.table_of(db.Rating).c, db.table_of(db.Assignment).c
 _RATINGS_OF = (
     select(_ratings.assignment_id, _ratings.value)
     .join_from(
-        db.Rating.__table__, db.Assignment.__table__, _ratings.assignment_id == _assignments.id
+        db.table_of(db.Rating),
+        db.table_of(db.Assignment),
+        _ratings.assignment_id == _assignments.id,
     )
     .where(_assignments.participant_id == bindparam("pid"))
     .order_by(_assignments.position)

@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 from pydantic import ValidationError
-from sqlalchemy import Table, bindparam, insert, select, update
+from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.orm import Session
 
 from app.db import models as db
@@ -26,14 +26,12 @@ RULE_PAGES = frozenset({"browser_check", "consent", "instructions", "ratings"})
 the comprehension and attention checks, the ratings); completion is seen by the status."""
 
 
-def _table(model: type[db.Base]) -> Table:
-    t = model.__table__
-    assert isinstance(t, Table)
-    return t
-
-
 # Built once: building and keying a statement per call costs more than running it.
-_studies, _outcomes, _events = _table(db.Study), _table(db.RuleOutcome), _table(db.Event)
+_studies, _outcomes, _events = (
+    db.table_of(db.Study),
+    db.table_of(db.RuleOutcome),
+    db.table_of(db.Event),
+)
 _STUDY_RULES = select(_studies.c.config["exclusion"]).where(_studies.c.id == bindparam("sid"))
 _OUTCOME = select(_outcomes.c.id, _outcomes.c.rules_sha256, _outcomes.c.fired).where(
     _outcomes.c.participant_id == bindparam("pid")

@@ -7,10 +7,10 @@ import random
 from dataclasses import dataclass, field
 from typing import Any
 
-from sqlalchemy import Table, insert
+from sqlalchemy import insert
 from sqlalchemy.orm import Session
 
-from app.db.models import Event, Participant
+from app.db.models import Event, Participant, table_of
 from app.db.session import is_read
 from app.game.params import GameParams
 from app.study.config import StudyConfig
@@ -82,8 +82,7 @@ def log(
         session.connection().execute(_INSERT_EVENT, row)
 
 
-_events = Event.__table__
-assert isinstance(_events, Table)
+_events = table_of(Event)
 _INSERT_EVENT = insert(_events)
 """Built once: a statement built per call costs more than the insert itself."""
 

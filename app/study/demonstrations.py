@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from sqlalchemy import Table, bindparam, func, insert, select, update
+from sqlalchemy import bindparam, func, insert, select, update
 from sqlalchemy.orm import Session, defer
 
 from app.db.models import (
@@ -21,6 +21,7 @@ from app.db.models import (
     DemonstrationPlay,
     DemonstrationShown,
     Participant,
+    table_of,
     utcnow,
 )
 from app.db.session import is_read
@@ -49,8 +50,7 @@ _PLAYS_OF = (
     .where(DemonstrationPlay.demonstration_id.in_(bindparam("dids", expanding=True)))
     .group_by(DemonstrationPlay.demonstration_id)
 )
-_shown, _plays = DemonstrationShown.__table__, DemonstrationPlay.__table__
-assert isinstance(_shown, Table) and isinstance(_plays, Table)
+_shown, _plays = table_of(DemonstrationShown), table_of(DemonstrationPlay)
 _SHOWN_STATE = (
     select(
         _shown.c.id,

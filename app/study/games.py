@@ -7,10 +7,10 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from sqlalchemy import Table, bindparam, insert, select, update
+from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.orm import Session
 
-from app.db.models import Assignment, Game, Move, Participant, utcnow
+from app.db.models import Assignment, Game, Move, Participant, table_of, utcnow
 from app.db.session import is_read
 from app.game.policies import UniformRobot
 from app.game.runner import step as game_step
@@ -23,8 +23,7 @@ from app.study.views import MoveOut
 # Built once (building and keying a statement per call costs more than running it). The game
 # is read and written as Core statements: its layout, a JSON column, is never read back (the
 # prepared robot has the objects), and the ORM's unit of work cost more than the statements.
-_games, _moves = Game.__table__, Move.__table__
-assert isinstance(_games, Table) and isinstance(_moves, Table)
+_games, _moves = table_of(Game), table_of(Move)
 _GAME_STATE = select(_games.c.id, _games.c.seed, _games.c.n_steps, _games.c.finished_at).where(
     _games.c.assignment_id == bindparam("aid")
 )

@@ -13,12 +13,12 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
-from sqlalchemy import Table, bindparam, insert, select, update
+from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.orm import Session, object_session
 from sqlalchemy.orm.attributes import set_committed_value
 
 from app.config_files import format_validation_error
-from app.db.models import Assignment, PageVisit, Participant, Submission, utcnow
+from app.db.models import Assignment, PageVisit, Participant, Submission, table_of, utcnow
 from app.db.session import is_read
 from app.study.context import StudyContext, log
 from app.study.errors import ConflictError, InvalidAnswerError, NotFoundError
@@ -68,11 +68,9 @@ def assignment_for(p: Participant, page: PageRef) -> Assignment:
 # The request path's statements are built once: building and keying a statement per call
 # costs more than running it. Writes go to the connection as Core statements: the ORM's unit
 # of work costs several times the statement, and nothing reads these rows back as objects.
-_visits = PageVisit.__table__
-_participants = Participant.__table__
-_submissions = Submission.__table__
-assert isinstance(_visits, Table) and isinstance(_participants, Table)
-assert isinstance(_submissions, Table)
+_visits = table_of(PageVisit)
+_participants = table_of(Participant)
+_submissions = table_of(Submission)
 _VISIT = select(_visits.c.id, _visits.c.entered_at).where(
     _visits.c.participant_id == bindparam("pid"), _visits.c.page_key == bindparam("key")
 )

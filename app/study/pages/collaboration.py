@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from sqlalchemy import Table, bindparam, func, select
+from sqlalchemy import bindparam, func, select
 
-from app.db.models import Move
+from app.db.models import Move, table_of
 from app.study.answers import EmptyAnswer
 from app.study.context import paragraphs
 from app.study.errors import NotReadyError
@@ -50,8 +50,7 @@ def store(call: PageCall, a: EmptyAnswer) -> str | None:
     return None
 
 
-_moves = Move.__table__
-assert isinstance(_moves, Table)
+_moves = table_of(Move)
 _N_MOVES = select(func.count()).select_from(_moves).where(_moves.c.game_id == bindparam("gid"))
 
 

@@ -5,15 +5,14 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
-from sqlalchemy import Table, bindparam, insert, select
+from sqlalchemy import bindparam, insert, select
 
-from app.db.models import Demographics
+from app.db.models import Demographics, table_of
 from app.study.answers import Strict, Text
 from app.study.pages.base import PageCall, PageType
 from app.study.views import DemographicsContent
 
-_demographics = Demographics.__table__
-assert isinstance(_demographics, Table)
+_demographics = table_of(Demographics)
 _INSERT = insert(_demographics)
 """Built once; the answer is written as a Core statement (no ORM unit of work)."""
 

@@ -10,10 +10,10 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, StringConstraints, model_validator
 from pydantic import Strict as StrictMode
-from sqlalchemy import Table, bindparam, select
+from sqlalchemy import bindparam, select
 
 from app.belief.model import iou
-from app.db.models import Drawing
+from app.db.models import Drawing, table_of
 from app.study.answers import Strict, Text
 from app.study.context import StudyContext, paragraphs
 from app.study.errors import InvalidAnswerError
@@ -163,8 +163,7 @@ def store(call: PageCall, a: EstimationAnswer) -> str | None:
     return None
 
 
-_drawings = Drawing.__table__
-assert isinstance(_drawings, Table)
+_drawings = table_of(Drawing)
 _ESTIMATE = select(_drawings.c.id).where(
     _drawings.c.assignment_id == bindparam("aid"), _drawings.c.trial.is_(None)
 )

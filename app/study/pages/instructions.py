@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from pydantic import Field
-from sqlalchemy import Table, bindparam, func, insert, select
+from sqlalchemy import bindparam, func, insert, select
 
-from app.db.models import CheckAnswer
+from app.db.models import CheckAnswer, table_of
 from app.study.answers import Strict
 from app.study.context import paragraphs
 from app.study.errors import InvalidAnswerError
@@ -19,8 +19,7 @@ class InstructionsAnswer(Strict):
     choice: int = Field(ge=0, le=100)
 
 
-_checks = CheckAnswer.__table__
-assert isinstance(_checks, Table)
+_checks = table_of(CheckAnswer)
 _ATTEMPTS = (
     select(func.count())
     .select_from(_checks)

@@ -6,9 +6,9 @@ from __future__ import annotations
 from typing import Annotated
 
 from pydantic import Field
-from sqlalchemy import Table, bindparam, func, insert, select
+from sqlalchemy import bindparam, func, insert, select
 
-from app.db.models import CheckAnswer, Rating
+from app.db.models import CheckAnswer, Rating, table_of
 from app.study.answers import Strict, Text
 from app.study.config import StudyConfig
 from app.study.context import paragraphs
@@ -18,8 +18,7 @@ from app.study.pages.instructions import INSERT_CHECK
 from app.study.views import LikertItemOut, RatingsContent
 
 ATTENTION_KEY = "attention"
-_ratings = Rating.__table__
-assert isinstance(_ratings, Table)
+_ratings = table_of(Rating)
 _INSERT_RATING = insert(_ratings)
 """Built once: a page's ratings are written in one Core statement (no ORM unit of work)."""
 Likert = Annotated[int, Field(ge=1, le=7)]
@@ -96,8 +95,7 @@ def store(call: PageCall, a: RatingsAnswer) -> str | None:
 _N_RATINGS = (
     select(func.count()).select_from(_ratings).where(_ratings.c.assignment_id == bindparam("aid"))
 )
-_checks = CheckAnswer.__table__
-assert isinstance(_checks, Table)
+_checks = table_of(CheckAnswer)
 _ATTENTION = select(_checks.c.id).where(
     _checks.c.participant_id == bindparam("pid"),
     _checks.c.kind == "attention",

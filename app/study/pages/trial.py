@@ -6,9 +6,9 @@ Trial j of a robot shows the participant's j-th designed trajectory; the stored 
 
 from __future__ import annotations
 
-from sqlalchemy import Table, bindparam, select
+from sqlalchemy import bindparam, select
 
-from app.db.models import Drawing
+from app.db.models import Drawing, table_of
 from app.study.context import paragraphs
 from app.study.demonstrations import demonstration_views, shown_states
 from app.study.errors import NotReadyError
@@ -52,8 +52,7 @@ def store(call: PageCall, a: EstimationAnswer) -> str | None:
     return None
 
 
-_drawings = Drawing.__table__
-assert isinstance(_drawings, Table)
+_drawings = table_of(Drawing)
 _DRAWING = select(_drawings.c.id).where(
     _drawings.c.assignment_id == bindparam("aid"), _drawings.c.trial == bindparam("trial")
 )
