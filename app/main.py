@@ -18,6 +18,7 @@ from app import __version__
 from app.admin.auth import AdminAuth
 from app.api.database import DatabaseBusyError, RequestDatabase
 from app.api.errors import document_errors, install_error_handlers
+from app.api.files import MemoryFiles, study_files
 from app.api.headers import MTURK_FRAME_HOSTS, SecurityHeaders
 from app.api.limits import BodySizeLimit
 from app.api.routes import (
@@ -97,6 +98,10 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
         max_failures=settings.admin_max_failures,
         lockout_seconds=settings.admin_lockout_seconds,
         sessions=runtime.sessions,
+    )
+    # Innermost: the files a browser fetches, from memory, without the framework's routing.
+    app.add_middleware(
+        MemoryFiles, resolve=study_files(STATIC_DIR, runtime.prepared.recordings_dir)
     )
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
     if settings.trusted_proxies:

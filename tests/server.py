@@ -9,7 +9,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 import uvicorn
-from fastapi import FastAPI
+from starlette.types import ASGIApp
 
 
 def _free_port() -> int:
@@ -19,7 +19,7 @@ def _free_port() -> int:
         return port
 
 
-def start_server(app: FastAPI) -> tuple[str, Callable[[], None]]:
+def start_server(app: ASGIApp) -> tuple[str, Callable[[], None]]:
     """Run `app` on a free port; returns its URL and a function that stops it."""
     port = _free_port()
     server = uvicorn.Server(
@@ -51,7 +51,7 @@ def start_server(app: FastAPI) -> tuple[str, Callable[[], None]]:
 
 
 @contextmanager
-def serving(app: FastAPI) -> Iterator[str]:
+def serving(app: ASGIApp) -> Iterator[str]:
     """`app` served while the block runs; yields its URL."""
     url, stop = start_server(app)
     try:

@@ -7,6 +7,8 @@ from pathlib import Path
 from fastapi import APIRouter
 from fastapi.responses import FileResponse
 
+from app.api.files import entry_page, file_response
+
 STATIC_DIR = Path(__file__).resolve().parents[3] / "static"
 
 router = APIRouter(tags=["pages"])
@@ -15,8 +17,4 @@ router = APIRouter(tags=["pages"])
 @router.get("/", include_in_schema=False)
 def read_entry_page() -> FileResponse:
     """The study page; the entry link's query parameters are read by its script."""
-    return FileResponse(
-        STATIC_DIR / "index.html",
-        media_type="text/html",
-        headers={"Cache-Control": "no-store"},
-    )
+    return file_response(entry_page(STATIC_DIR))
