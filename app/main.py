@@ -21,6 +21,7 @@ from app.api.errors import document_errors, install_error_handlers
 from app.api.files import MemoryFiles, study_files
 from app.api.headers import MTURK_FRAME_HOSTS, SecurityHeaders
 from app.api.limits import BodySizeLimit
+from app.api.reports import start_reports
 from app.api.routes import (
     admin,
     demonstrations,
@@ -64,6 +65,8 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        # The dashboard's report process imports for seconds: started now, not when asked.
+        start_reports()
         # The adaptive condition's planner: a dispatcher thread and planner processes per
         # server process, for as long as it serves.
         dispatcher = adaptive_dispatcher(runtime)

@@ -3,9 +3,10 @@
 The dashboard's overview reads every participant of a study; with hundreds of them one
 computation takes a second of CPU, and each open dashboard asks every few seconds. Left alone,
 a few experimenters watching a launch would starve the participants. `Recent` keeps the last
-value per key and serves it while it is younger than `share` times the CPU it cost (a value
+value per key and serves it while it is younger than `share` times the time it took (a value
 that took 20 ms is reused for 0.4 s, one that took a second for 20 s, never longer than
-`max_age_s`), so the computation takes at most about 1/`share` of one core however many ask.
+`max_age_s`), so the computation takes at most about 1/`share` of one core however many ask,
+wherever it runs (the overview runs in a process of its own, `app.api.reports`).
 Requests that arrive while a value is being computed wait for it instead of computing it too.
 The value says when its data were read (the overview's `generated_at`), so nobody mistakes an
 older one for a newer. `clear` drops every value (after a dashboard change in this process).
@@ -51,9 +52,8 @@ class Recent(Generic[T]):
                 generation = self._generation
             if entry is not None and now - entry.made < entry.keep_s:
                 return entry.value
-            cpu0 = time.thread_time()
             value = compute()
-            keep = min(self.max_age_s, self.share * (time.thread_time() - cpu0))
+            keep = min(self.max_age_s, self.share * (time.monotonic() - now))
             with self._guard:
                 if generation == self._generation:  # not cleared meanwhile
                     self._entries[key] = _Entry(value, now, keep)

@@ -42,6 +42,7 @@ import numpy as np
 from sqlalchemy import ColumnElement, Select, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.children import leave_with_parent
 from app.db.models import (
     AdaptivePlan,
     Assignment,
@@ -289,15 +290,8 @@ def plan_in_worker(inputs: Inputs, plan_inputs: dict[str, object]) -> PlanResult
 
 
 def _worker_init(inputs: Inputs, robot_ids: tuple[str, ...], parent: int) -> None:
-    """A planner process: leave when the server process that started it is gone (killed,
-    not stopped), rather than linger; then warm up."""
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(1.0)
-        os._exit(0)
-
-    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    """A planner process: leave with the server process that started it; then warm up."""
+    leave_with_parent(parent)
     warm_worker(inputs, robot_ids)
 
 

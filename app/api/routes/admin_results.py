@@ -26,12 +26,12 @@ from app.api.admin_deps import (
     StudyDep,
     StudyIdDep,
     ViewDep,
-    read_maps,
-    read_study_data,
     require_admin,
 )
 from app.api.deps import RuntimeDep, overviews
-from app.results.compute import Overview, compute_heatmaps, compute_overview, compute_results
+from app.api.reports import overview_report, run_report
+from app.errors import CalibrateError
+from app.results.compute import Overview, compute_heatmaps, compute_results
 from app.results.curves import compute_curves
 from app.results.export import Exporter
 from app.results.figures import (
@@ -69,11 +69,22 @@ def read_overview(
     """Participants by state, the robot x condition cells, completion rate, median times."""
 
     def compute() -> Overview:
-        # Reads every participant of the study: reused for a while (`app.api.recent`), so
-        # experimenters watching a launch do not starve its participants.
-        data = read_study_data(session, study_id)
-        names = {k: m.name for k, m in read_maps(data.design, runtime).items()}
-        return compute_overview(data, inclusion, runtime.settings.admin_target_per_cell, names)
+        # Reads every participant of the study: in the report process (`app.api.reports`),
+        # and reused for a while (`app.api.recent`), so experimenters watching a launch slow
+        # none of its participants.
+        s = runtime.settings
+        try:
+            return run_report(
+                overview_report,
+                s.database_url,
+                s.sqlite_busy_timeout_ms,
+                s.config_dir,
+                study_id,
+                inclusion,
+                s.admin_target_per_cell,
+            )
+        except CalibrateError as exc:
+            raise HTTPException(status_code=409, detail=str(exc)) from exc
 
     # Keyed by the experimenters' decisions as stored, so a change made through another
     # server process (or committed while this one read) is never hidden by a kept value.

@@ -1,0 +1,105 @@
+"""The dashboard's whole-study reads, computed in a process of their own.
+
+The overview reads every participant of the study with all they did: hundreds of
+milliseconds of Python at a launch, and more as the study grows. Run in the server process,
+that computation holds the interpreter's lock in 5 ms turns, and every participant's request
+waits for a turn at each database call it makes: measured at 300 participants at once, one
+dashboard refreshing every 5 s raised their p99 from 114 ms to 790 ms. Here it runs in one
+spawned process per server process (its imports take a few seconds, so it is started with the
+server), which reads the database through its own read-only engine and sends back the result;
+the server's thread only waits. A report process that dies is started again for the next
+request.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import TypeVar
+
+from sqlalchemy import Engine
+from sqlalchemy.orm import Session
+
+from app.children import leave_with_parent
+from app.results.compute import Overview, compute_overview
+from app.results.data import Inclusion, load_study
+from app.results.db import make_read_engine
+from app.results.study import robot_maps
+
+T = TypeVar("T")
+
+_pool: ProcessPoolExecutor | None = None
+_pool_lock = threading.Lock()
+_engines: dict[tuple[str, int], Engine] = {}
+"""The report process's engines, by database URL and busy timeout (no pool: nothing stays
+open between reports)."""
+
+
+def _noop() -> None:
+    """Submitted when the process is started, so it imports everything at once."""
+
+
+def _report_pool() -> ProcessPoolExecutor:
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ProcessPoolExecutor(
+                max_workers=1,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=leave_with_parent,
+                initargs=(os.getpid(),),
+            )
+            _pool.submit(_noop)
+        return _pool
+
+
+def start_reports() -> None:
+    """Start this server process's report process now, not at the first report."""
+    _report_pool()
+
+
+def run_report(fn: Callable[..., T], *args: object) -> T:
+    """`fn(*args)` in the report process (`fn` a module-level function); blocks the caller."""
+    global _pool
+    for attempt in (1, 2):
+        pool = _report_pool()
+        try:
+            return pool.submit(fn, *args).result()
+        except BrokenProcessPool:
+            with _pool_lock:
+                if _pool is pool:
+                    _pool = None
+            if attempt == 2:
+                raise
+    raise AssertionError("unreachable")
+
+
+def _session(database_url: str, busy_timeout_ms: int) -> Session:
+    key = (database_url, busy_timeout_ms)
+    engine = _engines.get(key)
+    if engine is None:
+        if len(_engines) >= 8:  # a test run's many databases: keep only the latest
+            _engines.pop(next(iter(_engines))).dispose()
+        engine = _engines[key] = make_read_engine(database_url, busy_timeout_ms=busy_timeout_ms)
+    return Session(engine)
+
+
+def overview_report(
+    database_url: str,
+    busy_timeout_ms: int,
+    config_dir: Path,
+    study_id: int,
+    inclusion: Inclusion,
+    target_per_cell: int | None,
+) -> Overview:
+    """The study's overview from one snapshot of the database (in the report process), its
+    robots named as in their files under `config_dir`."""
+    with _session(database_url, busy_timeout_ms) as session, session.begin():
+        data = load_study(session, study_id, hand_paths=False)
+    names = {k: m.name for k, m in robot_maps(data.design, config_dir).items()}
+    return compute_overview(data, inclusion, target_per_cell, names)
