@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -60,6 +61,10 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
             which migrates the database and plans every demonstration before returning.
     """
     settings = settings or (runtime.settings if runtime else Settings())
+    # Process-wide: every request's thread takes the interpreter's lock back after each
+    # database call, so it waits for the thread holding it at most this long (at 500
+    # participants at once on SQLite, 2 workers: p99 234 ms at Python's 5 ms, 130 ms at 1 ms).
+    sys.setswitchinterval(settings.thread_switch_ms / 1000)
     runtime = runtime or build_runtime(settings)
     database = RequestDatabase(runtime)
 

@@ -90,6 +90,14 @@ class Settings(BaseSettings):
         "PostgreSQL server or machine (never of this server) may lose the last moments' "
         "answers; SQLite's WAL mode makes that trade by default.",
     )
+    thread_switch_ms: float = Field(
+        default=1.0,
+        gt=0,
+        le=100,
+        description="How long a thread of a server process may hold Python's interpreter lock "
+        "while another waits (Python's default is 5): a request returning from each database "
+        "call waits up to this long for its turn.",
+    )
     touch_interval_seconds: float = Field(
         default=1.0,
         gt=0,
