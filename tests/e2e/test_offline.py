@@ -10,6 +10,7 @@ repeated submission id from what it stored.
 from __future__ import annotations
 
 import json
+import re
 from typing import Any
 
 from playwright.sync_api import BrowserContext, Page
@@ -81,6 +82,9 @@ def test_an_answer_given_offline_is_sent_after_a_reload(
         page.reload()
     except PlaywrightError as err:
         assert "ERR_INTERNET_DISCONNECTED" in str(err)
+    # The failed reload goes on to Chromium's error page; until that is shown, the old document
+    # still runs, and would send the kept answer itself the moment the browser is online.
+    page.wait_for_url(re.compile(r"^chrome-error://"))
     page.context.set_offline(False)
     reads: list[str] = []
     page.on("request", lambda r: reads.append(r.url) if "/api/participant/" in r.url else None)
@@ -104,8 +108,9 @@ def test_an_answer_given_offline_is_sent_from_a_new_tab_after_the_tab_was_closed
     context = page.context
     client_id = answer_offline(context, page)
     page.close()
-    context.set_offline(False)
     assert stored(runtime, "offline-closed", client_id)[:2] == (0, 0)
+    # (The closed tab's document may live a moment longer and send it once online: once still.)
+    context.set_offline(False)
     tab = context.new_page()
     errors: list[str] = []
     tab.on("pageerror", lambda e: errors.append(str(e)))
