@@ -35,9 +35,11 @@ are about 1 MB, its recordings a few MB; an adaptive study adds recordings as it
 
 @dataclass(frozen=True)
 class ServedFile:
-    """What a path answers with: the file, its media type and headers of its own."""
+    """What a path answers with: the file (which must lie inside `root`, symbolic links
+    followed), its media type and headers of its own."""
 
     path: Path
+    root: Path
     media_type: str
     headers: tuple[tuple[str, str], ...] = ()
 
@@ -67,19 +69,22 @@ def static_file(static_dir: Path, relative: str) -> ServedFile | None:
     parts = relative.split("/")
     if any(p in ("", ".", "..") or p.startswith(".") for p in parts):
         return None
-    return ServedFile(static_dir.joinpath(*parts), _media(parts[-1]))
+    return ServedFile(static_dir.joinpath(*parts), static_dir, _media(parts[-1]))
 
 
 def entry_page(static_dir: Path) -> ServedFile:
     """The study page (never cached: a new version reaches the next participant at once)."""
     return ServedFile(
-        static_dir / "index.html", _media("", "text/html"), (("Cache-Control", "no-store"),)
+        static_dir / "index.html",
+        static_dir,
+        _media("", "text/html"),
+        (("Cache-Control", "no-store"),),
     )
 
 
 def player_page(static_dir: Path) -> ServedFile:
     """The demonstration player's page."""
-    return ServedFile(static_dir / "viewer" / "index.html", _media("", "text/html"))
+    return ServedFile(static_dir / "viewer" / "index.html", static_dir, _media("", "text/html"))
 
 
 _RECORDING = re.compile(r"^[0-9a-f]{32}\.(json|glb)$")
@@ -92,9 +97,10 @@ def recording_file(recordings_dir: Path, name: str) -> ServedFile | None:
     if not _RECORDING.match(name):
         return None
     if name.endswith(".glb"):
-        return ServedFile(recordings_dir / name, "model/gltf-binary", (_IMMUTABLE,))
+        return ServedFile(recordings_dir / name, recordings_dir, "model/gltf-binary", (_IMMUTABLE,))
     return ServedFile(
         recordings_dir / f"{name}.gz",
+        recordings_dir,
         "application/json",
         (_IMMUTABLE, ("Content-Encoding", "gzip")),
     )
@@ -120,6 +126,8 @@ def study_files(static_dir: Path, recordings_dir: Path) -> Callable[[str], Serve
 
 def _read(served: ServedFile) -> _Held | None:
     try:
+        if not served.path.resolve().is_relative_to(served.root.resolve()):
+            return None  # a link out of its folder: the app's routes refuse it
         with served.path.open("rb") as fh:
             stat = os.fstat(fh.fileno())
             body = fh.read()

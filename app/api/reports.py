@@ -32,6 +32,8 @@ from app.results.db import make_read_engine
 from app.results.study import robot_maps
 
 T = TypeVar("T")
+REPORT_TIMEOUT_S = 300.0
+"""Longest a request waits for its report (a study far larger than any crowd launch's)."""
 
 _pool: ProcessPoolExecutor | None = None
 _pool_lock = threading.Lock()
@@ -64,12 +66,16 @@ def start_reports() -> None:
 
 
 def run_report(fn: Callable[..., T], *args: object) -> T:
-    """`fn(*args)` in the report process (`fn` a module-level function); blocks the caller."""
+    """`fn(*args)` in the report process (`fn` a module-level function); blocks the caller.
+
+    Raises:
+        TimeoutError: no result within `REPORT_TIMEOUT_S`.
+    """
     global _pool
     for attempt in (1, 2):
         pool = _report_pool()
         try:
-            return pool.submit(fn, *args).result()
+            return pool.submit(fn, *args).result(timeout=REPORT_TIMEOUT_S)
         except BrokenProcessPool:
             with _pool_lock:
                 if _pool is pool:

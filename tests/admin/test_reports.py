@@ -6,7 +6,9 @@ from __future__ import annotations
 import dataclasses
 import os
 import signal
+import time
 
+import httpx
 import pytest
 
 from app.api import reports
@@ -70,3 +72,17 @@ def test_an_unreadable_study_is_the_callers_error(bot_runtime: StudyRuntime) -> 
             Inclusion(),
             None,
         )
+
+
+def test_a_report_that_takes_too_long_is_a_503_to_retry(
+    admin_client: httpx.Client, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(reports, "REPORT_TIMEOUT_S", 0.2)
+    with pytest.raises(TimeoutError):
+        reports.run_report(time.sleep, 1.0)
+    monkeypatch.setattr(reports, "REPORT_TIMEOUT_S", 1e-6)
+    r = admin_client.get("/api/admin/overview")
+    assert r.status_code == 503 and r.headers["retry-after"] == "60"
+    assert "too long" in r.json()["detail"]
+    monkeypatch.setattr(reports, "REPORT_TIMEOUT_S", 300.0)
+    assert admin_client.get("/api/admin/overview").status_code == 200

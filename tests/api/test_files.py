@@ -88,6 +88,8 @@ def test_what_is_not_a_plain_read_of_a_known_file_is_left_to_the_app(tmp_path: P
         ranged = client.get("/static/js/main.js", headers={"Range": "bytes=0-5"})
         assert ranged.status_code == 206 and ranged.content == b"export"
         assert client.post("/static/js/main.js").status_code == 405
+        (tmp_path / "static" / "js" / "link.js").symlink_to(tmp_path / "secret.txt")
+        assert client.get("/static/js/link.js").status_code == 404
         assert files._held == {}
         assert static_file(STATIC_DIR, "../app/main.py") is None
         assert static_file(STATIC_DIR, ".git/config") is None

@@ -85,6 +85,12 @@ def read_overview(
             )
         except CalibrateError as exc:
             raise HTTPException(status_code=409, detail=str(exc)) from exc
+        except TimeoutError as exc:
+            raise HTTPException(
+                status_code=503,
+                detail="the overview is taking too long to compute; try again in a minute",
+                headers={"Retry-After": "60"},
+            ) from exc
 
     # Keyed by the experimenters' decisions as stored, so a change made through another
     # server process (or committed while this one read) is never hidden by a kept value.
