@@ -62,8 +62,9 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
     """
     settings = settings or (runtime.settings if runtime else Settings())
     # Process-wide: every request's thread takes the interpreter's lock back after each
-    # database call, so it waits for the thread holding it at most this long (at 500
-    # participants at once on SQLite, 2 workers: p99 234 ms at Python's 5 ms, 130 ms at 1 ms).
+    # database call, so it waits for the thread holding it at most this long (bench_server,
+    # 500 participants, SQLite, 2 workers, back to back: p99 234 ms at Python's 5 ms, 130 ms
+    # at 1 ms; later runs at 1 ms gave 256 and 415 ms, that load being at the machine's edge).
     sys.setswitchinterval(settings.thread_switch_ms / 1000)
     runtime = runtime or build_runtime(settings)
     database = RequestDatabase(runtime)

@@ -2,12 +2,12 @@
 
 A fresh browser loads the study page, about thirty modules and style sheets, and a dozen
 recordings and robot models: half of all requests at a launch, arriving in the first seconds.
-Through the framework (routing, dependencies, file reads in worker threads) each cost about
-1.5 ms of a single-core server process; from memory, a few list operations. This middleware
-answers a GET or HEAD of such a file when it holds its bytes, and passes everything else on to
-the app, whose routes (`pages`, `viewer`, the `/static` mount) stay the one description of
-what is served and answer the rest: a file it has not read yet or could not, a range request,
-any other method, a 404.
+Through the framework (routing, dependencies, file reads in worker threads) each cost 1.49 ms
+of server CPU; answered here from memory, 0.44 ms (2,000 requests for the page's modules).
+This middleware answers a GET or HEAD of such a file when it holds its bytes, and passes
+everything else on to the app, whose routes (`pages`, `viewer`, the `/static` mount) stay the
+one description of what is served and answer the rest: a file it has not read yet or could
+not, a range request, any other method, a 404.
 
 Every answer checks the file's size and modification time first (one `stat`, no thread), so a
 file edited while the server runs is read again, and a deleted one is no longer served.

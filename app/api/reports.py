@@ -71,18 +71,19 @@ def run_report(fn: Callable[..., T], *args: object) -> T:
     Raises:
         TimeoutError: no result within `REPORT_TIMEOUT_S`.
     """
+    pool = _report_pool()
+    try:
+        return pool.submit(fn, *args).result(timeout=REPORT_TIMEOUT_S)
+    except BrokenProcessPool:  # the process died (killed, out of memory): once more, afresh
+        _forget(pool)
+        return _report_pool().submit(fn, *args).result(timeout=REPORT_TIMEOUT_S)
+
+
+def _forget(pool: ProcessPoolExecutor) -> None:
     global _pool
-    for attempt in (1, 2):
-        pool = _report_pool()
-        try:
-            return pool.submit(fn, *args).result(timeout=REPORT_TIMEOUT_S)
-        except BrokenProcessPool:
-            with _pool_lock:
-                if _pool is pool:
-                    _pool = None
-            if attempt == 2:
-                raise
-    raise AssertionError("unreachable")
+    with _pool_lock:
+        if _pool is pool:
+            _pool = None
 
 
 def _session(database_url: str, busy_timeout_ms: int) -> Session:
