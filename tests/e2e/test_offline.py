@@ -107,10 +107,13 @@ def test_an_answer_given_offline_is_sent_from_a_new_tab_after_the_tab_was_closed
     to_instructions(page, link)
     context = page.context
     client_id = answer_offline(context, page)
+    # A closing tab's document may run a moment longer and send the kept answer itself, even
+    # before the browser is online again: its requests fail as offline ones do, for sure.
+    context.route("**/api/participant/**", lambda route: route.abort("internetdisconnected"))
     page.close()
     assert stored(runtime, "offline-closed", client_id)[:2] == (0, 0)
-    # (The closed tab's document may live a moment longer and send it once online: once still.)
     context.set_offline(False)
+    context.unroute("**/api/participant/**")
     tab = context.new_page()
     errors: list[str] = []
     tab.on("pageerror", lambda e: errors.append(str(e)))
