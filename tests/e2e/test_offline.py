@@ -83,11 +83,14 @@ def test_an_answer_given_offline_is_sent_after_a_reload(
     except PlaywrightError as err:
         assert "ERR_INTERNET_DISCONNECTED" in str(err)
     # The failed reload goes on to Chromium's error page; until that is shown, the old document
-    # still runs, and would send the kept answer itself the moment the browser is online.
+    # still runs, and would send the kept answer itself the moment the browser is online. The
+    # error page in turn reloads the study by itself once online (Chromium's offline
+    # auto-reload, as CI showed once), so the tab leaves it for a blank page before going online.
     page.wait_for_url(re.compile(r"^chrome-error://"))
-    page.context.set_offline(False)
+    page.goto("about:blank")
     reads: list[str] = []
     page.on("request", lambda r: reads.append(r.url) if "/api/participant/" in r.url else None)
+    page.context.set_offline(False)
     page.goto(link)
     wait_kind(page, "calibration")
     assert stored(runtime, "offline-reload", client_id) == (1, 1, "robot1.calibration")
