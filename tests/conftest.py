@@ -5,7 +5,8 @@ database of the PostgreSQL server named by `CALIBRATE_TEST_POSTGRES_URL` (script
 starts one). Without that server such a run fails, naming the setting.
 
 The test study has two robots (Robot A with query points, Robot B with drawing), T = 2, a random
-pool of 3 and a short required watch time, so a whole participant takes seconds. Planned
+pool of 3 and a short required watch time (3 % of each motion), so a whole participant takes
+seconds. Planned
 sequences and recordings are cached under `.calibrate_cache/tests` (or
 `$CALIBRATE_TEST_CACHE`) and shared by every test; the first run plans them.
 """
@@ -74,7 +75,9 @@ def small_study_data() -> StudyData:
         data = tomllib.load(fh)
     data["id"] = "test-study"
     data["design"].update(demonstrations=2, random_pool_size=3, robot_order="random")
-    data["calibration"] = {"min_watch_fraction": 0.1, "clock_slack_seconds": 0.0}
+    # 3 % of a motion (0.2 s of the 6.8 s ones): the server still times every play, but an HTTP
+    # participant or bot sleeps little; tests of the watch-time check set their own fraction.
+    data["calibration"] = {"min_watch_fraction": 0.03, "clock_slack_seconds": 0.0}
     robots = {r["id"]: r for r in data["robots"]}
     data["robots"] = [
         {**robots["robot_a"], "estimation": "query_points"},

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import httpx
@@ -27,6 +28,7 @@ from app.db.models import Participant as ParticipantRow
 from app.study.pages.base import PageCall
 from app.study.pages.registry import PAGES
 from app.study.runtime import StudyRuntime
+from tests.conftest import StudyData
 from tests.participant import Participant, serve_study, sid
 
 pytestmark = pytest.mark.both_databases
@@ -316,9 +318,13 @@ def test_no_completion_code_without_every_answer(
 
 
 def test_demonstrations_must_be_watched_in_order_and_to_the_end(
-    live_server: str, runtime: StudyRuntime
+    make_runtime: Callable[..., StudyRuntime], study_data: StudyData
 ) -> None:
-    with httpx.Client(base_url=live_server) as client:
+    # 10 % of the motion (0.68 s): an end sent right after the start comes well before it, even
+    # on a loaded machine.
+    study_data["calibration"]["min_watch_fraction"] = 0.1
+    runtime = make_runtime(study_data)
+    with serve_study(runtime) as client:
         p = Participant(client)
         p.enter()
         page = p.go_to("calibration")
