@@ -91,8 +91,52 @@ def small_study_data() -> StudyData:
     return data
 
 
+# The files that take longest (about 30 s to 5 min of one worker's time in a full run on 2
+# cores), longest first. They are handed out first (pyproject.toml turns off xdist's ordering
+# by number of tests), so the short files fill in the end and both workers finish together
+# instead of one running a long file on its own.
+LONGEST_FIRST = (
+    "tests/api/test_fuzz.py",
+    "tests/study/test_adaptive.py",
+    "tests/test_processes.py",
+    "tests/e2e/test_adaptive.py",
+    "tests/e2e/test_accessibility.py",
+    "tests/analysis/test_report.py",
+    "tests/e2e/test_csp.py",
+    "tests/e2e/test_participant.py",
+    "tests/analysis/test_simulate.py",
+    "tests/viewer/test_browser.py",
+    "tests/analysis/test_pipeline.py",
+    "tests/api/test_concurrency.py",
+    "tests/e2e/test_accessibility_default.py",
+    "tests/analysis/test_fit_belief.py",
+    "tests/admin/test_adaptive_results.py",
+    "tests/fitting/test_mrf.py",
+    "tests/e2e/test_pr2_view.py",
+    "tests/admin/test_e2e.py",
+    "tests/api/test_bots.py",
+    "tests/fitting/test_database.py",
+    "tests/e2e/test_offline.py",
+    "tests/admin/test_api.py",
+    "tests/results/test_outcomes.py",
+    "tests/fitting/test_pipeline.py",
+    "tests/study/test_arrival.py",
+    "tests/e2e/test_accessibility_prestudy.py",
+    "tests/e2e/test_prestudy.py",
+    "tests/api/test_bad_input.py",
+    "tests/e2e/test_refused_browser.py",
+    "tests/admin/test_adaptive_bots.py",
+)
+
+
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "both_databases: run the test on SQLite and on PostgreSQL")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The longest files first (`LONGEST_FIRST`), each file's tests in their own order."""
+    rank = {path: i for i, path in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.partition("::")[0], len(rank)))
 
 
 def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
