@@ -7,7 +7,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -39,6 +39,10 @@ class ServerProcess:
 
     def start(self, timeout: float = 180.0) -> ServerProcess:
         """Start and wait until `/healthz` answers."""
+        return self.launch().wait_ready(timeout)
+
+    def launch(self) -> ServerProcess:
+        """Start the process (it is not serving yet: `wait_ready`)."""
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "app"],
             cwd=REPO,
@@ -46,6 +50,11 @@ class ServerProcess:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
         )
+        return self
+
+    def wait_ready(self, timeout: float = 180.0) -> ServerProcess:
+        """Wait until `/healthz` answers."""
+        assert self.proc is not None
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
@@ -77,17 +86,32 @@ class ServerProcess:
             self.proc.stderr.close()
 
 
+class Servers:
+    """`start(runtime, port=None, **env)`: a started `python -m app`;
+    `start.together(runtime, n, **env)`: `n` of them, starting at the same time (a start
+    takes seconds, mostly imports: they overlap)."""
+
+    def __init__(self) -> None:
+        self.made: list[ServerProcess] = []
+
+    def __call__(self, runtime: StudyRuntime, port: int | None = None, **env: str) -> ServerProcess:
+        return self.together(runtime, 1, port, **env)[0]
+
+    def together(
+        self, runtime: StudyRuntime, n: int, port: int | None = None, **env: str
+    ) -> list[ServerProcess]:
+        assert port is None or n == 1, "one port is one server"
+        launched = [ServerProcess(runtime, port, **env).launch() for _ in range(n)]
+        self.made += launched
+        return [p.wait_ready() for p in launched]
+
+
 @contextmanager
-def server_processes() -> Iterator[Callable[..., ServerProcess]]:
-    """`start(runtime, port=None, **env)`: a started `python -m app`; all stopped at the end."""
-    made: list[ServerProcess] = []
-
-    def start(runtime: StudyRuntime, port: int | None = None, **env: str) -> ServerProcess:
-        made.append(ServerProcess(runtime, port, **env).start())
-        return made[-1]
-
+def server_processes() -> Iterator[Servers]:
+    """Server processes (`Servers`) for the block; all stopped at the end."""
+    servers = Servers()
     try:
-        yield start
+        yield servers
     finally:
-        for p in made:
+        for p in servers.made:
             p.stop()

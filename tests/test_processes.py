@@ -22,7 +22,7 @@ PASSWORD = "a-long-test-password"
 def test_an_admin_login_made_through_one_process_works_on_another(runtime: StudyRuntime) -> None:
     with server_processes() as start:
         env = {"CALIBRATE_ADMIN_PASSWORD": PASSWORD, "CALIBRATE_ADMIN_MAX_FAILURES": "3"}
-        one, two = start(runtime, **env), start(runtime, **env)
+        one, two = start.together(runtime, 2, **env)
         with (
             httpx.Client(base_url=one.url, timeout=30) as a,
             httpx.Client(base_url=two.url, timeout=30) as b,
