@@ -95,15 +95,14 @@ class Servers:
         self.made: list[ServerProcess] = []
 
     def __call__(self, runtime: StudyRuntime, port: int | None = None, **env: str) -> ServerProcess:
-        return self.together(runtime, 1, port, **env)[0]
+        return self._start([ServerProcess(runtime, port, **env)])[0]
 
-    def together(
-        self, runtime: StudyRuntime, n: int, port: int | None = None, **env: str
-    ) -> list[ServerProcess]:
-        assert port is None or n == 1, "one port is one server"
-        launched = [ServerProcess(runtime, port, **env).launch() for _ in range(n)]
-        self.made += launched
-        return [p.wait_ready() for p in launched]
+    def together(self, runtime: StudyRuntime, n: int, **env: str) -> list[ServerProcess]:
+        return self._start([ServerProcess(runtime, None, **env) for _ in range(n)])
+
+    def _start(self, servers: list[ServerProcess]) -> list[ServerProcess]:
+        self.made += [p.launch() for p in servers]
+        return [p.wait_ready() for p in servers]
 
 
 @contextmanager

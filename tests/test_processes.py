@@ -32,7 +32,7 @@ def test_an_admin_login_made_through_one_process_works_on_another(runtime: Study
             assert b.get("/api/admin/overview", headers=cookie).status_code == 200
             # A restart logs nobody out.
             one.stop()
-            one = start(runtime, **env)
+            (one,) = start.together(runtime, 1, **env)
             with httpx.Client(base_url=one.url, timeout=30) as again:
                 assert again.get("/api/admin/overview", headers=cookie).status_code == 200
                 # Logging out through one process ends the session for all.
