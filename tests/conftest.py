@@ -6,8 +6,7 @@ starts one). Without that server such a run fails, naming the setting.
 
 The test study has two robots (Robot A with query points, Robot B with drawing), T = 2, a random
 pool of 3 and a short required watch time (3 % of each motion), so a whole participant takes
-seconds. Planned
-sequences and recordings are cached under `.calibrate_cache/tests` (or
+seconds. Planned sequences and recordings are cached under `.calibrate_cache/tests` (or
 `$CALIBRATE_TEST_CACHE`) and shared by every test; the first run plans them.
 """
 

@@ -152,3 +152,11 @@ def test_the_graph_is_read() -> None:
     edges = {(_package(i.importer), _package(i.imported)) for i in _imports()}
     assert ("app.api", "app.study") in edges
     assert ("app.robots", "app.workspace") in edges
+
+
+def test_the_files_the_suite_starts_first_exist() -> None:
+    # A renamed file would silently lose its place at the front of the xdist queue.
+    from tests.conftest import LONGEST_FIRST
+
+    missing = [f for f in LONGEST_FIRST if not (Path(__file__).parent.parent / f).is_file()]
+    assert missing == []
