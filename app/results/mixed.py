@@ -24,8 +24,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import stats
-from statsmodels.regression.mixed_linear_model import MixedLM
 
 from app.results.stats import GroupTest, PairResult, holm
 
@@ -60,6 +58,10 @@ draws a page's figures in parallel requests) would restore each other's filters 
 def _fit(y: FloatArray, exog: FloatArray, groups: Sequence[str]) -> object:
     """The ML fit; a gradient method whose Hessian cannot be inverted at the boundary (no
     between-participant variance) is followed by Powell's, which needs no gradient."""
+    # Imported on use: statsmodels (with pandas) adds about 0.5 s to every server process's
+    # start, and only the results' statistics fit a model.
+    from statsmodels.regression.mixed_linear_model import MixedLM
+
     model = MixedLM(y, exog, groups=np.asarray(groups))
     with _WARNINGS, warnings.catch_warnings():
         # Boundary fits and slow convergence warn; the estimates are still the ML ones.
@@ -112,6 +114,8 @@ def mixed_tests(
         return refused(f"the mixed model could not be fitted ({exc})")
     if not (math.isfinite(llf_full) and math.isfinite(llf_reduced)):
         return refused("the mixed model could not be fitted")
+    from scipy import stats  # on use, as statsmodels in `_fit`
+
     lr = max(0.0, 2.0 * (llf_full - llf_reduced))
     test = GroupTest(
         tuple(present), n, lr, df, float(stats.chi2.sf(lr, df)), "", "mixedlm", len(people)

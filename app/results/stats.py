@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy import stats
 
 
 @dataclass(frozen=True)
@@ -90,6 +89,9 @@ def kruskal_wallis(groups: Mapping[str, Sequence[float]]) -> GroupTest:
     pooled = np.concatenate([np.asarray(v, dtype=np.float64) for v in tested.values()])
     if np.ptp(pooled) == 0:
         return GroupTest(names, n, None, df, None, "every value is the same")
+    # Imported on use: scipy.stats adds about 0.3 s to every server process's start.
+    from scipy import stats
+
     res = stats.kruskal(*tested.values())
     return GroupTest(names, n, float(res.statistic), df, float(res.pvalue))
 
@@ -140,6 +142,8 @@ def pairwise_mann_whitney(groups: Mapping[str, Sequence[float]]) -> list[PairRes
         if np.ptp(np.asarray(x + y, dtype=np.float64)) == 0:
             raw.append((a, b, len(x), len(y), None, None, "every value is the same"))
             continue
+        from scipy import stats  # on use, as in kruskal_wallis
+
         res = stats.mannwhitneyu(x, y, alternative="two-sided")
         raw.append((a, b, len(x), len(y), float(res.statistic), float(res.pvalue), ""))
     ps = [r[5] for r in raw if r[5] is not None]
@@ -170,5 +174,7 @@ def pearson(x: Sequence[float], y: Sequence[float]) -> Correlation:
     a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
     if np.ptp(a) == 0 or np.ptp(b) == 0:
         return Correlation(n, None, None, "one of the two measures is constant")
+    from scipy import stats  # on use, as in kruskal_wallis
+
     res = stats.pearsonr(a, b)
     return Correlation(n, float(res.statistic), float(res.pvalue))

@@ -7,12 +7,12 @@ the web layer only reads what it built.
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import logging
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import viser
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -56,7 +56,8 @@ class StudyRuntime:
 
 def renderer_version(config_dir: Path) -> str:
     """Names the recordings' renderer: viser's version, the viewer's code and its style file."""
-    h = hashlib.sha256(viser.__version__.encode())
+    # From the package's metadata: importing viser takes about 0.3 s of every server's start.
+    h = hashlib.sha256(importlib.metadata.version("viser").encode())
     for path in sorted(Path(viewer_pkg.__file__).parent.glob("*.py")):
         h.update(path.read_bytes())
     style = config_dir / "params" / "viewer.toml"

@@ -26,7 +26,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import viser.transforms as vtf
 import yourdfpy
 
 from app.errors import CalibrateError
@@ -111,6 +110,10 @@ class _FullConfiguration:
 
 def base_transform(robot: Robot) -> tuple[FloatArray, FloatArray]:
     """Rotation (3, 3) and translation (3,) of the root frame in the world frame."""
+    # Imported on use: the viser package imports all of itself (about 0.3 s), and a server
+    # whose recordings are all on disk never renders.
+    import viser.transforms as vtf
+
     bp = robot.config.base_pose
     R = np.asarray(vtf.SO3.from_rpy_radians(*bp.rpy).as_matrix(), dtype=np.float64)
     return R, np.asarray(bp.xyz, dtype=np.float64)
@@ -300,6 +303,8 @@ class Recorder:
     def _body(self, model: str, *, duration: float, hold_start: float, dt: float) -> dict[str, Any]:
         """What every recording of the robot shares: the model, the timeline, the camera, the
         robot's placement, its rig and the surface."""
+        import viser.transforms as vtf  # on use, as in `base_transform`
+
         robot, style, cam = self.robot, self.style, self.camera
         R_base, t_base = base_transform(robot)
         top = surface_height(robot, style.surface)

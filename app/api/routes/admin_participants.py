@@ -23,7 +23,6 @@ from app.api.admin_deps import (
 from app.api.deps import RuntimeDep, SessionDep
 from app.db.models import Participant
 from app.results.data import ParticipantRecord, RobotRecord, load_events
-from app.results.figures import estimate_figure, figure_bytes
 from app.results.study import RobotMap
 from app.study.runtime import StudyRuntime
 
@@ -130,6 +129,10 @@ def read_estimate_map(
     position: Position,
 ) -> Response:
     """A participant's estimate of the robot at `position`, over its true workspace."""
+    # The figures' module imports matplotlib (about 0.4 s): on first use, not at every
+    # server process's start.
+    from app.results.figures import estimate_figure, figure_bytes
+
     truth, robot = _robot_at(session, study_id, runtime, public_id, position)
     svg = figure_bytes(estimate_figure(truth, robot), "svg")
     return Response(svg, media_type="image/svg+xml", headers=NO_STORE)
@@ -149,5 +152,7 @@ def read_trial_map(
     truth, robot = _robot_at(session, study_id, runtime, public_id, position)
     if not any(t.trial == trial for t in robot.trials):
         raise HTTPException(status_code=404, detail=f"no drawing after trial {trial}")
+    from app.results.figures import estimate_figure, figure_bytes  # on use (matplotlib)
+
     svg = figure_bytes(estimate_figure(truth, robot, trial=trial), "svg")
     return Response(svg, media_type="image/svg+xml", headers=NO_STORE)

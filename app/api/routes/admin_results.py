@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Request, Response
 
@@ -34,17 +34,12 @@ from app.errors import CalibrateError
 from app.results.compute import Overview, compute_heatmaps, compute_results
 from app.results.curves import compute_curves
 from app.results.export import Exporter
-from app.results.figures import (
-    ImageFormat,
-    correlation_figure,
-    curve_figure,
-    figure_bytes,
-    heatmap_figure,
-    results_figure,
-)
 from app.results.plans import compute_plans
 from app.study.controls import read_controls
 from app.study.duration import estimate
+
+if TYPE_CHECKING:
+    from app.results.figures import ImageFormat
 
 router = APIRouter(prefix="/api/admin", tags=["admin"], dependencies=[Depends(require_admin)])
 Fmt = Annotated[Literal["png", "svg"], Path(description="png or svg")]
@@ -141,6 +136,10 @@ def read_results(*, view: ViewDep) -> ResultsPage:
 @router.get("/figures/results.{fmt}")
 def read_results_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     """The bar charts (mean ± SE by condition, n on every bar), as PNG or SVG."""
+    # The figures' module imports matplotlib (about 0.4 s): on first use, not at every
+    # server process's start.
+    from app.results.figures import figure_bytes, results_figure
+
     results = compute_results(view.data, view.inclusion, view.robot_names)
     return _image(figure_bytes(results_figure(results), fmt), fmt)
 
@@ -148,6 +147,8 @@ def read_results_figure(*, view: ViewDep, fmt: Fmt) -> Response:
 @router.get("/figures/iou-vs-reward.{fmt}")
 def read_correlation_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     """Estimate IoU against team reward with Pearson r, as PNG or SVG."""
+    from app.results.figures import correlation_figure, figure_bytes  # on use (matplotlib)
+
     results = compute_results(view.data, view.inclusion, view.robot_names)
     return _image(figure_bytes(correlation_figure(results), fmt), fmt)
 
@@ -155,6 +156,8 @@ def read_correlation_figure(*, view: ViewDep, fmt: Fmt) -> Response:
 @router.get("/figures/iou-curve.{fmt}")
 def read_curve_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     """The IoU after each demonstration per robot x condition (mean ± SE, n), as PNG or SVG."""
+    from app.results.figures import curve_figure, figure_bytes  # on use (matplotlib)
+
     curves = compute_curves(view.data, view.inclusion, view.robot_names)
     return _image(figure_bytes(curve_figure(curves), fmt), fmt)
 
@@ -176,6 +179,8 @@ def read_drawings_figure(*, view: ViewDep, robot_id: RobotId, fmt: Fmt) -> Respo
             status_code=404,
             detail=f"no robot {robot_id!r} in this study; robots: {', '.join(view.maps)}",
         )
+    from app.results.figures import figure_bytes, heatmap_figure  # on use (matplotlib)
+
     heat = compute_heatmaps(view.data, view.inclusion, view.maps)
     mine = [h for h in heat if h.robot_id == robot_id]
     fig = heatmap_figure(mine, view.maps[robot_id], view.data.design.conditions)
