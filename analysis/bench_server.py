@@ -69,7 +69,9 @@ from app.bots import GOOD_BROWSER, band_drawing
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_STUDY = REPO / "study_config" / "study.toml"
 ADMIN_PASSWORD = "bench-" + secrets.token_hex(8)
-RETRIABLE = {502, 503, 504}
+RETRIABLE = {408, 425, 429, 500, 502, 503, 504}
+"""The answers the browser sends again (`RETRYABLE` in static/js/api.js); every attempt is
+still counted in the figures, so a 5xx that a retry hid is reported all the same."""
 # What a page or module refers to: <script src> and <link href> in the HTML, @import in the CSS,
 # static and dynamic imports in the JavaScript modules.
 _HTML_REFS = re.compile(r'(?:src|href)="(/[^"]*)"')
