@@ -7,7 +7,8 @@ starts one). Without that server such a run fails, naming the setting.
 The test study has two robots (Robot A with query points, Robot B with drawing), T = 2, a random
 pool of 3 and a short required watch time (3 % of each motion), so a whole participant takes
 seconds. Planned sequences and recordings are cached under `.calibrate_cache/tests` (or
-`$CALIBRATE_TEST_CACHE`) and shared by every test; the first run plans them.
+`$CALIBRATE_TEST_CACHE`) and shared by every test; the first run plans them. Chromium plays
+each motion in real time, so the browser tests' studies plan 1 s motions (`short_motions`).
 """
 
 from __future__ import annotations
@@ -220,6 +221,33 @@ def planner_cache() -> Path:
     return TEST_CACHE
 
 
+SHORT_MOTION_S = 1.0
+"""The browser tests' motions (s): Chromium plays each in real time, with the viewer's holds
+3.8 s against the robots' 6.8 s."""
+
+
+@pytest.fixture(scope="session")
+def short_motions(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The robots' planner file (`study_config/params/remp.toml`) with every motion
+    `SHORT_MOTION_S` long. The planner places the same waypoints whatever the duration (it
+    only times them), and the sequence cache is keyed by the parameters, so these are planned
+    once into the test cache like any other."""
+    with (DEFAULT_CONFIG_DIR / "params" / "remp.toml").open("rb") as fh:
+        tables = tomllib.load(fh)
+    for table in tables.values():
+        table["duration"] = SHORT_MOTION_S
+    path = tmp_path_factory.mktemp("short_motions") / "remp.toml"
+    path.write_text(dump_toml(tables))
+    return path
+
+
+@pytest.fixture
+def planner_params() -> Path | None:
+    """The planner file of every study `make_runtime` builds (`design.planner_params`) unless
+    the study names its own; None: each robot's own file. tests/e2e gives `short_motions`."""
+    return None
+
+
 @pytest.fixture
 def study_data() -> StudyData:
     """A fresh copy of the test study's data, to edit before `make_runtime`."""
@@ -228,15 +256,21 @@ def study_data() -> StudyData:
 
 @pytest.fixture
 def make_runtime(
-    tmp_path: Path, planner_cache: Path, new_database_url: Callable[[str], str]
+    tmp_path: Path,
+    planner_cache: Path,
+    new_database_url: Callable[[str], str],
+    planner_params: Path | None,
 ) -> Iterator[Callable[..., StudyRuntime]]:
     """Build a runtime for a study (default: the test study) on a new database (the same
-    database again for the same `name`)."""
+    database again for the same `name`), planned with `planner_params` when given."""
     made: list[StudyRuntime] = []
 
     def make(data: StudyData | None = None, name: str = "study", **settings: Any) -> StudyRuntime:
+        study = data if data is not None else small_study_data()
+        if planner_params is not None and "planner_params" not in study["design"]:
+            study = {**study, "design": {**study["design"], "planner_params": str(planner_params)}}
         path = tmp_path / f"{name}.toml"
-        path.write_text(dump_toml(data if data is not None else small_study_data()))
+        path.write_text(dump_toml(study))
         s = Settings(
             database_url=new_database_url(name),
             study_config=path,

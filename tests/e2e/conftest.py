@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from playwright.sync_api import Browser, Page, ViewportSize
@@ -12,6 +13,14 @@ from tests.conftest import REPO
 
 SHOTS = REPO / "test-output" / "e2e"
 SHOTS.mkdir(parents=True, exist_ok=True)
+
+
+@pytest.fixture
+def planner_params(short_motions: Path) -> Path:
+    """Chromium plays every motion in real time and waits for its end, as a participant does:
+    the browser tests' studies plan theirs short (tests/conftest.py `short_motions`). The
+    server's watch-time check is the same, a fraction of each recording's length."""
+    return short_motions
 
 
 def _viewport() -> ViewportSize:
