@@ -10,12 +10,15 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import yourdfpy
 
 from app.errors import ConfigError
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 FloatArray = npt.NDArray[np.float64]
 

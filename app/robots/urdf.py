@@ -10,10 +10,12 @@ import importlib.metadata
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
-
-import yourdfpy
+from typing import TYPE_CHECKING
 
 from app.errors import ConfigError
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 PACKAGE_PREFIX = "package://"
 
@@ -58,6 +60,10 @@ def load_urdf(path: Path, *, load_meshes: bool = False) -> yourdfpy.URDF:
     """Load a URDF; meshes are loaded only when asked (the viewer needs them, FK does not)."""
     if not path.is_file():
         raise ConfigError(f"URDF file not found: {path}")
+    # Imported on use: yourdfpy brings trimesh, scipy and networkx (about 0.5 s), which a
+    # process that loads no robot (a command-line tool's error, the report process) skips.
+    import yourdfpy
+
     try:
         return yourdfpy.URDF.load(
             str(path),
