@@ -91,43 +91,43 @@ def small_study_data() -> StudyData:
     return data
 
 
-# The files that take longest (about 20 s to 7 min of one worker's time in a full run on 2
-# cores, from its --junitxml times), longest first. They are handed out first (pyproject.toml
-# turns off xdist's ordering by number of tests), so the short files fill in the end and both
-# workers finish together instead of one running a long file on its own.
+# The files that take longest (about 13 s to 3 min of one worker's time in a full run on 2
+# cores: the sums of a quiet run's --junitxml times), longest first. They are handed out first
+# (pyproject.toml turns off xdist's ordering by number of tests), so the short files fill in
+# the end and both workers finish together instead of one running a long file on its own.
 LONGEST_FIRST = (
     "tests/study/test_adaptive.py",
-    "tests/api/test_fuzz.py",
-    "tests/analysis/test_simulate.py",
-    "tests/analysis/test_report.py",
-    "tests/e2e/test_adaptive.py",
     "tests/test_processes.py",
-    "tests/analysis/test_pipeline.py",
+    "tests/api/test_fuzz.py",
+    "tests/e2e/test_adaptive.py",
+    "tests/analysis/test_report.py",
     "tests/e2e/test_accessibility.py",
-    "tests/analysis/test_fit_belief.py",
-    "tests/fitting/test_database.py",
-    "tests/api/test_concurrency.py",
-    "tests/admin/test_adaptive_results.py",
     "tests/e2e/test_csp.py",
+    "tests/analysis/test_pipeline.py",
     "tests/e2e/test_participant.py",
-    "tests/admin/test_api.py",
-    "tests/fitting/test_mrf.py",
+    "tests/api/test_concurrency.py",
+    "tests/analysis/test_simulate.py",
+    "tests/admin/test_adaptive_results.py",
     "tests/viewer/test_browser.py",
     "tests/fitting/test_pipeline.py",
-    "tests/api/test_bots.py",
-    "tests/e2e/test_offline.py",
     "tests/e2e/test_accessibility_default.py",
-    "tests/admin/test_e2e.py",
+    "tests/fitting/test_database.py",
     "tests/api/test_flow.py",
-    "tests/e2e/test_prestudy.py",
-    "tests/e2e/test_pr2_view.py",
-    "tests/results/test_outcomes.py",
-    "tests/study/test_arrival.py",
-    "tests/api/test_bad_input.py",
-    "tests/admin/test_adaptive_bots.py",
-    "tests/e2e/test_refused_browser.py",
+    "tests/fitting/test_mrf.py",
+    "tests/api/test_bots.py",
+    "tests/analysis/test_fit_belief.py",
     "tests/e2e/test_accessibility_prestudy.py",
+    "tests/admin/test_e2e.py",
+    "tests/e2e/test_offline.py",
+    "tests/e2e/test_pr2_view.py",
+    "tests/e2e/test_refused_browser.py",
+    "tests/e2e/test_prestudy.py",
+    "tests/admin/test_api.py",
+    "tests/admin/test_adaptive_bots.py",
     "tests/e2e/test_exclusion_rules.py",
+    "tests/api/test_input_bounds.py",
+    "tests/api/test_bad_input.py",
+    "tests/study/test_arrival.py",
 )
 
 
