@@ -46,9 +46,7 @@ def api_page(page: Page, base: str) -> dict[str, Any]:
     return data
 
 
-def to_canvas(
-    content: dict[str, Any], x: float, y: float, box: FloatRect
-) -> tuple[float, float]:
+def to_canvas(content: dict[str, Any], x: float, y: float, box: FloatRect) -> tuple[float, float]:
     """Where plane point (x, y) is drawn on the page's canvas of bounding box `box`, through the
     demonstration camera's homography (mirrors static/js/plane.js)."""
     view = content["view"]
