@@ -224,8 +224,8 @@ def planner_cache() -> Path:
 
 
 SHORT_MOTION_S = 1.0
-"""The browser tests' motions (s): Chromium plays each in real time, with the viewer's holds
-3.8 s against the robots' 6.8 s."""
+"""The browser tests' motions (s). Chromium plays each in real time: with the viewer's holds
+before and after it, a play takes 3.8 s instead of 6.8 s."""
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -22,7 +22,9 @@ REPO = Path(__file__).resolve().parents[1]
 class ServerProcess:
     """`python -m app` in its own process, on the database and study of a runtime."""
 
-    def __init__(self, runtime: StudyRuntime, port: int | None = None, **env: str) -> None:
+    def __init__(
+        self, runtime: StudyRuntime, port: int | None = None, env: Mapping[str, str] = {}
+    ) -> None:
         self.port = port or _free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         s = runtime.settings
@@ -87,18 +89,22 @@ class ServerProcess:
 
 
 class Servers:
-    """`start(runtime, port=None, **env)`: a started `python -m app`;
-    `start.together(runtime, n, **env)`: `n` of them, starting at the same time (a start
-    takes seconds, mostly imports: they overlap)."""
+    """`start(runtime, port=None, env={})`: a started `python -m app` with `env` added to its
+    environment; `start.together(runtime, n, env={})`: `n` of them, starting at the same time
+    (a start takes seconds, mostly imports: they overlap)."""
 
     def __init__(self) -> None:
         self.made: list[ServerProcess] = []
 
-    def __call__(self, runtime: StudyRuntime, port: int | None = None, **env: str) -> ServerProcess:
-        return self._start([ServerProcess(runtime, port, **env)])[0]
+    def __call__(
+        self, runtime: StudyRuntime, port: int | None = None, env: Mapping[str, str] = {}
+    ) -> ServerProcess:
+        return self._start([ServerProcess(runtime, port, env)])[0]
 
-    def together(self, runtime: StudyRuntime, n: int, **env: str) -> list[ServerProcess]:
-        return self._start([ServerProcess(runtime, None, **env) for _ in range(n)])
+    def together(
+        self, runtime: StudyRuntime, n: int, env: Mapping[str, str] = {}
+    ) -> list[ServerProcess]:
+        return self._start([ServerProcess(runtime, None, env) for _ in range(n)])
 
     def _start(self, servers: list[ServerProcess]) -> list[ServerProcess]:
         self.made += [p.launch() for p in servers]

@@ -22,7 +22,7 @@ PASSWORD = "a-long-test-password"
 def test_an_admin_login_made_through_one_process_works_on_another(runtime: StudyRuntime) -> None:
     with server_processes() as start:
         env = {"CALIBRATE_ADMIN_PASSWORD": PASSWORD, "CALIBRATE_ADMIN_MAX_FAILURES": "3"}
-        one, two = start.together(runtime, 2, **env)
+        one, two = start.together(runtime, 2, env)
         with (
             httpx.Client(base_url=one.url, timeout=30) as a,
             httpx.Client(base_url=two.url, timeout=30) as b,
@@ -32,7 +32,7 @@ def test_an_admin_login_made_through_one_process_works_on_another(runtime: Study
             assert b.get("/api/admin/overview", headers=cookie).status_code == 200
             # A restart logs nobody out.
             one.stop()
-            (one,) = start.together(runtime, 1, **env)
+            one = start(runtime, env=env)
             with httpx.Client(base_url=one.url, timeout=30) as again:
                 assert again.get("/api/admin/overview", headers=cookie).status_code == 200
                 # Logging out through one process ends the session for all.
@@ -83,7 +83,7 @@ def test_a_kill_9_mid_run_loses_and_doubles_nothing(runtime: StudyRuntime) -> No
 def test_two_worker_processes_serve_one_database(runtime: StudyRuntime) -> None:
     # `python -m app --workers 2`: on SQLite their writes take turns on the writer file lock.
     with server_processes() as start:
-        server = start(runtime, CALIBRATE_WORKERS="2")
+        server = start(runtime, env={"CALIBRATE_WORKERS": "2"})
         results = run_bots(server.url, 6, concurrency=6)
         assert [(r.index, r.error) for r in results if not r.completed] == []
     _each_completed_once(runtime, 6)
