@@ -172,13 +172,16 @@ def submit_page(
     session: Session, ctx: StudyContext, p: Participant, key: str, sub: PageSubmission
 ) -> SubmitOut:
     """Store a page's answer and move on (idempotent by `sub.submission_id`); an answer that
-    advanced carries the page the participant is on now (`SubmitOut.page`).
+    advanced carries the page the participant is on now (`SubmitOut.page`), unless its
+    transaction locked the study (a consent's assignment, done last: `PageCall.last`) or the
+    view failed: the caller then views the page in a transaction of its own.
 
     Raises:
         WrongPageError: `key` is not the current page (already submitted, or not reached).
         InvalidAnswerError: the answer does not fit the page.
         NotReadyError: the page cannot be left yet.
     """
+    calls: list[PageCall] = []  # the action's page call (none when a retry finds its answer)
 
     def action() -> SubmitOut:
         page = current_page(p)
@@ -191,6 +194,7 @@ def submit_page(
         if page.key in TERMINAL_KEYS or kind.answer is None or kind.store is None:
             raise WrongPageError("the study is over for you; there is nothing to submit")
         call = PageCall(session, ctx, p, page)
+        calls.append(call)
         message = kind.store(call, parse_answer(kind.answer, sub.data))
         if message is not None:
             return SubmitOut(accepted=True, advanced=False, next_page=page.key, message=message)
@@ -210,7 +214,8 @@ def submit_page(
         SubmitOut,
     )
     record_outcome(session, p, key)  # the exclusion rules, as answers arrive
-    if not out.advanced:
+    locked = calls[0].run_last() if calls else False
+    if not out.advanced or locked:
         return out
     # The page after the answer, viewed in the answer's own transaction: the browser needs no
     # second request, and a page whose first view creates rows (its demonstrations, its game)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from typing import Annotated
 
 from fastapi import APIRouter, Header, Path
@@ -14,6 +15,7 @@ from app.study.flow import submit_page, view_page
 from app.study.views import EntryOut, ErrorOut, PageOut, SubmitOut
 
 router = APIRouter(prefix="/api", tags=["participants"])
+logger = logging.getLogger(__name__)
 
 _ERRORS: dict[int | str, dict[str, object]] = {
     s: {"model": ErrorOut} for s in (401, 403, 404, 409, 413, 422)
@@ -52,4 +54,13 @@ async def submit_answer(
 ) -> SubmitOut:
     """Store the answer of the current page and move on; the answer carries the next page
     (as GET /api/participant/page returns it), so no second request is needed."""
-    return await me.write(submit_page, key, body)
+    out = await me.write(submit_page, key, body)
+    if out.advanced and out.page is None:
+        # The answer's transaction locked the study (a consent) or could not show the page:
+        # it is viewed in a transaction of its own. The answer is stored whatever happens
+        # here, so a failure leaves the page to the browser, which reads it as after a reload.
+        try:
+            out = out.model_copy(update={"page": await me.read(view_page)})
+        except Exception:
+            logger.warning("could not show the page after %s's answer", key, exc_info=True)
+    return out

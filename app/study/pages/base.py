@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from pydantic import BaseModel
@@ -26,6 +26,7 @@ class PageCall:
     ctx: StudyContext
     participant: Participant
     page: PageRef
+    _last: list[Callable[[], None]] = field(default_factory=list, init=False, repr=False)
 
     @property
     def config(self) -> StudyConfig:
@@ -50,6 +51,20 @@ class PageCall:
     def log(self, kind: str, **data: Any) -> None:
         """Append an event about this participant to the log."""
         log(self.session, kind, study_id=self.ctx.study_id, participant=self.participant, **data)
+
+    def last(self, work: Callable[[], None]) -> None:
+        """Do `work` last in the answer's transaction, after everything else is stored: for
+        work that locks the whole study (the assignment, `app.study.assignment.lock_study`),
+        which then holds that lock for itself and the commit only, not for the rest of the
+        answer and the next page's view (the kernel views that page in a transaction of its
+        own)."""
+        self._last.append(work)
+
+    def run_last(self) -> bool:
+        """Do the work `last` was given, in order; whether there was any."""
+        for work in self._last:
+            work()
+        return bool(self._last)
 
 
 def nothing_missing(call: PageCall) -> list[str]:

@@ -3,6 +3,8 @@ that describes the person."""
 
 from __future__ import annotations
 
+import datetime as dt
+
 from sqlalchemy import delete
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -46,7 +48,7 @@ def content(call: PageCall) -> ConsentContent:
 
 
 def store(call: PageCall, a: ConsentAnswer) -> str | None:
-    session, ctx, p = call.session, call.ctx, call.participant
+    session, p = call.session, call.participant
     now = utcnow()
     if not a.agree:
         # Only the decline is kept: nothing that describes the person stays behind.
@@ -58,8 +60,21 @@ def store(call: PageCall, a: ConsentAnswer) -> str | None:
         call.log("consent_declined")
         return None
     p.consented_at = now
+    call.last(lambda: _assign(call, now))
+    return None
+
+
+def _assign(call: PageCall, now: dt.datetime) -> None:
+    """The robots, their order and conditions: last in the consent's transaction, because
+    counting the cells locks the study for every other arrival until the commit."""
+    p = call.participant
     made = assign(
-        session, ctx.config, p, rng=ctx.rng, now=now, ready_seeds=ctx.prepared.ready_seeds
+        call.session,
+        call.ctx.config,
+        p,
+        rng=call.ctx.rng,
+        now=now,
+        ready_seeds=call.ctx.prepared.ready_seeds,
     )
     set_committed_value(p, "assignments", made)  # in position order, as the relationship
     call.log(
@@ -74,7 +89,6 @@ def store(call: PageCall, a: ConsentAnswer) -> str | None:
             for x in made
         ],
     )
-    return None
 
 
 def missing(call: PageCall) -> list[str]:
