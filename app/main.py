@@ -86,7 +86,7 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
             if dispatcher is not None:
                 await anyio.to_thread.run_sync(dispatcher.stop)
             # Page-view bookkeeping still waiting is written before the process ends.
-            await database.flush_touches()
+            await database.flush_touches(final=True)
 
     # The API's documentation is served to a logged-in experimenter only (app.api.routes.docs).
     app = FastAPI(

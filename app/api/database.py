@@ -25,7 +25,7 @@ from typing import Any, TypeVar
 
 import anyio
 import anyio.to_thread
-from sqlalchemy import bindparam, event, update
+from sqlalchemy import bindparam, event, select, tuple_, update
 from sqlalchemy.orm import Session
 
 from app.db.models import PageVisit, Participant, table_of
@@ -82,24 +82,53 @@ class Touches:
             return kept
 
 
-def write_touches(session: Session, kept: Bookkeeping) -> None:
-    """Store collected bookkeeping (rows in order, so concurrent writers lock rows alike)."""
+def write_touches(session: Session, kept: Bookkeeping, *, wait: bool = False) -> Bookkeeping:
+    """Store collected bookkeeping; returns what is left for the next time.
+
+    Unless `wait`, rows another transaction has locked (a participant's answer in flight, on
+    PostgreSQL) are left for the next time instead of waited for: a flush that waited would
+    hold every row it had already locked meanwhile, and each of those participants' next
+    request would queue behind it. (SQLite's one writer never finds a row locked.) Rows that
+    no longer exist are dropped.
+    """
     p, v = table_of(Participant), table_of(PageVisit)
     conn = session.connection()
+    left = Bookkeeping()
     if kept.seen:
-        conn.execute(
-            update(p)
-            .where(p.c.id == bindparam("pid"), p.c.last_seen_at < bindparam("t"))
-            .values(last_seen_at=bindparam("t")),
-            [{"pid": k, "t": kept.seen[k]} for k in sorted(kept.seen)],
-        )
+        rows = select(p.c.id).where(p.c.id.in_(kept.seen)).order_by(p.c.id)
+        # FOR NO KEY UPDATE [SKIP LOCKED], in id order (two flushes that wait cannot deadlock)
+        free = set(conn.scalars(rows.with_for_update(key_share=True, skip_locked=not wait)))
+        if len(free) < len(kept.seen):  # locked, or gone
+            left.seen = {k: kept.seen[k] for k in conn.scalars(rows) if k not in free}
+        if free:
+            conn.execute(
+                update(p)
+                .where(p.c.id == bindparam("pid"), p.c.last_seen_at < bindparam("t"))
+                .values(last_seen_at=bindparam("t")),
+                [{"pid": k, "t": kept.seen[k]} for k in sorted(free)],
+            )
     if kept.loads:
-        conn.execute(
-            update(v)
-            .where(v.c.participant_id == bindparam("pid"), v.c.page_key == bindparam("key"))
-            .values(loads=v.c.loads + bindparam("n")),
-            [{"pid": pid, "key": key, "n": n} for (pid, key), n in sorted(kept.loads.items())],
+        visits = (
+            select(v.c.id, v.c.participant_id, v.c.page_key)
+            .where(tuple_(v.c.participant_id, v.c.page_key).in_(sorted(kept.loads)))
+            .order_by(v.c.id)
         )
+        ids = {
+            (r.participant_id, r.page_key): r.id
+            for r in conn.execute(visits.with_for_update(key_share=True, skip_locked=not wait))
+        }
+        if len(ids) < len(kept.loads):
+            for r in conn.execute(visits):
+                if (key := (r.participant_id, r.page_key)) not in ids:
+                    left.loads[key] = kept.loads[key]
+        if ids:
+            conn.execute(
+                update(v)
+                .where(v.c.id == bindparam("vid"))
+                .values(loads=v.c.loads + bindparam("n")),
+                [{"vid": ids[k], "n": kept.loads[k]} for k in sorted(ids)],
+            )
+    return left
 
 
 class RequestDatabase:
@@ -180,23 +209,18 @@ class RequestDatabase:
         if self.touches.due(self.touch_interval_s) and self._flushing is None:
             self._flushing = asyncio.get_running_loop().create_task(self.flush_touches())
 
-    async def flush_touches(self) -> None:
-        """Write the collected bookkeeping now (a failure keeps it for the next time)."""
+    async def flush_touches(self, *, final: bool = False) -> None:
+        """Write the collected bookkeeping now (a failure keeps it for the next time);
+        `final`: at shut-down, waiting for rows others hold instead of leaving them."""
         try:
             kept = self.touches.take()
             if not kept.seen and not kept.loads:
                 return
             try:
-                await self.write(lambda s: write_touches(s, kept))
+                left = await self.write(lambda s: write_touches(s, kept, wait=final))
             except Exception:  # the next flush tries again; a page view must not fail for it
                 logger.warning("could not store page-view bookkeeping; will retry", exc_info=True)
-                self.touches.add(kept)
+                left = kept
+            self.touches.add(left)
         finally:
             self._flushing = None
-
-    def flush_touches_now(self) -> None:
-        """The same, from a thread with no event loop (at shut-down)."""
-        kept = self.touches.take()
-        if kept.seen or kept.loads:
-            with transaction(self.runtime.sessions) as s:
-                write_touches(s, kept)

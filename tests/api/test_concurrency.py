@@ -177,3 +177,78 @@ def test_page_views_are_counted_without_a_write_per_view(
     with runtime.sessions() as s:
         visit = s.scalars(select(PageVisit).where(PageVisit.page_key == AGREE_PAGE)).one()
         assert visit.loads == 1 + 4
+
+
+def _postgres(url: str) -> psycopg.Connection[Any]:
+    """A connection of our own to the test's PostgreSQL database."""
+    dsn = make_url(url).set(drivername="postgresql").render_as_string(hide_password=False)
+    return psycopg.connect(dsn)
+
+
+def test_page_view_bookkeeping_does_not_wait_for_an_answer_in_flight(
+    make_runtime: Callable[..., StudyRuntime], database_backend: str
+) -> None:
+    if database_backend == "sqlite":
+        pytest.skip("SQLite locks the whole database for a writer, never one row")
+    runtime = make_runtime(touch_interval_seconds=0.2)
+
+    def loads(pid: int) -> int:
+        with runtime.sessions() as s:
+            visit = s.scalars(
+                select(PageVisit).where(
+                    PageVisit.participant_id == pid, PageVisit.page_key == AGREE_PAGE
+                )
+            ).one()
+            return visit.loads
+
+    with serving(create_app(runtime=runtime)) as url, httpx.Client(base_url=url) as c:
+        held, free = _enter(c, 1), _enter(c, 2)
+        with runtime.sessions() as s:
+            held_id, free_id = s.scalars(select(Participant.id).order_by(Participant.id)).all()
+        with _postgres(runtime.settings.database_url) as pg:
+            # an answer of the first participant in flight: it holds their rows
+            pg.execute("SELECT 1 FROM participants WHERE id = %s FOR NO KEY UPDATE", [held_id])
+            pg.execute("SELECT 1 FROM page_visits WHERE participant_id = %s FOR UPDATE", [held_id])
+            for headers in (held, free):
+                assert c.get("/api/participant/page", headers=headers).status_code == 200
+            deadline = time.monotonic() + 10
+            while loads(free_id) < 2 and time.monotonic() < deadline:
+                time.sleep(0.3)
+                c.get("/api/participant/page", headers=free)  # a request lets the flush run
+            # the other participant's views (the answer's and the read) are stored while the
+            # rows are held; theirs wait
+            assert loads(free_id) >= 2
+            assert loads(held_id) == 0
+            pg.rollback()
+        deadline = time.monotonic() + 10
+        while loads(held_id) < 2 and time.monotonic() < deadline:
+            time.sleep(0.3)
+            c.get("/api/participant/page", headers=free)
+        assert loads(held_id) == 2  # kept, and written once the row was free
+
+
+def test_a_dropped_database_connection_is_answered_503_and_the_retry_is_stored(
+    make_runtime: Callable[..., StudyRuntime], database_backend: str
+) -> None:
+    if database_backend == "sqlite":
+        pytest.skip("a SQLite database has no server that can drop a connection")
+    runtime = make_runtime()
+    with serving(create_app(runtime=runtime)) as url, httpx.Client(base_url=url) as c:
+        headers = _enter(c, 1)
+        with _postgres(runtime.settings.database_url) as pg:
+            pg.execute(
+                "SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                "WHERE datname = current_database() AND pid <> pg_backend_pid()"
+            )
+        statuses = []
+        for _ in range(3):
+            r = _consent(c, headers, 1)
+            statuses.append(r.status_code)
+            if r.status_code != 503:
+                break
+            assert int(r.headers["retry-after"]) >= 1
+        # at most the request that found a dropped connection is refused; the pool is renewed
+        assert statuses in ([200], [503, 200]), statuses
+        assert r.json()["advanced"] and r.json()["page"]["key"] != AGREE_PAGE
+    with runtime.sessions() as s:
+        assert s.query(Assignment).count() == 2
