@@ -188,7 +188,11 @@ def make_engine(
                 "-c idle_in_transaction_session_timeout=60000"
                 + ("" if synchronous_commit else " -c synchronous_commit=off")
             )
-        engine = create_engine(url, pool_pre_ping=True, connect_args=connect_args, **pool_args)
+        # No ping at each checkout: it is a round trip more for every transaction (a tenth of an
+        # answer's). A connection the database dropped (say it restarted) fails the request
+        # that finds it, which is answered 503 and retried, and SQLAlchemy then replaces every
+        # connection pooled before.
+        engine = create_engine(url, connect_args=connect_args, **pool_args)
 
         @event.listens_for(engine, "begin")
         def _on_begin_server(connection: Connection) -> None:
