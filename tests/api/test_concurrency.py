@@ -86,6 +86,12 @@ def test_sixty_simultaneous_consents_are_all_stored_and_balanced(
         assert sum(counts) == 60 and max(counts) - min(counts) <= 1, cells
 
 
+def _postgres(url: str) -> psycopg.Connection[Any]:
+    """A connection of our own to the test's PostgreSQL database."""
+    dsn = make_url(url).set(drivername="postgresql").render_as_string(hide_password=False)
+    return psycopg.connect(dsn)
+
+
 @contextmanager
 def _writes_blocked(url: str) -> Iterator[None]:
     """Another client holds the database's write lock (SQLite) or the participants' rows."""
@@ -99,8 +105,7 @@ def _writes_blocked(url: str) -> Iterator[None]:
             conn.execute("ROLLBACK")
             conn.close()
         return
-    dsn = u.set(drivername="postgresql").render_as_string(hide_password=False)
-    with psycopg.connect(dsn) as pg:
+    with _postgres(url) as pg:
         pg.execute("LOCK TABLE participants IN EXCLUSIVE MODE")  # reads still pass
         yield
         pg.rollback()
@@ -179,17 +184,10 @@ def test_page_views_are_counted_without_a_write_per_view(
         assert visit.loads == 1 + 4
 
 
-def _postgres(url: str) -> psycopg.Connection[Any]:
-    """A connection of our own to the test's PostgreSQL database."""
-    dsn = make_url(url).set(drivername="postgresql").render_as_string(hide_password=False)
-    return psycopg.connect(dsn)
-
-
+@pytest.mark.postgresql_only  # SQLite locks the whole database for a writer, never one row
 def test_page_view_bookkeeping_does_not_wait_for_an_answer_in_flight(
     make_runtime: Callable[..., StudyRuntime], database_backend: str
 ) -> None:
-    if database_backend == "sqlite":
-        pytest.skip("SQLite locks the whole database for a writer, never one row")
     runtime = make_runtime(touch_interval_seconds=0.2)
 
     def loads(pid: int) -> int:
@@ -227,11 +225,10 @@ def test_page_view_bookkeeping_does_not_wait_for_an_answer_in_flight(
         assert loads(held_id) == 2  # kept, and written once the row was free
 
 
+@pytest.mark.postgresql_only  # a SQLite database has no server that can drop a connection
 def test_a_dropped_database_connection_is_answered_503_and_the_retry_is_stored(
     make_runtime: Callable[..., StudyRuntime], database_backend: str
 ) -> None:
-    if database_backend == "sqlite":
-        pytest.skip("a SQLite database has no server that can drop a connection")
     runtime = make_runtime()
     with serving(create_app(runtime=runtime)) as url, httpx.Client(base_url=url) as c:
         headers = _enter(c, 1)
@@ -247,8 +244,9 @@ def test_a_dropped_database_connection_is_answered_503_and_the_retry_is_stored(
             if r.status_code != 503:
                 break
             assert int(r.headers["retry-after"]) >= 1
-        # at most the request that found a dropped connection is refused; the pool is renewed
-        assert statuses in ([200], [503, 200]), statuses
+        # the request that found a dropped connection is refused (nothing pings it first),
+        # and the pool is renewed for the retry
+        assert statuses == [503, 200], statuses
         assert r.json()["advanced"] and r.json()["page"]["key"] != AGREE_PAGE
     with runtime.sessions() as s:
         assert s.query(Assignment).count() == 2
