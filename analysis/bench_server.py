@@ -88,16 +88,19 @@ class Sample:
     status: int | None  # None: a transport error (refused, reset, time-out)
     ms: float
     timed_out: bool = False
+    at_s: float = 0.0  # when the request ended, since the recorder was made
 
 
 class Recorder:
-    """Every request's endpoint, status and latency."""
+    """Every request's endpoint, status, latency and time."""
 
     def __init__(self) -> None:
         self.samples: list[Sample] = []
+        self.t0 = time.monotonic()
 
     def add(self, endpoint: str, status: int | None, ms: float, *, timed_out: bool = False) -> None:
-        self.samples.append(Sample(endpoint, status, ms, timed_out))
+        at = time.monotonic() - self.t0
+        self.samples.append(Sample(endpoint, status, ms, timed_out, at))
 
 
 def _stats(ms: list[float]) -> dict[str, float]:
@@ -976,7 +979,29 @@ def summarise(
         "balance": check.get("balance", {}),
         "problems": check.get("problems", [])[:50],
         "errors": [led.error for led in ledgers if led.error][:50],
+        "timeline": _timeline(participant),
     }
+
+
+TIMELINE_S = 15.0
+
+
+def _timeline(samples: list[Sample]) -> list[dict[str, float]]:
+    """The participant requests by `TIMELINE_S` window of the run: when the slow ones came
+    (the arrivals' burst, or later)."""
+    windows: dict[int, list[Sample]] = defaultdict(list)
+    for s in samples:
+        if s.status is not None:
+            windows[int(s.at_s // TIMELINE_S)].append(s)
+    return [
+        {
+            "from_s": k * TIMELINE_S,
+            "per_s": round(len(ss) / TIMELINE_S, 1),
+            "api_per_s": round(sum(" /api/" in s.endpoint for s in ss) / TIMELINE_S, 1),
+            **_stats([s.ms for s in ss]),
+        }
+        for k, ss in sorted(windows.items())
+    ]
 
 
 def print_report(out: dict[str, Any], elapsed: float) -> None:
@@ -1003,6 +1028,12 @@ def print_report(out: dict[str, Any], elapsed: float) -> None:
         print(
             f"{ep:58s} {e['count']:6d} {e['p50_ms']:7.1f} {e['p95_ms']:7.1f} {e['p99_ms']:7.1f} "
             f"{e['max_ms']:7.1f}  {e['status_counts']} {e['transport_errors'] or ''}"
+        )
+    print(f"{'from (s)':>8s} {'req/s':>6s} {'API/s':>6s} {'p50':>7s} {'p99':>7s} {'max':>7s}")
+    for w in out["timeline"]:
+        print(
+            f"{w['from_s']:8.0f} {w['per_s']:6.1f} {w['api_per_s']:6.1f} {w['p50_ms']:7.1f} "
+            f"{w['p99_ms']:7.1f} {w['max_ms']:7.1f}"
         )
     print(f"integrity: {out['lost_or_doubled']} lost or doubled; cells {out['balance']}")
     if "restart" in out:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 import sys
 from collections.abc import AsyncIterator
@@ -79,9 +80,16 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
         if dispatcher is not None:
             await anyio.to_thread.run_sync(dispatcher.start)
         app.state.adaptive = dispatcher
+        # What the process holds by now (the prepared study, the robots, the libraries'
+        # modules: some 220,000 objects) is left out of Python's cycle collector. Each full
+        # collection walked it all and stopped the whole process for 110 to 290 ms, a few times
+        # a minute under load (bench_server, 500 participants): the slowest requests were those
+        # waits. A full collection now takes 8 to 27 ms. (Freezing is a list splice, no walk.)
+        gc.freeze()
         try:
             yield
         finally:
+            gc.unfreeze()
             app.state.adaptive = None
             if dispatcher is not None:
                 await anyio.to_thread.run_sync(dispatcher.stop)

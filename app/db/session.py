@@ -288,9 +288,13 @@ def transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
 
 @contextmanager
 def read_transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
-    """A session in one read-only transaction (one snapshot; no write lock), rolled back after.
+    """A session in one read-only transaction (one snapshot; no write lock).
 
-    Autoflush is off: nothing pending is ever sent to the database from here.
+    Autoflush is off: nothing pending is ever sent to the database from here. The transaction
+    ends with a commit, which has nothing to store, unless something is pending or the work
+    failed: then it is rolled back. (psycopg forgets a connection's prepared statements at each
+    rollback and deallocates them on the server, a round trip more; a read that rolled back
+    left the next writes on its connection to be parsed and planned afresh.)
     """
     with factory() as session:
         session.autoflush = False
@@ -298,8 +302,13 @@ def read_transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
         session.connection(execution_options=_READ_OPTIONS)
         try:
             yield session
-        finally:
+        except BaseException:
             session.rollback()
+            raise
+        if session.new or session.dirty or session.deleted:
+            session.rollback()
+        else:
+            session.commit()
 
 
 def is_read(session: Session) -> bool:
@@ -309,9 +318,11 @@ def is_read(session: Session) -> bool:
 
 @contextmanager
 def read_connection(engine: Engine) -> Iterator[Connection]:
-    """A connection whose transaction only reads (no write lock, e.g. for a health check)."""
+    """A connection whose transaction only reads (no write lock, e.g. for a health check);
+    committed at the end, as `read_transaction` says why (rolled back if the work fails)."""
     with engine.connect() as conn:
         yield conn.execution_options(**_READ_OPTIONS)
+        conn.commit()
 
 
 @dataclass

@@ -1,19 +1,24 @@
-"""Starting the server: an invalid study stops it with the field's name; MTurk links work."""
+"""Starting the server: an invalid study stops it with the field's name; MTurk links work; what
+it holds once started is left out of the cycle collector while it serves."""
 
 from __future__ import annotations
 
 import copy
+import gc
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import httpx
 import pytest
+from fastapi import FastAPI
 
 from app.__main__ import main
 from app.errors import ConfigError
 from app.study.runtime import StudyRuntime
 from tests.conftest import dump_toml, small_study_data
 from tests.participant import Participant, serve_study
+from tests.server import serving
 
 
 def test_an_invalid_study_file_stops_the_server_naming_the_field(
@@ -89,3 +94,13 @@ def test_an_mturk_worker_is_sent_back_to_mturk(
         assert done["mturk_assignment_id"] == "A42"
         assert len(done["completion_code"]) == 10  # a per-participant code
         assert done["redirect_url"] is None
+
+
+def test_what_the_server_holds_once_started_is_not_walked_by_the_cycle_collector(
+    app: FastAPI,
+) -> None:
+    # A full collection that walked the prepared study stopped the process for 110 to 290 ms.
+    with serving(app) as url:
+        assert httpx.get(url + "/healthz", timeout=30).status_code == 200
+        assert gc.get_freeze_count() > 100_000
+    assert gc.get_freeze_count() == 0  # given back at shut-down, collectable again

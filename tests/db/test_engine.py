@@ -40,6 +40,33 @@ def test_reads_cannot_write_and_writes_after_them_can(database_url: str) -> None
     engine.dispose()
 
 
+@pytest.mark.postgresql_only
+def test_reads_leave_the_connections_prepared_statements_alone(database_url: str) -> None:
+    # psycopg prepares a statement at its fifth run on a connection and forgets them all at
+    # a rollback (deallocating them on the server): reads commit instead.
+    upgrade(database_url)
+    engine = make_engine(database_url, pool_size=1, max_overflow=0)  # one connection
+    sessions = make_sessionmaker(engine)
+    with transaction(sessions) as s:
+        s.execute(text("CREATE TABLE probe (n INTEGER)"))
+    for n in range(8):
+        with transaction(sessions) as s:
+            s.execute(text("INSERT INTO probe VALUES (:n)"), {"n": n})
+        with read_transaction(sessions) as s:
+            assert s.execute(text("SELECT count(*) FROM probe")).scalar() == n + 1
+        with read_connection(engine) as conn:
+            conn.execute(text("SELECT 1"))
+    with read_connection(engine) as conn:
+        prepared = conn.execute(text("SELECT statement FROM pg_prepared_statements")).scalars()
+        assert any("INSERT INTO probe" in p for p in prepared)
+    with pytest.raises(ZeroDivisionError), read_transaction(sessions) as s:
+        s.execute(text("SELECT 1"))
+        raise ZeroDivisionError  # a read that fails is rolled back, its connection clean
+    with read_connection(engine) as conn:
+        assert conn.execute(text("SELECT count(*) FROM probe")).scalar() == 8
+    engine.dispose()
+
+
 @pytest.mark.both_databases
 def test_commits_wait_for_the_disk_unless_told_not_to(database_url: str) -> None:
     upgrade(database_url)
