@@ -91,7 +91,7 @@ def arrive(
                 return p, True
         if known is None:
             _check_places(session, ctx, entry)
-        return enter(session, ctx, entry, token_hash, user_agent)
+        return enter(session, ctx, entry, token_hash, user_agent, same=known)
     except (AlreadyTakenError, RecruitmentClosedError) as exc:
         state: EndState = "already_taken" if isinstance(exc, AlreadyTakenError) else "closed"
         raise _ending(ctx, exc, state, entry) from exc

@@ -86,32 +86,26 @@ def enter(
     entry: PlatformEntry,
     token_hash: str,
     user_agent: str | None,
+    *,
+    same: Participant | None,
 ) -> tuple[Participant, bool]:
     """The participant for an entry link (`entry`, read by `app.study.arrival.arrive`):
     created, or found again for a retried entry.
+
+    Args:
+        same: the participant already holding this token, which the caller looked up (as it
+            looked up the platform id, under lock: a known one returns, `arrive` says how).
 
     Returns:
         the participant and whether it already existed (same token: a retry or a reload).
 
     Raises:
-        EntryRefusedError: bad platform parameters, an MTurk preview, or no anonymous entry.
-        AlreadyTakenError: this platform id has already started the study.
+        AlreadyTakenError: the token is another participant's.
     """
-    same = session.scalar(select(Participant).where(Participant.token_sha256 == token_hash))
     if same is not None:
         if same.study_id != ctx.study_id or same.external_id != entry.external_id:
             raise AlreadyTakenError("this browser already holds another participant's session")
         return same, True
-    if entry.external_id is not None:
-        seen = session.scalar(
-            select(Participant.id).where(
-                Participant.study_id == ctx.study_id,
-                Participant.platform == entry.platform,
-                Participant.external_id == entry.external_id,
-            )
-        )
-        if seen is not None:
-            raise AlreadyTakenError("you have already started this study; it can be taken once")
     pool = entry_pool(session, ctx.study_id, entry.pool)  # the experimenter's switches
     now = utcnow()
     plan = page_plan(ctx.config)
