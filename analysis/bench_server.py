@@ -19,8 +19,9 @@ server could not take (503, a broken connection, a time-out) with back-off and t
 submission id. Meanwhile `/healthz` and the dashboard are polled. Afterwards the database is
 checked: every participant the clients saw complete is complete with every answer stored
 exactly once, nothing was stored twice, and the robot x condition cells are as balanced as
-the design promises. The report ends with a timeline of the run (15 s windows: requests per
-second and latencies), which tells the arrivals' burst from the rest.
+the design promises. The report also gives a timeline of the run (15 s windows: requests
+per second and latencies; the last window is a partial one), which tells the arrivals' burst
+from the rest.
 
 The study is the default one (its robots, pages and conditions), shortened for the benchmark
 through its own study file only: two demonstrations per robot, a random pool of three, and

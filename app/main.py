@@ -81,10 +81,11 @@ def create_app(settings: Settings | None = None, runtime: StudyRuntime | None = 
             await anyio.to_thread.run_sync(dispatcher.start)
         app.state.adaptive = dispatcher
         # What the process holds by now (the prepared study, the robots, the libraries'
-        # modules: some 220,000 objects) is left out of Python's cycle collector. Each full
-        # collection walked it all and stopped the whole process for 110 to 290 ms, a few times
-        # a minute under load (bench_server, 500 participants): the slowest requests were those
-        # waits. A full collection now takes 8 to 27 ms. (Freezing is a list splice, no walk.)
+        # modules: some 240,000 objects for the default study) is left out of Python's cycle
+        # collector. Each full collection walked it all and stopped the whole process for 110
+        # to 290 ms, a few times a minute under load (bench_server, 500 participants): the
+        # slowest requests were those waits. Now one takes 12 to 43 ms. (Freezing is a list
+        # splice, no walk; the freeze is process-wide, as the collector is.)
         gc.freeze()
         try:
             yield

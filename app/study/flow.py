@@ -93,8 +93,9 @@ def enter(
     created, or found again for a retried entry.
 
     Args:
-        same: the participant already holding this token, which the caller looked up (as it
-            looked up the platform id, under lock: a known one returns, `arrive` says how).
+        same: the participant already holding this token, or None. The caller has looked it
+            up, and has sent a known platform id back to its participant (`arrive`); the
+            unique platform id refuses two entries racing with one.
 
     Returns:
         the participant and whether it already existed (same token: a retry or a reload).

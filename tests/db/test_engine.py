@@ -7,6 +7,7 @@ from sqlalchemy import text
 from sqlalchemy.exc import DBAPIError
 
 from app.db.migrate import upgrade
+from app.db.models import Event
 from app.db.session import (
     make_engine,
     make_sessionmaker,
@@ -59,11 +60,20 @@ def test_reads_leave_the_connections_prepared_statements_alone(database_url: str
     with read_connection(engine) as conn:
         prepared = conn.execute(text("SELECT statement FROM pg_prepared_statements")).scalars()
         assert any("INSERT INTO probe" in p for p in prepared)
-    with pytest.raises(ZeroDivisionError), read_transaction(sessions) as s:
-        s.execute(text("SELECT 1"))
-        raise ZeroDivisionError  # a read that fails is rolled back, its connection clean
-    with read_connection(engine) as conn:
-        assert conn.execute(text("SELECT count(*) FROM probe")).scalar() == 8
+    engine.dispose()
+
+
+@pytest.mark.both_databases
+def test_a_read_that_fails_or_leaves_something_pending_stores_nothing(database_url: str) -> None:
+    upgrade(database_url)
+    engine = make_engine(database_url, pool_size=1, max_overflow=0)  # one connection
+    sessions = make_sessionmaker(engine)
+    with read_transaction(sessions) as s:
+        s.add(Event(kind="probe", data={}))  # a commit would store it (or fail, read-only)
+    with pytest.raises(DBAPIError), read_transaction(sessions) as s:
+        s.execute(text("SELECT * FROM no_such_table"))  # PostgreSQL: the transaction aborts
+    with read_transaction(sessions) as s:  # the same connection, usable again
+        assert s.execute(text("SELECT count(*) FROM events")).scalar() == 0
     engine.dispose()
 
 
