@@ -233,19 +233,44 @@ SHORT_MOTION_S = 1.0
 before and after it, a play takes 3.8 s instead of 6.8 s."""
 
 
-@pytest.fixture(scope="session")
-def short_motions(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The robots' planner file (`study_config/params/remp.toml`) with every motion
-    `SHORT_MOTION_S` long. The planner places the same waypoints whatever the duration (it
-    only times them), and the sequence cache is keyed by the parameters, so these are planned
-    once into the test cache like any other."""
+QUICK_PLANNER = {"N": 25, "n_candidates": 4}
+"""Waypoints and candidate pairs of the planner in the adaptive condition's tests (the
+default's 60-70 and 10): it plans while those tests wait, so each step takes a fraction of the
+time, by the same code (T = 3 needs 3 candidates)."""
+
+
+def planner_file(tmp_path_factory: pytest.TempPathFactory, name: str, **update: Any) -> Path:
+    """The robots' planner file (`study_config/params/remp.toml`) with `update` in every
+    robot's table. The sequence cache is keyed by the parameters, so a study planned with it
+    is planned once into the test cache like any other."""
     with (DEFAULT_CONFIG_DIR / "params" / "remp.toml").open("rb") as fh:
         tables = tomllib.load(fh)
     for table in tables.values():
-        table["duration"] = SHORT_MOTION_S
-    path = tmp_path_factory.mktemp("short_motions") / "remp.toml"
+        table.update(update)
+    path = tmp_path_factory.mktemp(name) / "remp.toml"
     path.write_text(dump_toml(tables))
     return path
+
+
+@pytest.fixture(scope="session")
+def short_motions(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The robots' planner file with every motion `SHORT_MOTION_S` long. The planner places
+    the same waypoints whatever the duration (it only times them)."""
+    return planner_file(tmp_path_factory, "short_motions", duration=SHORT_MOTION_S)
+
+
+@pytest.fixture(scope="session")
+def quick_planner(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The robots' planner file with `QUICK_PLANNER` (for the adaptive condition's tests)."""
+    return planner_file(tmp_path_factory, "quick_planner", **QUICK_PLANNER)
+
+
+@pytest.fixture(scope="session")
+def quick_short_motions(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """`quick_planner` with `short_motions`' motions (the adaptive condition in Chromium)."""
+    return planner_file(
+        tmp_path_factory, "quick_short_motions", duration=SHORT_MOTION_S, **QUICK_PLANNER
+    )
 
 
 @pytest.fixture

@@ -130,13 +130,16 @@ def target(
 
 @pytest.fixture(scope="module")
 def adaptive_target(
-    tmp_path_factory: pytest.TempPathFactory, planner_cache: Path, database: str
+    tmp_path_factory: pytest.TempPathFactory,
+    planner_cache: Path,
+    database: str,
+    quick_planner: Path,
 ) -> Iterator[Target]:
     """An adaptive participant on the calibration page, its first motion watched: where the
-    estimates between motions are taken."""
+    estimates between motions are taken (each valid one planned, by the quick planner)."""
     data = small_study_data()
     data["id"] = "fuzz-adaptive"
-    data["design"].update(conditions=["adaptive"])
+    data["design"].update(conditions=["adaptive"], planner_params=str(quick_planner))
     folder = tmp_path_factory.mktemp("fuzz-adaptive")
     with _served(folder, planner_cache, database, data) as (served, p):
         c = p.go_to("calibration")["content"]

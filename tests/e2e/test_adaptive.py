@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -68,6 +69,13 @@ def adaptive_study(data: StudyData, robots: dict[str, str]) -> StudyData:
     data["design"].update(conditions=["adaptive"], demonstrations=T, robot_order="fixed")
     data["attention_checks"] = [{**data["attention_checks"][0], "robot_position": 1}]
     return data
+
+
+@pytest.fixture
+def planner_params(quick_short_motions: Path) -> Path:
+    """Short motions, planned with fewer waypoints and candidates (tests/conftest.py
+    `QUICK_PLANNER`): the planner runs while the participant waits."""
+    return quick_short_motions
 
 
 @pytest.fixture

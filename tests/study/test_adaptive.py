@@ -43,7 +43,6 @@ from app.planning.adaptive import (
     plan_adaptive_step,
 )
 from app.planning.params import (
-    DEFAULT_PARAMS_PATH,
     PlannerParams,
     load_planner_params,
     planner_params_for,
@@ -62,6 +61,13 @@ from tests.server import serving
 pytestmark = pytest.mark.both_databases
 
 T = 3
+
+
+@pytest.fixture
+def planner_params(quick_planner: Path) -> Path:
+    """Every study here is planned with fewer waypoints and candidates (tests/conftest.py
+    `QUICK_PLANNER`): the planner runs while these tests wait."""
+    return quick_planner
 
 
 def adaptive_study(data: StudyData, *, deadline: float = 60.0, robots: int = 2) -> StudyData:
@@ -391,13 +397,16 @@ def test_bots_complete_an_all_adaptive_study_for_every_robot(
 
 
 def test_a_stored_adaptive_sequence_is_planned_again_from_the_database_alone(
-    make_runtime: Callable[..., StudyRuntime], study_data: StudyData, tmp_path: Path
+    make_runtime: Callable[..., StudyRuntime],
+    study_data: StudyData,
+    tmp_path: Path,
+    quick_planner: Path,
 ) -> None:
     """A main study planned with its own parameter file (`design.planner_params`, here robot
     A's gamma changed): each plan's inputs are rebuilt from the primary records (the estimate's
     `drawings` row, the demonstrations shown before it, the study's parameters) and equal the
     stored copy; re-planned from them, and as the README says, they give what was shown."""
-    with DEFAULT_PARAMS_PATH.open("rb") as fh:
+    with quick_planner.open("rb") as fh:
         tables = tomllib.load(fh)
     tables["robot_a"]["gamma"] = 0.4
     (tmp_path / "remp.toml").write_text(dump_toml(tables))
