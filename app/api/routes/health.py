@@ -4,14 +4,12 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 from pydantic import BaseModel
-from sqlalchemy import text
 from sqlalchemy.exc import SQLAlchemyError
 
 from app import __version__
 from app.api.deps import RuntimeDep
 from app.api.errors import refusals
 from app.db.migrate import current_revision, head_revision
-from app.db.session import read_connection
 
 router = APIRouter(tags=["health"])
 
@@ -77,8 +75,8 @@ def read_health(*, request: Request, runtime: RuntimeDep) -> Health:
     """The server is up, its database reachable and migrated, and its study prepared enough to
     accept participants (`planner.pool_ready` says whether the random pool is complete)."""
     try:
-        with read_connection(runtime.engine) as conn:  # no write lock: it answers under load
-            conn.execute(text("SELECT 1"))
+        # Reading the revision is the database answering (one short read, no write lock: it
+        # answers under load).
         revision = current_revision(runtime.engine)
         db_ok = True
     except SQLAlchemyError:
