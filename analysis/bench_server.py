@@ -21,7 +21,8 @@ checked: every participant the clients saw complete is complete with every answe
 exactly once, nothing was stored twice, and the robot x condition cells are as balanced as
 the design promises. The report also gives a timeline of the run (15 s windows: requests
 per second and latencies; the last window is a partial one), which tells the arrivals' burst
-from the rest.
+from the rest, and how late the driver's own event loop ran (`driver_lag`, and per window): the
+driver shares the server's cores, and a latency it measures includes its own waiting.
 
 The study is the default one (its robots, pages and conditions), shortened for the benchmark
 through its own study file only: two demonstrations per robot, a random pool of three, and
@@ -94,11 +95,12 @@ class Sample:
 
 
 class Recorder:
-    """Every request's endpoint, status, latency and time."""
+    """Every request's endpoint, status, latency and time, and the driver's own delays."""
 
     def __init__(self) -> None:
         self.samples: list[Sample] = []
         self.t0 = time.monotonic()
+        self.lags: list[tuple[float, float]] = []  # (when, ms): see `watch_lag`
 
     def add(self, endpoint: str, status: int | None, ms: float, *, timed_out: bool = False) -> None:
         at = time.monotonic() - self.t0
@@ -583,6 +585,21 @@ async def poll(http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, *, a
             await asyncio.wait_for(stop.wait(), timeout=1.0)
 
 
+LAG_PROBE_S = 0.05
+
+
+async def watch_lag(rec: Recorder, stop: asyncio.Event) -> None:
+    """How late the driver's event loop wakes from a `LAG_PROBE_S` sleep, all run long. A
+    response that arrives while the loop is busy elsewhere (or the driver waits for a core)
+    is read that much later, so each latency measured includes up to that much of the
+    driver's own waiting: where the lag is small, the latencies are the server's."""
+    while not stop.is_set():
+        start = time.monotonic()
+        await asyncio.sleep(LAG_PROBE_S)
+        now = time.monotonic()
+        rec.lags.append((now - rec.t0, 1000 * (now - start - LAG_PROBE_S)))
+
+
 async def drive(
     url: str,
     n: int,
@@ -609,6 +626,7 @@ async def drive(
         observer = await stack.enter_async_context(httpx.AsyncClient(base_url=url, timeout=timeout))
         stop = asyncio.Event()
         watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
+        lag = asyncio.create_task(watch_lag(rec, stop))
         t0 = time.monotonic()
         deadline = t0 + timeout_min * 60
         people = [
@@ -640,6 +658,7 @@ async def drive(
             await f
         stop.set()
         await watcher
+        await lag
     return list(ledgers), rec, elapsed
 
 
@@ -981,26 +1000,31 @@ def summarise(
         "balance": check.get("balance", {}),
         "problems": check.get("problems", [])[:50],
         "errors": [led.error for led in ledgers if led.error][:50],
-        "timeline": _timeline(participant),
+        "driver_lag": _stats([ms for _, ms in rec.lags]),
+        "timeline": _timeline(participant, rec.lags),
     }
 
 
 TIMELINE_S = 15.0
 
 
-def _timeline(samples: list[Sample]) -> list[dict[str, float]]:
+def _timeline(samples: list[Sample], lags: list[tuple[float, float]]) -> list[dict[str, float]]:
     """The participant requests by `TIMELINE_S` window of the run: when the slow ones came
-    (the arrivals' burst, or later)."""
+    (the arrivals' burst, or later), and the driver's own lag then (`lag_p99_ms`)."""
     windows: dict[int, list[Sample]] = defaultdict(list)
     for s in samples:
         if s.status is not None:
             windows[int(s.at_s // TIMELINE_S)].append(s)
+    late: dict[int, list[float]] = defaultdict(list)
+    for at, ms in lags:
+        late[int(at // TIMELINE_S)].append(ms)
     return [
         {
             "from_s": k * TIMELINE_S,
             "per_s": round(len(ss) / TIMELINE_S, 1),
             "api_per_s": round(sum(" /api/" in s.endpoint for s in ss) / TIMELINE_S, 1),
             **_stats([s.ms for s in ss]),
+            "lag_p99_ms": _stats(late[k])["p99_ms"],
         }
         for k, ss in sorted(windows.items())
     ]
@@ -1031,12 +1055,20 @@ def print_report(out: dict[str, Any], elapsed: float) -> None:
             f"{ep:58s} {e['count']:6d} {e['p50_ms']:7.1f} {e['p95_ms']:7.1f} {e['p99_ms']:7.1f} "
             f"{e['max_ms']:7.1f}  {e['status_counts']} {e['transport_errors'] or ''}"
         )
-    print(f"{'from (s)':>8s} {'req/s':>6s} {'API/s':>6s} {'p50':>7s} {'p99':>7s} {'max':>7s}")
+    print(
+        f"{'from (s)':>8s} {'req/s':>6s} {'API/s':>6s} {'p50':>7s} {'p99':>7s} {'max':>7s} "
+        f"{'lag p99':>8s}"
+    )
     for w in out["timeline"]:
         print(
             f"{w['from_s']:8.0f} {w['per_s']:6.1f} {w['api_per_s']:6.1f} {w['p50_ms']:7.1f} "
-            f"{w['p99_ms']:7.1f} {w['max_ms']:7.1f}"
+            f"{w['p99_ms']:7.1f} {w['max_ms']:7.1f} {w['lag_p99_ms']:8.1f}"
         )
+    g = out["driver_lag"]
+    print(
+        f"the driver's own lag (its event loop, late by): p50 {g['p50_ms']} ms, "
+        f"p99 {g['p99_ms']} ms, max {g['max_ms']} ms"
+    )
     print(f"integrity: {out['lost_or_doubled']} lost or doubled; cells {out['balance']}")
     if "restart" in out:
         r = out["restart"]

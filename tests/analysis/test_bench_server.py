@@ -17,6 +17,7 @@ def test_the_figures_have_the_keys_asked_for_and_a_timeline_of_the_run() -> None
     ledgers = [Ledger("a", completed=True), Ledger("b")]
     rec = Recorder()
     rec.samples = samples
+    rec.lags = [(0.5, 1.0), (1.5, 3.0), (TIMELINE_S + 0.5, 250.0)]  # the driver late once
     out = summarise(2, ledgers, rec, {"lost_or_doubled": 0}, "sqlite")
 
     assert {"participants", "completed", "p50_ms", "p95_ms", "p99_ms", "max_ms"} <= out.keys()
@@ -29,3 +30,5 @@ def test_the_figures_have_the_keys_asked_for_and_a_timeline_of_the_run() -> None
     assert (first["from_s"], second["from_s"]) == (0.0, TIMELINE_S)
     assert first["per_s"] == round(2 / TIMELINE_S, 1) and first["max_ms"] == 10.0
     assert second["max_ms"] == 900.0  # the time-out has no latency; the health poll is not in
+    assert (first["lag_p99_ms"], second["lag_p99_ms"]) == (round(1.0 + 0.99 * 2.0, 1), 250.0)
+    assert out["driver_lag"]["max_ms"] == 250.0 and out["driver_lag"]["p50_ms"] == 3.0
