@@ -94,7 +94,7 @@ def small_study_data() -> StudyData:
 # The files that take longest (about 13 s to 3 min of one worker's time in a full run on 2
 # cores: the sums of a quiet run's --junitxml times), longest first. They are handed out first
 # (pyproject.toml turns off xdist's ordering by number of tests), so the short files fill in
-# the end and both workers finish together instead of one running a long file on its own.
+# the end and the workers finish together instead of one running a long file on its own.
 LONGEST_FIRST = (
     "tests/study/test_adaptive.py",
     "tests/test_processes.py",
