@@ -35,13 +35,6 @@ from app.study.runtime import StudyRuntime
 T = TypeVar("T")
 logger = logging.getLogger(__name__)
 
-SERIAL_WRITES = 2
-"""Writes that lock the whole study (a consent's assignment, an entry counting places) holding a
-thread at once, per process. They take the study's lock one after the other whatever the
-count; more of them in threads would only wait there for it, and a crowd's consents then held
-every write thread while other participants' answers queued behind them (bench_server at 500
-on PostgreSQL: the p50 of every request went to 233 ms while the consents came in)."""
-
 
 class DatabaseBusyError(Exception):
     """The database could not take the request in time; the client should retry."""
@@ -149,13 +142,11 @@ class RequestDatabase:
         self.wait_s = s.db_wait_seconds
         self.touch_interval_s = s.touch_interval_seconds
         self.touches = Touches()
-        self._limiters: tuple[Any, anyio.CapacityLimiter, anyio.CapacityLimiter, Any, Any] | None
+        self._limiters: tuple[Any, anyio.CapacityLimiter, anyio.CapacityLimiter, Any] | None
         self._limiters = None
         self._flushing: asyncio.Task[None] | None = None
 
-    def _get_limiters(
-        self,
-    ) -> tuple[anyio.CapacityLimiter, anyio.CapacityLimiter, anyio.CapacityLimiter, Any]:
+    def _get_limiters(self) -> tuple[anyio.CapacityLimiter, anyio.CapacityLimiter, Any]:
         # Made on the running loop (a test may serve one app from several loops in turn).
         loop = asyncio.get_running_loop()
         if self._limiters is None or self._limiters[0] is not loop:
@@ -163,37 +154,25 @@ class RequestDatabase:
                 loop,
                 anyio.CapacityLimiter(self.read_threads),
                 anyio.CapacityLimiter(self.write_threads),
-                anyio.CapacityLimiter(SERIAL_WRITES),
                 anyio.CapacityLimiter(self.read_threads + self.write_threads),
             )
-        return self._limiters[1], self._limiters[2], self._limiters[3], self._limiters[4]
+        return self._limiters[1], self._limiters[2], self._limiters[3]
 
-    async def _run(self, writes: bool, work: Callable[[], T], *, serial: bool = False) -> T:
-        reads_l, writes_l, serial_l, threads = self._get_limiters()
+    async def _run(self, writes: bool, work: Callable[[], T]) -> T:
+        reads_l, writes_l, threads = self._get_limiters()
         limiter = writes_l if writes else reads_l
         try:
-            with anyio.fail_after(self.wait_s):  # both turns within the one wait
-                if serial:
-                    await serial_l.acquire()
-                try:
-                    await limiter.acquire()
-                except BaseException:
-                    if serial:
-                        serial_l.release()
-                    raise
+            with anyio.fail_after(self.wait_s):
+                await limiter.acquire()
         except TimeoutError:
             raise DatabaseBusyError(retry_after_s=max(1, round(self.wait_s / 4))) from None
         try:
             return await anyio.to_thread.run_sync(work, limiter=threads)
         finally:
             limiter.release()
-            if serial:
-                serial_l.release()
 
-    async def write(self, fn: Callable[[Session], T], *, locks_study: bool = False) -> T:
-        """`fn` in one write transaction (committed when it returns, rolled back on error);
-        `locks_study`: it may lock the whole study, and waits its turn (`SERIAL_WRITES`) for
-        a thread on the event loop."""
+    async def write(self, fn: Callable[[Session], T]) -> T:
+        """`fn` in one write transaction (committed when it returns, rolled back on error)."""
 
         def work() -> T:
             with transaction(self.runtime.sessions) as session:
@@ -201,7 +180,7 @@ class RequestDatabase:
             self.touches.add(bookkeeping(session))
             return result
 
-        result = await self._run(True, work, serial=locks_study)
+        result = await self._run(True, work)
         self._flush_if_due()
         return result
 

@@ -71,17 +71,6 @@ class Db:
         """`fn(session, context, *args)` in one write transaction."""
         return await self.database.write(lambda s: fn(s, self.context, *args, **kwargs))
 
-    async def write_locking_study(
-        self,
-        fn: Callable[Concatenate[Session, StudyContext, P], T],
-        *args: P.args,
-        **kwargs: P.kwargs,
-    ) -> T:
-        """`write` for work that may lock the whole study (`app.api.database.SERIAL_WRITES`)."""
-        return await self.database.write(
-            lambda s: fn(s, self.context, *args, **kwargs), locks_study=True
-        )
-
 
 async def get_db(request: Request) -> Db:
     """Database work without a participant."""
@@ -177,25 +166,14 @@ class Me:
         **kwargs: P.kwargs,
     ) -> T:
         """`fn(session, context, me, *args)` in one write transaction, the participant locked."""
-        return await self._write(lambda s, me: fn(s, self.context, me, *args, **kwargs), False)
 
-    async def write_locking_study(
-        self,
-        fn: Callable[Concatenate[Session, StudyContext, Participant, P], T],
-        *args: P.args,
-        **kwargs: P.kwargs,
-    ) -> T:
-        """`write` for work that may lock the whole study (a consent's assignment:
-        `app.api.database.SERIAL_WRITES`)."""
-        return await self._write(lambda s, me: fn(s, self.context, me, *args, **kwargs), True)
+        def work(s: Session) -> T:
+            return fn(s, self.context, self._participant(s, lock=True), *args, **kwargs)
 
-    async def _write(self, fn: Callable[[Session, Participant], T], locks_study: bool) -> T:
         if self.known.get(self.token_sha256) is None:
             # An unknown token is refused by a read (401), before any write lock is taken.
             await self.database.read(lambda s: self._participant(s, lock=False))
-        return await self.database.write(
-            lambda s: fn(s, self._participant(s, lock=True)), locks_study=locks_study
-        )
+        return await self.database.write(work)
 
 
 async def get_me(

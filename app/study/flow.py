@@ -65,7 +65,6 @@ __all__ = [
     "ensure_game",
     "enter",
     "hash_token",
-    "locks_study",
     "log",
     "make_move",
     "missing_answers",
@@ -162,14 +161,6 @@ def authenticate(
 
 def _page_type(page: PageRef) -> PageType:
     return PAGES[page.kind]
-
-
-def locks_study(key: str) -> bool:
-    """Whether an answer to page `key` may lock the whole study (`PageType.locks_study`)."""
-    try:
-        return _page_type(parse_page_key(key)).locks_study
-    except ValueError:  # no such page: refused as usual
-        return False
 
 
 def submit_page(

@@ -20,7 +20,6 @@ import pytest
 from sqlalchemy import select
 from sqlalchemy.engine import make_url
 
-from app.api.database import SERIAL_WRITES
 from app.db.models import Assignment, PageVisit, Participant
 from app.main import create_app
 from app.study.runtime import StudyRuntime
@@ -251,54 +250,3 @@ def test_a_dropped_database_connection_is_answered_503_and_the_retry_is_stored(
         assert r.json()["advanced"] and r.json()["page"]["key"] != AGREE_PAGE
     with runtime.sessions() as s:
         assert s.query(Assignment).count() == 2
-
-
-@pytest.mark.postgresql_only  # SQLite's one writer lock takes every write in turn anyway
-def test_consents_waiting_for_the_study_leave_the_other_writes_their_threads(
-    make_runtime: Callable[..., StudyRuntime], database_backend: str
-) -> None:
-    """A crowd's consents queue for the study's lock (the assignment counts the cells), but
-    only `SERIAL_WRITES` of them wait in the database: newcomers' writes go on meanwhile."""
-    runtime = make_runtime(db_write_threads=4)
-    n = 10
-    with serving(create_app(runtime=runtime)) as url, httpx.Client(base_url=url) as c:
-        people = [_enter(c, i) for i in range(n)]
-
-        def consent(i: int) -> int:
-            with httpx.Client(base_url=url, timeout=60) as own:
-                return _consent(own, people[i], i).status_code
-
-        def waiting_for_a_lock(pg: psycopg.Connection[Any]) -> int:
-            row = pg.execute(
-                "SELECT count(*) FROM pg_stat_activity"
-                " WHERE datname = current_database() AND wait_event_type = 'Lock'"
-            ).fetchone()
-            assert row is not None
-            return int(row[0])
-
-        with (
-            _postgres(runtime.settings.database_url) as pg,
-            _postgres(runtime.settings.database_url) as watch,
-        ):
-            watch.autocommit = True
-            # as a consent counting the cells holds it
-            pg.execute(
-                "SELECT 1 FROM studies WHERE id = %s FOR NO KEY UPDATE", [runtime.context.study_id]
-            )
-            with ThreadPoolExecutor(n) as pool:
-                statuses = [pool.submit(consent, i) for i in range(n)]
-                deadline = time.monotonic() + 30
-                while waiting_for_a_lock(watch) < SERIAL_WRITES and time.monotonic() < deadline:
-                    time.sleep(0.1)
-                time.sleep(0.5)  # any more would be in by now
-                assert waiting_for_a_lock(watch) == SERIAL_WRITES
-                # Two newcomers enter and pass the browser check (writes) with four write
-                # threads; all ten consents in threads would have left them none.
-                newcomers = [_enter(c, n + k) for k in range(2)]
-                assert waiting_for_a_lock(watch) == SERIAL_WRITES
-                pg.rollback()
-                assert [f.result() for f in statuses] == [200] * n
-    assert len(newcomers) == 2
-    with runtime.sessions() as s:
-        assert s.query(Participant).filter(Participant.consented_at.is_not(None)).count() == n
-        assert len(s.scalars(select(Assignment)).all()) == 2 * n

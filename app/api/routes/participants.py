@@ -11,7 +11,7 @@ from app.api.deps import DbDep, MeDep
 from app.study.answers import EntryRequest, PageSubmission
 from app.study.arrival import arrive
 from app.study.entry import parse_entry
-from app.study.flow import locks_study, submit_page, view_page
+from app.study.flow import submit_page, view_page
 from app.study.views import EntryOut, ErrorOut, PageOut, SubmitOut
 
 router = APIRouter(prefix="/api", tags=["participants"])
@@ -35,10 +35,7 @@ async def create_participant(
     # A link no entry can come of (bad platform ids, an MTurk preview) is refused before the
     # database: nobody is known yet, so nothing may be written for it.
     parse_entry(db.context.config, dict(body.params), bot=body.bot)
-    # Counting the places held locks the study (`app.study.arrival`).
-    counts = db.context.config.recruitment.max_participants is not None
-    write = db.write_locking_study if counts else db.write
-    participant, resumed = await write(arrive, body, user_agent)
+    participant, resumed = await db.write(arrive, body, user_agent)
     return EntryOut(participant_id=participant.public_id, resumed=resumed)
 
 
@@ -57,8 +54,7 @@ async def submit_answer(
 ) -> SubmitOut:
     """Store the answer of the current page and move on; the answer carries the next page
     (as GET /api/participant/page returns it), so no second request is needed."""
-    write = me.write_locking_study if locks_study(key) else me.write
-    out = await write(submit_page, key, body)
+    out = await me.write(submit_page, key, body)
     if out.advanced and out.page is None:
         # The answer's transaction locked the study (a consent) or could not show the page:
         # it is viewed in a transaction of its own. The answer is stored whatever happens

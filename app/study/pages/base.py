@@ -86,8 +86,6 @@ class PageType:
         missing: what is not stored of a submitted page, as short labels; the completion
             check asks every page before it.
         completes: submitting this page completes the study (after the completion check).
-        locks_study: submitting this page may lock the whole study (`PageCall.last`): the web
-            layer lets few such answers wait for the database at once.
     """
 
     kind: str
@@ -96,7 +94,6 @@ class PageType:
     store: Callable[[PageCall, Any], str | None] | None
     missing: Callable[[PageCall], list[str]] = nothing_missing
     completes: bool = False
-    locks_study: bool = False
 
 
 def grid_out(pr: PreparedRobot) -> GridOut:

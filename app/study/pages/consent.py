@@ -95,4 +95,4 @@ def missing(call: PageCall) -> list[str]:
     return ["consent"] if call.participant.consented_at is None else []
 
 
-PAGE = PageType("consent", ConsentAnswer, content, store, missing, locks_study=True)
+PAGE = PageType("consent", ConsentAnswer, content, store, missing)
