@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import pytest
-from sqlalchemy import text
+from sqlalchemy import Engine, text
 from sqlalchemy.exc import DBAPIError
+from sqlalchemy.orm import Session, sessionmaker
 
 from app.db.migrate import upgrade
 from app.db.models import Event
@@ -15,6 +19,18 @@ from app.db.session import (
     read_transaction,
     transaction,
 )
+
+
+@contextmanager
+def one_connection(database_url: str) -> Iterator[tuple[Engine, sessionmaker[Session]]]:
+    """The migrated database through an engine of one pooled connection, and its sessions:
+    every transaction of the test then runs on that same connection."""
+    upgrade(database_url)
+    engine = make_engine(database_url, pool_size=1, max_overflow=0)
+    try:
+        yield engine, make_sessionmaker(engine)
+    finally:
+        engine.dispose()
 
 
 @pytest.mark.both_databases
@@ -45,36 +61,30 @@ def test_reads_cannot_write_and_writes_after_them_can(database_url: str) -> None
 def test_reads_leave_the_connections_prepared_statements_alone(database_url: str) -> None:
     # psycopg prepares a statement at its fifth run on a connection and forgets them all at
     # a rollback (deallocating them on the server): reads commit instead.
-    upgrade(database_url)
-    engine = make_engine(database_url, pool_size=1, max_overflow=0)  # one connection
-    sessions = make_sessionmaker(engine)
-    with transaction(sessions) as s:
-        s.execute(text("CREATE TABLE probe (n INTEGER)"))
-    for n in range(8):
+    with one_connection(database_url) as (engine, sessions):
         with transaction(sessions) as s:
-            s.execute(text("INSERT INTO probe VALUES (:n)"), {"n": n})
-        with read_transaction(sessions) as s:
-            assert s.execute(text("SELECT count(*) FROM probe")).scalar() == n + 1
+            s.execute(text("CREATE TABLE probe (n INTEGER)"))
+        for n in range(8):
+            with transaction(sessions) as s:
+                s.execute(text("INSERT INTO probe VALUES (:n)"), {"n": n})
+            with read_transaction(sessions) as s:
+                assert s.execute(text("SELECT count(*) FROM probe")).scalar() == n + 1
+            with read_connection(engine) as conn:
+                conn.execute(text("SELECT 1"))
         with read_connection(engine) as conn:
-            conn.execute(text("SELECT 1"))
-    with read_connection(engine) as conn:
-        prepared = conn.execute(text("SELECT statement FROM pg_prepared_statements")).scalars()
-        assert any("INSERT INTO probe" in p for p in prepared)
-    engine.dispose()
+            prepared = conn.execute(text("SELECT statement FROM pg_prepared_statements"))
+            assert any("INSERT INTO probe" in p for p in prepared.scalars())
 
 
 @pytest.mark.both_databases
 def test_a_read_that_fails_or_leaves_something_pending_stores_nothing(database_url: str) -> None:
-    upgrade(database_url)
-    engine = make_engine(database_url, pool_size=1, max_overflow=0)  # one connection
-    sessions = make_sessionmaker(engine)
-    with read_transaction(sessions) as s:
-        s.add(Event(kind="probe", data={}))  # a commit would store it (or fail, read-only)
-    with pytest.raises(DBAPIError), read_transaction(sessions) as s:
-        s.execute(text("SELECT * FROM no_such_table"))  # PostgreSQL: the transaction aborts
-    with read_transaction(sessions) as s:  # the same connection, usable again
-        assert s.execute(text("SELECT count(*) FROM events")).scalar() == 0
-    engine.dispose()
+    with one_connection(database_url) as (_engine, sessions):
+        with read_transaction(sessions) as s:
+            s.add(Event(kind="probe", data={}))  # a commit would store it (or fail, read-only)
+        with pytest.raises(DBAPIError), read_transaction(sessions) as s:
+            s.execute(text("SELECT * FROM no_such_table"))  # PostgreSQL: the transaction aborts
+        with read_transaction(sessions) as s:  # the same connection, usable again
+            assert s.execute(text("SELECT count(*) FROM events")).scalar() == 0
 
 
 @pytest.mark.both_databases
