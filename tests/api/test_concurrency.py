@@ -203,6 +203,8 @@ def test_page_view_bookkeeping_does_not_wait_for_an_answer_in_flight(
         held, free = _enter(c, 1), _enter(c, 2)
         with runtime.sessions() as s:
             held_id, free_id = s.scalars(select(Participant.id).order_by(Participant.id)).all()
+        # (the answer's view may be written already: the entries took over the flush interval)
+        before = loads(held_id)
         with _postgres(runtime.settings.database_url) as pg:
             # an answer of the first participant in flight: it holds their rows
             pg.execute("SELECT 1 FROM participants WHERE id = %s FOR NO KEY UPDATE", [held_id])
@@ -216,7 +218,7 @@ def test_page_view_bookkeeping_does_not_wait_for_an_answer_in_flight(
             # the other participant's views (the answer's and the read) are stored while the
             # rows are held; theirs wait
             assert loads(free_id) >= 2
-            assert loads(held_id) == 0
+            assert loads(held_id) == before
             pg.rollback()
         deadline = time.monotonic() + 10
         while loads(held_id) < 2 and time.monotonic() < deadline:
