@@ -35,26 +35,23 @@ def one_connection(database_url: str) -> Iterator[tuple[Engine, sessionmaker[Ses
 
 @pytest.mark.both_databases
 def test_reads_cannot_write_and_writes_after_them_can(database_url: str) -> None:
-    upgrade(database_url)
-    engine = make_engine(database_url)
-    sessions = make_sessionmaker(engine)
-    with transaction(sessions) as s:
-        s.execute(text("CREATE TABLE probe (n INTEGER)"))
-    for _ in range(2):  # the same pooled connection, read then write, twice
-        if engine.dialect.name == "postgresql":
-            with read_transaction(sessions) as s:
-                assert s.execute(text("SHOW transaction_read_only")).scalar() == "on"
-            with read_connection(engine) as conn:
-                assert conn.execute(text("SHOW transaction_read_only")).scalar() == "on"
-                with pytest.raises(DBAPIError, match="read-only"):
-                    conn.execute(text("INSERT INTO probe VALUES (1)"))
+    with one_connection(database_url) as (engine, sessions):
         with transaction(sessions) as s:
+            s.execute(text("CREATE TABLE probe (n INTEGER)"))
+        for _ in range(2):  # the one pooled connection, read then write, twice
             if engine.dialect.name == "postgresql":
-                assert s.execute(text("SHOW transaction_read_only")).scalar() == "off"
-            s.execute(text("INSERT INTO probe VALUES (1)"))
-    with read_connection(engine) as conn:
-        assert conn.execute(text("SELECT count(*) FROM probe")).scalar() == 2
-    engine.dispose()
+                with read_transaction(sessions) as s:
+                    assert s.execute(text("SHOW transaction_read_only")).scalar() == "on"
+                with read_connection(engine) as conn:
+                    assert conn.execute(text("SHOW transaction_read_only")).scalar() == "on"
+                    with pytest.raises(DBAPIError, match="read-only"):
+                        conn.execute(text("INSERT INTO probe VALUES (1)"))
+            with transaction(sessions) as s:
+                if engine.dialect.name == "postgresql":
+                    assert s.execute(text("SHOW transaction_read_only")).scalar() == "off"
+                s.execute(text("INSERT INTO probe VALUES (1)"))
+        with read_connection(engine) as conn:
+            assert conn.execute(text("SELECT count(*) FROM probe")).scalar() == 2
 
 
 @pytest.mark.postgresql_only
