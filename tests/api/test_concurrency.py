@@ -203,28 +203,32 @@ def test_page_view_bookkeeping_does_not_wait_for_an_answer_in_flight(
         held, free = _enter(c, 1), _enter(c, 2)
         with runtime.sessions() as s:
             held_id, free_id = s.scalars(select(Participant.id).order_by(Participant.id)).all()
-        # (the answer's view may be written already: the entries took over the flush interval)
-        before = loads(held_id)
+
+        def written(pid: int, at_least: int) -> int:
+            """`pid`'s loads once at least `at_least` are written (or 10 s have passed): the
+            second participant's requests let the flushes run."""
+            deadline = time.monotonic() + 10
+            while loads(pid) < at_least and time.monotonic() < deadline:
+                time.sleep(0.3)
+                c.get("/api/participant/page", headers=free)
+            return loads(pid)
+
+        # The browser check's answer showed the first participant the consent page (one load).
+        # It is written before their rows are held: on a slow machine the flush may run while
+        # the entries are still going, and a flush in flight would race the lock.
+        assert written(held_id, 1) == 1
+        free_before = loads(free_id)
         with _postgres(runtime.settings.database_url) as pg:
             # an answer of the first participant in flight: it holds their rows
             pg.execute("SELECT 1 FROM participants WHERE id = %s FOR NO KEY UPDATE", [held_id])
             pg.execute("SELECT 1 FROM page_visits WHERE participant_id = %s FOR UPDATE", [held_id])
-            for headers in (held, free):
-                assert c.get("/api/participant/page", headers=headers).status_code == 200
-            deadline = time.monotonic() + 10
-            while loads(free_id) < 2 and time.monotonic() < deadline:
-                time.sleep(0.3)
-                c.get("/api/participant/page", headers=free)  # a request lets the flush run
-            # the other participant's views (the answer's and the read) are stored while the
-            # rows are held; theirs wait
-            assert loads(free_id) >= 2
-            assert loads(held_id) == before
+            assert c.get("/api/participant/page", headers=held).status_code == 200
+            # the other participant's views are stored while the rows are held; the first
+            # participant's read waits
+            assert written(free_id, free_before + 1) > free_before
+            assert loads(held_id) == 1
             pg.rollback()
-        deadline = time.monotonic() + 10
-        while loads(held_id) < 2 and time.monotonic() < deadline:
-            time.sleep(0.3)
-            c.get("/api/participant/page", headers=free)
-        assert loads(held_id) == 2  # kept, and written once the row was free
+        assert written(held_id, 2) == 2  # kept, and written once the row was free
 
 
 @pytest.mark.postgresql_only  # a SQLite database has no server that can drop a connection
