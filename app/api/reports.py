@@ -29,7 +29,7 @@ from app.children import leave_with_parent
 from app.results.compute import Overview, compute_overview
 from app.results.data import Inclusion, load_study
 from app.results.db import make_read_engine
-from app.results.study import robot_maps
+from app.results.study import robot_names
 
 T = TypeVar("T")
 REPORT_TIMEOUT_S = 300.0
@@ -108,5 +108,4 @@ def overview_report(
     robots named as in their files under `config_dir`."""
     with _session(database_url, busy_timeout_ms) as session, session.begin():
         data = load_study(session, study_id, hand_paths=False)
-    names = {k: m.name for k, m in robot_maps(data.design, config_dir).items()}
-    return compute_overview(data, inclusion, target_per_cell, names)
+    return compute_overview(data, inclusion, target_per_cell, robot_names(data.design, config_dir))

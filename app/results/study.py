@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from app.errors import ConfigError
 from app.planning.demonstration import Condition
 from app.results.rules import DEFAULT_RULES, ExclusionRules
-from app.robots.config import DEFAULT_CONFIG_DIR
+from app.robots.config import DEFAULT_CONFIG_DIR, load_robot_config, robot_config_path
 from app.robots.model import load_robot
 from app.robots.outline import arm_outline
 from app.robots.truth import QueryPoint, query_points, reachability
@@ -169,6 +169,14 @@ def robot_map(robot_id: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> RobotMap:
         query_points=query_points(robot),
         arm=arm_outline(robot),
     )
+
+
+def robot_names(design: StudyDesign, config_dir: Path = DEFAULT_CONFIG_DIR) -> dict[str, str]:
+    """The name participants read of every robot of the study, in config order, from the
+    robot files alone (a map computes the robot's true workspace: seconds of CPU)."""
+    return {
+        rid: load_robot_config(robot_config_path(rid, config_dir)).name for rid in design.robots
+    }
 
 
 def robot_maps(design: StudyDesign, config_dir: Path = DEFAULT_CONFIG_DIR) -> dict[str, RobotMap]:
