@@ -312,7 +312,10 @@ class Person:
     ) -> Response:
         """A request, retried with back-off (same body, same submission id) until answered."""
         delay = 0.5
-        headers = {"Authorization": f"Bearer {self.token}"} if auth else {}
+        # What Chromium sends: the server may answer its files compressed.
+        headers = {"Accept-Encoding": "gzip, deflate, br, zstd"}
+        if auth:
+            headers["Authorization"] = f"Bearer {self.token}"
         while True:
             if time.monotonic() > self.deadline:
                 raise GaveUpError(f"deadline passed at {endpoint}")

@@ -11,11 +11,18 @@ not, a range request, any other method, a 404.
 
 Every answer checks the file's size and modification time first (one `stat`, no thread), so a
 file edited while the server runs is read again, and a deleted one is no longer served.
+
+A file that compresses (the page's modules, style sheets, robot models) is also held
+gzip-compressed, compressed once when read, and sent so to a browser that accepts it (every
+browser does): the static folder's 1.0 MB is 0.27 MB compressed, the PR2's model 0.29 MB is
+0.12 MB: fewer bytes for each new participant's browser to download and for the server to
+write. Compressing everything once takes about 0.1 s per server process.
 """
 
 from __future__ import annotations
 
 import email.utils
+import gzip
 import hashlib
 import mimetypes
 import os
@@ -44,14 +51,37 @@ class ServedFile:
     headers: tuple[tuple[str, str], ...] = ()
 
 
+_COMPRESSIBLE = ("text/", "application/javascript", "application/json", "model/gltf-binary")
+_MIN_BYTES_TO_COMPRESS = 1024
+"""Below this the headers outweigh what compression saves."""
+
+
 @dataclass(frozen=True)
-class _Held:
+class _Variant:
+    """One encoding of a held file: its bytes and its headers."""
+
     body: bytes
-    key: tuple[int, int]
-    """The file's (size, modification time in ns) when read."""
     etag: bytes
     headers: list[tuple[bytes, bytes]]
     not_modified_headers: list[tuple[bytes, bytes]]
+
+
+@dataclass(frozen=True)
+class _Held:
+    key: tuple[int, int]
+    """The file's (size, modification time in ns) when read."""
+    plain: _Variant
+    gzipped: _Variant | None
+    """The file gzip-compressed (None when that would not make it smaller or it is a
+    recording, which is stored compressed)."""
+
+    @property
+    def size(self) -> int:
+        return len(self.plain.body) + (len(self.gzipped.body) if self.gzipped else 0)
+
+    def variant(self, scope: Scope) -> _Variant:
+        """What the browser is sent: compressed if it accepts gzip."""
+        return self.gzipped if self.gzipped is not None and _accepts_gzip(scope) else self.plain
 
 
 def file_response(served: ServedFile) -> FileResponse:
@@ -140,19 +170,61 @@ def _read(served: ServedFile) -> _Held | None:
     etag = f'"{digest.hexdigest()}"'.encode()
     modified = email.utils.formatdate(stat.st_mtime, usegmt=True).encode()
     own = [(k.lower().encode(), v.encode()) for k, v in served.headers]
-    validators = [(b"etag", etag), (b"last-modified", modified)]
+    compressed = _compressed(served, body)
+    vary = [(b"vary", b"accept-encoding")] if compressed is not None else []
+
+    def variant(data: bytes, tag: bytes, encoding: list[tuple[bytes, bytes]]) -> _Variant:
+        validators = [(b"etag", tag), (b"last-modified", modified)]
+        return _Variant(
+            body=data,
+            etag=tag,
+            headers=[
+                (b"content-type", served.media_type.encode()),
+                (b"content-length", str(len(data)).encode()),
+                *validators,
+                *own,
+                *encoding,
+                *vary,
+            ],
+            not_modified_headers=[*validators, *own, *vary],
+        )
+
     return _Held(
-        body=body,
         key=(stat.st_size, stat.st_mtime_ns),
-        etag=etag,
-        headers=[
-            (b"content-type", served.media_type.encode()),
-            (b"content-length", str(len(body)).encode()),
-            *validators,
-            *own,
-        ],
-        not_modified_headers=[*validators, *own],
+        plain=variant(body, etag, []),
+        # A representation of its own, so its validator differs from the plain file's.
+        gzipped=None
+        if compressed is None
+        else variant(compressed, etag[:-1] + b'-gzip"', [(b"content-encoding", b"gzip")]),
     )
+
+
+def _compressed(served: ServedFile, body: bytes) -> bytes | None:
+    """`body` gzip-compressed, if it is worth sending so."""
+    encoded = any(k.lower() == "content-encoding" for k, _ in served.headers)
+    kind = served.media_type.startswith(_COMPRESSIBLE)
+    if encoded or not kind or len(body) < _MIN_BYTES_TO_COMPRESS:
+        return None
+    # mtime=0: the same file compresses to the same bytes in every server process.
+    compressed = gzip.compress(body, compresslevel=6, mtime=0)
+    return compressed if len(compressed) < 0.9 * len(body) else None
+
+
+def _accepts_gzip(scope: Scope) -> bool:
+    """The request's `Accept-Encoding` allows gzip: named with a q-value above 0, or else `*`
+    with one (RFC 9110, 12.5.3)."""
+    q: dict[bytes, float] = {}
+    for name, value in scope["headers"]:
+        if name != b"accept-encoding":
+            continue
+        for item in value.lower().split(b","):
+            coding, _, params = item.partition(b";")
+            weight = params.strip()
+            try:
+                q[coding.strip()] = float(weight.removeprefix(b"q=")) if weight else 1.0
+            except ValueError:
+                q[coding.strip()] = 0.0  # not a q-value: not an acceptance
+    return q.get(b"gzip", q.get(b"x-gzip", q.get(b"*", 0.0))) > 0
 
 
 class MemoryFiles:
@@ -178,14 +250,15 @@ class MemoryFiles:
         if held is None:
             await self.app(scope, receive, send)
             return
-        if _matches(scope, held):
+        sent = held.variant(scope)
+        if _matches(scope, sent):
             await send(
-                {"type": "http.response.start", "status": 304, "headers": held.not_modified_headers}
+                {"type": "http.response.start", "status": 304, "headers": sent.not_modified_headers}
             )
             await send({"type": "http.response.body", "body": b""})
             return
-        await send({"type": "http.response.start", "status": 200, "headers": held.headers})
-        body = b"" if scope["method"] == "HEAD" else held.body
+        await send({"type": "http.response.start", "status": 200, "headers": sent.headers})
+        body = b"" if scope["method"] == "HEAD" else sent.body
         await send({"type": "http.response.body", "body": body})
 
     def _lookup(self, scope: Scope) -> _Held | None:
@@ -212,16 +285,16 @@ class MemoryFiles:
         if held is None:
             return None
         self._held[path] = held
-        self._bytes += len(held.body)
+        self._bytes += held.size
         while self._bytes > self.max_bytes:
             self._forget(next(iter(self._held)))
         return held
 
     def _forget(self, path: str) -> None:
-        self._bytes -= len(self._held.pop(path).body)
+        self._bytes -= self._held.pop(path).size
 
 
-def _matches(scope: Scope, held: _Held) -> bool:
+def _matches(scope: Scope, held: _Variant) -> bool:
     """The browser's copy is this one (`If-None-Match` lists its ETag; HTTP's weak comparison)."""
     for name, value in scope["headers"]:
         if name == b"if-none-match":

@@ -108,6 +108,46 @@ def test_a_recording_is_served_compressed_for_good(tmp_path: Path) -> None:
         assert client.get("/").headers["cache-control"] == "no-store"
 
 
+def test_a_file_that_compresses_is_sent_gzipped_to_a_browser_that_accepts_it(
+    tmp_path: Path,
+) -> None:
+    with _client(tmp_path) as (client, files):
+        text = "".join(f"export const v{i} = {i};\n" for i in range(400)).encode()
+        (tmp_path / "static" / "js" / "big.js").write_bytes(text)
+        zipped = client.get("/static/js/big.js", headers={"Accept-Encoding": "gzip, br"})
+        assert zipped.status_code == 200 and zipped.content == text
+        assert zipped.headers["content-encoding"] == "gzip"
+        assert int(zipped.headers["content-length"]) == zipped.num_bytes_downloaded < len(text) / 3
+        assert zipped.headers["vary"] == "accept-encoding"
+        for refused in ("identity", "gzip;q=0, br", "br, *;q=0", "*;q=1, gzip;q=0"):
+            plain = client.get("/static/js/big.js", headers={"Accept-Encoding": refused})
+            assert "content-encoding" not in plain.headers, refused
+            assert plain.content == text and plain.num_bytes_downloaded == len(text)
+            assert plain.headers["vary"] == "accept-encoding"
+        anything = client.get("/static/js/big.js", headers={"Accept-Encoding": "*"})
+        assert anything.headers["content-encoding"] == "gzip"
+        # Two representations, two validators; each browser's copy revalidates as its own.
+        assert zipped.headers["etag"] != plain.headers["etag"]
+        again = client.get(
+            "/static/js/big.js",
+            headers={"Accept-Encoding": "gzip", "If-None-Match": zipped.headers["etag"]},
+        )
+        assert again.status_code == 304 and again.headers["etag"] == zipped.headers["etag"]
+        assert again.headers["vary"] == "accept-encoding"
+        head = client.head("/static/js/big.js", headers={"Accept-Encoding": "gzip"})
+        assert head.content == b""
+        assert head.headers["content-length"] == zipped.headers["content-length"]
+        held = files._held["/static/js/big.js"]
+        assert files._bytes == len(text) + int(zipped.headers["content-length"]) == held.size
+        # A small file, and a recording (stored compressed), are sent as they are.
+        assert "content-encoding" not in client.get("/static/js/main.js").headers
+        name = "0123456789abcdef0123456789abcdef.json"
+        (tmp_path / "recordings" / f"{name}.gz").write_bytes(gzip.compress(b"[0]" * 2000))
+        recording = client.get(f"/recordings/{name}", headers={"Accept-Encoding": "identity"})
+        assert recording.headers["content-encoding"] == "gzip"
+        assert recording.content == b"[0]" * 2000 and "vary" not in recording.headers
+
+
 def test_the_least_recently_served_files_go_first(tmp_path: Path) -> None:
     with _client(tmp_path, max_bytes=4000) as (client, files):
         names = [f"{i:032x}.glb" for i in range(6)]
