@@ -240,6 +240,7 @@ _REFUSALS = {
     "401": "No valid participant token or dashboard session.",
     "403": "Refused: not allowed for this participant or session, or a dashboard change sent "
     "from another site's page.",
+    "404": "Not found: no such study, participant, robot, drawing or table.",
     "413": "The body is larger than the server accepts.",
     "503": "The server is busy; nothing was stored. Retry after `Retry-After` seconds.",
 }
@@ -273,6 +274,8 @@ def document_errors(schema: dict[str, Any]) -> dict[str, Any]:
                 wanted.add("401")
             if "APIKeyCookie" in schemes and method != "get":
                 wanted.add("403")
+            if any(p["in"] == "query" and p["name"] == "study" for p in op.get("parameters", [])):
+                wanted.add("404")  # admin_deps.get_study_id: no study with that id
             for status in wanted:
                 responses.setdefault(status, {})
             for status, response in list(responses.items()):

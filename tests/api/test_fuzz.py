@@ -156,29 +156,28 @@ def _schema(target: Target) -> schemathesis.BaseSchema:
 
 
 @pytest.fixture(scope="module")
-def participant_api(target: Target) -> schemathesis.BaseSchema:
-    schema = _schema(target)
-    # not the dashboard, and not the login (its wrong passwords are the lock-out's business)
-    return schema.exclude(path_regex="^/api/admin")
-
-
-@pytest.fixture(scope="module")
-def admin_api(target: Target) -> schemathesis.BaseSchema:
-    schema = _schema(target)
-    # logging out would end the fuzzer's own session
-    return schema.include(path_regex="^/api/admin").exclude(
-        method="DELETE", path="/api/admin/session"
-    )
+def api(target: Target) -> schemathesis.BaseSchema:
+    return _schema(target)
 
 
 @pytest.fixture(scope="module")
 def adaptive_api(adaptive_target: Target) -> schemathesis.BaseSchema:
-    return _schema(adaptive_target).include(path_regex="^/api/participant/demonstrations")
+    return _schema(adaptive_target)
 
 
-participants = schemathesis.pytest.from_fixture("participant_api")
-adaptive = schemathesis.pytest.from_fixture("adaptive_api")
-experimenter = schemathesis.pytest.from_fixture("admin_api")
+# The operations are chosen here, on the fixture's lazy schema: schemathesis runs a fixture's
+# schema with the lazy schema's filters only, so a filter applied inside the fixture is lost.
+# Not the dashboard, and not the login (its wrong passwords are the lock-out's business).
+participants = schemathesis.pytest.from_fixture("api").exclude(path_regex="^/api/admin")
+adaptive = schemathesis.pytest.from_fixture("adaptive_api").include(
+    path_regex="^/api/participant/demonstrations"
+)
+# Logging out would end the fuzzer's own session.
+experimenter = (
+    schemathesis.pytest.from_fixture("api")
+    .include(path_regex="^/api/admin")
+    .exclude(method="DELETE", path="/api/admin/session")
+)
 
 
 FuzzCase = schemathesis.Case[Any]

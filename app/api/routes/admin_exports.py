@@ -9,6 +9,7 @@ from fastapi.responses import StreamingResponse
 
 from app.admin.present import ExportsPage, exports_page
 from app.api.admin_deps import ReadSessionDep, StudyDataDep, StudyDep, ViewDep, require_admin
+from app.api.media import answers
 from app.db.models import utcnow
 from app.results.compute import compute_results
 from app.results.curves import compute_curves
@@ -19,6 +20,7 @@ from app.results.tables import curve_csv, statistics_csv
 router = APIRouter(
     prefix="/api/admin/exports", tags=["admin"], dependencies=[Depends(require_admin)]
 )
+_CSV = "text/csv"
 Table = Annotated[str, Path(pattern=r"^[a-z_]{1,32}$", description="A table's name.")]
 
 
@@ -36,30 +38,30 @@ def read_exports(*, study: StudyDep) -> ExportsPage:
     return exports_page(study, TABLE_DESCRIPTIONS)
 
 
-@router.get("/statistics.csv")
+@router.get("/statistics.csv", **answers(_CSV))
 def read_statistics_csv(*, view: ViewDep) -> Response:
     """The statistics table the report writes, for the participants the results count."""
     results = compute_results(view.data, view.inclusion, view.robot_names)
     return Response(
         statistics_csv(results),
-        media_type="text/csv; charset=utf-8",
+        media_type=f"{_CSV}; charset=utf-8",
         headers=_name(view.study.key, "statistics", "csv"),
     )
 
 
-@router.get("/iou_curve.csv")
+@router.get("/iou_curve.csv", **answers(_CSV))
 def read_curve_csv(*, view: ViewDep) -> Response:
     """The IoU after each demonstration per robot x condition x k, for the participants the
     results count (`analysis.report` writes the same)."""
     curves = compute_curves(view.data, view.inclusion, view.robot_names)
     return Response(
         curve_csv(curves),
-        media_type="text/csv; charset=utf-8",
+        media_type=f"{_CSV}; charset=utf-8",
         headers=_name(view.study.key, "iou_curve", "csv"),
     )
 
 
-@router.get("/tables.zip")
+@router.get("/tables.zip", **answers("application/zip"))
 def read_tables_zip(*, view: ViewDep) -> Response:
     """Every CSV in one zip archive."""
     return Response(
@@ -86,7 +88,7 @@ def read_dump(*, session: ReadSessionDep, data: StudyDataDep, study: StudyDep) -
     )
 
 
-@router.get("/{table}.csv", responses={404: {}})
+@router.get("/{table}.csv", **answers(_CSV, errors={404: {}}))
 def read_table_csv(*, view: ViewDep, table: Table) -> StreamingResponse:
     """One table as CSV (streamed: the drawn cells can run to millions of rows)."""
     if table not in COLUMNS:
@@ -95,6 +97,6 @@ def read_table_csv(*, view: ViewDep, table: Table) -> StreamingResponse:
         )
     return StreamingResponse(
         Exporter(view.data, view.maps).iter_csv(table),
-        media_type="text/csv; charset=utf-8",
+        media_type=f"{_CSV}; charset=utf-8",
         headers=_name(view.study.key, table, "csv"),
     )

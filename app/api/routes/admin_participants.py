@@ -21,6 +21,7 @@ from app.api.admin_deps import (
     require_admin,
 )
 from app.api.deps import RuntimeDep, SessionDep
+from app.api.media import answers
 from app.db.models import Participant
 from app.results.data import ParticipantRecord, RobotRecord, load_events
 from app.results.study import RobotMap
@@ -32,6 +33,7 @@ router = APIRouter(
 PublicId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="The public id.")]
 Position = Annotated[int, Path(ge=1, le=100)]
 Trial = Annotated[int, Path(ge=1, le=100)]
+_SVG = "image/svg+xml"
 _ERRORS: dict[int | str, dict[str, object]] = {401: {}, 404: {}, 409: {}, 422: {}}
 
 
@@ -119,7 +121,7 @@ def _robot_at(
     return maps[robot.robot_id], robot
 
 
-@router.get("/{public_id}/robots/{position}/estimate.svg", responses=_ERRORS)
+@router.get("/{public_id}/robots/{position}/estimate.svg", **answers(_SVG, errors=_ERRORS))
 def read_estimate_map(
     *,
     session: ReadSessionDep,
@@ -135,10 +137,10 @@ def read_estimate_map(
 
     truth, robot = _robot_at(session, study_id, runtime, public_id, position)
     svg = figure_bytes(estimate_figure(truth, robot), "svg")
-    return Response(svg, media_type="image/svg+xml", headers=NO_STORE)
+    return Response(svg, media_type=_SVG, headers=NO_STORE)
 
 
-@router.get("/{public_id}/robots/{position}/trials/{trial}.svg", responses=_ERRORS)
+@router.get("/{public_id}/robots/{position}/trials/{trial}.svg", **answers(_SVG, errors=_ERRORS))
 def read_trial_map(
     *,
     session: ReadSessionDep,
@@ -155,4 +157,4 @@ def read_trial_map(
     from app.results.figures import estimate_figure, figure_bytes  # on use (matplotlib)
 
     svg = figure_bytes(estimate_figure(truth, robot, trial=trial), "svg")
-    return Response(svg, media_type="image/svg+xml", headers=NO_STORE)
+    return Response(svg, media_type=_SVG, headers=NO_STORE)

@@ -29,6 +29,7 @@ from app.api.admin_deps import (
     require_admin,
 )
 from app.api.deps import RuntimeDep, overviews
+from app.api.media import answers
 from app.api.reports import overview_report, run_report
 from app.errors import CalibrateError
 from app.results.compute import Overview, compute_heatmaps, compute_results
@@ -133,7 +134,7 @@ def read_results(*, view: ViewDep) -> ResultsPage:
     return results_page(results, curves, plans, view.study)
 
 
-@router.get("/figures/results.{fmt}")
+@router.get("/figures/results.{fmt}", **answers(*_MEDIA.values()))
 def read_results_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     """The bar charts (mean ± SE by condition, n on every bar), as PNG or SVG."""
     # The figures' module imports matplotlib (about 0.4 s): on first use, not at every
@@ -144,7 +145,7 @@ def read_results_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     return _image(figure_bytes(results_figure(results), fmt), fmt)
 
 
-@router.get("/figures/iou-vs-reward.{fmt}")
+@router.get("/figures/iou-vs-reward.{fmt}", **answers(*_MEDIA.values()))
 def read_correlation_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     """Estimate IoU against team reward with Pearson r, as PNG or SVG."""
     from app.results.figures import correlation_figure, figure_bytes  # on use (matplotlib)
@@ -153,7 +154,7 @@ def read_correlation_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     return _image(figure_bytes(correlation_figure(results), fmt), fmt)
 
 
-@router.get("/figures/iou-curve.{fmt}")
+@router.get("/figures/iou-curve.{fmt}", **answers(*_MEDIA.values()))
 def read_curve_figure(*, view: ViewDep, fmt: Fmt) -> Response:
     """The IoU after each demonstration per robot x condition (mean ± SE, n), as PNG or SVG."""
     from app.results.figures import curve_figure, figure_bytes  # on use (matplotlib)
@@ -171,7 +172,7 @@ def read_drawings(*, view: ViewDep) -> DrawingsPage:
     return drawings_page(heat, modes, view.maps, view.study, view.inclusion)
 
 
-@router.get("/figures/drawings/{robot_id}.{fmt}", responses={404: {}})
+@router.get("/figures/drawings/{robot_id}.{fmt}", **answers(*_MEDIA.values(), errors={404: {}}))
 def read_drawings_figure(*, view: ViewDep, robot_id: RobotId, fmt: Fmt) -> Response:
     """One robot's heatmaps, a panel per condition, over its true workspace."""
     if robot_id not in view.maps:
