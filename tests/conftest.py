@@ -98,9 +98,11 @@ def small_study_data() -> StudyData:
 LONGEST_FIRST = (
     "tests/study/test_adaptive.py",
     "tests/test_processes.py",
-    "tests/api/test_fuzz.py",
+    "tests/api/test_fuzz_dashboard.py",
     "tests/e2e/test_adaptive.py",
     "tests/analysis/test_report.py",
+    "tests/api/test_fuzz_participant.py",
+    "tests/api/test_fuzz_adaptive.py",
     "tests/e2e/test_accessibility.py",
     "tests/e2e/test_csp.py",
     "tests/analysis/test_pipeline.py",
