@@ -1,7 +1,8 @@
 """The dashboard's whole-study reads, computed in a process of their own.
 
 The overview reads every participant of the study with all they did: hundreds of
-milliseconds of Python at a launch, and more as the study grows. Run in the server process,
+milliseconds of Python at a launch, and more as the study grows; the results page's figures
+also fit their statistics, seconds more. Run in the server process,
 that computation holds the interpreter's lock in 5 ms turns, and every participant's request
 waits for a turn at each database call it makes: measured at 300 participants at once, one
 dashboard refreshing every 5 s raised their p99 from 114 ms to 790 ms. Here it runs in one
@@ -20,18 +21,21 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import TypeVar
+from typing import Literal, TypeVar
 
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
 from app.children import leave_with_parent
-from app.results.compute import Overview, compute_overview
-from app.results.data import Inclusion, load_study
+from app.results.compute import Overview, compute_overview, compute_results
+from app.results.curves import compute_curves
+from app.results.data import Inclusion, StudyData, load_study
 from app.results.db import make_read_engine
 from app.results.study import robot_names
 
 T = TypeVar("T")
+FigureName = Literal["results", "iou-vs-reward", "iou-curve"]
+"""The results page's figures drawn from the whole study."""
 REPORT_TIMEOUT_S = 300.0
 """Longest a request waits for its report (a study far larger than any crowd launch's)."""
 
@@ -96,6 +100,12 @@ def _session(database_url: str, busy_timeout_ms: int) -> Session:
     return Session(engine)
 
 
+def _study(database_url: str, busy_timeout_ms: int, study_id: int) -> StudyData:
+    """Every participant of the study, from one snapshot of the database."""
+    with _session(database_url, busy_timeout_ms) as session, session.begin():
+        return load_study(session, study_id, hand_paths=False)
+
+
 def overview_report(
     database_url: str,
     busy_timeout_ms: int,
@@ -106,6 +116,27 @@ def overview_report(
 ) -> Overview:
     """The study's overview from one snapshot of the database (in the report process), its
     robots named as in their files under `config_dir`."""
-    with _session(database_url, busy_timeout_ms) as session, session.begin():
-        data = load_study(session, study_id, hand_paths=False)
+    data = _study(database_url, busy_timeout_ms, study_id)
     return compute_overview(data, inclusion, target_per_cell, robot_names(data.design, config_dir))
+
+
+def figure_report(
+    database_url: str,
+    busy_timeout_ms: int,
+    config_dir: Path,
+    study_id: int,
+    inclusion: Inclusion,
+    name: FigureName,
+    fmt: Literal["png", "svg"],
+) -> bytes:
+    """The results page's figure `name` as `fmt` bytes, from one snapshot of the database (in
+    the report process: the results fit a mixed model per measure, seconds of Python)."""
+    from app.results.figures import correlation_figure, curve_figure, figure_bytes, results_figure
+
+    data = _study(database_url, busy_timeout_ms, study_id)
+    names = robot_names(data.design, config_dir)
+    if name == "iou-curve":
+        return figure_bytes(curve_figure(compute_curves(data, inclusion, names)), fmt)
+    results = compute_results(data, inclusion, names)
+    fig = results_figure(results) if name == "results" else correlation_figure(results)
+    return figure_bytes(fig, fmt)

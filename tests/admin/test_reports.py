@@ -14,7 +14,8 @@ import pytest
 from app.api import reports
 from app.db.session import read_transaction
 from app.errors import CalibrateError
-from app.results.compute import Overview, compute_overview
+from app.results.compute import Overview, compute_overview, compute_results
+from app.results.curves import compute_curves
 from app.results.data import Inclusion, load_study
 from app.results.study import robot_maps
 from app.study.runtime import StudyRuntime
@@ -50,6 +51,37 @@ def test_the_overview_from_the_report_process_is_the_servers_own(
     assert isinstance(there, Overview)
     assert there == dataclasses.replace(here, generated_at=there.generated_at)
     assert sum(here.states.values()) > 0
+
+
+def test_the_figures_from_the_report_process_are_the_servers_own(
+    bot_runtime: StudyRuntime,
+) -> None:
+    from app.results.figures import correlation_figure, curve_figure, figure_bytes, results_figure
+
+    s = bot_runtime.settings
+    inclusion = Inclusion(include_pilots=True)
+    with read_transaction(bot_runtime.sessions) as session:
+        data = load_study(session, bot_runtime.context.study_id, hand_paths=False)
+    names = {k: m.name for k, m in robot_maps(data.design, s.config_dir).items()}
+    results = compute_results(data, inclusion, names)
+    here = {
+        "results": results_figure(results),
+        "iou-vs-reward": correlation_figure(results),
+        "iou-curve": curve_figure(compute_curves(data, inclusion, names)),
+    }
+    for name, fig in here.items():
+        there = reports.run_report(
+            reports.figure_report,
+            s.database_url,
+            s.sqlite_busy_timeout_ms,
+            s.config_dir,
+            bot_runtime.context.study_id,
+            inclusion,
+            name,
+            "png",
+        )
+        # The same drawing, pixel for pixel (an SVG's element ids differ between processes).
+        assert there == figure_bytes(fig, "png"), name
 
 
 def test_a_killed_report_process_is_started_again(bot_runtime: StudyRuntime) -> None:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Annotated, Literal
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Annotated, Literal, TypeVar
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Request, Response
 
@@ -30,14 +31,16 @@ from app.api.admin_deps import (
 )
 from app.api.deps import RuntimeDep, overviews
 from app.api.media import answers
-from app.api.reports import overview_report, run_report
+from app.api.reports import FigureName, figure_report, overview_report, run_report
 from app.errors import CalibrateError
 from app.results.compute import Overview, compute_heatmaps, compute_results
 from app.results.curves import compute_curves
+from app.results.data import Inclusion
 from app.results.export import Exporter
 from app.results.plans import compute_plans
 from app.study.controls import read_controls
 from app.study.duration import estimate
+from app.study.runtime import StudyRuntime
 
 if TYPE_CHECKING:
     from app.results.figures import ImageFormat
@@ -46,10 +49,46 @@ router = APIRouter(prefix="/api/admin", tags=["admin"], dependencies=[Depends(re
 Fmt = Annotated[Literal["png", "svg"], Path(description="png or svg")]
 RobotId = Annotated[str, Path(pattern=r"^[a-z][a-z0-9_]{0,31}$")]
 _MEDIA = {"png": "image/png", "svg": "image/svg+xml"}
+T = TypeVar("T")
 
 
 def _image(data: bytes, fmt: ImageFormat) -> Response:
     return Response(data, media_type=_MEDIA[fmt], headers=NO_STORE)
+
+
+def _reported(what: str, fn: Callable[..., T], *args: object) -> T:
+    """`fn(*args)` in the report process; 409 when the study cannot be read, 503 when it takes
+    longer than the report process allows."""
+    try:
+        return run_report(fn, *args)
+    except CalibrateError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from exc
+    except TimeoutError as exc:
+        raise HTTPException(
+            status_code=503,
+            detail=f"the {what} is taking too long to compute; try again in a minute",
+            headers={"Retry-After": "60"},
+        ) from exc
+
+
+def _figure(
+    runtime: StudyRuntime, study_id: int, inclusion: Inclusion, name: FigureName, fmt: Fmt
+) -> Response:
+    """A results figure drawn in the report process, so an experimenter looking at the results
+    during a launch slows none of its participants."""
+    s = runtime.settings
+    data = _reported(
+        "figure",
+        figure_report,
+        s.database_url,
+        s.sqlite_busy_timeout_ms,
+        s.config_dir,
+        study_id,
+        inclusion,
+        name,
+        fmt,
+    )
+    return _image(data, fmt)
 
 
 @router.get("/overview")
@@ -69,24 +108,16 @@ def read_overview(
         # and reused for a while (`app.api.recent`), so experimenters watching a launch slow
         # none of its participants.
         s = runtime.settings
-        try:
-            return run_report(
-                overview_report,
-                s.database_url,
-                s.sqlite_busy_timeout_ms,
-                s.config_dir,
-                study_id,
-                inclusion,
-                s.admin_target_per_cell,
-            )
-        except CalibrateError as exc:
-            raise HTTPException(status_code=409, detail=str(exc)) from exc
-        except TimeoutError as exc:
-            raise HTTPException(
-                status_code=503,
-                detail="the overview is taking too long to compute; try again in a minute",
-                headers={"Retry-After": "60"},
-            ) from exc
+        return _reported(
+            "overview",
+            overview_report,
+            s.database_url,
+            s.sqlite_busy_timeout_ms,
+            s.config_dir,
+            study_id,
+            inclusion,
+            s.admin_target_per_cell,
+        )
 
     # Keyed by the experimenters' decisions as stored, so a change made through another
     # server process (or committed while this one read) is never hidden by a kept value.
@@ -135,32 +166,27 @@ def read_results(*, view: ViewDep) -> ResultsPage:
 
 
 @router.get("/figures/results.{fmt}", **answers(*_MEDIA.values()))
-def read_results_figure(*, view: ViewDep, fmt: Fmt) -> Response:
+def read_results_figure(
+    *, runtime: RuntimeDep, study_id: StudyIdDep, inclusion: InclusionDep, fmt: Fmt
+) -> Response:
     """The bar charts (mean ± SE by condition, n on every bar), as PNG or SVG."""
-    # The figures' module imports matplotlib (about 0.4 s): on first use, not at every
-    # server process's start.
-    from app.results.figures import figure_bytes, results_figure
-
-    results = compute_results(view.data, view.inclusion, view.robot_names)
-    return _image(figure_bytes(results_figure(results), fmt), fmt)
+    return _figure(runtime, study_id, inclusion, "results", fmt)
 
 
 @router.get("/figures/iou-vs-reward.{fmt}", **answers(*_MEDIA.values()))
-def read_correlation_figure(*, view: ViewDep, fmt: Fmt) -> Response:
+def read_correlation_figure(
+    *, runtime: RuntimeDep, study_id: StudyIdDep, inclusion: InclusionDep, fmt: Fmt
+) -> Response:
     """Estimate IoU against team reward with Pearson r, as PNG or SVG."""
-    from app.results.figures import correlation_figure, figure_bytes  # on use (matplotlib)
-
-    results = compute_results(view.data, view.inclusion, view.robot_names)
-    return _image(figure_bytes(correlation_figure(results), fmt), fmt)
+    return _figure(runtime, study_id, inclusion, "iou-vs-reward", fmt)
 
 
 @router.get("/figures/iou-curve.{fmt}", **answers(*_MEDIA.values()))
-def read_curve_figure(*, view: ViewDep, fmt: Fmt) -> Response:
+def read_curve_figure(
+    *, runtime: RuntimeDep, study_id: StudyIdDep, inclusion: InclusionDep, fmt: Fmt
+) -> Response:
     """The IoU after each demonstration per robot x condition (mean ± SE, n), as PNG or SVG."""
-    from app.results.figures import curve_figure, figure_bytes  # on use (matplotlib)
-
-    curves = compute_curves(view.data, view.inclusion, view.robot_names)
-    return _image(figure_bytes(curve_figure(curves), fmt), fmt)
+    return _figure(runtime, study_id, inclusion, "iou-curve", fmt)
 
 
 @router.get("/drawings")
