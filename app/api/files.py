@@ -294,10 +294,10 @@ class MemoryFiles:
         self._bytes -= self._held.pop(path).size
 
 
-def _matches(scope: Scope, held: _Variant) -> bool:
+def _matches(scope: Scope, variant: _Variant) -> bool:
     """The browser's copy is this one (`If-None-Match` lists its ETag; HTTP's weak comparison)."""
     for name, value in scope["headers"]:
         if name == b"if-none-match":
             tags = [t.strip().removeprefix(b"W/") for t in value.split(b",")]
-            return b"*" in tags or held.etag in tags
+            return b"*" in tags or variant.etag in tags
     return False

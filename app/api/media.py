@@ -8,7 +8,9 @@ from typing import Any
 from fastapi import Response
 
 
-def answers(*media_types: str, errors: dict[int | str, dict[str, Any]] | None = None) -> Any:
+def answers(
+    *media_types: str, errors: dict[int | str, dict[str, Any]] | None = None
+) -> dict[str, Any]:
     """The route decorator's `response_class` and `responses` for a 200 of `media_types`
     (`errors`: the refusals it documents besides)."""
     binary = {"schema": {"type": "string", "format": "binary"}}

@@ -21,7 +21,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import Literal, TypeVar
+from typing import TYPE_CHECKING, Literal, TypeVar
 
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session
@@ -32,6 +32,9 @@ from app.results.curves import compute_curves
 from app.results.data import Inclusion, StudyData, load_study
 from app.results.db import make_read_engine
 from app.results.study import robot_names
+
+if TYPE_CHECKING:  # the figures' module imports matplotlib: in the report process, on use
+    from app.results.figures import ImageFormat
 
 T = TypeVar("T")
 FigureName = Literal["results", "iou-vs-reward", "iou-curve"]
@@ -127,7 +130,7 @@ def figure_report(
     study_id: int,
     inclusion: Inclusion,
     name: FigureName,
-    fmt: Literal["png", "svg"],
+    fmt: ImageFormat,
 ) -> bytes:
     """The results page's figure `name` as `fmt` bytes, from one snapshot of the database (in
     the report process: the results fit a mixed model per measure, seconds of Python)."""
