@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import httpx
 import schemathesis
 
 from tests.api.fuzz import FUZZ, FuzzCase, Target, call
@@ -19,3 +20,10 @@ experimenter = (
 @FUZZ
 def test_the_dashboard_api_holds_its_schema(case: FuzzCase, fuzz_target: Target) -> None:
     call(case, fuzz_target, fuzz_target.as_experimenter())
+
+
+def test_the_fuzzing_left_its_dashboard_session_logged_in(fuzz_target: Target) -> None:
+    # Run after the fuzzing (a file's tests keep their order): had it logged itself out, the
+    # operations after the logout would have been fuzzed as 401s.
+    r = httpx.get(f"{fuzz_target.url}/api/admin/overview", headers=fuzz_target.as_experimenter())
+    assert r.status_code == 200
