@@ -30,6 +30,7 @@ from schemathesis.checks import (
 )
 
 from app.admin.auth import COOKIE_NAME
+from app.api.reports import REPORT_TIMEOUT_S
 from app.main import create_app
 from app.settings import Settings
 from app.study.runtime import build_runtime
@@ -113,5 +114,10 @@ def schema_of(target: Target) -> schemathesis.BaseSchema:
 
 def call(case: FuzzCase, target: Target, headers: dict[str, str]) -> None:
     """Send `case` with `headers` and judge the answer by every check."""
-    # negative_data_rejection judges only the negative cases (schema-breaking input)
-    case.call_and_validate(base_url=target.url, headers=headers, checks=CHECKS)
+    # negative_data_rejection judges only the negative cases (schema-breaking input). The
+    # fuzzing judges answers, not their speed: the client waits as long as the server may take
+    # (a figure is fitted and drawn in the report process, seconds each on a busy machine;
+    # schemathesis's own 10 s failed one in a CI run), and the server answers 503 after that.
+    case.call_and_validate(
+        base_url=target.url, headers=headers, checks=CHECKS, timeout=REPORT_TIMEOUT_S + 10
+    )
