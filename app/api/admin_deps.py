@@ -6,7 +6,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Annotated, TypeVar
+from typing import Annotated, Concatenate, ParamSpec, TypeVar
 from urllib.parse import quote, urlsplit
 
 from fastapi import Depends, HTTPException, Query, Request
@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session
 from app.admin.auth import COOKIE_NAME, AdminAuth, AdminSession
 from app.admin.present import StudyInfo, study_info
 from app.api.deps import RuntimeDep
+from app.api.reports import NoSuchRobotError, Source, run_report
 from app.db.models import Study
 from app.errors import CalibrateError
 from app.results.data import Inclusion, StudyData, load_study
@@ -28,6 +29,7 @@ from app.study.runtime import StudyRuntime
 
 _STATE_LOCK = threading.Lock()
 T = TypeVar("T")
+P = ParamSpec("P")
 NO_STORE = {"Cache-Control": "no-store"}
 
 
@@ -241,3 +243,27 @@ def get_view(
 
 
 ViewDep = Annotated[StudyView, Depends(get_view)]
+
+
+def reported(
+    runtime: StudyRuntime,
+    what: str,
+    fn: Callable[Concatenate[Source, P], T],
+    *args: P.args,
+    **kwargs: P.kwargs,
+) -> T:
+    """`fn(source, *args)` in the report process (`app.api.reports`), reading the server's
+    database and robot files: 409 when the study cannot be read, 404 for a robot it does not
+    have, 503 with `Retry-After` when it takes longer than the report process allows."""
+    try:
+        return run_report(fn, Source.of(runtime.settings), *args, **kwargs)
+    except CalibrateError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from exc
+    except NoSuchRobotError as exc:
+        raise HTTPException(status_code=404, detail=str(exc)) from exc
+    except TimeoutError as exc:
+        raise HTTPException(
+            status_code=503,
+            detail=f"the {what} is taking too long to compute; try again in a minute",
+            headers={"Retry-After": "60"},
+        ) from exc

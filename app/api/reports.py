@@ -1,15 +1,16 @@
 """The dashboard's whole-study reads, computed in a process of their own.
 
-The overview reads every participant of the study with all they did: hundreds of
-milliseconds of Python at a launch, and more as the study grows; the results page's figures
-also fit their statistics, seconds more. Run in the server process,
-that computation holds the interpreter's lock in 5 ms turns, and every participant's request
-waits for a turn at each database call it makes: measured at 300 participants at once, one
-dashboard refreshing every 5 s raised their p99 from 114 ms to 790 ms. Here it runs in one
-spawned process per server process (its imports take a few seconds, so it is started with the
-server), which reads the database through its own read-only engine and sends back the result;
-the server's thread only waits. A report process that dies is started again for the next
-request.
+The overview, the participants table and the results, decisions and drawings pages with their
+figures each read every participant of the study with all they did: hundreds of milliseconds
+of Python at a launch, and more as the study grows; the results also fit a mixed model per
+measure, seconds more. Run in the server process, that computation holds the interpreter's
+lock in 5 ms turns, and every participant's request waits for a turn at each database call it
+makes: measured at 300 participants at once, one dashboard refreshing every 5 s raised their
+p99 from 114 ms to 790 ms. Here it runs in one spawned process per server process (its imports
+take a few seconds, so it is started with the server), which reads the database through its
+own read-only engine and sends back the result; the server's thread only waits. A report
+process that dies is started again for the next request. (The exports stream their rows as
+they are made, and stay in the server: they are downloaded once a study is over.)
 """
 
 from __future__ import annotations
@@ -20,18 +21,31 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal, TypeVar
 
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
+from app.admin.present import (
+    DecisionsPage,
+    DrawingsPage,
+    ResultsPage,
+    StudyInfo,
+    decisions_page,
+    drawings_page,
+    results_page,
+)
 from app.children import leave_with_parent
-from app.results.compute import Overview, compute_overview, compute_results
+from app.results.compute import Overview, compute_heatmaps, compute_overview, compute_results
 from app.results.curves import compute_curves
-from app.results.data import Inclusion, StudyData, load_study
+from app.results.data import Inclusion, ParticipantRecord, StudyData, load_study
 from app.results.db import make_read_engine
-from app.results.study import robot_names
+from app.results.export import Exporter
+from app.results.plans import compute_plans
+from app.results.study import robot_maps, robot_names
+from app.settings import Settings
 
 if TYPE_CHECKING:  # the figures' module imports matplotlib: in the report process, on use
     from app.results.figures import ImageFormat
@@ -72,18 +86,19 @@ def start_reports() -> None:
     _report_pool()
 
 
-def run_report(fn: Callable[..., T], *args: object) -> T:
-    """`fn(*args)` in the report process (`fn` a module-level function); blocks the caller.
+def run_report(fn: Callable[..., T], *args: object, **kwargs: object) -> T:
+    """`fn(*args, **kwargs)` in the report process (`fn` a module-level function); blocks the
+    caller.
 
     Raises:
         TimeoutError: no result within `REPORT_TIMEOUT_S`.
     """
     pool = _report_pool()
     try:
-        return pool.submit(fn, *args).result(timeout=REPORT_TIMEOUT_S)
+        return pool.submit(fn, *args, **kwargs).result(timeout=REPORT_TIMEOUT_S)
     except BrokenProcessPool:  # the process died (killed, out of memory): once more, afresh
         _forget(pool)
-        return _report_pool().submit(fn, *args).result(timeout=REPORT_TIMEOUT_S)
+        return _report_pool().submit(fn, *args, **kwargs).result(timeout=REPORT_TIMEOUT_S)
 
 
 def _forget(pool: ProcessPoolExecutor) -> None:
@@ -93,53 +108,125 @@ def _forget(pool: ProcessPoolExecutor) -> None:
             _pool = None
 
 
-def _session(database_url: str, busy_timeout_ms: int) -> Session:
-    key = (database_url, busy_timeout_ms)
+@dataclass(frozen=True)
+class Source:
+    """Where a report reads its study: the database (through the report process's own
+    read-only engine) and the robot files."""
+
+    database_url: str
+    busy_timeout_ms: int
+    config_dir: Path
+
+    @classmethod
+    def of(cls, settings: Settings) -> Source:
+        """The server's own database and robot files."""
+        return cls(settings.database_url, settings.sqlite_busy_timeout_ms, settings.config_dir)
+
+
+class NoSuchRobotError(LookupError):
+    """A figure of a robot the study does not have (the message lists its robots)."""
+
+
+def _session(source: Source) -> Session:
+    key = (source.database_url, source.busy_timeout_ms)
     engine = _engines.get(key)
     if engine is None:
         if len(_engines) >= 8:  # a test run's many databases: keep only the latest
             _engines.pop(next(iter(_engines))).dispose()
-        engine = _engines[key] = make_read_engine(database_url, busy_timeout_ms=busy_timeout_ms)
+        engine = _engines[key] = make_read_engine(
+            source.database_url, busy_timeout_ms=source.busy_timeout_ms
+        )
     return Session(engine)
 
 
-def _study(database_url: str, busy_timeout_ms: int, study_id: int) -> StudyData:
+def _study(source: Source, study_id: int) -> StudyData:
     """Every participant of the study, from one snapshot of the database."""
-    with _session(database_url, busy_timeout_ms) as session, session.begin():
+    with _session(source) as session, session.begin():
         return load_study(session, study_id, hand_paths=False)
 
 
 def overview_report(
-    database_url: str,
-    busy_timeout_ms: int,
-    config_dir: Path,
-    study_id: int,
-    inclusion: Inclusion,
-    target_per_cell: int | None,
+    source: Source, study_id: int, inclusion: Inclusion, target_per_cell: int | None
 ) -> Overview:
-    """The study's overview from one snapshot of the database (in the report process), its
-    robots named as in their files under `config_dir`."""
-    data = _study(database_url, busy_timeout_ms, study_id)
-    return compute_overview(data, inclusion, target_per_cell, robot_names(data.design, config_dir))
+    """The study's overview, its robots named as in their files."""
+    data = _study(source, study_id)
+    names = robot_names(data.design, source.config_dir)
+    return compute_overview(data, inclusion, target_per_cell, names)
 
 
 def figure_report(
-    database_url: str,
-    busy_timeout_ms: int,
-    config_dir: Path,
-    study_id: int,
-    inclusion: Inclusion,
-    name: FigureName,
-    fmt: ImageFormat,
+    source: Source, study_id: int, inclusion: Inclusion, name: FigureName, fmt: ImageFormat
 ) -> bytes:
-    """The results page's figure `name` as `fmt` bytes, from one snapshot of the database (in
-    the report process: the results fit a mixed model per measure, seconds of Python)."""
+    """The results page's figure `name` as `fmt` bytes (the results fit a mixed model per
+    measure, seconds of Python)."""
     from app.results.figures import correlation_figure, curve_figure, figure_bytes, results_figure
 
-    data = _study(database_url, busy_timeout_ms, study_id)
-    names = robot_names(data.design, config_dir)
+    data = _study(source, study_id)
+    names = robot_names(data.design, source.config_dir)
     if name == "iou-curve":
         return figure_bytes(curve_figure(compute_curves(data, inclusion, names)), fmt)
     results = compute_results(data, inclusion, names)
     fig = results_figure(results) if name == "results" else correlation_figure(results)
     return figure_bytes(fig, fmt)
+
+
+def results_report(
+    source: Source, study_id: int, inclusion: Inclusion, study: StudyInfo
+) -> ResultsPage:
+    """Every measure by condition with the paper's tests, the IoU after each demonstration,
+    and the adaptive condition's plans."""
+    data = _study(source, study_id)
+    names = robot_names(data.design, source.config_dir)
+    return results_page(
+        compute_results(data, inclusion, names),
+        compute_curves(data, inclusion, names),
+        compute_plans(data, inclusion, names),
+        study,
+    )
+
+
+def decisions_report(source: Source, study_id: int, study: StudyInfo) -> DecisionsPage:
+    """Approve, reject or return, with the reason, for every crowd-platform participant
+    (`decisions.csv`'s rows)."""
+    data = _study(source, study_id)
+    rows = list(Exporter(data, robot_maps(data.design, source.config_dir)).rows("decisions"))
+    platform = str(data.config.get("recruitment", {}).get("platform", "prolific"))
+    return decisions_page(study, platform, data.design.exclusion.reject_attention_failures, rows)
+
+
+def drawings_report(
+    source: Source, study_id: int, inclusion: Inclusion, study: StudyInfo
+) -> DrawingsPage:
+    """Per robot x condition (x demonstration step), how many estimates and their mean IoU."""
+    data = _study(source, study_id)
+    design = data.design
+    maps = robot_maps(design, source.config_dir)
+    heat = compute_heatmaps(data, inclusion, maps)
+    modes = {rid: design.estimation.get(rid, "query_points") for rid in design.robots}
+    return drawings_page(heat, modes, maps, study, inclusion)
+
+
+def drawings_figure_report(
+    source: Source, study_id: int, inclusion: Inclusion, robot_id: str, fmt: ImageFormat
+) -> bytes:
+    """One robot's heatmaps, a panel per condition, over its true workspace.
+
+    Raises:
+        NoSuchRobotError: the study has no robot `robot_id`.
+    """
+    from app.results.figures import figure_bytes, heatmap_figure
+
+    data = _study(source, study_id)
+    if robot_id not in data.design.robots:
+        robots = ", ".join(data.design.robots)
+        raise NoSuchRobotError(f"no robot {robot_id!r} in this study; robots: {robots}")
+    maps = robot_maps(data.design, source.config_dir)
+    mine = [h for h in compute_heatmaps(data, inclusion, maps) if h.robot_id == robot_id]
+    fig = heatmap_figure(mine, maps[robot_id], data.design.conditions)
+    return figure_bytes(fig, fmt)
+
+
+def participants_report(source: Source, study_id: int) -> list[ParticipantRecord]:
+    """Every participant of the study with all they did, newest first."""
+    data = _study(source, study_id)
+    return sorted(data.participants, key=lambda p: p.started_at, reverse=True)

@@ -1,5 +1,6 @@
 """The dashboard's whole-study reads run in a process of their own, give what the server would
-compute itself, and survive that process's death (app.api.reports)."""
+compute itself (the overview, the results, decisions and drawings pages, their figures, the
+participants), and survive that process's death (app.api.reports)."""
 
 from __future__ import annotations
 
@@ -10,14 +11,19 @@ import time
 
 import httpx
 import pytest
+from pydantic import TypeAdapter
 
+from app.admin.present import DrawingsPage, StudyInfo, drawings_page, results_page, study_info
 from app.api import reports
+from app.db.models import Study
 from app.db.session import read_transaction
 from app.errors import CalibrateError
-from app.results.compute import Overview, compute_overview, compute_results
+from app.results.compute import Overview, compute_heatmaps, compute_overview, compute_results
 from app.results.curves import compute_curves
-from app.results.data import Inclusion, load_study
-from app.results.study import robot_maps
+from app.results.data import Inclusion, StudyData, load_study
+from app.results.export import Exporter
+from app.results.plans import compute_plans
+from app.results.study import RobotMap, robot_maps
 from app.study.runtime import StudyRuntime
 
 
@@ -29,13 +35,21 @@ def _overview(rt: StudyRuntime, inclusion: Inclusion) -> Overview:
     s = rt.settings
     return reports.run_report(
         reports.overview_report,
-        s.database_url,
-        s.sqlite_busy_timeout_ms,
-        s.config_dir,
+        reports.Source.of(s),
         rt.context.study_id,
         inclusion,
         s.admin_target_per_cell,
     )
+
+
+def _here(rt: StudyRuntime) -> tuple[StudyData, dict[str, RobotMap], StudyInfo]:
+    """The study as the server process itself reads it."""
+    with read_transaction(rt.sessions) as session:
+        data = load_study(session, rt.context.study_id, hand_paths=False)
+        row = session.get(Study, rt.context.study_id)
+        assert row is not None
+        study = study_info(session, row, rt.context.study_id)
+    return data, robot_maps(data.design, rt.settings.config_dir), study
 
 
 def test_the_overview_from_the_report_process_is_the_servers_own(
@@ -72,9 +86,7 @@ def test_the_figures_from_the_report_process_are_the_servers_own(
     for name, fig in here.items():
         there = reports.run_report(
             reports.figure_report,
-            s.database_url,
-            s.sqlite_busy_timeout_ms,
-            s.config_dir,
+            reports.Source.of(s),
             bot_runtime.context.study_id,
             inclusion,
             name,
@@ -82,6 +94,52 @@ def test_the_figures_from_the_report_process_are_the_servers_own(
         )
         # The same drawing, pixel for pixel (an SVG's element ids differ between processes).
         assert there == figure_bytes(fig, "png"), name
+
+
+def test_the_pages_from_the_report_process_are_the_servers_own(
+    bot_runtime: StudyRuntime,
+) -> None:
+    from app.results.figures import figure_bytes, heatmap_figure
+
+    rt = bot_runtime
+    source, study_id = reports.Source.of(rt.settings), rt.context.study_id
+    inclusion = Inclusion(include_pilots=True)
+    data, maps, study = _here(rt)
+    names = {k: m.name for k, m in maps.items()}
+    design = data.design
+
+    results = reports.run_report(reports.results_report, source, study_id, inclusion, study)
+    assert results == results_page(
+        compute_results(data, inclusion, names),
+        compute_curves(data, inclusion, names),
+        compute_plans(data, inclusion, names),
+        study,
+    )
+    assert results.n_participants > 0
+
+    decisions = reports.run_report(reports.decisions_report, source, study_id, study)
+    rows = list(Exporter(data, maps).rows("decisions"))
+    assert decisions.rows == tuple(rows) and sum(decisions.counts.values()) == len(rows)
+
+    heat = compute_heatmaps(data, inclusion, maps)
+    modes = {rid: design.estimation.get(rid, "query_points") for rid in design.robots}
+    drawings = reports.run_report(reports.drawings_report, source, study_id, inclusion, study)
+    as_json = TypeAdapter(DrawingsPage).dump_json  # the heatmaps are arrays
+    assert as_json(drawings) == as_json(drawings_page(heat, modes, maps, study, inclusion))
+
+    rid = design.robots[0]
+    png = reports.run_report(
+        reports.drawings_figure_report, source, study_id, inclusion, rid, "png"
+    )
+    mine = [h for h in heat if h.robot_id == rid]
+    assert png == figure_bytes(heatmap_figure(mine, maps[rid], design.conditions), "png")
+    with pytest.raises(reports.NoSuchRobotError, match=f"robots: {', '.join(design.robots)}"):
+        reports.run_report(
+            reports.drawings_figure_report, source, study_id, inclusion, "pr2", "png"
+        )
+
+    people = reports.run_report(reports.participants_report, source, study_id)
+    assert people == sorted(data.participants, key=lambda p: p.started_at, reverse=True)
 
 
 def test_a_killed_report_process_is_started_again(bot_runtime: StudyRuntime) -> None:
@@ -97,9 +155,7 @@ def test_an_unreadable_study_is_the_callers_error(bot_runtime: StudyRuntime) -> 
     with pytest.raises(CalibrateError, match="no study"):
         reports.run_report(
             reports.overview_report,
-            s.database_url,
-            s.sqlite_busy_timeout_ms,
-            s.config_dir,
+            reports.Source.of(s),
             10_000,
             Inclusion(),
             None,

@@ -14,14 +14,15 @@ from app.admin.views import ExclusionIn
 from app.api.admin_deps import (
     NO_STORE,
     ReadSessionDep,
-    StudyDataDep,
     StudyIdDep,
     read_maps,
     read_study_data,
+    reported,
     require_admin,
 )
 from app.api.deps import RuntimeDep, SessionDep
 from app.api.media import answers
+from app.api.reports import participants_report
 from app.db.models import Participant
 from app.results.data import ParticipantRecord, RobotRecord, load_events
 from app.results.study import RobotMap
@@ -44,9 +45,10 @@ def _find(data_participant: ParticipantRecord | None, public_id: str) -> Partici
 
 
 @router.get("")
-def read_participants(*, data: StudyDataDep) -> list[ParticipantRecord]:
-    """Every participant of the study, newest first."""
-    return sorted(data.participants, key=lambda p: p.started_at, reverse=True)
+def read_participants(*, runtime: RuntimeDep, study_id: StudyIdDep) -> list[ParticipantRecord]:
+    """Every participant of the study, newest first (read in the report process,
+    `app.api.reports`: it is every participant with all they did)."""
+    return reported(runtime, "participants table", participants_report, study_id)
 
 
 @router.get("/{public_id}", responses=_ERRORS)

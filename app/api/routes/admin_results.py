@@ -1,11 +1,14 @@
-"""The overview, the results with the paper's statistics, the drawings, and their figures."""
+"""The overview, the results with the paper's statistics, the drawings, and their figures.
+
+Each reads the whole study: in the report process (`app.api.reports`), so an experimenter
+looking at a launch slows none of its participants.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import TYPE_CHECKING, Annotated, Literal, TypeVar
+from typing import TYPE_CHECKING, Annotated, Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Path, Request, Response
+from fastapi import APIRouter, Depends, Path, Request, Response
 
 from app.admin.control import decisions_fingerprint
 from app.admin.present import (
@@ -14,11 +17,8 @@ from app.admin.present import (
     OverviewPage,
     PlannerParamsInfo,
     ResultsPage,
-    decisions_page,
-    drawings_page,
     extend,
     preparation,
-    results_page,
 )
 from app.api.admin_deps import (
     NO_STORE,
@@ -26,18 +26,22 @@ from app.api.admin_deps import (
     ReadSessionDep,
     StudyDep,
     StudyIdDep,
-    ViewDep,
+    reported,
     require_admin,
 )
 from app.api.deps import RuntimeDep, overviews
 from app.api.media import answers
-from app.api.reports import FigureName, figure_report, overview_report, run_report
-from app.errors import CalibrateError
-from app.results.compute import Overview, compute_heatmaps, compute_results
-from app.results.curves import compute_curves
+from app.api.reports import (
+    FigureName,
+    decisions_report,
+    drawings_figure_report,
+    drawings_report,
+    figure_report,
+    overview_report,
+    results_report,
+)
+from app.results.compute import Overview
 from app.results.data import Inclusion
-from app.results.export import Exporter
-from app.results.plans import compute_plans
 from app.study.controls import read_controls
 from app.study.duration import estimate
 from app.study.runtime import StudyRuntime
@@ -49,46 +53,16 @@ router = APIRouter(prefix="/api/admin", tags=["admin"], dependencies=[Depends(re
 Fmt = Annotated[Literal["png", "svg"], Path(description="png or svg")]
 RobotId = Annotated[str, Path(pattern=r"^[a-z][a-z0-9_]{0,31}$")]
 _MEDIA = {"png": "image/png", "svg": "image/svg+xml"}
-T = TypeVar("T")
 
 
 def _image(data: bytes, fmt: ImageFormat) -> Response:
     return Response(data, media_type=_MEDIA[fmt], headers=NO_STORE)
 
 
-def _reported(what: str, fn: Callable[..., T], *args: object) -> T:
-    """`fn(*args)` in the report process; 409 when the study cannot be read, 503 when it takes
-    longer than the report process allows."""
-    try:
-        return run_report(fn, *args)
-    except CalibrateError as exc:
-        raise HTTPException(status_code=409, detail=str(exc)) from exc
-    except TimeoutError as exc:
-        raise HTTPException(
-            status_code=503,
-            detail=f"the {what} is taking too long to compute; try again in a minute",
-            headers={"Retry-After": "60"},
-        ) from exc
-
-
 def _figure(
     runtime: StudyRuntime, study_id: int, inclusion: Inclusion, name: FigureName, fmt: Fmt
 ) -> Response:
-    """A results figure drawn in the report process, so an experimenter looking at the results
-    during a launch slows none of its participants."""
-    s = runtime.settings
-    data = _reported(
-        "figure",
-        figure_report,
-        s.database_url,
-        s.sqlite_busy_timeout_ms,
-        s.config_dir,
-        study_id,
-        inclusion,
-        name,
-        fmt,
-    )
-    return _image(data, fmt)
+    return _image(reported(runtime, "figure", figure_report, study_id, inclusion, name, fmt), fmt)
 
 
 @router.get("/overview")
@@ -104,20 +78,9 @@ def read_overview(
     """Participants by state, the robot x condition cells, completion rate, median times."""
 
     def compute() -> Overview:
-        # Reads every participant of the study: in the report process (`app.api.reports`),
-        # and reused for a while (`app.api.recent`), so experimenters watching a launch slow
-        # none of its participants.
-        s = runtime.settings
-        return _reported(
-            "overview",
-            overview_report,
-            s.database_url,
-            s.sqlite_busy_timeout_ms,
-            s.config_dir,
-            study_id,
-            inclusion,
-            s.admin_target_per_cell,
-        )
+        # Reused for a while (`app.api.recent`): every open dashboard asks every few seconds.
+        target = runtime.settings.admin_target_per_cell
+        return reported(runtime, "overview", overview_report, study_id, inclusion, target)
 
     # Keyed by the experimenters' decisions as stored, so a change made through another
     # server process (or committed while this one read) is never hidden by a kept value.
@@ -147,22 +110,18 @@ def read_overview(
 
 
 @router.get("/decisions")
-def read_decisions(*, view: ViewDep) -> DecisionsPage:
+def read_decisions(*, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep) -> DecisionsPage:
     """Approve, reject or return, with the reason, for every crowd-platform participant."""
-    rows = list(Exporter(view.data, view.maps).rows("decisions"))
-    platform = str(view.data.config.get("recruitment", {}).get("platform", "prolific"))
-    reject_at = view.data.design.exclusion.reject_attention_failures
-    return decisions_page(view.study, platform, reject_at, rows)
+    return reported(runtime, "decisions", decisions_report, study_id, study)
 
 
 @router.get("/results")
-def read_results(*, view: ViewDep) -> ResultsPage:
+def read_results(
+    *, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep, inclusion: InclusionDep
+) -> ResultsPage:
     """Every measure by condition, per robot and over all robots, with the paper's tests; the
     IoU after each demonstration; the adaptive condition's plans."""
-    results = compute_results(view.data, view.inclusion, view.robot_names)
-    curves = compute_curves(view.data, view.inclusion, view.robot_names)
-    plans = compute_plans(view.data, view.inclusion, view.robot_names)
-    return results_page(results, curves, plans, view.study)
+    return reported(runtime, "results", results_report, study_id, inclusion, study)
 
 
 @router.get("/figures/results.{fmt}", **answers(*_MEDIA.values()))
@@ -190,25 +149,22 @@ def read_curve_figure(
 
 
 @router.get("/drawings")
-def read_drawings(*, view: ViewDep) -> DrawingsPage:
+def read_drawings(
+    *, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep, inclusion: InclusionDep
+) -> DrawingsPage:
     """Per robot x condition (x demonstration step), how many estimates and their mean IoU."""
-    design = view.data.design
-    heat = compute_heatmaps(view.data, view.inclusion, view.maps)
-    modes = {rid: design.estimation.get(rid, "query_points") for rid in design.robots}
-    return drawings_page(heat, modes, view.maps, view.study, view.inclusion)
+    return reported(runtime, "drawings", drawings_report, study_id, inclusion, study)
 
 
 @router.get("/figures/drawings/{robot_id}.{fmt}", **answers(*_MEDIA.values(), errors={404: {}}))
-def read_drawings_figure(*, view: ViewDep, robot_id: RobotId, fmt: Fmt) -> Response:
+def read_drawings_figure(
+    *,
+    runtime: RuntimeDep,
+    study_id: StudyIdDep,
+    inclusion: InclusionDep,
+    robot_id: RobotId,
+    fmt: Fmt,
+) -> Response:
     """One robot's heatmaps, a panel per condition, over its true workspace."""
-    if robot_id not in view.maps:
-        raise HTTPException(
-            status_code=404,
-            detail=f"no robot {robot_id!r} in this study; robots: {', '.join(view.maps)}",
-        )
-    from app.results.figures import figure_bytes, heatmap_figure  # on use (matplotlib)
-
-    heat = compute_heatmaps(view.data, view.inclusion, view.maps)
-    mine = [h for h in heat if h.robot_id == robot_id]
-    fig = heatmap_figure(mine, view.maps[robot_id], view.data.design.conditions)
-    return _image(figure_bytes(fig, fmt), fmt)
+    args = (study_id, inclusion, robot_id, fmt)
+    return _image(reported(runtime, "figure", drawings_figure_report, *args), fmt)
