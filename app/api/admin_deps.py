@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 from app.admin.auth import COOKIE_NAME, AdminAuth, AdminSession
 from app.admin.present import StudyInfo, study_info
 from app.api.deps import RuntimeDep
-from app.api.reports import NoSuchRobotError, Source, run_report
+from app.api.reports import NotInStudyError, Source, run_report
 from app.db.models import Study
 from app.errors import CalibrateError
 from app.results.data import Inclusion, StudyData, load_study
@@ -253,13 +253,13 @@ def reported(
     **kwargs: P.kwargs,
 ) -> T:
     """`fn(source, *args)` in the report process (`app.api.reports`), reading the server's
-    database and robot files: 409 when the study cannot be read, 404 for a robot it does not
-    have, 503 with `Retry-After` when it takes longer than the report process allows."""
+    database and robot files: 409 when the study cannot be read, 404 for a participant or robot
+    it does not have, 503 with `Retry-After` when it takes longer than the report process allows."""
     try:
         return run_report(fn, Source.of(runtime.settings), *args, **kwargs)
     except CalibrateError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from exc
-    except NoSuchRobotError as exc:
+    except NotInStudyError as exc:
         raise HTTPException(status_code=404, detail=str(exc)) from exc
     except TimeoutError as exc:
         raise HTTPException(

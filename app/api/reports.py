@@ -1,7 +1,9 @@
 """The dashboard's whole-study reads, computed in a process of their own.
 
 The overview, the participants table and the results, decisions and drawings pages with their
-figures each read every participant of the study with all they did: hundreds of milliseconds
+figures each read every participant of the study with all they did (a participant's page
+reads one, and draws their estimates over the robots' true workspaces, seconds of CPU the
+first time a process computes them): hundreds of milliseconds
 of Python at a launch, and more as the study grows; the results also fit a mixed model per
 measure, seconds more. Run in the server process, that computation holds the interpreter's
 lock in 5 ms turns, and every participant's request waits for a turn at each database call it
@@ -31,16 +33,18 @@ from sqlalchemy.orm import Session
 from app.admin.present import (
     DecisionsPage,
     DrawingsPage,
+    ParticipantPage,
     ResultsPage,
     StudyInfo,
     decisions_page,
     drawings_page,
+    participant_page,
     results_page,
 )
 from app.children import leave_with_parent
 from app.results.compute import Overview, compute_heatmaps, compute_overview, compute_results
 from app.results.curves import compute_curves
-from app.results.data import Inclusion, ParticipantRecord, StudyData, load_study
+from app.results.data import Inclusion, ParticipantRecord, StudyData, load_events, load_study
 from app.results.db import make_read_engine
 from app.results.export import Exporter
 from app.results.plans import compute_plans
@@ -123,8 +127,9 @@ class Source:
         return cls(settings.database_url, settings.sqlite_busy_timeout_ms, settings.config_dir)
 
 
-class NoSuchRobotError(LookupError):
-    """A figure of a robot the study does not have (the message lists its robots)."""
+class NotInStudyError(LookupError):
+    """What a report was asked for (a robot, a participant) is not in the study; the message
+    says what is missing."""
 
 
 def _session(source: Source) -> Session:
@@ -143,6 +148,17 @@ def _study(source: Source, study_id: int) -> StudyData:
     """Every participant of the study, from one snapshot of the database."""
     with _session(source) as session, session.begin():
         return load_study(session, study_id, hand_paths=False)
+
+
+def _participant(
+    session: Session, study_id: int, public_id: str
+) -> tuple[StudyData, ParticipantRecord]:
+    """The study with one participant, `public_id`."""
+    data = load_study(session, study_id, public_id=public_id, hand_paths=False)
+    p = data.participant(public_id)
+    if p is None:
+        raise NotInStudyError(f"no participant {public_id} in this study")
+    return data, p
 
 
 def overview_report(
@@ -212,14 +228,14 @@ def drawings_figure_report(
     """One robot's heatmaps, a panel per condition, over its true workspace.
 
     Raises:
-        NoSuchRobotError: the study has no robot `robot_id`.
+        NotInStudyError: the study has no robot `robot_id`.
     """
     from app.results.figures import figure_bytes, heatmap_figure
 
     data = _study(source, study_id)
     if robot_id not in data.design.robots:
         robots = ", ".join(data.design.robots)
-        raise NoSuchRobotError(f"no robot {robot_id!r} in this study; robots: {robots}")
+        raise NotInStudyError(f"no robot {robot_id!r} in this study; robots: {robots}")
     maps = robot_maps(data.design, source.config_dir)
     mine = [h for h in compute_heatmaps(data, inclusion, maps) if h.robot_id == robot_id]
     fig = heatmap_figure(mine, maps[robot_id], data.design.conditions)
@@ -230,3 +246,37 @@ def participants_report(source: Source, study_id: int) -> list[ParticipantRecord
     """Every participant of the study with all they did, newest first."""
     data = _study(source, study_id)
     return sorted(data.participants, key=lambda p: p.started_at, reverse=True)
+
+
+def participant_report(source: Source, study_id: int, public_id: str) -> ParticipantPage:
+    """Everything one participant did, with their timeline and the event log.
+
+    Raises:
+        NotInStudyError: the study has no participant `public_id`.
+    """
+    with _session(source) as session, session.begin():
+        data, p = _participant(session, study_id, public_id)
+        events = load_events(session, study_id, participant_id=p.id)
+    return participant_page(p, events, robot_maps(data.design, source.config_dir), study_id)
+
+
+def estimate_map_report(
+    source: Source, study_id: int, public_id: str, position: int, trial: int | None = None
+) -> bytes:
+    """As SVG, a participant's estimate of the robot they met at `position` over its true
+    workspace; with `trial`, the drawing they made after that many demonstrations.
+
+    Raises:
+        NotInStudyError: no such participant, robot at `position`, or drawing after `trial`.
+    """
+    from app.results.figures import estimate_figure, figure_bytes
+
+    with _session(source) as session, session.begin():
+        data, p = _participant(session, study_id, public_id)
+    maps = robot_maps(data.design, source.config_dir)
+    robot = next((r for r in p.robots if r.position == position), None)
+    if robot is None or robot.robot_id not in maps:
+        raise NotInStudyError(f"no robot at position {position}")
+    if trial is not None and not any(t.trial == trial for t in robot.trials):
+        raise NotInStudyError(f"no drawing after trial {trial}")
+    return figure_bytes(estimate_figure(maps[robot.robot_id], robot, trial=trial), "svg")

@@ -13,14 +13,22 @@ import httpx
 import pytest
 from pydantic import TypeAdapter
 
-from app.admin.present import DrawingsPage, StudyInfo, drawings_page, results_page, study_info
+from app.admin.present import (
+    DrawingsPage,
+    ParticipantPage,
+    StudyInfo,
+    drawings_page,
+    participant_page,
+    results_page,
+    study_info,
+)
 from app.api import reports
 from app.db.models import Study
 from app.db.session import read_transaction
 from app.errors import CalibrateError
 from app.results.compute import Overview, compute_heatmaps, compute_overview, compute_results
 from app.results.curves import compute_curves
-from app.results.data import Inclusion, StudyData, load_study
+from app.results.data import Inclusion, StudyData, load_events, load_study
 from app.results.export import Exporter
 from app.results.plans import compute_plans
 from app.results.study import RobotMap, robot_maps
@@ -133,13 +141,39 @@ def test_the_pages_from_the_report_process_are_the_servers_own(
     )
     mine = [h for h in heat if h.robot_id == rid]
     assert png == figure_bytes(heatmap_figure(mine, maps[rid], design.conditions), "png")
-    with pytest.raises(reports.NoSuchRobotError, match=f"robots: {', '.join(design.robots)}"):
+    with pytest.raises(reports.NotInStudyError, match=f"robots: {', '.join(design.robots)}"):
         reports.run_report(
             reports.drawings_figure_report, source, study_id, inclusion, "pr2", "png"
         )
 
     people = reports.run_report(reports.participants_report, source, study_id)
     assert people == sorted(data.participants, key=lambda p: p.started_at, reverse=True)
+
+
+def test_a_participants_page_from_the_report_process_is_the_servers_own(
+    bot_runtime: StudyRuntime,
+) -> None:
+    rt = bot_runtime
+    source, study_id = reports.Source.of(rt.settings), rt.context.study_id
+    data, maps, _ = _here(rt)
+    p = data.participants[0]
+    with read_transaction(rt.sessions) as session:
+        events = load_events(session, study_id, participant_id=p.id)
+    there = reports.run_report(reports.participant_report, source, study_id, p.public_id)
+    as_json = TypeAdapter(ParticipantPage).dump_json
+    assert as_json(there) == as_json(participant_page(p, events, maps, study_id))
+    assert len(there.events) == len(events) > 0
+
+    svg = reports.run_report(reports.estimate_map_report, source, study_id, p.public_id, 1)
+    assert svg.startswith(b"<?xml") and b"<svg" in svg
+    missing = {
+        "no participant": (study_id, "0" * 32, 1),
+        "no robot at position 9": (study_id, p.public_id, 9),
+        "no drawing after trial 7": (study_id, p.public_id, 1, 7),
+    }
+    for message, args in missing.items():
+        with pytest.raises(reports.NotInStudyError, match=message):
+            reports.run_report(reports.estimate_map_report, source, *args)
 
 
 def test_a_killed_report_process_is_started_again(bot_runtime: StudyRuntime) -> None:

@@ -1,4 +1,8 @@
-"""The participants table, a participant's page, exclusions, and estimate maps."""
+"""The participants table, a participant's page, exclusions, and estimate maps.
+
+The reads go through the report process (`app.api.reports`): the table is every participant
+with all they did, and the maps are drawn over the robots' true workspaces.
+"""
 
 from __future__ import annotations
 
@@ -6,27 +10,22 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Response
 from sqlalchemy import select
-from sqlalchemy.orm import Session
 
 from app.admin.control import ExclusionError, exclude, reinclude
-from app.admin.present import ParticipantPage, participant_page
+from app.admin.present import ParticipantPage
 from app.admin.views import ExclusionIn
 from app.api.admin_deps import (
     NO_STORE,
-    ReadSessionDep,
     StudyIdDep,
-    read_maps,
     read_study_data,
     reported,
     require_admin,
 )
 from app.api.deps import RuntimeDep, SessionDep
 from app.api.media import answers
-from app.api.reports import participants_report
+from app.api.reports import estimate_map_report, participant_report, participants_report
 from app.db.models import Participant
-from app.results.data import ParticipantRecord, RobotRecord, load_events
-from app.results.study import RobotMap
-from app.study.runtime import StudyRuntime
+from app.results.data import ParticipantRecord
 
 router = APIRouter(
     prefix="/api/admin/participants", tags=["admin"], dependencies=[Depends(require_admin)]
@@ -46,25 +45,16 @@ def _find(data_participant: ParticipantRecord | None, public_id: str) -> Partici
 
 @router.get("")
 def read_participants(*, runtime: RuntimeDep, study_id: StudyIdDep) -> list[ParticipantRecord]:
-    """Every participant of the study, newest first (read in the report process,
-    `app.api.reports`: it is every participant with all they did)."""
+    """Every participant of the study, newest first."""
     return reported(runtime, "participants table", participants_report, study_id)
 
 
 @router.get("/{public_id}", responses=_ERRORS)
 def read_participant(
-    *,
-    session: ReadSessionDep,
-    study_id: StudyIdDep,
-    runtime: RuntimeDep,
-    public_id: PublicId,
+    *, runtime: RuntimeDep, study_id: StudyIdDep, public_id: PublicId
 ) -> ParticipantPage:
     """Everything one participant did, with their timeline and the event log."""
-    data = read_study_data(session, study_id, public_id)
-    p = _find(data.participant(public_id), public_id)
-    maps = read_maps(data.design, runtime)
-    events = load_events(session, study_id, participant_id=p.id)
-    return participant_page(p, events, maps, study_id)
+    return reported(runtime, "participant's page", participant_report, study_id, public_id)
 
 
 def _participant_row(session: SessionDep, study_id: int, public_id: str) -> Participant:
@@ -110,53 +100,28 @@ def delete_exclusion(
     return _find(record, public_id)
 
 
-def _robot_at(
-    session: Session, study_id: int, runtime: StudyRuntime, public_id: str, position: int
-) -> tuple[RobotMap, RobotRecord]:
-    """The robot a participant met at `position`, with its map; 404 when there is none."""
-    data = read_study_data(session, study_id, public_id)
-    p = _find(data.participant(public_id), public_id)
-    maps = read_maps(data.design, runtime)
-    robot = next((r for r in p.robots if r.position == position), None)
-    if robot is None or robot.robot_id not in maps:
-        raise HTTPException(status_code=404, detail=f"no robot at position {position}")
-    return maps[robot.robot_id], robot
+def _svg(data: bytes) -> Response:
+    return Response(data, media_type=_SVG, headers=NO_STORE)
 
 
 @router.get("/{public_id}/robots/{position}/estimate.svg", **answers(_SVG, errors=_ERRORS))
 def read_estimate_map(
-    *,
-    session: ReadSessionDep,
-    study_id: StudyIdDep,
-    runtime: RuntimeDep,
-    public_id: PublicId,
-    position: Position,
+    *, runtime: RuntimeDep, study_id: StudyIdDep, public_id: PublicId, position: Position
 ) -> Response:
     """A participant's estimate of the robot at `position`, over its true workspace."""
-    # The figures' module imports matplotlib (about 0.4 s): on first use, not at every
-    # server process's start.
-    from app.results.figures import estimate_figure, figure_bytes
-
-    truth, robot = _robot_at(session, study_id, runtime, public_id, position)
-    svg = figure_bytes(estimate_figure(truth, robot), "svg")
-    return Response(svg, media_type=_SVG, headers=NO_STORE)
+    args = (study_id, public_id, position)
+    return _svg(reported(runtime, "estimate's map", estimate_map_report, *args))
 
 
 @router.get("/{public_id}/robots/{position}/trials/{trial}.svg", **answers(_SVG, errors=_ERRORS))
 def read_trial_map(
     *,
-    session: ReadSessionDep,
-    study_id: StudyIdDep,
     runtime: RuntimeDep,
+    study_id: StudyIdDep,
     public_id: PublicId,
     position: Position,
     trial: Trial,
 ) -> Response:
     """A pre-study drawing, painted after trial `trial`, over the robot's true workspace."""
-    truth, robot = _robot_at(session, study_id, runtime, public_id, position)
-    if not any(t.trial == trial for t in robot.trials):
-        raise HTTPException(status_code=404, detail=f"no drawing after trial {trial}")
-    from app.results.figures import estimate_figure, figure_bytes  # on use (matplotlib)
-
-    svg = figure_bytes(estimate_figure(truth, robot, trial=trial), "svg")
-    return Response(svg, media_type=_SVG, headers=NO_STORE)
+    args = (study_id, public_id, position, trial)
+    return _svg(reported(runtime, "drawing's map", estimate_map_report, *args))
