@@ -14,6 +14,7 @@ from typing import Any
 
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
+from sqlalchemy.exc import ArgumentError
 from sqlalchemy.pool import NullPool
 
 from app.db.migrate import current_revision, head_revision
@@ -54,11 +55,15 @@ def open_results_database(url: str) -> Engine:
     """A read engine for an existing database at the newest schema revision.
 
     Raises:
-        DatabaseError: the SQLite file does not exist (opening it would create an empty one),
-            or the database is not migrated to the newest revision.
+        DatabaseError: `url` is no database URL, the SQLite file does not exist (opening it
+            would create an empty one), or the database is not migrated to the newest revision.
     """
+    try:
+        parsed = make_url(url)
+    except ArgumentError as exc:
+        raise DatabaseError(f"not a database URL: {url!r} (e.g. sqlite:///calibrate.db)") from exc
     if is_sqlite(url):
-        path = make_url(url).database
+        path = parsed.database
         if not path or path == ":memory:" or not Path(path).is_file():
             raise DatabaseError(f"no SQLite database at {path!r} (from {url})")
     engine = make_read_engine(url)

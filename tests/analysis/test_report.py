@@ -97,6 +97,9 @@ def test_bad_arguments_get_one_clear_line(study: SyntheticStudy, tmp_path: Path)
     assert missing.returncode == 2
     assert "no SQLite database" in missing.stderr
     assert not (tmp_path / "none.db").exists()  # the report never creates a database
+    not_a_url = _run("--db", "calibrate.db", "--out", str(tmp_path))
+    assert not_a_url.returncode == 2 and "Traceback" not in not_a_url.stderr
+    assert "error: not a database URL: 'calibrate.db'" in not_a_url.stderr
     unknown = _run("--db", study.url, "--study", "nope", "--out", str(tmp_path))
     assert unknown.returncode == 2
     assert "no study 'nope'" in unknown.stderr and study.data.design.key in unknown.stderr
