@@ -1,5 +1,6 @@
 """The dashboard's injected dependencies: the admin session (401 for the API, a redirect to
-the login page for pages), a read-only database session, the study viewed, who is included."""
+the login page for pages), a read-only database session, the study viewed, who is included;
+and `reported`, a report process's answer as the API gives it."""
 
 from __future__ import annotations
 
@@ -252,7 +253,7 @@ def reported(
     *args: P.args,
     **kwargs: P.kwargs,
 ) -> T:
-    """`fn(source, *args)` in the report process (`app.api.reports`), reading the server's
+    """`fn(source, *args, **kwargs)` in the report process (`app.api.reports`), reading the server's
     database and robot files: 409 when the study cannot be read, 404 for a participant or robot
     it does not have, 503 with `Retry-After` when it takes longer than the report process allows."""
     try:

@@ -2,8 +2,8 @@
 
 The overview, the participants table and the results, decisions and drawings pages with their
 figures each read every participant of the study with all they did (a participant's page
-reads one, and draws their estimates over the robots' true workspaces, seconds of CPU the
-first time a process computes them): hundreds of milliseconds
+reads one, and its maps draw their estimates over the robots' true workspaces, seconds of CPU
+the first time a process computes them): hundreds of milliseconds
 of Python at a launch, and more as the study grows; the results also fit a mixed model per
 measure, seconds more. Run in the server process, that computation holds the interpreter's
 lock in 5 ms turns, and every participant's request waits for a turn at each database call it
@@ -11,14 +11,16 @@ makes: measured at 300 participants at once, one dashboard refreshing every 5 s 
 p99 from 114 ms to 790 ms. Here it runs in one spawned process per server process (its imports
 take a few seconds, so it is started with the server), which reads the database through its
 own read-only engine and sends back the result; the server's thread only waits. A report
-process that dies is started again for the next request. (The exports stream their rows as
-they are made, and stay in the server: they are downloaded once a study is over.)
+process that dies is started again for the next request. (The exports, CSVs, zip and dump,
+are still built in the server process.)
 """
 
 from __future__ import annotations
 
+import hashlib
 import multiprocessing
 import os
+import pickle
 import threading
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -42,13 +44,19 @@ from app.admin.present import (
     results_page,
 )
 from app.children import leave_with_parent
-from app.results.compute import Overview, compute_heatmaps, compute_overview, compute_results
+from app.results.compute import (
+    Overview,
+    Results,
+    compute_heatmaps,
+    compute_overview,
+    compute_results,
+)
 from app.results.curves import compute_curves
 from app.results.data import Inclusion, ParticipantRecord, StudyData, load_events, load_study
 from app.results.db import make_read_engine
 from app.results.export import Exporter
 from app.results.plans import compute_plans
-from app.results.study import robot_maps, robot_names
+from app.results.study import robot_map, robot_maps, robot_names
 from app.settings import Settings
 
 if TYPE_CHECKING:  # the figures' module imports matplotlib: in the report process, on use
@@ -62,6 +70,9 @@ REPORT_TIMEOUT_S = 300.0
 
 _pool: ProcessPoolExecutor | None = None
 _pool_lock = threading.Lock()
+_fitted: dict[tuple[Source, int, Inclusion], tuple[bytes, Results]] = {}
+"""The last results fitted per study and inclusion, with the digest of the data they came from
+(see `_results`)."""
 _engines: dict[tuple[str, int], Engine] = {}
 """The report process's engines, by database URL and busy timeout (no pool: nothing stays
 open between reports)."""
@@ -161,6 +172,26 @@ def _participant(
     return data, p
 
 
+def _results(
+    source: Source, study_id: int, data: StudyData, inclusion: Inclusion, names: dict[str, str]
+) -> Results:
+    """`compute_results(data, inclusion, names)`, reused while the data are the same: the
+    results page and its two figures ask for the same fits one after another, and with a
+    launch's crowd fitting takes seconds (4.5 s for 500 participants), reading and digesting
+    the data under one. Equal pickles are equal data, so a result is never reused for other
+    data (a pickle that differs for equal data only costs a fit)."""
+    digest = hashlib.sha256(pickle.dumps((data.design, data.participants, names))).digest()
+    key = (source, study_id, inclusion)
+    kept = _fitted.get(key)
+    if kept is not None and kept[0] == digest:
+        return kept[1]
+    results = compute_results(data, inclusion, names)
+    if len(_fitted) >= 8:  # a test run's many studies: keep only the latest
+        _fitted.pop(next(iter(_fitted)))
+    _fitted[key] = (digest, results)
+    return results
+
+
 def overview_report(
     source: Source, study_id: int, inclusion: Inclusion, target_per_cell: int | None
 ) -> Overview:
@@ -181,7 +212,7 @@ def figure_report(
     names = robot_names(data.design, source.config_dir)
     if name == "iou-curve":
         return figure_bytes(curve_figure(compute_curves(data, inclusion, names)), fmt)
-    results = compute_results(data, inclusion, names)
+    results = _results(source, study_id, data, inclusion, names)
     fig = results_figure(results) if name == "results" else correlation_figure(results)
     return figure_bytes(fig, fmt)
 
@@ -194,7 +225,7 @@ def results_report(
     data = _study(source, study_id)
     names = robot_names(data.design, source.config_dir)
     return results_page(
-        compute_results(data, inclusion, names),
+        _results(source, study_id, data, inclusion, names),
         compute_curves(data, inclusion, names),
         compute_plans(data, inclusion, names),
         study,
@@ -236,9 +267,10 @@ def drawings_figure_report(
     if robot_id not in data.design.robots:
         robots = ", ".join(data.design.robots)
         raise NotInStudyError(f"no robot {robot_id!r} in this study; robots: {robots}")
-    maps = robot_maps(data.design, source.config_dir)
-    mine = [h for h in compute_heatmaps(data, inclusion, maps) if h.robot_id == robot_id]
-    fig = heatmap_figure(mine, maps[robot_id], data.design.conditions)
+    rmap = robot_map(robot_id, source.config_dir)
+    heat = compute_heatmaps(data, inclusion, {robot_id: rmap})  # only this robot's are painted
+    mine = [h for h in heat if h.robot_id == robot_id]
+    fig = heatmap_figure(mine, rmap, data.design.conditions)
     return figure_bytes(fig, fmt)
 
 

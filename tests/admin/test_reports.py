@@ -8,11 +8,14 @@ import dataclasses
 import os
 import signal
 import time
+from typing import Any
 
 import httpx
 import pytest
 from pydantic import TypeAdapter
+from sqlalchemy import select
 
+from app.admin.control import exclude
 from app.admin.present import (
     DrawingsPage,
     ParticipantPage,
@@ -23,10 +26,16 @@ from app.admin.present import (
     study_info,
 )
 from app.api import reports
-from app.db.models import Study
+from app.db.models import Participant, Study
 from app.db.session import read_transaction
 from app.errors import CalibrateError
-from app.results.compute import Overview, compute_heatmaps, compute_overview, compute_results
+from app.results.compute import (
+    Overview,
+    Results,
+    compute_heatmaps,
+    compute_overview,
+    compute_results,
+)
 from app.results.curves import compute_curves
 from app.results.data import Inclusion, StudyData, load_events, load_study
 from app.results.export import Exporter
@@ -174,6 +183,37 @@ def test_a_participants_page_from_the_report_process_is_the_servers_own(
     for message, args in missing.items():
         with pytest.raises(reports.NotInStudyError, match=message):
             reports.run_report(reports.estimate_map_report, source, *args)
+
+
+def test_the_results_are_fitted_once_for_a_page_and_its_figures_and_again_for_new_data(
+    bot_runtime: StudyRuntime, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    rt = bot_runtime
+    source, study_id = reports.Source.of(rt.settings), rt.context.study_id
+    inclusion = Inclusion(include_pilots=True)
+    _, _, study = _here(rt)
+    fits: list[int] = []
+
+    def counted(*args: Any) -> Results:
+        fits.append(1)
+        return compute_results(*args)
+
+    monkeypatch.setattr(reports, "compute_results", counted)
+    monkeypatch.setattr(reports, "_fitted", {})
+    page = reports.results_report(source, study_id, inclusion, study)
+    for name in ("results", "iou-vs-reward"):
+        reports.figure_report(source, study_id, inclusion, name, "png")
+    assert len(fits) == 1
+    reports.figure_report(source, study_id, Inclusion(), "results", "png")  # other inclusion
+    assert len(fits) == 2
+
+    with rt.sessions() as session, session.begin():
+        someone = session.scalars(select(Participant).order_by(Participant.id)).first()
+        assert someone is not None
+        exclude(session, someone, "a test")
+    again = reports.results_report(source, study_id, Inclusion(include_pilots=True), study)
+    assert len(fits) == 3
+    assert again.n_participants == page.n_participants - 1
 
 
 def test_a_killed_report_process_is_started_again(bot_runtime: StudyRuntime) -> None:

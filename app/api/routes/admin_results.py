@@ -1,4 +1,5 @@
-"""The overview, the results with the paper's statistics, the drawings, and their figures.
+"""The overview, the results with the paper's statistics, the decisions, the drawings, and their
+figures.
 
 Each reads the whole study: in the report process (`app.api.reports`), so an experimenter
 looking at a launch slows none of its participants.
@@ -112,7 +113,7 @@ def read_overview(
 @router.get("/decisions")
 def read_decisions(*, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep) -> DecisionsPage:
     """Approve, reject or return, with the reason, for every crowd-platform participant."""
-    return reported(runtime, "decisions", decisions_report, study_id, study)
+    return reported(runtime, "decisions page", decisions_report, study_id, study)
 
 
 @router.get("/results")
@@ -121,7 +122,7 @@ def read_results(
 ) -> ResultsPage:
     """Every measure by condition, per robot and over all robots, with the paper's tests; the
     IoU after each demonstration; the adaptive condition's plans."""
-    return reported(runtime, "results", results_report, study_id, inclusion, study)
+    return reported(runtime, "results page", results_report, study_id, inclusion, study)
 
 
 @router.get("/figures/results.{fmt}", **answers(*_MEDIA.values()))
@@ -153,7 +154,7 @@ def read_drawings(
     *, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep, inclusion: InclusionDep
 ) -> DrawingsPage:
     """Per robot x condition (x demonstration step), how many estimates and their mean IoU."""
-    return reported(runtime, "drawings", drawings_report, study_id, inclusion, study)
+    return reported(runtime, "drawings page", drawings_report, study_id, inclusion, study)
 
 
 @router.get("/figures/drawings/{robot_id}.{fmt}", **answers(*_MEDIA.values(), errors={404: {}}))

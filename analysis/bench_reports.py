@@ -1,0 +1,85 @@
+"""What the dashboard's reads of a whole study cost in the report process (`app.api.reports`).
+
+    python -m analysis.bench_reports --db DATABASE_URL [--study ID] [--repeats 2]
+        [--include-pilots] [--include-excluded] [--include-rule-excluded]
+
+Runs each report as the report process does, one after another in this process, on a study
+database (for one with a launch's crowd in it: `python -m analysis.bench_server
+--participants 500 --database-url sqlite:///big.db`, then `--db sqlite:///big.db
+--include-excluded --include-rule-excluded`, since the benchmark's participants fail the
+attention check). Prints the seconds of each: the overview; the results page as a browser
+loads it (the page, then its bars and IoU-vs-reward figures, which need the same fits); the
+drawings page; the participants table; and, of a run, how long reading the study alone takes.
+The first run also pays for the robots' true workspaces (the first map this process draws).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Callable
+
+from sqlalchemy.orm import Session
+
+from analysis._cli import add_inclusion_arguments, inclusion_from, run_cli
+from app.admin.present import study_info
+from app.api import reports
+from app.results.data import find_study, load_study
+from app.results.db import open_results_database
+from app.settings import Settings
+
+
+def _seconds(fn: Callable[[], object]) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m analysis.bench_reports", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("--db", required=True, help="the study database's SQLAlchemy URL")
+    parser.add_argument("--study", help="study row id or config id (default: the newest)")
+    parser.add_argument("--repeats", type=int, default=2, help="runs of every report")
+    add_inclusion_arguments(parser, "count")
+    args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
+    inclusion = inclusion_from(args)
+    source = reports.Source.of(Settings(database_url=args.db))
+    engine = open_results_database(args.db)
+    with Session(engine) as s:
+        row = find_study(s, int(args.study) if args.study and args.study.isdigit() else args.study)
+        study_id, study = row.id, study_info(s, row, row.id)
+
+    def read_study() -> None:
+        with Session(engine) as s, s.begin():
+            load_study(s, study_id, hand_paths=False)
+
+    print(f"study {study.key} (row {study_id}): {study.participants} participants")
+    for run in range(1, args.repeats + 1):
+        read = _seconds(read_study)
+        overview = _seconds(lambda: reports.overview_report(source, study_id, inclusion, None))
+
+        def results_page() -> None:
+            reports.results_report(source, study_id, inclusion, study)
+            for name in ("results", "iou-vs-reward"):
+                reports.figure_report(source, study_id, inclusion, name, "png")
+
+        results = _seconds(results_page)
+        drawings = _seconds(lambda: reports.drawings_report(source, study_id, inclusion, study))
+        people = _seconds(lambda: reports.participants_report(source, study_id))
+        print(
+            f"run {run}: reading the study {read:.2f} s; overview {overview:.2f} s; results page "
+            f"with its two figures {results:.2f} s; drawings page {drawings:.2f} s; "
+            f"participants table {people:.2f} s"
+        )
+    engine.dispose()
+    print("load average: " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    return 0
+
+
+if __name__ == "__main__":
+    run_cli(main)
