@@ -9,7 +9,8 @@ database (for one with a launch's crowd in it: `python -m analysis.bench_server
 --include-excluded --include-rule-excluded`, since the benchmark's participants fail the
 attention check). Prints the seconds of each: the overview; the results page as a browser
 loads it (the page, then its bars and IoU-vs-reward figures, which need the same fits); the
-drawings page; the participants table; and, of a run, how long reading the study alone takes.
+drawings page; the participants table; the exports decisions.csv, tables.zip and dump.json;
+and, of a run, how long reading the study alone takes.
 The first run also pays for the robots' true workspaces (the first map this process draws).
 """
 
@@ -71,10 +72,18 @@ def main() -> int:
         results = _seconds(results_page)
         drawings = _seconds(lambda: reports.drawings_report(source, study_id, inclusion, study))
         people = _seconds(lambda: reports.participants_report(source, study_id))
+
+        def decisions_csv() -> None:
+            os.unlink(reports.table_report(source, study_id, "decisions"))
+
+        decisions = _seconds(decisions_csv)
+        archive = _seconds(lambda: reports.tables_report(source, study_id))
+        everything = _seconds(lambda: reports.dump_report(source, study_id, study.key, ""))
         print(
             f"run {run}: reading the study {read:.2f} s; overview {overview:.2f} s; results page "
             f"with its two figures {results:.2f} s; drawings page {drawings:.2f} s; "
-            f"participants table {people:.2f} s"
+            f"participants table {people:.2f} s; decisions.csv {decisions:.2f} s; "
+            f"tables.zip {archive:.2f} s; dump.json {everything:.2f} s"
         )
     engine.dispose()
     print("load average: " + " ".join(f"{x:.2f}" for x in os.getloadavg()))

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from typing import Annotated, Concatenate, ParamSpec, TypeVar
 from urllib.parse import quote, urlsplit
 
@@ -23,7 +22,6 @@ from app.db.models import Study
 from app.errors import CalibrateError
 from app.results.data import Inclusion, StudyData, load_study
 from app.results.db import make_read_engine
-from app.results.study import RobotMap, StudyDesign, robot_maps
 from app.settings import Settings
 from app.study.answers import MAX_ID
 from app.study.runtime import StudyRuntime
@@ -187,30 +185,6 @@ def read_study_data(session: Session, study_id: int, public_id: str | None = Non
         raise HTTPException(status_code=409, detail=str(exc)) from exc
 
 
-def read_maps(design: StudyDesign, runtime: StudyRuntime) -> dict[str, RobotMap]:
-    """The study's robot maps, or 409 when a robot file it names is gone or invalid."""
-    try:
-        return robot_maps(design, runtime.settings.config_dir)
-    except CalibrateError as exc:
-        raise HTTPException(status_code=409, detail=str(exc)) from exc
-
-
-def get_study_data(session: ReadSessionDep, study_id: StudyIdDep) -> StudyData:
-    """Every participant of the study viewed, as one snapshot."""
-    return read_study_data(session, study_id)
-
-
-StudyDataDep = Annotated[StudyData, Depends(get_study_data)]
-
-
-def get_maps(data: StudyDataDep, runtime: RuntimeDep) -> dict[str, RobotMap]:
-    """The maps (truth, query points, arm) of the study's robots."""
-    return read_maps(data.design, runtime)
-
-
-MapsDep = Annotated[dict[str, RobotMap], Depends(get_maps)]
-
-
 def get_study_info(session: ReadSessionDep, study_id: StudyIdDep, runtime: RuntimeDep) -> StudyInfo:
     """The study viewed, as the API names it."""
     study = session.get(Study, study_id)
@@ -219,31 +193,6 @@ def get_study_info(session: ReadSessionDep, study_id: StudyIdDep, runtime: Runti
 
 
 StudyDep = Annotated[StudyInfo, Depends(get_study_info)]
-
-
-@dataclass(frozen=True)
-class StudyView:
-    """What a results page looks at: the study's data, its robots' maps, the study, who counts."""
-
-    data: StudyData
-    maps: dict[str, RobotMap]
-    study: StudyInfo
-    inclusion: Inclusion
-
-    @property
-    def robot_names(self) -> dict[str, str]:
-        """Each robot's name as participants read it."""
-        return {k: m.name for k, m in self.maps.items()}
-
-
-def get_view(
-    data: StudyDataDep, maps: MapsDep, study: StudyDep, inclusion: InclusionDep
-) -> StudyView:
-    """The study viewed, with its maps and the inclusion switches of the request."""
-    return StudyView(data=data, maps=maps, study=study, inclusion=inclusion)
-
-
-ViewDep = Annotated[StudyView, Depends(get_view)]
 
 
 def reported(

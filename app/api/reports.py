@@ -1,18 +1,17 @@
 """The dashboard's whole-study reads, computed in a process of their own.
 
-The overview, the participants table and the results, decisions and drawings pages with their
-figures each read every participant of the study with all they did (a participant's page
-reads one, and its maps draw their estimates over the robots' true workspaces, seconds of CPU
-the first time a process computes them): hundreds of milliseconds
-of Python at a launch, and more as the study grows; the results also fit a mixed model per
-measure, seconds more. Run in the server process, that computation holds the interpreter's
-lock in 5 ms turns, and every participant's request waits for a turn at each database call it
-makes: measured at 300 participants at once, one dashboard refreshing every 5 s raised their
-p99 from 114 ms to 790 ms. Here it runs in one spawned process per server process (its imports
-take a few seconds, so it is started with the server), which reads the database through its
-own read-only engine and sends back the result; the server's thread only waits. A report
-process that dies is started again for the next request. (The exports, CSVs, zip and dump,
-are still built in the server process.)
+The overview, the participants table, the results, decisions and drawings pages with their
+figures, and the exports each read every participant of the study with all they did (a
+participant's page reads one, and its maps draw their estimates over the robots' true
+workspaces, seconds of CPU the first time a process computes them): hundreds of milliseconds of
+Python at a launch, and more as the study grows; the results also fit a mixed model per
+measure, seconds more. Run in the server process, that computation holds the interpreter's lock
+in 5 ms turns, and every participant's request waits for a turn at each database call it makes:
+measured at 300 participants at once, one dashboard refreshing every 5 s raised their p99 from
+114 ms to 790 ms. Here it runs in one spawned process per server process (its imports take a
+few seconds, so it is started with the server), which reads the database through its own
+read-only engine and sends back the result; the server's thread only waits. A report process
+that dies is started again for the next request.
 """
 
 from __future__ import annotations
@@ -21,6 +20,7 @@ import hashlib
 import multiprocessing
 import os
 import pickle
+import tempfile
 import threading
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -44,6 +44,7 @@ from app.admin.present import (
     results_page,
 )
 from app.children import leave_with_parent
+from app.db.models import utcnow
 from app.results.compute import (
     Overview,
     Results,
@@ -54,9 +55,10 @@ from app.results.compute import (
 from app.results.curves import compute_curves
 from app.results.data import Inclusion, ParticipantRecord, StudyData, load_events, load_study
 from app.results.db import make_read_engine
-from app.results.export import Exporter
+from app.results.export import Exporter, dump, dump_bytes
 from app.results.plans import compute_plans
 from app.results.study import robot_map, robot_maps, robot_names
+from app.results.tables import curve_csv, statistics_csv
 from app.settings import Settings
 
 if TYPE_CHECKING:  # the figures' module imports matplotlib: in the report process, on use
@@ -312,3 +314,49 @@ def estimate_map_report(
     if trial is not None and not any(t.trial == trial for t in robot.trials):
         raise NotInStudyError(f"no drawing after trial {trial}")
     return figure_bytes(estimate_figure(maps[robot.robot_id], robot, trial=trial), "svg")
+
+
+def statistics_report(source: Source, study_id: int, inclusion: Inclusion) -> str:
+    """`statistics.csv`: the results' statistics (the same fit as the results page's)."""
+    data = _study(source, study_id)
+    names = robot_names(data.design, source.config_dir)
+    return statistics_csv(_results(source, study_id, data, inclusion, names))
+
+
+def curve_report(source: Source, study_id: int, inclusion: Inclusion) -> str:
+    """`iou_curve.csv`: the IoU after each demonstration per robot x condition x k."""
+    data = _study(source, study_id)
+    return curve_csv(compute_curves(data, inclusion, robot_names(data.design, source.config_dir)))
+
+
+def tables_report(source: Source, study_id: int) -> bytes:
+    """Every table's CSV in one zip archive."""
+    data = _study(source, study_id)
+    return Exporter(data, robot_maps(data.design, source.config_dir)).zip_bytes()
+
+
+def table_report(source: Source, study_id: int, table: str) -> str:
+    """One table's CSV written to a new temporary file, whose path is returned (the caller
+    streams and removes it: the drawn cells can run to millions of rows).
+
+    Raises:
+        KeyError: no such table.
+    """
+    data = _study(source, study_id)
+    exporter = Exporter(data, robot_maps(data.design, source.config_dir))
+    fd, path = tempfile.mkstemp(prefix=f"calibrate-{table}-", suffix=".csv")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as out:
+            exporter.write_csv(table, out)
+    except BaseException:
+        os.unlink(path)
+        raise
+    return path
+
+
+def dump_report(source: Source, study_id: int, key: str, title: str) -> bytes:
+    """Everything of the study as one JSON document, from one snapshot of the database."""
+    with _session(source) as session, session.begin():
+        data = load_study(session, study_id, hand_paths=False)
+        events = load_events(session, study_id)
+    return dump_bytes(dump(data, events, key=key, title=title, exported_at=utcnow()))

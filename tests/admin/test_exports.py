@@ -9,9 +9,13 @@ import json
 import re
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import httpx
+import pytest
 
+from app.api import admin_deps
+from app.api.routes import admin_exports
 from app.results.export import COLUMNS, readme_section
 from app.results.tables import STAT_COLUMNS
 from tests.admin.conftest import N_BOTS, N_SLOPPY
@@ -134,3 +138,20 @@ def test_the_readme_documents_every_column() -> None:
         section = text.split(heading, 1)[1].split("\n#", 1)[0]
         documented = re.findall(r"^\| `(\w+)` \|", section, flags=re.M)
         assert documented == columns, table
+
+
+def test_a_table_made_in_the_report_process_leaves_no_file_behind(
+    admin_client: httpx.Client, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    made: list[str] = []
+    real = admin_deps.reported
+
+    def keeping(*args: Any) -> Any:
+        made.append(real(*args))
+        return made[-1]
+
+    monkeypatch.setattr(admin_exports, "reported", keeping)
+    rows = _csv(admin_client, "participants")
+    assert len(rows) == N_BOTS
+    assert len(made) == 1 and Path(made[0]).name.startswith("calibrate-participants-")
+    assert not Path(made[0]).exists()  # removed once opened: nothing stays in the temp folder

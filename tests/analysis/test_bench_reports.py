@@ -25,7 +25,8 @@ def test_it_times_every_report_once_per_run(study: SyntheticStudy) -> None:
     runs = re.findall(
         r"^run (\d): reading the study [\d.]+ s; overview [\d.]+ s; results page "
         r"with its two figures [\d.]+ s; drawings page [\d.]+ s; participants "
-        r"table [\d.]+ s$",
+        r"table [\d.]+ s; decisions.csv [\d.]+ s; tables.zip [\d.]+ s; "
+        r"dump.json [\d.]+ s$",
         out,
         flags=re.M,
     )

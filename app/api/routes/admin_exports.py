@@ -1,21 +1,31 @@
-"""The downloads: tidy CSV per table, every drawn cell, everything as JSON, the statistics."""
+"""The downloads: tidy CSV per table, every drawn cell, everything as JSON, the statistics.
+
+Each is made in the report process (`app.api.reports`) from the whole study, so an
+experimenter downloading the decisions during a launch slows none of its participants.
+"""
 
 from __future__ import annotations
 
-from typing import Annotated
+import os
+from collections.abc import Iterator
+from typing import IO, Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Response
 from fastapi.responses import StreamingResponse
 
 from app.admin.present import ExportsPage, exports_page
-from app.api.admin_deps import ReadSessionDep, StudyDataDep, StudyDep, ViewDep, require_admin
+from app.api.admin_deps import InclusionDep, StudyDep, StudyIdDep, reported, require_admin
+from app.api.deps import RuntimeDep
 from app.api.media import answers
+from app.api.reports import (
+    curve_report,
+    dump_report,
+    statistics_report,
+    table_report,
+    tables_report,
+)
 from app.db.models import utcnow
-from app.results.compute import compute_results
-from app.results.curves import compute_curves
-from app.results.data import load_events
-from app.results.export import COLUMNS, TABLE_DESCRIPTIONS, Exporter, dump, dump_bytes
-from app.results.tables import curve_csv, statistics_csv
+from app.results.export import COLUMNS, TABLE_DESCRIPTIONS
 
 router = APIRouter(
     prefix="/api/admin/exports", tags=["admin"], dependencies=[Depends(require_admin)]
@@ -39,64 +49,68 @@ def read_exports(*, study: StudyDep) -> ExportsPage:
 
 
 @router.get("/statistics.csv", **answers(_CSV))
-def read_statistics_csv(*, view: ViewDep) -> Response:
+def read_statistics_csv(
+    *, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep, inclusion: InclusionDep
+) -> Response:
     """The statistics table the report writes, for the participants the results count."""
-    results = compute_results(view.data, view.inclusion, view.robot_names)
     return Response(
-        statistics_csv(results),
+        reported(runtime, "statistics", statistics_report, study_id, inclusion),
         media_type=f"{_CSV}; charset=utf-8",
-        headers=_name(view.study.key, "statistics", "csv"),
+        headers=_name(study.key, "statistics", "csv"),
     )
 
 
 @router.get("/iou_curve.csv", **answers(_CSV))
-def read_curve_csv(*, view: ViewDep) -> Response:
+def read_curve_csv(
+    *, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep, inclusion: InclusionDep
+) -> Response:
     """The IoU after each demonstration per robot x condition x k, for the participants the
     results count (`analysis.report` writes the same)."""
-    curves = compute_curves(view.data, view.inclusion, view.robot_names)
     return Response(
-        curve_csv(curves),
+        reported(runtime, "IoU curve", curve_report, study_id, inclusion),
         media_type=f"{_CSV}; charset=utf-8",
-        headers=_name(view.study.key, "iou_curve", "csv"),
+        headers=_name(study.key, "iou_curve", "csv"),
     )
 
 
 @router.get("/tables.zip", **answers("application/zip"))
-def read_tables_zip(*, view: ViewDep) -> Response:
+def read_tables_zip(*, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep) -> Response:
     """Every CSV in one zip archive."""
     return Response(
-        Exporter(view.data, view.maps).zip_bytes(),
+        reported(runtime, "tables' archive", tables_report, study_id),
         media_type="application/zip",
-        headers=_name(view.study.key, "tables", "zip"),
+        headers=_name(study.key, "tables", "zip"),
     )
 
 
 @router.get("/dump.json")
-def read_dump(*, session: ReadSessionDep, data: StudyDataDep, study: StudyDep) -> Response:
+def read_dump(*, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep) -> Response:
     """Everything of the study as one JSON document."""
-    payload = dump(
-        data,
-        load_events(session, data.study_id),
-        key=study.key,
-        title=study.title,
-        exported_at=utcnow(),
-    )
     return Response(
-        dump_bytes(payload),
+        reported(runtime, "dump", dump_report, study_id, study.key, study.title),
         media_type="application/json",
         headers=_name(study.key, "dump", "json"),
     )
 
 
+def _chunks(file: IO[bytes]) -> Iterator[bytes]:
+    with file:
+        while chunk := file.read(1 << 16):
+            yield chunk
+
+
 @router.get("/{table}.csv", **answers(_CSV, errors={404: {}}))
-def read_table_csv(*, view: ViewDep, table: Table) -> StreamingResponse:
+def read_table_csv(
+    *, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep, table: Table
+) -> StreamingResponse:
     """One table as CSV (streamed: the drawn cells can run to millions of rows)."""
     if table not in COLUMNS:
         raise HTTPException(
             status_code=404, detail=f"no export {table!r}; exports: {', '.join(COLUMNS)}"
         )
+    path = reported(runtime, f"{table} table", table_report, study_id, table)
+    file = open(path, "rb")  # noqa: SIM115 (closed by _chunks, or with the object)
+    os.unlink(path)  # the open file keeps it until then, whatever becomes of the response
     return StreamingResponse(
-        Exporter(view.data, view.maps).iter_csv(table),
-        media_type=f"{_CSV}; charset=utf-8",
-        headers=_name(view.study.key, table, "csv"),
+        _chunks(file), media_type=f"{_CSV}; charset=utf-8", headers=_name(study.key, table, "csv")
     )
