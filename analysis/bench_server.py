@@ -2,6 +2,7 @@
 
     python -m analysis.bench_server --participants N [--database-url URL] [--workers W]
         [--url URL] [--json FILE] [--think-seconds S] [--ramp-seconds S] [--no-assets]
+        [--dashboard-every S] [--kill-after S]
 
 Starts the server on 127.0.0.1 (or uses `--url`, which must be a loopback address), then lets
 N scripted participants arrive within `--ramp-seconds` (as a Prolific launch does) and take
@@ -16,7 +17,9 @@ study page, its modules and style sheets, and each recording and robot model the
 the table's picture load (`--no-assets`: the API requests only; the report gives the API
 requests' latencies on their own too). Like the browser, a participant retries a request the
 server could not take (503, a broken connection, a time-out) with back-off and the same
-submission id. Meanwhile `/healthz` and the dashboard are polled. Afterwards the database is
+submission id. Meanwhile `/healthz` and the dashboard's overview are polled (with
+`--dashboard-every`, an experimenter also reads the dashboard's other pages, as during a
+launch). Afterwards the database is
 checked: every participant the clients saw complete is complete with every answer stored
 exactly once, nothing was stored twice, and the robot x condition cells are as balanced as
 the design promises. The report also gives a timeline of the run (15 s windows: requests
@@ -588,6 +591,40 @@ async def poll(http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, *, a
             await asyncio.wait_for(stop.wait(), timeout=1.0)
 
 
+DASHBOARD_READS = (
+    "/api/admin/participants",
+    "/api/admin/results",
+    "/api/admin/figures/results.png",
+    "/api/admin/figures/iou-vs-reward.png",
+    "/api/admin/decisions",
+    "/api/admin/exports/decisions.csv",
+)
+"""What an experimenter watching a launch opens, in order: the participants, the results page
+with its two figures, the decisions page and its CSV (for approvals). The benchmark's
+participants finish faster than the study's rules allow (their watch times are a tenth), so
+the results count the rule-excluded too, or there would be nothing to fit."""
+
+
+async def read_dashboard(
+    http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, every_s: float
+) -> None:
+    """Every `every_s` seconds, log in and read `DASHBOARD_READS` one after another."""
+    r = await http.post("/api/admin/session", json={"password": ADMIN_PASSWORD})
+    if r.status_code != 200:
+        sys.stderr.write(f"dashboard login failed: {r.status_code} {r.text[:200]}\n")
+        return
+    while not stop.is_set():
+        for path in DASHBOARD_READS:
+            t0 = time.perf_counter()
+            try:
+                r = await http.get(path, params={"include_rule_excluded": "true"})
+                rec.add(f"GET {path}", r.status_code, (time.perf_counter() - t0) * 1000)
+            except httpx.TransportError:
+                rec.add(f"GET {path}", None, (time.perf_counter() - t0) * 1000)
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), timeout=every_s)
+
+
 LAG_PROBE_S = 0.05
 
 
@@ -614,10 +651,12 @@ async def drive(
     request_timeout: float,
     fault: tuple[float, Callable[[], None]] | None = None,
     assets: bool = True,
+    dashboard_every_s: float | None = None,
 ) -> tuple[list[Ledger], Recorder, float]:
     """Run `n` participants against `url`; returns their ledgers, the samples and the time.
 
     `fault`: (after how many seconds, what to do then, e.g. kill and restart the server).
+    `dashboard_every_s`: also read the dashboard's pages (`read_dashboard`) so often.
     """
     rec = Recorder()
     timeout = httpx.Timeout(request_timeout)
@@ -629,6 +668,12 @@ async def drive(
         observer = await stack.enter_async_context(httpx.AsyncClient(base_url=url, timeout=timeout))
         stop = asyncio.Event()
         watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
+        reader = None
+        if dashboard_every_s:
+            experimenter = await stack.enter_async_context(
+                httpx.AsyncClient(base_url=url, timeout=timeout)
+            )
+            reader = asyncio.create_task(read_dashboard(experimenter, rec, stop, dashboard_every_s))
         lag = asyncio.create_task(watch_lag(rec, stop))
         t0 = time.monotonic()
         deadline = t0 + timeout_min * 60
@@ -662,6 +707,10 @@ async def drive(
         stop.set()
         await watcher
         await lag
+        if reader is not None:  # its reads after the last participant measure nothing
+            reader.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await reader
     return list(ledgers), rec, elapsed
 
 
@@ -1116,6 +1165,13 @@ def main(argv: list[str] | None = None) -> int:
         "that browsers also fetch from the server",
     )
     parser.add_argument(
+        "--dashboard-every",
+        type=float,
+        metavar="SECONDS",
+        help="an experimenter also reads the participants, the results page with its figures, "
+        "the decisions and decisions.csv, one after another, every SECONDS",
+    )
+    parser.add_argument(
         "--kill-after",
         type=float,
         help="kill -9 the server this many seconds into the run, then start it again on the "
@@ -1132,6 +1188,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--url: load is only ever sent to this machine (127.0.0.1)")
     if args.url and not args.database_url:
         parser.error("--url needs --database-url too, for the integrity check")
+    if args.dashboard_every is not None and args.dashboard_every <= 0:
+        parser.error("--dashboard-every must be more than 0 seconds")
     if args.kill_after is not None and (args.url or args.kill_after <= 0):
         parser.error("--kill-after needs a server started here (no --url) and seconds > 0")
     with tempfile.TemporaryDirectory(prefix="calibrate-bench-") as tmp_name:
@@ -1165,6 +1223,7 @@ def main(argv: list[str] | None = None) -> int:
                         request_timeout=args.request_timeout,
                         fault=fault,
                         assets=not args.no_assets,
+                        dashboard_every_s=args.dashboard_every,
                     )
                 )
                 driver_cpu = time.process_time() - cpu0
