@@ -36,7 +36,6 @@ from app.results.data import (
     record,
 )
 from app.results.plans import PlanSummaries
-from app.results.study import RobotMap
 from app.study.controls import Controls
 from app.study.duration import DurationEstimate
 from app.study.prepare import PreparedStudy
@@ -111,14 +110,14 @@ def viewer_url(recording: str) -> str:
 
 
 def robot_with_links(
-    robot: RobotRecord, public_id: str, study_id: int, maps: Mapping[str, RobotMap]
+    robot: RobotRecord, public_id: str, study_id: int, names: Mapping[str, str]
 ) -> RobotRecord:
     """A participant's robot with its name, its map's URL, and its recordings' and drawings'."""
     base = f"{ADMIN_API}/participants/{public_id}/robots/{robot.position}"
     q = query(study_id)
     return dataclasses.replace(
         robot,
-        robot_name=maps[robot.robot_id].name if robot.robot_id in maps else robot.robot_id,
+        robot_name=names.get(robot.robot_id, robot.robot_id),
         estimate_map_url=f"{base}/estimate.svg?{q}",
         demonstrations=tuple(
             dataclasses.replace(
@@ -157,7 +156,7 @@ class ParticipantPage:
 def participant_page(
     p: ParticipantRecord,
     events: Sequence[EventRecord],
-    maps: Mapping[str, RobotMap],
+    names: Mapping[str, str],
     study_id: int,
 ) -> ParticipantPage:
     """Everything about one participant, with the links of their robots (the page's other
@@ -167,7 +166,7 @@ def participant_page(
         p,
         participant=p,
         events=tuple(events),
-        robots=tuple(robot_with_links(r, p.public_id, study_id, maps) for r in p.robots),
+        robots=tuple(robot_with_links(r, p.public_id, study_id, names) for r in p.robots),
     )
 
 
@@ -302,7 +301,7 @@ class DrawingsPage(UnderInclusion):
 def drawings_page(
     heatmaps: Sequence[Heatmap],
     robots: Mapping[str, str],
-    maps: Mapping[str, RobotMap],
+    names: Mapping[str, str],
     study: StudyInfo,
     inclusion: Inclusion,
 ) -> DrawingsPage:
@@ -314,7 +313,7 @@ def drawings_page(
         robots=tuple(
             DrawingRobot(
                 robot_id=rid,
-                robot_name=maps[rid].name if rid in maps else rid,
+                robot_name=names.get(rid, rid),
                 mode=mode,
                 figure_url=f"{ADMIN_API}/figures/drawings/{rid}.svg?{q}",
                 heatmaps=tuple(h for h in heatmaps if h.robot_id == rid),

@@ -57,7 +57,7 @@ from app.results.data import Inclusion, ParticipantRecord, StudyData, load_event
 from app.results.db import make_read_engine
 from app.results.export import Exporter, dump, dump_bytes
 from app.results.plans import compute_plans
-from app.results.study import robot_map, robot_maps, robot_names
+from app.results.study import RobotMaps, StudyDesign, robot_maps, robot_names
 from app.results.tables import curve_csv, statistics_csv
 from app.settings import Settings
 
@@ -139,6 +139,14 @@ class Source:
         """The server's own database and robot files."""
         return cls(settings.database_url, settings.sqlite_busy_timeout_ms, settings.config_dir)
 
+    def names(self, design: StudyDesign) -> dict[str, str]:
+        """The study's robots' names, from their files."""
+        return robot_names(design, self.config_dir)
+
+    def maps(self, design: StudyDesign) -> RobotMaps:
+        """The study's robots' maps (each computed on first use)."""
+        return robot_maps(design, self.config_dir)
+
 
 class NotInStudyError(LookupError):
     """What a report was asked for (a robot, a participant) is not in the study; the message
@@ -199,7 +207,7 @@ def overview_report(
 ) -> Overview:
     """The study's overview, its robots named as in their files."""
     data = _study(source, study_id)
-    names = robot_names(data.design, source.config_dir)
+    names = source.names(data.design)
     return compute_overview(data, inclusion, target_per_cell, names)
 
 
@@ -211,7 +219,7 @@ def figure_report(
     from app.results.figures import correlation_figure, curve_figure, figure_bytes, results_figure
 
     data = _study(source, study_id)
-    names = robot_names(data.design, source.config_dir)
+    names = source.names(data.design)
     if name == "iou-curve":
         return figure_bytes(curve_figure(compute_curves(data, inclusion, names)), fmt)
     results = _results(source, study_id, data, inclusion, names)
@@ -225,7 +233,7 @@ def results_report(
     """Every measure by condition with the paper's tests, the IoU after each demonstration,
     and the adaptive condition's plans."""
     data = _study(source, study_id)
-    names = robot_names(data.design, source.config_dir)
+    names = source.names(data.design)
     return results_page(
         _results(source, study_id, data, inclusion, names),
         compute_curves(data, inclusion, names),
@@ -238,7 +246,7 @@ def decisions_report(source: Source, study_id: int, study: StudyInfo) -> Decisio
     """Approve, reject or return, with the reason, for every crowd-platform participant
     (`decisions.csv`'s rows)."""
     data = _study(source, study_id)
-    rows = list(Exporter(data, robot_maps(data.design, source.config_dir)).rows("decisions"))
+    rows = list(Exporter(data, source.maps(data.design)).rows("decisions"))
     platform = str(data.config.get("recruitment", {}).get("platform", "prolific"))
     return decisions_page(study, platform, data.design.exclusion.reject_attention_failures, rows)
 
@@ -249,10 +257,9 @@ def drawings_report(
     """Per robot x condition (x demonstration step), how many estimates and their mean IoU."""
     data = _study(source, study_id)
     design = data.design
-    maps = robot_maps(design, source.config_dir)
-    heat = compute_heatmaps(data, inclusion, maps)
+    heat = compute_heatmaps(data, inclusion, source.maps(design))
     modes = {rid: design.estimation.get(rid, "query_points") for rid in design.robots}
-    return drawings_page(heat, modes, maps, study, inclusion)
+    return drawings_page(heat, modes, source.names(design), study, inclusion)
 
 
 def drawings_figure_report(
@@ -269,7 +276,7 @@ def drawings_figure_report(
     if robot_id not in data.design.robots:
         robots = ", ".join(data.design.robots)
         raise NotInStudyError(f"no robot {robot_id!r} in this study; robots: {robots}")
-    rmap = robot_map(robot_id, source.config_dir)
+    rmap = source.maps(data.design)[robot_id]
     heat = compute_heatmaps(data, inclusion, {robot_id: rmap})  # only this robot's are painted
     mine = [h for h in heat if h.robot_id == robot_id]
     fig = heatmap_figure(mine, rmap, data.design.conditions)
@@ -291,7 +298,7 @@ def participant_report(source: Source, study_id: int, public_id: str) -> Partici
     with _session(source) as session, session.begin():
         data, p = _participant(session, study_id, public_id)
         events = load_events(session, study_id, participant_id=p.id)
-    return participant_page(p, events, robot_maps(data.design, source.config_dir), study_id)
+    return participant_page(p, events, source.names(data.design), study_id)
 
 
 def estimate_map_report(
@@ -307,7 +314,7 @@ def estimate_map_report(
 
     with _session(source) as session, session.begin():
         data, p = _participant(session, study_id, public_id)
-    maps = robot_maps(data.design, source.config_dir)
+    maps = source.maps(data.design)
     robot = next((r for r in p.robots if r.position == position), None)
     if robot is None or robot.robot_id not in maps:
         raise NotInStudyError(f"no robot at position {position}")
@@ -319,20 +326,20 @@ def estimate_map_report(
 def statistics_report(source: Source, study_id: int, inclusion: Inclusion) -> str:
     """`statistics.csv`: the results' statistics (the same fit as the results page's)."""
     data = _study(source, study_id)
-    names = robot_names(data.design, source.config_dir)
+    names = source.names(data.design)
     return statistics_csv(_results(source, study_id, data, inclusion, names))
 
 
 def curve_report(source: Source, study_id: int, inclusion: Inclusion) -> str:
     """`iou_curve.csv`: the IoU after each demonstration per robot x condition x k."""
     data = _study(source, study_id)
-    return curve_csv(compute_curves(data, inclusion, robot_names(data.design, source.config_dir)))
+    return curve_csv(compute_curves(data, inclusion, source.names(data.design)))
 
 
 def tables_report(source: Source, study_id: int) -> bytes:
     """Every table's CSV in one zip archive."""
     data = _study(source, study_id)
-    return Exporter(data, robot_maps(data.design, source.config_dir)).zip_bytes()
+    return Exporter(data, source.maps(data.design)).zip_bytes()
 
 
 def table_report(source: Source, study_id: int, table: str) -> str:
@@ -343,7 +350,7 @@ def table_report(source: Source, study_id: int, table: str) -> str:
         KeyError: no such table.
     """
     data = _study(source, study_id)
-    exporter = Exporter(data, robot_maps(data.design, source.config_dir))
+    exporter = Exporter(data, source.maps(data.design))
     fd, path = tempfile.mkstemp(prefix=f"calibrate-{table}-", suffix=".csv")
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as out:

@@ -7,7 +7,7 @@ fields the results use are read, leniently, so an older snapshot still loads.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -179,6 +179,30 @@ def robot_names(design: StudyDesign, config_dir: Path = DEFAULT_CONFIG_DIR) -> d
     }
 
 
-def robot_maps(design: StudyDesign, config_dir: Path = DEFAULT_CONFIG_DIR) -> dict[str, RobotMap]:
-    """The maps of every robot of the study, in config order."""
-    return {rid: robot_map(rid, config_dir) for rid in design.robots}
+class RobotMaps(Mapping[str, RobotMap]):
+    """The maps of a study's robots by id, in config order, each computed when first looked up
+    (`robot_map`): a map holds the robot's true workspace, seconds of CPU, and many readers
+    (the decisions, most exports, a participant's one robot) need few of them or none."""
+
+    def __init__(self, robots: Iterable[str], config_dir: Path) -> None:
+        self._robots = tuple(robots)
+        self._config_dir = config_dir
+
+    def __getitem__(self, robot_id: str) -> RobotMap:
+        if robot_id not in self._robots:
+            raise KeyError(robot_id)
+        return robot_map(robot_id, self._config_dir)
+
+    def __contains__(self, robot_id: object) -> bool:  # without computing the map
+        return robot_id in self._robots
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._robots)
+
+    def __len__(self) -> int:
+        return len(self._robots)
+
+
+def robot_maps(design: StudyDesign, config_dir: Path = DEFAULT_CONFIG_DIR) -> RobotMaps:
+    """The maps of every robot of the study, in config order (each computed on first use)."""
+    return RobotMaps(design.robots, config_dir)

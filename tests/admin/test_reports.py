@@ -40,7 +40,7 @@ from app.results.curves import compute_curves
 from app.results.data import Inclusion, StudyData, load_events, load_study
 from app.results.export import Exporter
 from app.results.plans import compute_plans
-from app.results.study import RobotMap, robot_maps
+from app.results.study import RobotMaps, robot_maps
 from app.study.runtime import StudyRuntime
 
 
@@ -59,7 +59,7 @@ def _overview(rt: StudyRuntime, inclusion: Inclusion) -> Overview:
     )
 
 
-def _here(rt: StudyRuntime) -> tuple[StudyData, dict[str, RobotMap], StudyInfo]:
+def _here(rt: StudyRuntime) -> tuple[StudyData, RobotMaps, StudyInfo]:
     """The study as the server process itself reads it."""
     with read_transaction(rt.sessions) as session:
         data = load_study(session, rt.context.study_id, hand_paths=False)
@@ -142,7 +142,7 @@ def test_the_pages_from_the_report_process_are_the_servers_own(
     modes = {rid: design.estimation.get(rid, "query_points") for rid in design.robots}
     drawings = reports.run_report(reports.drawings_report, source, study_id, inclusion, study)
     as_json = TypeAdapter(DrawingsPage).dump_json  # the heatmaps are arrays
-    assert as_json(drawings) == as_json(drawings_page(heat, modes, maps, study, inclusion))
+    assert as_json(drawings) == as_json(drawings_page(heat, modes, names, study, inclusion))
 
     rid = design.robots[0]
     png = reports.run_report(
@@ -165,12 +165,13 @@ def test_a_participants_page_from_the_report_process_is_the_servers_own(
     rt = bot_runtime
     source, study_id = reports.Source.of(rt.settings), rt.context.study_id
     data, maps, _ = _here(rt)
+    names = {k: m.name for k, m in maps.items()}  # the maps' names are the files' names
     p = data.participants[0]
     with read_transaction(rt.sessions) as session:
         events = load_events(session, study_id, participant_id=p.id)
     there = reports.run_report(reports.participant_report, source, study_id, p.public_id)
     as_json = TypeAdapter(ParticipantPage).dump_json
-    assert as_json(there) == as_json(participant_page(p, events, maps, study_id))
+    assert as_json(there) == as_json(participant_page(p, events, names, study_id))
     assert len(there.events) == len(events) > 0
 
     svg = reports.run_report(reports.estimate_map_report, source, study_id, p.public_id, 1)

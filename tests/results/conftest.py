@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +23,7 @@ class SyntheticStudy:
     study_id: int
     made: Made
     data: StudyData
-    maps: dict[str, RobotMap]
+    maps: Mapping[str, RobotMap]
 
 
 def make_synthetic(
