@@ -6,12 +6,11 @@
 Runs each report as the report process does, one after another in this process, on a study
 database (for one with a launch's crowd in it: `python -m analysis.bench_server
 --participants 500 --database-url sqlite:///big.db`, then `--db sqlite:///big.db
---include-excluded --include-rule-excluded`, since the benchmark's participants fail the
-attention check). Prints the seconds of each: the overview; the results page as a browser
-loads it (the page, then its bars and IoU-vs-reward figures, which need the same fits); the
-drawings page; the participants table; the exports decisions.csv, tables.zip and dump.json;
-and, of a run, how long reading the study alone takes.
-The first run also pays for the robots' true workspaces (the first map this process draws).
+--include-rule-excluded`, since the benchmark's participants fire the study's too_fast rule). Prints the seconds of each, one line per run: reading the study alone; the
+overview; the oldest participant's page; decisions.csv; the results page as a browser loads it
+(the page, then its bars and IoU-vs-reward figures, which need the same fit); the drawings
+page, the first to need the robots' true workspaces (the first run pays for computing them);
+the participants table; tables.zip; dump.json.
 """
 
 from __future__ import annotations
@@ -21,11 +20,13 @@ import os
 import time
 from collections.abc import Callable
 
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from analysis._cli import add_inclusion_arguments, inclusion_from, run_cli
 from app.admin.present import study_info
 from app.api import reports
+from app.db.models import Participant
 from app.results.data import find_study, load_study
 from app.results.db import open_results_database
 from app.settings import Settings
@@ -54,37 +55,41 @@ def main() -> int:
     with Session(engine) as s:
         row = find_study(s, int(args.study) if args.study and args.study.isdigit() else args.study)
         study_id, study = row.id, study_info(s, row, row.id)
+        oldest = select(Participant.public_id).where(Participant.study_id == study_id)
+        public_id = s.scalar(oldest.order_by(Participant.id).limit(1))
+    first = None if public_id is None else (source, study_id, public_id)
 
     def read_study() -> None:
         with Session(engine) as s, s.begin():
             load_study(s, study_id, hand_paths=False)
 
     print(f"study {study.key} (row {study_id}): {study.participants} participants")
+
+    def results_page() -> None:
+        reports.results_report(source, study_id, inclusion, study)
+        for name in ("results", "iou-vs-reward"):
+            reports.figure_report(source, study_id, inclusion, name, "png")
+
+    def decisions_csv() -> None:
+        os.unlink(reports.table_report(source, study_id, "decisions"))
+
+    # Before the drawings page, which is the first to need the robots' true workspaces.
+    reads: list[tuple[str, Callable[[], object]]] = [
+        ("reading the study", read_study),
+        ("overview", lambda: reports.overview_report(source, study_id, inclusion, None)),
+    ]
+    if first is not None:
+        reads.append(("a participant's page", lambda: reports.participant_report(*first)))
+    reads += [
+        ("decisions.csv", decisions_csv),
+        ("results page with its two figures", results_page),
+        ("drawings page", lambda: reports.drawings_report(source, study_id, inclusion, study)),
+        ("participants table", lambda: reports.participants_report(source, study_id)),
+        ("tables.zip", lambda: reports.tables_report(source, study_id)),
+        ("dump.json", lambda: reports.dump_report(source, study_id, study.key, study.title)),
+    ]
     for run in range(1, args.repeats + 1):
-        read = _seconds(read_study)
-        overview = _seconds(lambda: reports.overview_report(source, study_id, inclusion, None))
-
-        def results_page() -> None:
-            reports.results_report(source, study_id, inclusion, study)
-            for name in ("results", "iou-vs-reward"):
-                reports.figure_report(source, study_id, inclusion, name, "png")
-
-        results = _seconds(results_page)
-        drawings = _seconds(lambda: reports.drawings_report(source, study_id, inclusion, study))
-        people = _seconds(lambda: reports.participants_report(source, study_id))
-
-        def decisions_csv() -> None:
-            os.unlink(reports.table_report(source, study_id, "decisions"))
-
-        decisions = _seconds(decisions_csv)
-        archive = _seconds(lambda: reports.tables_report(source, study_id))
-        everything = _seconds(lambda: reports.dump_report(source, study_id, study.key, ""))
-        print(
-            f"run {run}: reading the study {read:.2f} s; overview {overview:.2f} s; results page "
-            f"with its two figures {results:.2f} s; drawings page {drawings:.2f} s; "
-            f"participants table {people:.2f} s; decisions.csv {decisions:.2f} s; "
-            f"tables.zip {archive:.2f} s; dump.json {everything:.2f} s"
-        )
+        print(f"run {run}: " + "; ".join(f"{what} {_seconds(fn):.2f} s" for what, fn in reads))
     engine.dispose()
     print("load average: " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     return 0

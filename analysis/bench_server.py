@@ -568,24 +568,35 @@ class Person:
 # ----------------------------------------------------------------------------- observers
 
 
+async def _log_in(http: httpx.AsyncClient) -> bool:
+    """Log `http` in to the dashboard (its cookie jar keeps the session)."""
+    r = await http.post("/api/admin/session", json={"password": ADMIN_PASSWORD})
+    if r.status_code != 200:
+        sys.stderr.write(f"dashboard login failed: {r.status_code} {r.text[:200]}\n")
+    return r.status_code == 200
+
+
+async def _timed_get(
+    http: httpx.AsyncClient, rec: Recorder, path: str, params: dict[str, str] | None = None
+) -> None:
+    """GET `path`, its status (None: a transport error) and latency recorded under its path."""
+    t0 = time.perf_counter()
+    try:
+        r = await http.get(path, params=params)
+        rec.add(f"GET {path}", r.status_code, (time.perf_counter() - t0) * 1000)
+    except httpx.TransportError:
+        rec.add(f"GET {path}", None, (time.perf_counter() - t0) * 1000)
+
+
 async def poll(http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, *, admin: bool) -> None:
     """Poll `/healthz` every second and, logged in, the dashboard's overview every 5 s (as
     its page refreshes)."""
-    if admin:
-        r = await http.post("/api/admin/session", json={"password": ADMIN_PASSWORD})
-        if r.status_code != 200:
-            sys.stderr.write(f"dashboard login failed: {r.status_code} {r.text[:200]}\n")
-            admin = False
+    admin = admin and await _log_in(http)
     tick = 0
     while not stop.is_set():
-        targets = ["/healthz"] + (["/api/admin/overview"] if admin and tick % 5 == 0 else [])
-        for path in targets:
-            t0 = time.perf_counter()
-            try:
-                r = await http.get(path)
-                rec.add(f"GET {path}", r.status_code, (time.perf_counter() - t0) * 1000)
-            except httpx.TransportError:
-                rec.add(f"GET {path}", None, (time.perf_counter() - t0) * 1000)
+        await _timed_get(http, rec, "/healthz")
+        if admin and tick % 5 == 0:
+            await _timed_get(http, rec, "/api/admin/overview")
         tick += 1
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(stop.wait(), timeout=1.0)
@@ -601,7 +612,7 @@ DASHBOARD_READS = (
 )
 """What an experimenter watching a launch opens, in order: the participants, the results page
 with its two figures, the decisions page and its CSV (for approvals). The benchmark's
-participants finish faster than the study's rules allow (their watch times are a tenth), so
+participants fire the study's too_fast rule (their watch times are a tenth of the real ones), so
 the results count the rule-excluded too, or there would be nothing to fit."""
 
 
@@ -609,18 +620,11 @@ async def read_dashboard(
     http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, every_s: float
 ) -> None:
     """Every `every_s` seconds, log in and read `DASHBOARD_READS` one after another."""
-    r = await http.post("/api/admin/session", json={"password": ADMIN_PASSWORD})
-    if r.status_code != 200:
-        sys.stderr.write(f"dashboard login failed: {r.status_code} {r.text[:200]}\n")
+    if not await _log_in(http):
         return
     while not stop.is_set():
         for path in DASHBOARD_READS:
-            t0 = time.perf_counter()
-            try:
-                r = await http.get(path, params={"include_rule_excluded": "true"})
-                rec.add(f"GET {path}", r.status_code, (time.perf_counter() - t0) * 1000)
-            except httpx.TransportError:
-                rec.add(f"GET {path}", None, (time.perf_counter() - t0) * 1000)
+            await _timed_get(http, rec, path, {"include_rule_excluded": "true"})
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(stop.wait(), timeout=every_s)
 

@@ -22,23 +22,31 @@ def test_it_times_every_report_once_per_run(study: SyntheticStudy) -> None:
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
     assert f"study {study.data.design.key} (row {study.data.study_id}):" in out
-    runs = re.findall(
-        r"^run (\d): reading the study [\d.]+ s; overview [\d.]+ s; results page "
-        r"with its two figures [\d.]+ s; drawings page [\d.]+ s; participants "
-        r"table [\d.]+ s; decisions.csv [\d.]+ s; tables.zip [\d.]+ s; "
-        r"dump.json [\d.]+ s$",
-        out,
-        flags=re.M,
+    reads = (
+        "reading the study",
+        "overview",
+        "a participant's page",
+        "decisions.csv",
+        "results page with its two figures",
+        "drawings page",
+        "participants table",
+        "tables.zip",
+        "dump.json",
     )
+    line = "; ".join(f"{re.escape(what)} [\\d.]+ s" for what in reads)
+    runs = re.findall(rf"^run (\d): {line}$", out, flags=re.M)
     assert runs == ["1", "2"]
 
 
 def test_what_it_cannot_time_is_a_clear_error(study: SyntheticStudy, tmp_path: Path) -> None:
     proc = run_module("analysis.bench_reports", "--db", study.url, "--repeats", "0")
     assert proc.returncode == 2 and "--repeats must be at least 1" in proc.stderr
-    proc = run_module("analysis.bench_reports", "--db", study.url, "--study", "no-such-study")
-    assert (
-        proc.returncode == 2
-        and proc.stderr.startswith("error: ")
-        and "Traceback" not in proc.stderr
-    )
+    for args in (
+        ("--db", study.url, "--study", "no-such-study"),
+        ("--db", "not a url"),
+        ("--db", f"sqlite:///{tmp_path / 'none.db'}"),
+    ):
+        proc = run_module("analysis.bench_reports", *args)
+        assert proc.returncode == 2 and proc.stderr.startswith("error: "), (args, proc.stderr)
+        assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "none.db").exists()
