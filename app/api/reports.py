@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal, TypeVar
 
+from pydantic import TypeAdapter
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
@@ -283,10 +284,17 @@ def drawings_figure_report(
     return figure_bytes(fig, fmt)
 
 
-def participants_report(source: Source, study_id: int) -> list[ParticipantRecord]:
-    """Every participant of the study with all they did, newest first."""
+_PARTICIPANTS = TypeAdapter(list[ParticipantRecord])
+
+
+def participants_report(source: Source, study_id: int) -> bytes:
+    """Every participant of the study with all they did, newest first, as the API's JSON. Made
+    here, not in the server: the records pickled to send back are several times the JSON they
+    give (for 500 participants 4.8 MB, which took the server 0.07 to 0.17 s to unpickle, against
+    0.7 MB), most of it what the table leaves out (drawn masks, plan inputs)."""
     data = _study(source, study_id)
-    return sorted(data.participants, key=lambda p: p.started_at, reverse=True)
+    people = sorted(data.participants, key=lambda p: p.started_at, reverse=True)
+    return _PARTICIPANTS.dump_json(people, by_alias=True)
 
 
 def participant_report(source: Source, study_id: int, public_id: str) -> ParticipantPage:

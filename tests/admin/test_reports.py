@@ -5,6 +5,7 @@ participants), and survive that process's death (app.api.reports)."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import signal
 import time
@@ -12,6 +13,7 @@ from typing import Any
 
 import httpx
 import pytest
+from fastapi import FastAPI
 from pydantic import TypeAdapter
 from sqlalchemy import select
 
@@ -37,11 +39,12 @@ from app.results.compute import (
     compute_results,
 )
 from app.results.curves import compute_curves
-from app.results.data import Inclusion, StudyData, load_events, load_study
+from app.results.data import Inclusion, ParticipantRecord, StudyData, load_events, load_study
 from app.results.export import Exporter
 from app.results.plans import compute_plans
 from app.results.study import RobotMaps, robot_maps
 from app.study.runtime import StudyRuntime
+from tests.server import serving
 
 
 def _pid() -> int:
@@ -155,8 +158,20 @@ def test_the_pages_from_the_report_process_are_the_servers_own(
             reports.drawings_figure_report, source, study_id, inclusion, "pr2", "png"
         )
 
-    people = reports.run_report(reports.participants_report, source, study_id)
-    assert people == sorted(data.participants, key=lambda p: p.started_at, reverse=True)
+    # The table's JSON is the one FastAPI gives for the records themselves (as the route did
+    # before the report process made it).
+    people = sorted(data.participants, key=lambda p: p.started_at, reverse=True)
+    api = FastAPI()
+
+    @api.get("/people")
+    def read_people() -> list[ParticipantRecord]:
+        return people
+
+    with serving(api) as url:
+        expected = httpx.get(f"{url}/people").json()
+    there = reports.run_report(reports.participants_report, source, study_id)
+    assert json.loads(there) == expected
+    assert [p["public_id"] for p in expected] == [p.public_id for p in people]
 
 
 def test_a_participants_page_from_the_report_process_is_the_servers_own(

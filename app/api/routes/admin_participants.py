@@ -43,10 +43,11 @@ def _find(data_participant: ParticipantRecord | None, public_id: str) -> Partici
     return data_participant
 
 
-@router.get("")
-def read_participants(*, runtime: RuntimeDep, study_id: StudyIdDep) -> list[ParticipantRecord]:
+@router.get("", response_model=list[ParticipantRecord])
+def read_participants(*, runtime: RuntimeDep, study_id: StudyIdDep) -> Response:
     """Every participant of the study, newest first."""
-    return reported(runtime, "participants table", participants_report, study_id)
+    data = reported(runtime, "participants table", participants_report, study_id)
+    return Response(data, media_type="application/json")
 
 
 @router.get("/{public_id}", responses=_ERRORS)
