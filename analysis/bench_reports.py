@@ -4,13 +4,17 @@
         [--include-pilots] [--include-excluded] [--include-rule-excluded]
 
 Runs each report as the report process does, one after another in this process, on a study
-database (for one with a launch's crowd in it: `python -m analysis.bench_server
---participants 500 --database-url sqlite:///big.db`, then `--db sqlite:///big.db
---include-rule-excluded`, since the benchmark's participants fire the study's too_fast rule). Prints the seconds of each, one line per run: reading the study alone; the
-overview; the oldest participant's page; decisions.csv; the results page as a browser loads it
-(the page, then its bars and IoU-vs-reward figures, which need the same fit); the drawings
-page, the first to need the robots' true workspaces (the first run pays for computing them);
-the participants table; tables.zip; dump.json.
+database. For one with a launch's crowd in it (the benchmark's participants fire the study's
+too_fast rule, so count the rule-excluded):
+
+    python -m analysis.bench_server --participants 500 --database-url sqlite:///big.db
+    python -m analysis.bench_reports --db sqlite:///big.db --include-rule-excluded
+
+Prints the seconds of each, one line per run: reading the study alone; the overview; the
+oldest participant's page; decisions.csv; the results page as a browser loads it (the page,
+then its bars and IoU-vs-reward figures, which need the same fit); the drawings page, the first
+to need the robots' true workspaces (the first run pays for computing them); the participants
+table; tables.zip; dump.json.
 """
 
 from __future__ import annotations
