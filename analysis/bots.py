@@ -109,8 +109,9 @@ class Bot:
         self, method: str, path: str, body: dict[str, Any] | None, *, auth: bool = True
     ) -> httpx.Response:
         headers = self.visitor.auth() if auth else {}
-        # Busy (503) or unreachable (a restart): retry as the browser does, with back-off and
-        # the same body (so the same submission id), for up to RETRY_SECONDS.
+        # Busy (503), unreachable (a restart) or dropped by a proxy whose server went away
+        # (502, 504): retry as the browser does, with back-off and the same body (so the same
+        # submission id), for up to RETRY_SECONDS. A 500 is reported, not retried: it is a bug.
         backoff = Backoff()
         while True:
             r: httpx.Response | None = None
@@ -121,7 +122,7 @@ class Bot:
                     raise UnexpectedResponseError(f"{method} {path}: no server there") from exc
             else:
                 self.reached = True
-                if r.status_code != 503:
+                if r.status_code not in (502, 503, 504):
                     return r
             if backoff.waited >= RETRY_SECONDS:
                 waited = backoff.waited

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Install the project with its test dependencies (and Debian's Chromium for the browser tests),
+# Install the project with its test dependencies (and Debian's Chromium and Caddy for the tests),
 # then run lint, type checks and the whole test suite. The README's test command runs this file.
 #
 # It installs into the Python environment it is run in, at the versions constraints.txt pins
@@ -17,12 +17,16 @@ if [ -n "${CALIBRATE_TEST_VENV:-}" ]; then
   . "$CALIBRATE_TEST_VENV/bin/activate"
 fi
 
-if ! command -v chromium >/dev/null 2>&1; then
-  if [ "$(id -u)" = "0" ]; then
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
-  else
-    sudo apt-get update -qq && sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
-  fi
+# Debian's packages the tests run: Chromium (the browser tests) and Caddy (the TLS reverse
+# proxy of the production guide, tests/server/test_reverse_proxy.py), installed when missing.
+missing=()
+command -v chromium >/dev/null 2>&1 || missing+=(chromium)
+command -v caddy >/dev/null 2>&1 || missing+=(caddy)
+if [ ${#missing[@]} -gt 0 ]; then
+  sudo=()
+  if [ "$(id -u)" != "0" ]; then sudo=(sudo); fi
+  "${sudo[@]}" apt-get update -qq
+  "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 
 python3 -m pip install -q -c constraints.txt -e '.[test]'

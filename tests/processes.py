@@ -12,8 +12,11 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
+from sqlalchemy import func, select
 
+from app.db.models import Event, Move, Participant, Submission
 from app.server.runtime import StudyRuntime
+from app.study.flow import missing_answers
 from tests.live_server import _free_port
 
 REPO = Path(__file__).resolve().parents[1]
@@ -131,3 +134,41 @@ def alive(pid: int) -> bool:
     except OSError:
         return False
     return state != "Z"
+
+
+def busy_participants(runtime: StudyRuntime) -> int:
+    """Participants who consented and are under way."""
+    with runtime.sessions() as s:
+        return int(
+            s.scalar(
+                select(func.count())
+                .select_from(Participant)
+                .where(Participant.consented_at.is_not(None), Participant.status == "started")
+            )
+            or 0
+        )
+
+
+def each_completed_once(runtime: StudyRuntime, n: int) -> None:
+    """`n` participants, all completed, every answer stored once, no move or submission twice."""
+    with runtime.sessions() as s:
+        people = s.scalars(select(Participant)).all()
+        assert len(people) == n and {p.status for p in people} == {"completed"}
+        for p in people:
+            assert missing_answers(s, runtime.context, p, before=p.page_plan[-1]) == []
+        twice = s.execute(
+            select(Event.participant_id, Event.page_key)
+            .where(Event.kind == "page_submitted")
+            .group_by(Event.participant_id, Event.page_key)
+            .having(func.count() > 1)
+        ).all()
+        assert twice == []
+        moves = [
+            tuple(r)
+            for r in s.execute(
+                select(Move.game_id, Move.object_id).where(Move.object_id.is_not(None))
+            )
+        ]
+        assert len(moves) == len(set(moves))
+        ids = [tuple(r) for r in s.execute(select(Submission.participant_id, Submission.client_id))]
+        assert len(ids) == len(set(ids))

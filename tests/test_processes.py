@@ -9,13 +9,10 @@ from pathlib import Path
 
 import httpx
 import pytest
-from sqlalchemy import func, select
 
 from analysis.bots import BotResult, run_bots
-from app.db.models import Event, Move, Participant, Submission
 from app.server.runtime import StudyRuntime
-from app.study.flow import missing_answers
-from tests.processes import alive, server_processes
+from tests.processes import alive, busy_participants, each_completed_once, server_processes
 
 pytestmark = pytest.mark.both_databases
 PASSWORD = "a-long-test-password"
@@ -49,18 +46,6 @@ def test_an_admin_login_made_through_one_process_works_on_another(runtime: Study
                 assert int(held.headers["retry-after"]) >= 1
 
 
-def _busy_participants(runtime: StudyRuntime) -> int:
-    with runtime.sessions() as s:
-        return int(
-            s.scalar(
-                select(func.count())
-                .select_from(Participant)
-                .where(Participant.consented_at.is_not(None), Participant.status == "started")
-            )
-            or 0
-        )
-
-
 def test_a_kill_9_mid_run_loses_and_doubles_nothing(runtime: StudyRuntime) -> None:
     with server_processes() as start:
         server = start(runtime)
@@ -70,16 +55,16 @@ def test_a_kill_9_mid_run_loses_and_doubles_nothing(runtime: StudyRuntime) -> No
         )
         bots.start()
         deadline = time.monotonic() + 120
-        while _busy_participants(runtime) < 6 and time.monotonic() < deadline:
+        while busy_participants(runtime) < 6 and time.monotonic() < deadline:
             time.sleep(0.2)
-        assert _busy_participants(runtime) >= 6, "the bots did not get going"
+        assert busy_participants(runtime) >= 6, "the bots did not get going"
         server.kill()
         restarted = start(runtime, port=server.port)
         bots.join(timeout=600)
         assert not bots.is_alive()
         assert [(r.index, r.error) for r in results if not r.completed] == []
         assert httpx.get(f"{restarted.url}/healthz", timeout=10).json()["status"] == "ok"
-    _each_completed_once(runtime, 8)
+    each_completed_once(runtime, 8)
 
 
 def test_two_worker_processes_serve_one_database(runtime: StudyRuntime) -> None:
@@ -88,32 +73,7 @@ def test_two_worker_processes_serve_one_database(runtime: StudyRuntime) -> None:
         server = start(runtime, env={"CALIBRATE_WORKERS": "2"})
         results = run_bots(server.url, 6, concurrency=6)
         assert [(r.index, r.error) for r in results if not r.completed] == []
-    _each_completed_once(runtime, 6)
-
-
-def _each_completed_once(runtime: StudyRuntime, n: int) -> None:
-    """`n` participants, all completed, every answer stored once, no move or submission twice."""
-    with runtime.sessions() as s:
-        people = s.scalars(select(Participant)).all()
-        assert len(people) == n and {p.status for p in people} == {"completed"}
-        for p in people:
-            assert missing_answers(s, runtime.context, p, before=p.page_plan[-1]) == []
-        twice = s.execute(
-            select(Event.participant_id, Event.page_key)
-            .where(Event.kind == "page_submitted")
-            .group_by(Event.participant_id, Event.page_key)
-            .having(func.count() > 1)
-        ).all()
-        assert twice == []
-        moves = [
-            tuple(r)
-            for r in s.execute(
-                select(Move.game_id, Move.object_id).where(Move.object_id.is_not(None))
-            )
-        ]
-        assert len(moves) == len(set(moves))
-        ids = [tuple(r) for r in s.execute(select(Submission.participant_id, Submission.client_id))]
-        assert len(ids) == len(set(ids))
+    each_completed_once(runtime, 6)
 
 
 def _children(pid: int) -> set[int]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import socket
 from typing import Literal
 
 from fastapi import APIRouter, Request
@@ -76,6 +78,9 @@ class Health(BaseModel):
     study: str
     database: DatabaseHealth
     planner: PlannerHealth
+    instance: str | None = None
+    """The host name and process id of the server process that answered (to a logged-in
+    experimenter only): behind a balancer, which of the servers this was."""
     anonymous_refusals: dict[int, int] = {}
     """Requests of no known participant or experimenter this process refused, by HTTP status
     (counted here instead of written to the event log)."""
@@ -141,5 +146,6 @@ def read_health(*, request: Request, runtime: RuntimeDep) -> Health:
             write_error=refused,
         ),
         planner=planner,
+        instance=f"{socket.gethostname()}:{os.getpid()}" if detail else None,
         anonymous_refusals=refusals(request.app).counts(),
     )
