@@ -1,6 +1,7 @@
 // The study page: enter from the link, then always show the page the server says we are on.
 
 import { ApiError, get, newSubmissionId, newToken, post, resendKept, setToken, showError } from "./api.js";
+import { draftFor, dropDraftsBut, setDraftOwner } from "./lib/drafts.js";
 import { textCard } from "./ui.js";
 import { focusHeading, h } from "./lib/dom.js";
 import { returnBlock } from "./platform.js";
@@ -83,6 +84,8 @@ function startAgain() {
 async function submit(page, data) {
   const body = { submission_id: newSubmissionId(), data, visible_ms: visibleTime() };
   const answer = await post(`/api/participant/pages/${encodeURIComponent(page.key)}`, body, { saving: true });
+  // The server has the answer (a comprehension check's wrong one too): the draft is done.
+  draftFor(page.key).clear();
   if (answer.advanced) await (answer.page ? render(answer.page) : load());
   return answer;
 }
@@ -114,6 +117,7 @@ function render(page) {
     else history.pushState({ key: page.key }, "");
     currentKey = page.key;
   }
+  dropDraftsBut(page.key);
   document.body.dataset.page = page.kind;
   const ctx = {
     info,
@@ -121,6 +125,7 @@ function render(page) {
     reload: load,
     show,
     startAgain,
+    draft: (part = null) => draftFor(page.key, part),
     onWrongPage: async (err) => {
       if (err instanceof ApiError && err.status === 409 && err.currentPage && err.currentPage !== page.key) {
         await load();
@@ -162,6 +167,7 @@ async function boot() {
   // From here on, an answer kept from before a reload or from a closed tab is in storage
   // until the server has answered it; nothing below writes over it.
   setToken(token, storageKey);
+  setDraftOwner(storageKey, token);
   const previous = localStorage.getItem(`${tokenKey}:previous`);
   try {
     await post("/api/participants", previous ? { token, params, previous_token: previous } : { token, params });

@@ -15,6 +15,10 @@
 //         show(...nodes),  replace what is shown (a page that turns into another one)
 //         startAgain(),    forget this browser's session and open the link again (a browser
 //                          the check refused may start again from the beginning)
+//         draft(part),     the page's draft (or its part's, a name): { read(), save(value),
+//                          clear() } in localStorage (lib/drafts.js); a page that collects input
+//                          saves it as the participant works and starts from it when shown
+//                          again. main.js deletes it once the server has the page's answer
 //         onWrongPage(err) true when err says the participant is on another page; that page
 //                          is then shown }
 //   wide                    optional, true: the page needs the wide layout (a canvas or a viewer)

@@ -4,7 +4,9 @@
 // estimate after each motion) all mark with it, so an answer means the same on each.
 //
 // `content` is the estimation page's content: { mode, grid, arm, view, view_up, query_points,
-// brush_radius }. The answer is the estimation page's: { points } or { mask, strokes }.
+// brush_radius }. The answer is the estimation page's: { points } or { mask, strokes }. A
+// widget can start from an earlier answer (a draft, or the previous adaptive estimate), and
+// says when its answer changed (to save the draft).
 import { h, paragraphs, actions, errorLine, busy, liveRegion } from "./dom.js";
 import {
   makeView, drawTable, drawGridLines, fillCells, fitCanvas,
@@ -22,9 +24,10 @@ function segmentDistance(px, py, ax, ay, bx, by) {
   return Math.sqrt(qx * qx + qy * qy);
 }
 
-function queryPoints(c, view, canvas, side, counter, keysHelp, live) {
+function queryPoints(c, view, canvas, side, counter, keysHelp, live, start, changed) {
   const grid = c.grid;
-  const selected = new Set();
+  const known = new Set(c.query_points.map((q) => q.id));
+  const selected = new Set(start && Array.isArray(start.points) ? start.points.filter((id) => known.has(id)) : []);
   let hover = null;
   let focused = null;
   const points = () => c.query_points.map((q) => { const [px, py] = view.toPx(q.x, q.y); return { q, px, py }; });
@@ -68,6 +71,7 @@ function queryPoints(c, view, canvas, side, counter, keysHelp, live) {
     if (selected.has(q.id)) selected.delete(q.id); else selected.add(q.id);
     focused = q;
     draw();
+    changed();
   });
   canvas.addEventListener("keydown", (e) => {
     if (!c.query_points.length) return;
@@ -82,6 +86,7 @@ function queryPoints(c, view, canvas, side, counter, keysHelp, live) {
       if (!focused) { focused = c.query_points[0]; draw(); live.say(describePoint(focused)); return; }
       if (selected.has(focused.id)) selected.delete(focused.id); else selected.add(focused.id);
       draw();
+      changed();
       live.say(`${describePoint(focused)} ${selected.size} of ${c.query_points.length} points selected.`);
     }
   });
@@ -101,11 +106,21 @@ function queryPoints(c, view, canvas, side, counter, keysHelp, live) {
   return { draw, answer: () => ({ points: [...selected] }) };
 }
 
-function drawing(c, view, canvas, side, counter, keysHelp, live) {
+// An earlier drawing answer to start from, when it fits this grid: its mask and its strokes
+// (kept, so the strokes still account for every painted cell).
+function startDrawing(start, rows, cols) {
+  const fits = start && Array.isArray(start.mask) && start.mask.length === rows && Array.isArray(start.strokes)
+    && start.mask.every((row) => typeof row === "string" && row.length === cols && /^[01]*$/.test(row));
+  const mask = new Uint8Array(rows * cols);
+  if (!fits) return { mask, strokes: [] };
+  start.mask.forEach((row, r) => { for (let cc = 0; cc < cols; cc += 1) mask[r * cols + cc] = row[cc] === "1" ? 1 : 0; });
+  return { mask, strokes: start.strokes.filter((st) => st && Array.isArray(st.points) && st.points.length) };
+}
+
+function drawing(c, view, canvas, side, counter, keysHelp, live, start, changed) {
   const grid = c.grid;
   const [rows, cols] = grid.shape;
-  const mask = new Uint8Array(rows * cols);
-  const strokes = [];
+  const { mask, strokes } = startDrawing(start, rows, cols);
   const t0 = performance.now();
   let tool = "paint";
   let size = 2;
@@ -198,18 +213,20 @@ function drawing(c, view, canvas, side, counter, keysHelp, live) {
       }
       keyCursor = next;
       draw();
+      if (e.shiftKey) changed();
       live.say(describeCursor());
     } else if (e.key === " " || e.key === "Enter") {
       e.preventDefault();
       begin(...keyCursor); keyStroke = stroke; stroke = null;
       draw();
+      changed();
       live.say(`${tool === "paint" ? "Painted" : "Erased"} under the brush. ${describeCursor()}`);
     }
   });
   canvas.addEventListener("keyup", (e) => { if (e.key === "Shift") keyStroke = null; });
   canvas.addEventListener("focus", () => { draw(); live.say(describeCursor()); });
   canvas.addEventListener("blur", () => { keyStroke = null; draw(); });
-  const end = () => { stroke = null; };
+  const end = () => { if (stroke) changed(); stroke = null; };
   canvas.addEventListener("pointerup", end);
   canvas.addEventListener("pointercancel", end);
   canvas.addEventListener("pointerleave", () => { cursor = null; draw(); });
@@ -244,8 +261,9 @@ function drawing(c, view, canvas, side, counter, keysHelp, live) {
 
 // The canvas over the table and its side column (tools, legend, counter, keyboard help), sized
 // to leave room for `texts` above it. Returns { stage, side, live, answer() }: `stage` and
-// `side` go on the page, `live.el` too (what a screen reader hears of the canvas).
-export function markingWidget(c, texts) {
+// `side` go on the page, `live.el` too (what a screen reader hears of the canvas). `start` is
+// an answer to start from (or null); `onChange(answer)` is called after each change.
+export function markingWidget(c, texts, { start = null, onChange = null } = {}) {
   const canvas = h("canvas", { class: "plane-canvas", id: "plane", tabindex: 0, role: "application" });
   const [maxW, maxH] = fitCanvas(720, 540, texts);
   const view = makeView(canvas, c.view, maxW, maxH, c.view_up);
@@ -254,7 +272,11 @@ export function markingWidget(c, texts) {
   const live = liveRegion();
   const keysHelp = h("p", { class: "small muted", id: "keys-help" });
   const mode = c.mode === "query_points" ? queryPoints : drawing;
-  const { draw, answer } = mode(c, view, canvas, side, counter, keysHelp, live);
+  let answer = null;
+  const changed = () => { if (onChange) onChange(answer()); };
+  const made = mode(c, view, canvas, side, counter, keysHelp, live, start, changed);
+  const { draw } = made;
+  answer = made.answer;
   view.redraw = () => draw();
   draw();
   return { stage: view.stage, side, live, answer };
@@ -267,9 +289,14 @@ const textOf = (t) => (typeof t === "string" ? t : t.map((x) => (typeof x === "s
 // A whole card that asks for an estimate: `title`, `texts` (a paragraph is a string, or a
 // list of strings and elements, such as a link back), the widget and its button (`button`,
 // id `id`). `submit(answer, error)` sends it; an empty answer is first questioned once, as
-// the participant may not have meant it.
-export function markingCard({ title, texts, content, button = "Continue", id = "continue", submit }) {
-  const widget = markingWidget(content, texts.map(textOf));
+// the participant may not have meant it. `draft` (lib/drafts.js) keeps the marks until they
+// are sent; without a draft the widget starts from `start` (an answer, or null).
+export function markingCard({ title, texts, content, button = "Continue", id = "continue", submit, draft = null, start = null }) {
+  const saved = draft ? draft.read() : null;
+  const widget = markingWidget(content, texts.map(textOf), {
+    start: saved || start,
+    onChange: draft ? (a) => draft.save(a) : null,
+  });
   const error = errorLine();
   const go = h("button", { class: "primary", type: "button", id }, button);
   let confirmedEmpty = false;

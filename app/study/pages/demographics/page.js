@@ -37,6 +37,26 @@ export function render(page, ctx) {
     selfText.hidden = v !== "self_describe";
   });
   const experience = radios("robotics_experience", "Your experience with robots", EXPERIENCE, false);
+  // What is typed and chosen is kept as the page's draft until the server has it.
+  const draft = ctx.draft();
+  const saved = draft.read();
+  const choose = (group, value) => {
+    const input = [...group.querySelectorAll("input")].find((x) => x.value === value);
+    if (input) input.checked = true;
+  };
+  if (saved && typeof saved === "object") {
+    if (typeof saved.age === "string") age.value = saved.age;
+    if (typeof saved.self === "string") selfText.value = saved.self;
+    choose(genders, saved.gender);
+    choose(experience, saved.experience);
+    selfText.hidden = saved.gender !== "self_describe";
+  }
+  const saveDraft = () => draft.save({
+    age: age.value,
+    gender: genders.querySelector("input:checked")?.value || null,
+    self: selfText.value,
+    experience: experience.querySelector("input:checked")?.value || null,
+  });
   const error = errorLine();
   const go = h("button", { class: "primary", type: "submit" }, "Continue");
   const form = h(
@@ -50,7 +70,8 @@ export function render(page, ctx) {
     actions(go),
   );
   form.addEventListener("submit", (e) => e.preventDefault());
-  form.addEventListener("input", () => error.hide());
+  form.addEventListener("input", () => { error.hide(); saveDraft(); });
+  form.addEventListener("change", saveDraft);
   go.addEventListener("click", busy(go, async () => {
     const a = Number(age.value);
     const g = genders.querySelector("input:checked")?.value;

@@ -9,6 +9,7 @@ export function render(page, ctx) {
     title: `Where can ${page.robot.name} reach?`,
     texts: page.content.paragraphs,
     content: page.content,
+    draft: ctx.draft(),
     submit: (answer, error) => send(ctx, answer, error),
   });
 }

@@ -6,6 +6,15 @@ export function render(page, ctx) {
   const c = page.content;
   const options = h("div", { class: "choices", role: "radiogroup", "aria-labelledby": "question" }, c.options.map((text, i) =>
     h("label", { class: "choice" }, h("input", { type: "radio", name: "choice", value: i }), h("span", {}, text))));
+  // The answer chosen is kept as the page's draft until the server has it.
+  const draft = ctx.draft();
+  const saved = draft.read();
+  const restored = saved ? options.querySelector(`input[value="${Number(saved.choice)}"]`) : null;
+  if (restored) restored.checked = true;
+  options.addEventListener("change", () => {
+    const picked = options.querySelector("input:checked");
+    if (picked) draft.save({ choice: Number(picked.value) });
+  });
   const error = errorLine();
   const hint = h("p", { class: "notice", role: "alert", tabindex: -1, id: "check-hint" });
   hint.hidden = true;

@@ -18,6 +18,23 @@ export function render(page, ctx) {
     h("thead", {}, h("tr", {}, h("th", {}), c.labels.map((label) => h("th", { scope: "col" }, label)))),
     h("tbody", {}, rows),
   );
+  // The answers given so far, kept as the page's draft until the server has them.
+  const draft = ctx.draft();
+  const saved = draft.read();
+  if (saved && typeof saved === "object") {
+    for (const row of rows) {
+      const input = row.querySelector(`input[value="${Number(saved[row.dataset.item])}"]`);
+      if (input) input.checked = true;
+    }
+  }
+  table.addEventListener("change", () => {
+    const given = {};
+    for (const row of rows) {
+      const picked = row.querySelector("input:checked");
+      if (picked) given[row.dataset.item] = Number(picked.value);
+    }
+    draft.save(given);
+  });
   const error = errorLine();
   let tried = false; // statements are marked missing only after a first Continue
   const check = () => {

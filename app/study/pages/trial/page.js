@@ -16,6 +16,7 @@ export function render(page, ctx) {
     title: `Where can ${page.robot.name} reach?`,
     texts: [`Motion ${c.trial} of ${c.trials}.`, ...c.draw_paragraphs],
     content: { ...c, mode: "drawing", query_points: [] },
+    draft: ctx.draft(),
     submit: (answer, error) => send(ctx, answer, error),
   });
   if (c.demonstration.watched) return drawing();
