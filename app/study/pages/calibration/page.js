@@ -11,6 +11,8 @@
 // choosing the next motion while it reads the page every `poll_ms` until the server has
 // planned and recorded it (or fallen back to the prepared one), and plays it. After a reload
 // the server's `state` of each motion (ready | planning | waiting) says where the page was.
+// Each estimate starts from the one before it (kept as the page's draft of that estimate until
+// the participant leaves the page), so the participant corrects it rather than starting over.
 import { ApiError, get, newSubmissionId, post } from "../api.js";
 import { loadPlayer } from "/static/viewer/player.js";
 import { h, paragraphs, actions, errorLine, busy, liveRegion } from "../lib/dom.js";
@@ -152,6 +154,16 @@ export function render(page, ctx) {
   // -- the adaptive condition's estimate after motion i, and the wait for motion i + 1 --------
 
   const marks = new Map(); // one card per motion: going back to the motions keeps the marks
+  const estimateDraft = (i) => ctx.draft(`estimate-${i}`);
+  // The latest estimate before the one after motion i: sent, its draft stays until the page
+  // is left, as the next one's start.
+  const previousEstimate = (i) => {
+    for (let j = i - 1; j >= 0; j -= 1) {
+      const a = estimateDraft(j).read();
+      if (a) return a;
+    }
+    return null;
+  };
 
   function mark(i) {
     if (!marks.has(i)) {
@@ -167,6 +179,8 @@ export function render(page, ctx) {
         content: adaptive.estimate,
         button: "Send my estimate",
         id: "send-estimate",
+        draft: estimateDraft(i),
+        start: previousEstimate(i),
         submit: (answer, err) => sendEstimate(i, answer, err),
       }));
     }
@@ -188,6 +202,10 @@ export function render(page, ctx) {
     }
     estimated.add(i);
     marks.delete(i);
+    // This estimate stays as the next one's start (also when sent unchanged from its own
+    // start); the ones before it are done.
+    estimateDraft(i).save(answer);
+    for (let j = 0; j < i; j += 1) estimateDraft(j).clear();
     ctx.show(card);
     await waitFor(i + 1, true, next.next === "ready");
   }
