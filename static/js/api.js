@@ -80,9 +80,13 @@ export function newToken() {
 
 // -- the banner ---------------------------------------------------------------------------------
 
+// A notice that this tab is stale stays until its button is pressed: nothing the tab still
+// sends or retries may hide it.
+let notice = false;
+
 function showStatus(kind, text, canRetry) {
   const box = statusBox();
-  if (!box) return;
+  if (!box || notice) return;
   box.className = `status ${kind}`;
   statusText().textContent = text;
   retryButton().hidden = !canRetry;
@@ -91,7 +95,27 @@ function showStatus(kind, text, canRetry) {
 
 export function clearStatus() {
   const box = statusBox();
-  if (box) box.hidden = true;
+  if (box && !notice) box.hidden = true;
+}
+
+// Say `text` in the banner with a button `label` that takes the keyboard focus; pressing it
+// hides the banner and runs `onGo`. Until then the banner shows nothing else.
+export function showNotice(text, label, onGo) {
+  const box = statusBox();
+  const go = document.getElementById("status-go");
+  if (!box || !go) return;
+  notice = false;
+  showStatus("error stale-notice", text, false);
+  notice = true;
+  go.textContent = label;
+  go.hidden = false;
+  go.onclick = () => {
+    notice = false;
+    go.hidden = true;
+    box.hidden = true;
+    onGo();
+  };
+  go.focus();
 }
 
 export function showError(text) {

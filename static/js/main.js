@@ -1,6 +1,6 @@
 // The study page: enter from the link, then always show the page the server says we are on.
 
-import { ApiError, get, newSubmissionId, newToken, post, resendKept, setToken, showError } from "./api.js";
+import { ApiError, get, newSubmissionId, newToken, post, resendKept, setToken, showError, showNotice } from "./api.js";
 import { draftFor, dropDraftsBut, setDraftOwner } from "./lib/drafts.js";
 import { textCard } from "./ui.js";
 import { focusHeading, h } from "./lib/dom.js";
@@ -13,6 +13,8 @@ let visibleMs = 0;
 let visibleSince = null;
 let currentKey = null;
 let tokenKey = null;
+let shownKey = null; // the page this participant's newest tab shows: another tab moved on when it changes
+let stale = false;
 
 function resetVisibleTime() {
   visibleMs = 0;
@@ -106,6 +108,30 @@ async function load() {
   render(page);
 }
 
+const STALE = "This page was already answered in another tab or window of this study, and the study has gone on there. What you marked or typed on this page in this tab was not sent.";
+
+// This tab shows a page the participant has left (in another tab): say so, keep the page in
+// view but out of use, and go on to the current page when the participant says so.
+function showStale(text = STALE) {
+  if (stale) return;
+  stale = true;
+  app.inert = true;
+  app.classList.add("stale");
+  showNotice(text, "Go to the current page", () => {
+    stale = false;
+    app.inert = false;
+    app.classList.remove("stale");
+    load().catch(fail);
+  });
+}
+
+// Another tab of this participant shows another page now: when the server agrees that this
+// tab's page is over, this tab is stale.
+window.addEventListener("storage", (event) => {
+  if (!shownKey || event.key !== shownKey || !event.newValue || event.newValue === currentKey || stale) return;
+  get("/api/participant/page").then((page) => { if (page.key !== currentKey) showStale(); }).catch(() => {});
+});
+
 function render(page) {
   const kind = pageKind(page.kind);
   app.classList.toggle("wide", kind.wide);
@@ -118,6 +144,11 @@ function render(page) {
     currentKey = page.key;
   }
   dropDraftsBut(page.key);
+  try {
+    if (shownKey) localStorage.setItem(shownKey, page.key);
+  } catch (err) {
+    // Without storage another tab is told only when it sends something.
+  }
   document.body.dataset.page = page.kind;
   const ctx = {
     info,
@@ -126,9 +157,10 @@ function render(page) {
     show,
     startAgain,
     draft: (part = null) => draftFor(page.key, part),
+    stale: showStale,
     onWrongPage: async (err) => {
       if (err instanceof ApiError && err.status === 409 && err.currentPage && err.currentPage !== page.key) {
-        await load();
+        showStale();
         return true;
       }
       return false;
@@ -168,6 +200,7 @@ async function boot() {
   // until the server has answered it; nothing below writes over it.
   setToken(token, storageKey);
   setDraftOwner(storageKey, token);
+  shownKey = `${storageKey}:shown`;
   const previous = localStorage.getItem(`${tokenKey}:previous`);
   try {
     await post("/api/participants", previous ? { token, params, previous_token: previous } : { token, params });

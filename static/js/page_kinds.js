@@ -19,8 +19,10 @@
 //                          clear() } in localStorage (lib/drafts.js); a page that collects input
 //                          saves it as the participant works and starts from it when shown
 //                          again. main.js deletes it once the server has the page's answer
-//         onWrongPage(err) true when err says the participant is on another page; that page
-//                          is then shown }
+//         stale(text),     say that this tab's page was answered in another tab; the page is
+//                          then out of use until the participant goes on to the current page
+//         onWrongPage(err) true when err says the participant is on another page; this tab
+//                          then says so (stale) and offers that page }
 //   wide                    optional, true: the page needs the wide layout (a canvas or a viewer)
 //
 // Adding a page kind on the browser side is its folder's `page.js` exporting `render` (it is

@@ -196,7 +196,10 @@ export function render(page, ctx) {
     } catch (e) {
       if (await ctx.onWrongPage(e)) return;
       // Given already (another tab, or sent before a reload): the server's page says what next.
-      if (e instanceof ApiError && e.status === 409 && /already/.test(e.message)) { await ctx.reload(); return; }
+      if (e instanceof ApiError && e.status === 409 && /already/.test(e.message)) {
+        ctx.stale("This estimate was already sent from another tab or window of this study. The marks in this tab were not sent.");
+        return;
+      }
       if (e instanceof ApiError) { err.show(e.message); return; }
       throw e;
     }
@@ -230,7 +233,7 @@ export function render(page, ctx) {
         wait = adaptive.poll_ms;
         if (!card.isConnected) { choosing = null; return; } // another page is shown now
         const fresh = await get("/api/participant/page");
-        if (fresh.key !== page.key) { choosing = null; await ctx.reload(); return; }
+        if (fresh.key !== page.key) { choosing = null; ctx.stale(); return; }
         const d = fresh.content.demonstrations[index];
         for (const k of fresh.content.adaptive.estimated) estimated.add(k);
         if (d.state === "ready") { Object.assign(demos[index], d); break; }
