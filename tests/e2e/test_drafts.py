@@ -28,7 +28,7 @@ from tests.e2e.test_accessibility import (
     axe_installed,  # noqa: F401 - the autouse fixture: axe-core must be there
     axe_violations,
 )
-from tests.e2e.test_adaptive import adaptive_study, watch_next
+from tests.e2e.test_adaptive import adaptive_study, mark_estimate, watch_next
 from tests.e2e.test_participant import (
     api_page,
     click_plane,
@@ -290,18 +290,20 @@ def test_a_stale_tab_says_the_page_was_answered_elsewhere(
         assert d is not None and d.age == 29  # the second tab's answer, stored once
 
 
+@pytest.mark.parametrize("mode", ["query_points", "drawing"])
 def test_each_adaptive_estimate_starts_from_the_one_before(
     browser: Browser,
     make_runtime: Callable[..., StudyRuntime],
     study_data: StudyData,
+    mode: str,
 ) -> None:
     from app.main import create_app
     from tests.live_server import serving
 
-    data = adaptive_study(study_data, {"robot_a": "query_points"})
+    data = adaptive_study(study_data, {"robot_a": mode})
     data["design"]["demonstrations"] = 3
-    rt = make_runtime(data, name="drafts_adaptive")
-    pid = "drafts-adaptive"
+    rt = make_runtime(data, name=f"drafts_adaptive_{mode}")
+    pid = f"drafts-adaptive-{mode}"
     with serving(create_app(runtime=rt)) as base:
         context = browser.new_context(viewport={"width": 1280, "height": 900})
         errors: list[str] = []
@@ -315,31 +317,26 @@ def test_each_adaptive_estimate_starts_from_the_one_before(
         do_instructions(page)
         wait_kind(page, "calibration")
         estimate = api_page(page, base)["content"]["adaptive"]["estimate"]
-        points = estimate["query_points"]
         page.click("#play-next")
 
         watch_next(page, 0)
         page.click("#play-next")  # "Mark where it can reach"
         page.wait_for_selector("#send-estimate")
-        expect(page.locator("#counter")).to_have_text(f"0 of {len(points)} points selected.")
-        box = page.locator("#plane").bounding_box()
-        assert box is not None
-        chosen = points[::3]
-        for q in chosen:
-            click_plane(page, "#plane", *to_canvas(estimate, q["x"], q["y"], box))
+        counter = page.locator("#counter")
+        blank = "0 of" if mode == "query_points" else "Nothing painted yet."
+        expect(counter).to_contain_text(blank)
+        mark_estimate(page, estimate, 0)
+        first = counter.inner_text()
         page.click("#send-estimate")
 
         # Motion 2 plays by itself once chosen; the second estimate starts from the first.
         watch_next(page, 1)
         page.click("#play-next")
         page.wait_for_selector("#send-estimate")
-        expect(page.locator("#counter")).to_have_text(
-            f"{len(chosen)} of {len(points)} points selected."
-        )
-        shot(page, "adaptive_second_estimate_prefilled")
-        extra = points[1]
-        assert extra not in chosen
-        click_plane(page, "#plane", *to_canvas(estimate, extra["x"], extra["y"], box))
+        expect(counter).to_have_text(first)
+        shot(page, f"adaptive_second_estimate_prefilled_{mode}")
+        mark_estimate(page, estimate, 1)
+        assert counter.inner_text() != first
         page.click("#send-estimate")
         watch_next(page, 2)
         page.click("#play-next")  # Continue
@@ -356,7 +353,14 @@ def test_each_adaptive_estimate_starts_from_the_one_before(
             .order_by(Drawing.trial)
         ).all()
         assert [d.trial for d in steps] == [1, 2]
-        assert steps[0].selected_points == [q["id"] for q in chosen]
-        assert sorted(steps[1].selected_points or []) == sorted(
-            [q["id"] for q in chosen] + [extra["id"]]
-        )
+        assert steps[1].n_selected > steps[0].n_selected
+        if mode == "query_points":
+            assert set(steps[0].selected_points or []) < set(steps[1].selected_points or [])
+        else:
+            cells = [
+                {(r, c) for r, row in enumerate(d.mask or []) for c, v in enumerate(row) if v > "0"}
+                for d in steps
+            ]
+            assert cells[0] < cells[1]
+            # The second estimate's strokes are its own edits, the first's not again.
+            assert [len(d.strokes or []) for d in steps] == [1, 1]

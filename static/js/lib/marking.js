@@ -293,8 +293,11 @@ const textOf = (t) => (typeof t === "string" ? t : t.map((x) => (typeof x === "s
 // are sent; without a draft the widget starts from `start` (an answer, or null).
 export function markingCard({ title, texts, content, button = "Continue", id = "continue", submit, draft = null, start = null }) {
   const saved = draft ? draft.read() : null;
+  // An earlier answer to start from gives its marks, not its strokes: the strokes sent are this
+  // answer's own edits (a draft's are: it is this answer's).
+  const from = saved || (start && (start.strokes ? { ...start, strokes: [] } : start));
   const widget = markingWidget(content, texts.map(textOf), {
-    start: saved || start,
+    start: from,
     onChange: draft ? (a) => draft.save(a) : null,
   });
   const error = errorLine();
