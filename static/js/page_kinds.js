@@ -15,8 +15,14 @@
 //         show(...nodes),  replace what is shown (a page that turns into another one)
 //         startAgain(),    forget this browser's session and open the link again (a browser
 //                          the check refused may start again from the beginning)
-//         onWrongPage(err) true when err says the participant is on another page; that page
-//                          is then shown }
+//         draft(part),     the page's draft (or its part's, a name): { read(), save(value),
+//                          clear() } in localStorage (lib/drafts.js); a page that collects input
+//                          saves it as the participant works and starts from it when shown
+//                          again. main.js deletes it once the server has the page's answer
+//         stale(text),     say that this tab's page was answered in another tab; the page is
+//                          then out of use until the participant goes on to the current page
+//         onWrongPage(err) true when err says the participant is on another page; this tab
+//                          then says so (stale) and offers that page }
 //   wide                    optional, true: the page needs the wide layout (a canvas or a viewer)
 //
 // Adding a page kind on the browser side is its folder's `page.js` exporting `render` (it is
