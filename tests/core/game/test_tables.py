@@ -62,8 +62,8 @@ def test_the_choice_is_the_best_table_over_every_table() -> None:
     eligible[0, 5] = False
     best = choose_table(truth, est, eligible, centres, GAME, min_distance=0.15)
     flat = truth.ravel()
-    reach = [c for c in np.flatnonzero(flat) if eligible.ravel()[c]]
-    out = [c for c in np.flatnonzero(~flat) if eligible.ravel()[c]]
+    reach = [int(c) for c in np.flatnonzero(flat) if eligible.ravel()[c]]
+    out = [int(c) for c in np.flatnonzero(~flat) if eligible.ravel()[c]]
     xy = centres.reshape(-1, 2)
 
     def apart(cells: tuple[int, ...]) -> bool:
