@@ -794,7 +794,10 @@ def stop_server(proc: subprocess.Popen[bytes]) -> None:
 
 
 def tree_cpu_seconds(pid: int) -> float:
-    """CPU time (user + system) of process `pid` and its descendants so far (Linux)."""
+    """CPU time (user + system) of process `pid` and its descendants so far (Linux), those
+    that ended and were waited for too (their parents' `cutime` and `cstime`): a child that
+    ends between two readings (the start-up planning's) takes its CPU along otherwise, and the
+    difference could come out below zero."""
     parent: dict[int, int] = {}
     cpu: dict[int, float] = {}
     tick = os.sysconf("SC_CLK_TCK")
@@ -805,7 +808,7 @@ def tree_cpu_seconds(pid: int) -> float:
             continue
         child = int(stat.parent.name)
         parent[child] = int(fields[1])
-        cpu[child] = (int(fields[11]) + int(fields[12])) / tick
+        cpu[child] = sum(int(f) for f in fields[11:15]) / tick
     total = 0.0
     for p, t in cpu.items():
         q = p
