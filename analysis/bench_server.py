@@ -2,7 +2,8 @@
 
     python -m analysis.bench_server --participants N [--database-url URL] [--workers W]
         [--url URL] [--json FILE] [--think-seconds S] [--ramp-seconds S] [--no-assets]
-        [--dashboard-every S] [--kill-after S]
+        [--dashboard-every S] [--kill-after S] [--demonstrations N] [--real-watch-time]
+        [--busy N] [--floor]
 
 Starts the server on 127.0.0.1 (or uses `--url`, which must be a loopback address), then lets
 N scripted participants arrive within `--ramp-seconds` (as a Prolific launch does) and take
@@ -28,9 +29,20 @@ from the rest, and how late the driver's own event loop ran (`driver_lag`, and p
 driver shares the server's cores, and a latency it measures includes its own waiting.
 
 The study is the default one (its robots, pages and conditions), shortened for the benchmark
-through its own study file only: two demonstrations per robot, a random pool of three, and
-demonstrations that count as watched after a tenth of their length. The server checks every
-play's time as always. The bench study's planned demonstrations are cached in `--cache-dir`.
+through its own study file only: two demonstrations per robot (`--demonstrations`), a random
+pool of three, and demonstrations that count as watched after a tenth of their length
+(`--real-watch-time`: their whole length). The server checks every play's time as always. The
+bench study's planned demonstrations are cached in `--cache-dir`.
+
+`--busy N` runs N CPU-bound processes of the benchmark's own beside the server for the whole
+run (a busy host). `--floor` then sends the same participant requests (every attempt, in the
+same order, each participant arriving when they did and pausing between requests as long as
+in the run) through the same client to a minimal app on the same stack, `analysis.floor_app`
+(uvicorn as the server runs it, the same `--workers`, a fresh database of the same kind), whose
+every GET is one indexed read and every write one indexed insert. The report gives both
+servers' CPU per request (user + system, every server process, over the run, divided by the
+requests it served) and their ratio, which depends far less on how busy the machine is than
+the milliseconds do.
 
 The run stops by itself: each participant has a deadline (`--timeout-minutes`), requests
 time out after `--request-timeout` s, and the server is stopped at the end.
@@ -113,13 +125,29 @@ class Sample:
     at_s: float = 0.0  # when the request ended, since the recorder was made
 
 
+@dataclasses.dataclass(frozen=True)
+class Call:
+    """One request a participant sent (each attempt of a retried one), as `replay` sends it
+    again: when it started and ended (s since the recorder was made) and what it was."""
+
+    start_s: float
+    end_s: float
+    endpoint: str
+    method: str
+    path: str
+    body: dict[str, Any] | None
+    headers: dict[str, str]
+
+
 class Recorder:
-    """Every request's endpoint, status, latency and time, and the driver's own delays."""
+    """Every request's endpoint, status, latency and time, the driver's own delays, and each
+    participant's requests in order (`calls`, by participant index)."""
 
     def __init__(self) -> None:
         self.samples: list[Sample] = []
         self.t0 = time.monotonic()
         self.lags: list[tuple[float, float]] = []  # (when, ms): see `watch_lag`
+        self.calls: dict[int, list[Call]] = defaultdict(list)
 
     def add(self, endpoint: str, status: int | None, ms: float, *, timed_out: bool = False) -> None:
         at = time.monotonic() - self.t0
@@ -218,6 +246,7 @@ class Person:
                 raise GaveUpError(f"deadline passed at {endpoint}")
             r: Response | None = None
             t0 = time.perf_counter()
+            start_s = time.monotonic() - self.rec.t0
             try:
                 r = await self.http.request(method, path, json=body, headers=headers)
             except TransportError as exc:
@@ -225,8 +254,11 @@ class Person:
                 self.rec.add(endpoint, None, ms, timed_out=exc.timed_out)
             else:
                 self.rec.add(endpoint, r.status_code, (time.perf_counter() - t0) * 1000)
-                if r.status_code not in RETRIABLE:
-                    return r
+            end_s = time.monotonic() - self.rec.t0
+            call = Call(start_s, end_s, endpoint, method, path, body, headers)
+            self.rec.calls[self.index].append(call)
+            if r is not None and r.status_code not in RETRIABLE:
+                return r
             await asyncio.sleep(backoff.pause(r))
 
     async def ok(
@@ -576,6 +608,61 @@ async def drive(
     return list(ledgers), rec, elapsed
 
 
+async def replay(
+    url: str,
+    calls: dict[int, list[Call]],
+    *,
+    request_timeout: float,
+    dashboard_every_s: float | None = None,
+) -> tuple[Recorder, float]:
+    """Send each participant's `calls` again to `url` (the floor app), through the same client:
+    each participant arriving when they did, each request once (a retried one as often as it
+    was sent), after the same pause since their previous request ended as in the run recorded
+    (their thinking, watching, backing off). The health and dashboard polls run as in `drive`.
+    Returns the samples and the time taken."""
+    rec = Recorder()
+    timeout = httpx.Timeout(request_timeout)
+    async with contextlib.AsyncExitStack() as stack:
+        observer = await stack.enter_async_context(httpx.AsyncClient(base_url=url, timeout=timeout))
+        stop = asyncio.Event()
+        watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
+        reader = None
+        if dashboard_every_s:
+            experimenter = await stack.enter_async_context(
+                httpx.AsyncClient(base_url=url, timeout=timeout)
+            )
+            reader = asyncio.create_task(read_dashboard(experimenter, rec, stop, dashboard_every_s))
+        lag = asyncio.create_task(watch_lag(rec, stop))
+        t0 = time.monotonic()
+
+        async def resend(sent: list[Call]) -> None:
+            http = Browser(url, request_timeout)
+            stack.push_async_callback(http.aclose)
+            await asyncio.sleep(sent[0].start_s)
+            for before, c in zip([None, *sent], sent, strict=False):
+                if before is not None:
+                    await asyncio.sleep(max(0.0, c.start_s - before.end_s))
+                started = time.perf_counter()
+                try:
+                    r = await http.request(c.method, c.path, json=c.body, headers=c.headers)
+                except TransportError as exc:
+                    ms = (time.perf_counter() - started) * 1000
+                    rec.add(c.endpoint, None, ms, timed_out=exc.timed_out)
+                else:
+                    rec.add(c.endpoint, r.status_code, (time.perf_counter() - started) * 1000)
+
+        await asyncio.gather(*(resend(sent) for sent in calls.values() if sent))
+        elapsed = time.monotonic() - t0
+        stop.set()
+        await watcher
+        await lag
+        if reader is not None:
+            reader.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await reader
+    return rec, elapsed
+
+
 # ----------------------------------------------------------------------------- the database check
 
 
@@ -731,10 +818,14 @@ def _is_loopback(url: str) -> bool:
 
 
 @contextlib.contextmanager
-def fresh_database(url: str | None, tmp: Path) -> Any:
-    """A new, empty database: a SQLite file in `tmp`, or a new database on the PostgreSQL
-    server of `url` (dropped afterwards)."""
+def fresh_database(url: str | None, tmp: Path, *, floor: bool = False) -> Any:
+    """A new, empty database: a SQLite file in `tmp` (`url` itself if it names one), or a new
+    database on the PostgreSQL server of `url` (dropped afterwards). `floor`: the floor app's,
+    a SQLite file in `tmp` even when `url` names one."""
     if url is None or make_url(url).get_backend_name() == "sqlite":
+        if floor:
+            yield f"sqlite:///{tmp / 'floor.db'}"
+            return
         yield f"sqlite:///{tmp / 'bench.db'}" if url is None else url
         return
     base = make_url(url)
@@ -782,6 +873,47 @@ def start_server(
         time.sleep(0.5)
     proc.kill()
     raise RuntimeError("the server did not become ready within an hour")
+
+
+def start_floor(database_url: str, workers: int, log: Path) -> tuple[subprocess.Popen[bytes], str]:
+    """`python -m analysis.floor_app` on a free loopback port, started as `start_server` starts
+    the study server (its own process group); waits until it answers `/healthz`."""
+    port = free_port()
+    cmd = [sys.executable, "-m", "analysis.floor_app", "--port", str(port)]
+    cmd += ["--database-url", database_url, "--workers", str(workers)]
+    with log.open("ab") as out:
+        proc = subprocess.Popen(
+            cmd, cwd=REPO, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+        )
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"the floor app stopped (exit {proc.returncode}); see {log}")
+        try:
+            if httpx.get(f"{url}/healthz", timeout=5).json().get("status") == "ok":
+                return proc, url
+        except (httpx.HTTPError, ValueError):
+            pass
+        time.sleep(0.2)
+    stop_server(proc)
+    raise RuntimeError("the floor app did not become ready within 2 minutes")
+
+
+@contextlib.contextmanager
+def busy_processes(n: int) -> Any:
+    """`n` CPU-bound processes of the benchmark's own beside the server (a busy host), stopped
+    (by their ids) at the end."""
+    procs = [
+        subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL)
+        for _ in range(n)
+    ]
+    try:
+        yield procs
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait()
 
 
 def stop_server(proc: subprocess.Popen[bytes]) -> None:
@@ -865,6 +997,28 @@ class Server:
 def summarise(
     n: int, ledgers: list[Ledger], rec: Recorder, check: dict[str, Any], database: str
 ) -> dict[str, Any]:
+    traffic = summarise_traffic(rec)
+    return {
+        "participants": n,
+        "completed": sum(led.completed for led in ledgers),
+        **{k: traffic.pop(k) for k in ("p50_ms", "p95_ms", "p99_ms", "max_ms", "requests")},
+        "api": traffic.pop("api"),
+        "status_counts": traffic.pop("status_counts"),
+        "transport_errors": traffic.pop("transport_errors"),
+        "timeouts": traffic.pop("timeouts"),
+        "lost_or_doubled": int(check["lost_or_doubled"]),
+        "database": database,
+        "endpoints": traffic.pop("endpoints"),
+        "balance": check.get("balance", {}),
+        "problems": check.get("problems", [])[:50],
+        "errors": [led.error for led in ledgers if led.error][:50],
+        **traffic,
+    }
+
+
+def summarise_traffic(rec: Recorder) -> dict[str, Any]:
+    """The figures of the requests `rec` recorded: the participants' latencies (and the API
+    requests' alone), the statuses, per endpoint, the requests by method, the timeline."""
     statuses: Counter[str] = Counter(str(s.status) for s in rec.samples if s.status is not None)
     endpoints: dict[str, Any] = {}
     by: dict[str, list[Sample]] = defaultdict(list)
@@ -880,8 +1034,6 @@ def summarise(
     participant = [s for s in rec.samples if not s.endpoint.startswith("GET /healthz")]
     participant = [s for s in participant if "/api/admin/" not in s.endpoint]
     return {
-        "participants": n,
-        "completed": sum(led.completed for led in ledgers),
         **_stats([s.ms for s in participant if s.status is not None]),
         "requests": len(participant),
         # The API requests alone (the figures above include the files browsers fetch).
@@ -894,12 +1046,9 @@ def summarise(
         # of which time-outs; the rest are connections closed or refused (a kept-alive
         # connection the server closed just as the client reused it is retried at once)
         "timeouts": sum(s.timed_out for s in rec.samples),
-        "lost_or_doubled": int(check["lost_or_doubled"]),
-        "database": database,
         "endpoints": endpoints,
-        "balance": check.get("balance", {}),
-        "problems": check.get("problems", [])[:50],
-        "errors": [led.error for led in ledgers if led.error][:50],
+        # the participant requests by method (the same in a run and its replay on the floor)
+        "methods": dict(Counter(s.endpoint.split(" ", 1)[0] for s in participant)),
         "driver_lag": _stats([ms for _, ms in rec.lags]),
         "timeline": _timeline(participant, rec.lags),
     }
@@ -920,8 +1069,12 @@ def add_cpu(
 
 
 def passed(out: dict[str, Any]) -> bool:
-    """Every participant completed, nothing lost or doubled, no 5xx."""
+    """Every participant completed, nothing lost or doubled, no 5xx; and the floor (if run)
+    answered every request it was sent (else its CPU per request means little)."""
     bad = sum(int(k) >= 500 for k in out["status_counts"])
+    if "floor" in out:
+        f = out["floor"]
+        bad += f["transport_errors"] + sum(n for k, n in f["status_counts"].items() if k != "200")
     return out["completed"] == out["participants"] and not out["lost_or_doubled"] and not bad
 
 
@@ -998,6 +1151,19 @@ def print_report(out: dict[str, Any], elapsed: float) -> None:
         f"CPU per request: {server}this driver {out['driver_cpu_ms_per_request']} ms; "
         f"load average {out['load_average']}"
     )
+    if "floor" in out:
+        f, a = out["floor"], out["floor"]["api"]
+        print(
+            f"floor (analysis.floor_app, the same requests replayed): {f['requests']} participant "
+            f"requests in {f['elapsed_s']:.0f} s: p50 {f['p50_ms']} ms, p99 {f['p99_ms']} ms, "
+            f"max {f['max_ms']} ms; API p50 {a['p50_ms']} ms, p99 {a['p99_ms']} ms; "
+            f"statuses {f['status_counts']}, transport errors {f['transport_errors']}"
+        )
+        print(f"requests by method: app {out['methods']}, floor {f['methods']}")
+        print(
+            f"server CPU per request: app {out['server_cpu_ms_per_request']} ms, floor "
+            f"{f['server_cpu_ms_per_request']} ms, ratio {out['cpu_ratio']} (target <= 2.0)"
+        )
     for p in out["problems"]:
         print(f"  problem: {p}")
     for e in out["errors"][:10]:
@@ -1051,6 +1217,30 @@ def main(argv: list[str] | None = None) -> int:
         help="kill -9 the server this many seconds into the run, then start it again on the "
         "same database and port (the participants retry as browsers do)",
     )
+    parser.add_argument(
+        "--demonstrations",
+        type=int,
+        default=2,
+        help="demonstrations per robot in the bench study (1..10, default 2)",
+    )
+    parser.add_argument(
+        "--real-watch-time",
+        action="store_true",
+        help="a demonstration counts as watched after its real length (default: a tenth)",
+    )
+    parser.add_argument(
+        "--busy",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run N CPU-bound processes of the benchmark's own beside the server all run long",
+    )
+    parser.add_argument(
+        "--floor",
+        action="store_true",
+        help="then send the same requests, paced the same, to a minimal app on the same stack "
+        "(analysis.floor_app) and report the ratio of the servers' CPU per request",
+    )
     args = parser.parse_args(argv)
     # A stop (timeout, kill) unwinds normally, so the server started here is stopped too.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
@@ -1066,10 +1256,21 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--dashboard-every must be more than 0 seconds")
     if args.kill_after is not None and (args.url or args.kill_after <= 0):
         parser.error("--kill-after needs a server started here (no --url) and seconds > 0")
+    if not 1 <= args.demonstrations <= 10:
+        parser.error("--demonstrations must be from 1 to 10 (the study file's range)")
+    if args.busy < 0:
+        parser.error("--busy must be 0 or more processes")
+    if args.floor and (args.url or args.kill_after is not None):
+        parser.error("--floor compares a clean run started here: not with --url or --kill-after")
     with tempfile.TemporaryDirectory(prefix="calibrate-bench-") as tmp_name:
         tmp = Path(tmp_name)
         study_path = tmp / "bench_study.toml"
-        key = bench_study(study_path, args.study_config)
+        key = bench_study(
+            study_path,
+            args.study_config,
+            demonstrations=args.demonstrations,
+            watch_fraction=1.0 if args.real_watch_time else 0.1,
+        )
         server: Server | None = None
         with contextlib.ExitStack() as stack:
             if args.url:
@@ -1083,6 +1284,7 @@ def main(argv: list[str] | None = None) -> int:
             fault = None
             if server is not None and args.kill_after:
                 fault = (args.kill_after, server.kill_and_restart)
+            stack.enter_context(busy_processes(args.busy))
             try:
                 if server:
                     server.mark()
@@ -1105,16 +1307,56 @@ def main(argv: list[str] | None = None) -> int:
             finally:
                 if server is not None:
                     server.stop()
+            floor = None
+            if args.floor:
+                floor_db = stack.enter_context(fresh_database(args.database_url, tmp, floor=True))
+                floor = run_floor(floor_db, args.workers, tmp / "floor.log", rec, args)
             check = integrity(db_url, key, ledgers)
             database = make_url(db_url).get_backend_name()
     out = summarise(args.participants, ledgers, rec, check, database)
     add_cpu(out, len(rec.samples), driver_cpu, server_cpu)
+    out["demonstrations"] = args.demonstrations
+    out["watch_fraction"] = 1.0 if args.real_watch_time else 0.1
+    out["busy"] = args.busy
+    out["elapsed_s"] = round(elapsed, 1)
     if server and server.outage_s is not None:
         out["restart"] = {"killed_after_s": args.kill_after, "outage_s": round(server.outage_s, 1)}
+    if floor is not None:
+        out["floor"] = floor
+        out["cpu_ratio"] = round(
+            out["server_cpu_ms_per_request"] / max(floor["server_cpu_ms_per_request"], 1e-9), 2
+        )
     print_report(out, elapsed)
     if args.json:
         write_json(args.json, out)
     return 0 if passed(out) else 1
+
+
+def run_floor(
+    database_url: str, workers: int, log: Path, recorded: Recorder, args: argparse.Namespace
+) -> dict[str, Any]:
+    """Replay the participants' requests `recorded` against the floor app (`analysis.floor_app`,
+    with `workers` processes on `database_url`); its figures, with its server's CPU."""
+    proc, url = start_floor(database_url, workers, log)
+    try:
+        before = tree_cpu_seconds(proc.pid)
+        cpu0 = time.process_time()
+        rec, elapsed = asyncio.run(
+            replay(
+                url,
+                recorded.calls,
+                request_timeout=args.request_timeout,
+                dashboard_every_s=args.dashboard_every,
+            )
+        )
+        driver_cpu = time.process_time() - cpu0
+        server_cpu = tree_cpu_seconds(proc.pid) - before
+    finally:
+        stop_server(proc)
+    out = summarise_traffic(rec)
+    out["elapsed_s"] = round(elapsed, 1)
+    add_cpu(out, len(rec.samples), driver_cpu, server_cpu)
+    return out
 
 
 def _served_study_key(url: str) -> str:
