@@ -1185,7 +1185,8 @@ def add_run_arguments(parser: argparse.ArgumentParser, *, ramp_s: float) -> None
     parser.add_argument("--study-config", type=Path, default=DEFAULT_STUDY, help="base study")
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line's options, checked (a bad one exits 2 with a line naming it)."""
     parser = argparse.ArgumentParser(
         prog="python -m analysis.bench_server", description=__doc__.split("\n")[0]
     )
@@ -1242,8 +1243,6 @@ def main(argv: list[str] | None = None) -> int:
         "(analysis.floor_app) and report the ratio of the servers' CPU per request",
     )
     args = parser.parse_args(argv)
-    # A stop (timeout, kill) unwinds normally, so the server started here is stopped too.
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     if args.participants < 1 or args.workers < 1:
         parser.error("--participants and --workers must be at least 1")
     if args.think_seconds < 0 or args.ramp_seconds < 0 or args.request_timeout <= 0:
@@ -1262,6 +1261,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--busy must be 0 or more processes")
     if args.floor and (args.url or args.kill_after is not None):
         parser.error("--floor compares a clean run started here: not with --url or --kill-after")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_arguments(argv)
+    # A stop (timeout, kill) unwinds normally, so the server started here is stopped too.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     with tempfile.TemporaryDirectory(prefix="calibrate-bench-") as tmp_name:
         tmp = Path(tmp_name)
         study_path = tmp / "bench_study.toml"
@@ -1304,6 +1310,7 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 driver_cpu = time.process_time() - cpu0
                 server_cpu = server.cpu_since_mark() if server else None
+                load = os.getloadavg()  # at the run's end, not after the floor's
             finally:
                 if server is not None:
                     server.stop()
@@ -1315,6 +1322,7 @@ def main(argv: list[str] | None = None) -> int:
             database = make_url(db_url).get_backend_name()
     out = summarise(args.participants, ledgers, rec, check, database)
     add_cpu(out, len(rec.samples), driver_cpu, server_cpu)
+    out["load_average"] = [round(x, 2) for x in load]
     out["demonstrations"] = args.demonstrations
     out["watch_fraction"] = 1.0 if args.real_watch_time else 0.1
     out["busy"] = args.busy

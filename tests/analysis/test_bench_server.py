@@ -1,9 +1,31 @@
-"""The load benchmark's figures: the keys the issue asks for, and when in the run the slow
-requests came. (A whole run takes minutes: it is run by hand, `python -m analysis.bench_server`.)"""
+"""The load benchmark: its figures (the keys the issue asks for, when in the run the slow
+requests came), its options, the floor app, and one short run with the floor. (A real run takes
+minutes: it is run by hand, `python -m analysis.bench_server`.)"""
 
 from __future__ import annotations
 
-from analysis.bench_server import TIMELINE_S, Ledger, Recorder, Sample, summarise
+import json
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from sqlalchemy import event, func, inspect, select
+
+from analysis.bench_server import (
+    TIMELINE_S,
+    Ledger,
+    Recorder,
+    Sample,
+    busy_processes,
+    parse_arguments,
+    summarise,
+)
+from analysis.floor_app import create_floor_app, rows
+from app.db.session import make_engine
+from tests.analysis.cli import run_module
+from tests.conftest import dump_toml, small_study_data
+from tests.live_server import serving
 
 
 def test_the_figures_have_the_keys_asked_for_and_a_timeline_of_the_run() -> None:
@@ -32,3 +54,101 @@ def test_the_figures_have_the_keys_asked_for_and_a_timeline_of_the_run() -> None
     assert second["max_ms"] == 900.0  # the time-out has no latency; the health poll is not in
     assert (first["lag_p99_ms"], second["lag_p99_ms"]) == (round(1.0 + 0.99 * 2.0, 1), 250.0)
     assert out["driver_lag"]["max_ms"] == 250.0 and out["driver_lag"]["p50_ms"] == 3.0
+
+
+# ----------------------------------------------------------------------------- the options
+
+
+def test_the_harder_loads_options_are_taken_and_the_defaults_stay_as_they_were() -> None:
+    harder = ["--demonstrations", "4", "--real-watch-time", "--busy", "2", "--floor"]
+    args = parse_arguments(["--participants", "2", *harder])
+    assert (args.demonstrations, args.real_watch_time, args.busy, args.floor) == (4, True, 2, True)
+    plain = parse_arguments(["--participants", "2"])
+    defaults = (plain.demonstrations, plain.real_watch_time, plain.busy, plain.floor)
+    assert defaults == (2, False, 0, False)
+
+
+@pytest.mark.parametrize(
+    ("options", "named"),
+    [
+        (["--demonstrations", "0"], "--demonstrations"),
+        (["--demonstrations", "11"], "--demonstrations"),
+        (["--demonstrations", "two"], "--demonstrations"),
+        (["--busy", "-1"], "--busy"),
+        (["--busy", "x"], "--busy"),
+        (["--floor", "--url", "http://127.0.0.1:9", "--database-url", "sqlite://"], "--floor"),
+        (["--floor", "--kill-after", "5"], "--floor"),
+    ],
+)
+def test_a_bad_option_is_refused_with_a_line_naming_it(
+    options: list[str], named: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        parse_arguments(["--participants", "2", *options])
+    assert exit_.value.code == 2
+    assert named in capsys.readouterr().err.splitlines()[-1]
+
+
+def test_the_busy_processes_run_for_the_run_and_are_stopped_after_it() -> None:
+    with busy_processes(2) as procs:
+        assert len(procs) == 2 and all(p.poll() is None for p in procs)
+    assert all(p.poll() is not None for p in procs)
+
+
+# ----------------------------------------------------------------------------- the floor
+
+
+def test_the_floor_app_does_one_indexed_read_per_get_and_one_insert_per_write(
+    tmp_path: Path,
+) -> None:
+    engine = make_engine(f"sqlite:///{tmp_path / 'floor.db'}")
+    sent: list[str] = []
+
+    @event.listens_for(engine, "before_cursor_execute")
+    def _record(_conn: Any, _cursor: Any, statement: str, *_: Any) -> None:
+        sent.append(statement.split(None, 1)[0].upper())
+
+    try:
+        with serving(create_floor_app(engine)) as url, httpx.Client(base_url=url) as client:
+            indexes = inspect(engine).get_indexes("floor_rows")
+            assert [ix["column_names"] for ix in indexes] == [["key"]]
+            sent.clear()
+            made = client.post("/api/participant/pages/consent", json={"data": {"agree": True}})
+            client.put("/api/x", json={})
+            client.post("/api/participant/game/moves", json={"object": 1})
+            found = client.get("/api/participant/pages/consent").json()
+            client.get("/static/js/main.js")
+            assert client.post("/api/x", content=b"{not json").status_code == 422
+            statements = [s for s in sent if s in ("SELECT", "INSERT", "UPDATE", "DELETE")]
+            assert statements.count("SELECT") == 2 and statements.count("INSERT") == 3
+            assert len(statements) == 5
+            assert made.status_code == 200 and found == {"status": "ok", "found": made.json()["id"]}
+        with engine.connect() as conn:
+            assert conn.scalar(select(func.count()).select_from(rows)) == 3
+    finally:
+        engine.dispose()
+
+
+def test_a_short_run_with_the_floor_reports_both_servers_cpu_and_their_ratio(
+    tmp_path: Path, planner_cache: Path
+) -> None:
+    study = tmp_path / "study.toml"
+    study.write_text(dump_toml(small_study_data()))
+    figures = tmp_path / "run.json"
+    run = run_module(
+        "analysis.bench_server",
+        *("--participants", "2", "--think-seconds", "0", "--ramp-seconds", "0", "--no-assets"),
+        *("--study-config", str(study), "--cache-dir", str(planner_cache), "--floor"),
+        *("--json", str(figures)),
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stdout + run.stderr
+    out = json.loads(figures.read_text())
+    floor = out["floor"]
+    assert out["completed"] == 2
+    # The floor was sent the same participant requests (and answered each with 200).
+    assert (floor["requests"], floor["methods"]) == (out["requests"], out["methods"])
+    assert out["server_cpu_ms_per_request"] > 0 and floor["server_cpu_ms_per_request"] > 0
+    ratio = out["server_cpu_ms_per_request"] / floor["server_cpu_ms_per_request"]
+    assert out["cpu_ratio"] == round(ratio, 2)
+    assert f"ratio {out['cpu_ratio']}" in run.stdout
