@@ -1,7 +1,9 @@
 """Planned sequences, computed once and kept on disk.
 
 A sequence is keyed by everything that determines it: the robot's configuration and URDF, the
-planner parameters, the condition, T, the seed and the planner version. Nothing is re-planned
+planner parameters, the condition, T, the seed, the planner version and, for static and random,
+how that baseline is planned (`Baselines.identity`), so a plan of one variant is never served
+for the other. Nothing is re-planned
 when a participant asks for a demonstration; the server fills the cache before they arrive.
 """
 
@@ -17,6 +19,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from app.core.planning.baselines import DEFAULT_BASELINES, Baselines
 from app.core.planning.demonstration import Condition
 from app.core.planning.params import PlannerParams
 from app.core.planning.remp import PLANNER_VERSION
@@ -27,7 +30,12 @@ log = logging.getLogger(__name__)
 
 
 def sequence_key(
-    robot: Robot, condition: Condition, T: int, seed: int, params: PlannerParams
+    robot: Robot,
+    condition: Condition,
+    T: int,
+    seed: int,
+    params: PlannerParams,
+    baselines: Baselines = DEFAULT_BASELINES,
 ) -> str:
     """A hex digest of every input that determines the planned sequence."""
     identity = {
@@ -38,6 +46,8 @@ def sequence_key(
         "T": T,
         "seed": seed,
         "planner": PLANNER_VERSION,
+        # belief's key has no such entry, so its cached sequences stay valid
+        **baselines.identity(condition),
     }
     return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
 
@@ -57,32 +67,59 @@ class SequenceCache:
         self.root = Path(cache_dir) / "sequences"
 
     def path(
-        self, robot: Robot, condition: Condition, T: int, seed: int, params: PlannerParams
+        self,
+        robot: Robot,
+        condition: Condition,
+        T: int,
+        seed: int,
+        params: PlannerParams,
+        baselines: Baselines = DEFAULT_BASELINES,
     ) -> Path:
         """Where that sequence is (or would be) stored."""
-        key = sequence_key(robot, condition, T, seed, params)
+        key = sequence_key(robot, condition, T, seed, params, baselines)
         return self.root / robot.id / f"{condition}-T{T}-seed{seed}-{key[:20]}.json.gz"
 
     def contains(
-        self, robot: Robot, condition: Condition, T: int, seed: int, params: PlannerParams
+        self,
+        robot: Robot,
+        condition: Condition,
+        T: int,
+        seed: int,
+        params: PlannerParams,
+        baselines: Baselines = DEFAULT_BASELINES,
     ) -> bool:
         """Whether the sequence is already planned."""
-        path = self.path(robot, condition, T, seed, params)
+        path = self.path(robot, condition, T, seed, params, baselines)
         return path.is_file() or _legacy(path).is_file()
 
     def get(
-        self, robot: Robot, condition: Condition, T: int, seed: int, params: PlannerParams
+        self,
+        robot: Robot,
+        condition: Condition,
+        T: int,
+        seed: int,
+        params: PlannerParams,
+        baselines: Baselines = DEFAULT_BASELINES,
     ) -> DemonstrationSequence:
         """The stored sequence, planning and storing it first if needed."""
-        path = self.path(robot, condition, T, seed, params)
+        path = self.path(robot, condition, T, seed, params, baselines)
         for stored, read in ((path, _read_gzip), (_legacy(path), Path.read_bytes)):
             if stored.is_file():
                 try:
                     return DemonstrationSequence.from_dict(json.loads(read(stored)))
                 except (OSError, EOFError, ValueError, KeyError, TypeError) as exc:
                     log.warning("re-planning %s: cached file unreadable (%s)", stored, exc)
-        belief = self.get(robot, "belief", T, seed, params) if condition == "static" else None
-        seq = plan_sequence(robot, condition, T, seed=seed, params=params, belief_sequence=belief)
+        shared = condition == "static" and baselines.static_pairs == "shared"
+        belief = self.get(robot, "belief", T, seed, params) if shared else None
+        seq = plan_sequence(
+            robot,
+            condition,
+            T,
+            seed=seed,
+            params=params,
+            belief_sequence=belief,
+            baselines=baselines,
+        )
         path.parent.mkdir(parents=True, exist_ok=True)
         # Write then rename, so a reader never sees half a file and concurrent planners of the
         # same key (which produce identical content) cannot corrupt it.

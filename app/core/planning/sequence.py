@@ -4,23 +4,30 @@
   small), the (start, target) pairs whose REMP trajectories leave the least mismatch
   sum_x |b_T(x) - f(x)|; each trajectory is optimised against the belief so far (Algorithm 2).
   Algorithm 3 adds trajectories until the mismatch stops improving by more than epsilon.
-- static: the same pairs as belief, each optimised against the prior (a frozen belief).
-- random: T waypoints drawn uniformly from the reachable cells; the hand moves to them one by
-  one, each move a smooth, limit-respecting motion (the optimiser with alpha = 0).
+- static (`Baselines.static_pairs`): `own`, the paper's, is Algorithm 4 with the belief frozen
+  at the prior: every candidate pair is scored by the mismatch its trajectory, optimised against
+  the prior, leaves from the prior; that score does not change with t, so static shows the T
+  best pairs in that order. `shared`: belief's pairs, each optimised against the prior.
+- random (`Baselines.random`): T waypoints of the reachable workspace, `traversal` each drawn
+  among the cells the hand paths so far have not covered, `uniform` all drawn uniformly; the
+  hand moves to them one by one, each move a smooth, limit-respecting motion (the optimiser
+  with alpha = 0).
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from app.core.belief import BeliefModel, estimate, iou, mismatch
+from app.core.belief import BeliefModel, estimate, iou, mismatch, squared_distance_to_path
 from app.core.errors import PlanningError
+from app.core.planning.baselines import DEFAULT_BASELINES, Baselines, RandomWaypoints
 from app.core.planning.demonstration import Condition, Demonstration
 from app.core.planning.params import PlannerParams
 from app.core.planning.remp import PLANNER_VERSION, plan_trajectory
@@ -29,6 +36,7 @@ from app.core.robots.model import Robot
 from app.core.robots.truth import reachability
 
 FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 Pair = tuple[FloatArray, FloatArray]
 """(start configuration (n,), target plane point (2,))."""
 
@@ -44,6 +52,8 @@ class DemonstrationSequence:
         iou: IoU of the belief model's estimate with the truth after each trajectory.
         params: the planner parameters.
         code_version: the planner's version.
+        baseline: how a static or random sequence was planned (`Baselines.identity`); empty
+            for the other conditions and for sequences stored before the setting existed.
     """
 
     robot_id: str
@@ -54,6 +64,7 @@ class DemonstrationSequence:
     iou: tuple[float, ...]
     params: dict[str, Any]
     code_version: str
+    baseline: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -66,6 +77,7 @@ class DemonstrationSequence:
             "iou": list(self.iou),
             "params": self.params,
             "code_version": self.code_version,
+            "baseline": dict(self.baseline),
         }
 
     @classmethod
@@ -80,6 +92,7 @@ class DemonstrationSequence:
             iou=tuple(data["iou"]),
             params=data["params"],
             code_version=data["code_version"],
+            baseline=dict(data.get("baseline", {})),
         )
 
 
@@ -94,6 +107,7 @@ def scored_sequence(
     seed: int,
     params: PlannerParams,
     demos: list[Demonstration],
+    baselines: Baselines = DEFAULT_BASELINES,
 ) -> DemonstrationSequence:
     """Wrap planned demonstrations with the planner belief model's mismatch and IoU per step."""
     truth = reachability(robot).reachable
@@ -107,6 +121,7 @@ def scored_sequence(
         iou=tuple(iou(estimate(b), truth) for b in beliefs),
         params=params.model_dump(),
         code_version=PLANNER_VERSION,
+        baseline=baselines.identity(condition),
     )
 
 
@@ -289,20 +304,93 @@ def plan_exhaustive(
     return extend(best)[0]
 
 
-def plan_random(robot: Robot, params: PlannerParams, T: int, seed: int) -> list[Demonstration]:
-    """The random baseline: T reachable cells drawn uniformly; the hand visits them in turn."""
+@dataclass(frozen=True)
+class PriorScore:
+    """A candidate pair as the paper's static sees it (Algorithm 4 with the belief frozen).
+
+    Attributes:
+        candidate: index of the pair in the candidate list.
+        mismatch: sum |b' - f|, b' the prior updated with the trajectory alone.
+        demo: the pair's trajectory, optimised against the prior.
+    """
+
+    candidate: int
+    mismatch: float
+    demo: Demonstration
+
+
+def prior_scores(robot: Robot, params: PlannerParams, candidates: list[Pair]) -> list[PriorScore]:
+    """Every candidate scored against the prior, best (least mismatch) first; ties keep the
+    candidates' order."""
+    model = belief_model(params)
+    prior = model.initial(robot.grid)
+    truth = reachability(robot).reachable
+    scores = []
+    for i, (start, target) in enumerate(candidates):
+        d = plan_trajectory(
+            robot, params, start=start, target=target, belief=None, condition="static"
+        )
+        scores.append(PriorScore(i, mismatch(model.update(prior, robot.grid, d.ee_path), truth), d))
+    return sorted(scores, key=lambda s: (s.mismatch, s.candidate))
+
+
+def plan_static(
+    robot: Robot, params: PlannerParams, candidates: list[Pair], T: int
+) -> list[Demonstration]:
+    """The paper's static: with b_t frozen at b_0 a pair's score never changes with t, so the
+    greedy steps of Algorithm 4 take the T best pairs under the prior, in that order."""
+    if len(candidates) < T:
+        raise PlanningError(
+            f"{robot.id}: T = {T} trajectories need at least as many candidate pairs; "
+            f"n_candidates is {len(candidates)}"
+        )
+    best = prior_scores(robot, params, candidates)[:T]
+    return [replace(s.demo, index=k) for k, s in enumerate(best)]
+
+
+def covered_cells(robot: Robot, params: PlannerParams, paths: list[FloatArray]) -> BoolArray:
+    """The cells a traversal counts as reached: those the planner's belief model, from any
+    prior, believes reachable after watching `paths` alone, i.e. whose centre lies closer than
+    sqrt(ln 2 / gamma) cells (1.18 at gamma = 0.5: the cell the hand crossed and its four
+    neighbours) to a hand path, where exp(-gamma d^2) > 1/2."""
+    radius2 = math.log(2.0) / params.gamma
+    covered = np.zeros(robot.grid.shape, dtype=bool)
+    for path in paths:
+        covered |= squared_distance_to_path(robot.grid, path) < radius2
+    return covered
+
+
+def plan_random(
+    robot: Robot,
+    params: PlannerParams,
+    T: int,
+    seed: int,
+    waypoints: RandomWaypoints = "uniform",
+) -> list[Demonstration]:
+    """The random baseline: the hand visits T reachable cells in turn.
+
+    `uniform`: the T cells drawn uniformly at once. `traversal` (the paper's "unreached
+    waypoints"): each next cell drawn uniformly among the reachable cells not yet covered
+    (`covered_cells`) by the hand paths so far; among all reachable cells once none is left.
+    """
     rng = np.random.default_rng(seed)
     truth = reachability(robot)
     cells = robot.grid.centres()[truth.reachable]
-    picks = rng.choice(len(cells), size=T, replace=len(cells) < T)
+    picks: list[int] = []
+    if waypoints == "uniform":
+        picks = [int(i) for i in rng.choice(len(cells), size=T, replace=len(cells) < T)]
     demos: list[Demonstration] = []
     start = robot.neutral
-    for k, i in enumerate(picks):
+    for k in range(T):
+        if waypoints == "traversal":
+            covered = covered_cells(robot, params, [d.ee_path for d in demos])[truth.reachable]
+            pool = np.flatnonzero(~covered) if not covered.all() else np.arange(len(cells))
+            picks.append(int(pool[rng.integers(len(pool))]))
         d = plan_trajectory(
             robot,
             params,
             start=start,
-            target=cells[i],
+            target=cells[picks[k]],
             belief=None,
             condition="random",
             index=k,
@@ -321,17 +409,22 @@ def plan_sequence(
     params: PlannerParams,
     seed: int = 0,
     belief_sequence: DemonstrationSequence | None = None,
+    baselines: Baselines = DEFAULT_BASELINES,
 ) -> DemonstrationSequence:
     """The T demonstrations of `condition` for `robot`; deterministic for a given seed.
 
-    belief and static share their (start, target) pairs (method §4); random draws its own
-    waypoints from `seed`. For static, pass the belief sequence of the same robot, T and seed
-    if it is at hand, to save planning it again.
+    `baselines` says how static and random are planned (`app.core.planning.baselines`). With
+    `static_pairs = "shared"` static takes belief's (start, target) pairs: pass the belief
+    sequence of the same robot, T and seed if it is at hand, to save planning it again (it is
+    not used otherwise).
     """
     if T < 1:
         raise PlanningError(f"T must be at least 1, got {T}")
+    shared = baselines.static_pairs == "shared"
     if condition == "random":
-        demos = plan_random(robot, params, T, seed)
+        demos = plan_random(robot, params, T, seed, baselines.random)
+    elif condition == "static" and not shared:
+        demos = plan_static(robot, params, candidate_pairs(robot, params, seed), T)
     elif condition == "static" and belief_sequence is not None:
         if (
             belief_sequence.robot_id,
@@ -357,7 +450,7 @@ def plan_sequence(
             demos = plan_given_pairs(robot, params, pairs, "static")
     else:
         raise PlanningError(f"unknown condition {condition!r}; choose belief, static or random")
-    return scored_sequence(robot, condition, seed, params, demos)
+    return scored_sequence(robot, condition, seed, params, demos, baselines)
 
 
 def plan_until_converged(
