@@ -163,8 +163,9 @@ def recording_name(robot: Robot, demo: Demonstration, renderer_version: str) -> 
 
 @dataclass(frozen=True)
 class Job:
-    """One sequence to prepare: belief (with static, which is planned against it), one random
-    seed, or a pre-study's designed trajectories."""
+    """One sequence to prepare: belief (with static, prepared beside it; with the study's
+    `planning.static_pairs = "shared"` planned from belief's pairs), one random seed, or a
+    pre-study's designed trajectories."""
 
     robot_id: str
     kind: str
@@ -245,14 +246,15 @@ def _planned(inputs: Inputs, job: Job) -> bool:
     robot = _robot(job.robot_id, inputs.config_dir)
     seqs = SequenceCache(inputs.cache_dir)
     params = inputs.params.params(job.robot_id)
+    how = inputs.baselines
     if job.kind == "belief":
         return seqs.contains(robot, "belief", inputs.T, 0, params) and seqs.contains(
-            robot, "static", inputs.T, 0, params
+            robot, "static", inputs.T, 0, params, how
         )
     if job.kind == "random":
-        return seqs.contains(robot, "random", inputs.T, job.seed, params)
+        return seqs.contains(robot, "random", inputs.T, job.seed, params, how)
     if job.kind == "static":
-        return seqs.contains(robot, "static", inputs.T, 0, params)
+        return seqs.contains(robot, "static", inputs.T, 0, params, how)
     return all(_designed_path(inputs, robot, s).is_file() for s in inputs.designed[job.robot_id])
 
 
@@ -288,7 +290,7 @@ def run_job(inputs: Inputs, job: Job) -> Result:
     )
     for cond in conditions:
         seed = job.seed if cond == "random" else 0
-        seq = seqs.get(robot, cond, inputs.T, seed, params)
+        seq = seqs.get(robot, cond, inputs.T, seed, params, inputs.baselines)
         if len(seq.demos) != inputs.T:
             raise ConfigError(
                 f"the planner gave {len(seq.demos)} demonstrations for {robot.id} "
@@ -349,7 +351,14 @@ def _claim(inputs: Inputs, job: Job) -> Path | None:
     (a second server process on the same cache) has it; the claim file, or None."""
     folder = inputs.cache_dir / "claims"
     folder.mkdir(parents=True, exist_ok=True)
-    ident = _digest(job.robot_id, job.kind, job.seed, inputs.T, inputs.renderer_version)
+    ident = _digest(
+        job.robot_id,
+        job.kind,
+        job.seed,
+        inputs.T,
+        inputs.renderer_version,
+        inputs.baselines.model_dump(),
+    )
     path = folder / f"{job.robot_id}-{job.kind}-{job.seed}-{ident[:12]}.pid"
     for _ in range(2):
         try:
@@ -492,6 +501,7 @@ def prepare_study(
         fields=fields,
         params=params,
         adaptive="adaptive" in config.design.conditions,
+        baselines=config.planning,
     )
     first, rest = _jobs(config, loaded)
     if not background:

@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from app.core.game.state import Layout
+from app.core.planning.baselines import DEFAULT_BASELINES, Baselines
 from app.core.planning.designed import DesignedTrajectory
 from app.core.planning.provenance import ResolvedPlannerParams, RobotPlannerParams
 from app.core.robots.model import Robot
@@ -258,3 +259,5 @@ class Inputs:
     """The planner parameters of the study's robots, resolved once by `prepare_study`."""
     adaptive: bool = False
     """The study lists the adaptive condition: belief's demonstrations name their candidate."""
+    baselines: Baselines = DEFAULT_BASELINES
+    """How static and random are planned (the study file's `[planning]`)."""

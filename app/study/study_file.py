@@ -31,6 +31,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from app.core.errors import ConfigError
+from app.core.planning.baselines import DEFAULT_BASELINES, Baselines
 from app.core.planning.demonstration import CONDITIONS, Condition
 from app.core.planning.designed import DesignedTrajectory
 from app.core.toml_files import format_validation_error, read_toml
@@ -501,6 +502,11 @@ class StudyConfig(_Strict):
     title: ShortText
     robots: list[StudyRobotConfig] = Field(min_length=1)
     design: DesignConfig = DesignConfig()
+    planning: Baselines = Field(
+        default=DEFAULT_BASELINES,
+        description="How the static and random conditions are planned "
+        "(app.core.planning.baselines).",
+    )
     calibration: CalibrationConfig = CalibrationConfig()
     adaptive: AdaptiveConfig = AdaptiveConfig()
     browser: BrowserConfig = BrowserConfig()

@@ -16,8 +16,11 @@ import httpx
 import pytest
 
 import app.preparation.prepare as prepare_module
+from app.core.planning.baselines import Baselines
+from app.core.planning.cache import SequenceCache
 from app.core.planning.provenance import ResolvedPlannerParams
 from app.core.recordings import read_motion
+from app.core.robots.model import load_robot
 from app.preparation.prepare import Job, _claim, prepare_study
 from app.server.runtime import StudyRuntime, renderer_version
 from app.study.prepared import Inputs, PreparedStudy
@@ -173,3 +176,28 @@ def test_an_adaptive_study_prepares_belief_with_its_candidates(
         assert {d.candidate for d in r.sequences[("static", 0)]} == {None}
         assert status.robots[rid].sequences == status.robots[rid].expected == 2
     assert prepared.inputs is not None and prepared.inputs.adaptive
+
+
+def test_the_study_file_says_how_static_is_planned(tmp_path: Path, planner_cache: Path) -> None:
+    targets = {}
+    for pairs in ("own", "shared"):
+        data = small_study_data()
+        data["design"].update(conditions=["static"])
+        data["planning"] = {"static_pairs": pairs}
+        path = tmp_path / f"{pairs}.toml"
+        path.write_text(dump_toml(data))
+        prepared = _prepare(load_study_config(path), planner_cache)
+        assert prepared.inputs is not None and prepared.inputs.baselines.static_pairs == pairs
+        for rid, r in prepared.robots.items():
+            assert sorted(r.sequences) == [("static", 0)]
+            targets[pairs, rid] = [d.target for d in r.sequences[("static", 0)]]
+            params = prepared.inputs.params.params(rid)
+            robot = load_robot(rid, CONFIG_DIR)
+            cache = SequenceCache(planner_cache)
+            planned = cache.get(robot, "static", 2, 0, params, Baselines(static_pairs=pairs))
+            assert targets[pairs, rid] == [tuple(map(float, d.target)) for d in planned.demos]
+            if pairs == "shared":
+                belief = cache.get(robot, "belief", 2, 0, params)
+                assert [tuple(map(float, d.target)) for d in belief.demos] == targets[pairs, rid]
+    # robot_b's second-best pair under the prior is not the one belief shows second
+    assert targets["own", "robot_b"] != targets["shared", "robot_b"]

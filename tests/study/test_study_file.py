@@ -34,6 +34,7 @@ def test_the_default_study_follows_the_protocol() -> None:
     assert len(cfg.likert.labels) == 7
     assert all(r.collaboration and len(r.collaboration.objects) == 4 for r in cfg.robots)
     assert len(cfg.attention_checks) == 2 and cfg.comprehension is not None
+    assert (cfg.planning.static_pairs, cfg.planning.random) == ("own", "traversal")
 
 
 @pytest.mark.parametrize(
@@ -50,6 +51,12 @@ def test_the_default_study_follows_the_protocol() -> None:
         (lambda d: d["pages"].update(before=["demographics", "consent"]), "pages"),
         (lambda d: d["attention_checks"][0].update(robot_position=9), "(top level)"),
         (lambda d: d["robots"][0]["collaboration"]["objects"].pop(), "robots.0.collaboration"),
+        (lambda d: d.setdefault("planning", {}).update(random="zigzag"), "planning.random"),
+        (
+            lambda d: d.setdefault("planning", {}).update(static_pairs="mine"),
+            "planning.static_pairs",
+        ),
+        (lambda d: d.setdefault("planning", {}).update(traversal=True), "planning.traversal"),
     ],
 )
 def test_a_bad_field_is_named(edit: Any, field: str) -> None:
@@ -58,6 +65,21 @@ def test_a_bad_field_is_named(edit: Any, field: str) -> None:
     with pytest.raises(ConfigError) as err:
         parse_study_config(data, "study.toml")
     assert f"field '{field}" in str(err.value)
+
+
+def test_the_baselines_setting_names_its_choices() -> None:
+    data = _data()
+    data.pop("planning", None)
+    assert parse_study_config(data).planning.static_pairs == "own"
+    data["planning"] = {"static_pairs": "belief's", "random": "uniform"}
+    with pytest.raises(ConfigError) as err:
+        parse_study_config(data, "study.toml")
+    assert "field 'planning.static_pairs'" in str(err.value)
+    assert "'own' or 'shared'" in str(err.value)
+    data["planning"] = {"static_pairs": "shared", "random": "uniform"}
+    cfg = parse_study_config(data)
+    assert (cfg.planning.static_pairs, cfg.planning.random) == ("shared", "uniform")
+    assert cfg.sha256 != parse_study_config(_data()).sha256  # recorded with each participant
 
 
 def test_prolific_needs_a_completion_code() -> None:
