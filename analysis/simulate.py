@@ -10,14 +10,20 @@ python -m analysis.simulate [--quick] [--robots ...] [--max-T 10] [--users 100] 
                             [--combine nearest|sum] [--human-params FILE]
                             [--planner-params FILE] [--layouts-from STUDY] [--out DIR]
                             [--conditions belief static random adaptive]
+                            [--static-pairs own|shared] [--random traversal|uniform]
 
 Protocol (choices, see the module's functions):
 - belief and static: one planned sequence per robot (planner seed 0), watched by every
-  simulated person; the planner is greedy, so the first T of the max-T sequence is the
-  T-sequence.
+  simulated person; the planner is greedy (static's own pairs are the best under the prior, in
+  order), so the first T of the max-T sequence is the T-sequence.
+- static and random are planned as `--static-pairs` and `--random` say (default: the study
+  file's defaults, `app.core.planning.baselines`; run.json's `settings` records both): static's
+  own T best pairs under the prior, or belief's; random's waypoints a traversal of cells not yet
+  covered, or uniform draws.
 - random: every simulated person u has their own waypoints (planner seed u). They watch the
-  first T trajectories of their own max-T sequence: its first T waypoints are T uniform draws,
-  so this is distributed as a T-sequence, and it costs max-T motions per person instead of
+  first T trajectories of their own max-T sequence: its first T waypoints are T uniform draws
+  (uniform) or exactly the T-sequence's (traversal draws each from those before), so this is
+  distributed as a T-sequence, and it costs max-T motions per person instead of
   1 + 2 + ... + max-T. A person whose waypoints the planner cannot reach (a PlanningError)
   is redrawn with seed u + 100000 (then + 200000, ...); `run.json` lists every redraw.
 - adaptive (issue 16, `app.core.planning.adaptive`): every simulated person u has their own
@@ -108,6 +114,14 @@ from app.core.planning.adaptive import (
     marks_from_mask,
     plan_adaptive_step,
 )
+from app.core.planning.baselines import (
+    DEFAULT_BASELINES,
+    RANDOM_WAYPOINTS,
+    STATIC_PAIRS,
+    Baselines,
+    RandomWaypoints,
+    StaticPairs,
+)
 from app.core.planning.cache import SequenceCache
 from app.core.planning.demonstration import CONDITIONS, Condition
 from app.core.planning.params import PlannerParams
@@ -177,6 +191,8 @@ class Settings:
     planner_params: Path | None = None
     layouts_from: Path | None = None
     conditions: tuple[Condition, ...] = CONDITIONS
+    static_pairs: StaticPairs = DEFAULT_BASELINES.static_pairs
+    random: RandomWaypoints = DEFAULT_BASELINES.random
 
     def __post_init__(self) -> None:
         for name in ("max_t", "users", "games", "jobs"):
@@ -194,6 +210,10 @@ class Settings:
             raise ConfigError(
                 f"--conditions: unknown {', '.join(unknown)}; choose from {' '.join(SIMULATED)}"
             )
+        if self.static_pairs not in STATIC_PAIRS:
+            raise ConfigError(f"--static-pairs: choose {' or '.join(STATIC_PAIRS)}")
+        if self.random not in RANDOM_WAYPOINTS:
+            raise ConfigError(f"--random: choose {' or '.join(RANDOM_WAYPOINTS)}")
         if self.candidates is not None and self.candidates < self.max_t:
             raise ConfigError(
                 f"--candidates {self.candidates} is fewer than --max-T {self.max_t}: greedy "
@@ -230,6 +250,8 @@ class PlanTask:
     cache_dir: Path | None
     params: PlannerParams
     """The robot's planner parameters in this run (`run_params`)."""
+    baselines: Baselines = DEFAULT_BASELINES
+    """How static and random are planned in this run."""
 
 
 @dataclass(frozen=True)
@@ -263,9 +285,18 @@ def plan_task(task: PlanTask) -> PlanResult:
     for attempt in range(MAX_RETRIES + 1):
         try:
             if task.cache_dir is None:
-                seq = plan_sequence(robot, task.condition, task.T, seed=seed, params=params)
+                seq = plan_sequence(
+                    robot,
+                    task.condition,
+                    task.T,
+                    seed=seed,
+                    params=params,
+                    baselines=task.baselines,
+                )
             else:
-                seq = SequenceCache(task.cache_dir).get(robot, task.condition, task.T, seed, params)
+                seq = SequenceCache(task.cache_dir).get(
+                    robot, task.condition, task.T, seed, params, task.baselines
+                )
             break
         except PlanningError:
             if task.condition != "random" or attempt == MAX_RETRIES:
@@ -411,6 +442,7 @@ def plan_tasks(settings: Settings, params: Mapping[str, PlannerParams]) -> list[
     """belief and static (planner seed 0) and one random sequence per person, per robot, for
     the conditions simulated (belief's also for adaptive, whose first demonstration it is)."""
     wanted = set(settings.conditions)
+    baselines = Baselines(static_pairs=settings.static_pairs, random=settings.random)
     tasks = []
     for robot_id in settings.robots:
         conditions: list[tuple[Condition, int]] = []
@@ -428,6 +460,7 @@ def plan_tasks(settings: Settings, params: Mapping[str, PlannerParams]) -> list[
                 seed,
                 settings.cache_dir,
                 params[robot_id],
+                baselines,
             )
             for c, seed in conditions
         ]
@@ -1090,6 +1123,20 @@ def main() -> int:
         "person's next demonstration from the estimate they draw after each one",
     )
     parser.add_argument(
+        "--static-pairs",
+        choices=STATIC_PAIRS,
+        default=DEFAULT_BASELINES.static_pairs,
+        help="static's pairs: own (its T best under the prior, the paper's) or shared "
+        f"(belief's); default {DEFAULT_BASELINES.static_pairs}",
+    )
+    parser.add_argument(
+        "--random",
+        choices=RANDOM_WAYPOINTS,
+        default=DEFAULT_BASELINES.random,
+        help="random's waypoints: traversal (each among the cells not yet covered) or uniform; "
+        f"default {DEFAULT_BASELINES.random}",
+    )
+    parser.add_argument(
         "--candidates",
         type=int,
         help="candidate (start, target) pairs of the belief planner (default: its config; "
@@ -1117,6 +1164,8 @@ def main() -> int:
         planner_params=args.planner_params,
         layouts_from=args.layouts_from,
         conditions=tuple(dict.fromkeys(args.conditions)),
+        static_pairs=args.static_pairs,
+        random=args.random,
     )
     if q and settings.candidates is None:
         settings = replace(settings, candidates=max(QUICK_CANDIDATES, settings.max_t))

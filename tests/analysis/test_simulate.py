@@ -172,3 +172,24 @@ def test_an_adaptive_person_sees_belief_first_then_new_pairs() -> None:
     assert result.candidates[0] == belief.candidates[0]
     assert len(set(result.candidates)) == 3 and len(result.paths) == 3
     assert len(result.marks_iou) == len(result.predicted_mismatch) == len(result.marks) == 2
+
+
+def test_the_baselines_are_planned_as_asked_and_recorded(tmp_path: Path) -> None:
+    cache = str(tmp_path / "cache")
+    d = {k: str(tmp_path / k) for k in "du"}
+    default = _run(*TINY, "--conditions", "random", "--cache-dir", cache, "--out", d["d"])
+    asked = ["--conditions", "static", "random", "--static-pairs", "shared", "--random", "uniform"]
+    uniform = _run(*TINY, *asked, "--cache-dir", cache, "--out", d["u"])
+    for proc in (default, uniform):
+        assert proc.returncode == 0, proc.stderr
+    runs = {k: json.loads((tmp_path / k / "run.json").read_text())["settings"] for k in "du"}
+    assert (runs["d"]["static_pairs"], runs["d"]["random"]) == ("own", "traversal")
+    assert (runs["u"]["static_pairs"], runs["u"]["random"]) == ("shared", "uniform")
+
+    def random_iou(k: str) -> list[float]:
+        summary = json.loads((tmp_path / k / "summary.json").read_text())
+        return [s["iou_mean"] for s in summary if s["condition"] == "random"]
+
+    assert random_iou("d") != random_iou("u")
+    bad = _run(*TINY, "--random", "zigzag", "--out", str(tmp_path / "x"))
+    assert bad.returncode == 2 and "--random" in bad.stderr and "zigzag" in bad.stderr
