@@ -16,7 +16,8 @@ its best, and the belief condition's team is predicted to score more than nothin
 The new study file is the old one with each robot's `collaboration.objects` replaced (comments
 and everything else kept); it is loaded and checked as the server would before it is written.
 The report gives, per robot, the study's current table and the chosen one: predicted reward per
-condition (mean and sd across simulated people), the gaps, and a standardised gap (Cohen's d),
+condition (mean and sd across simulated people of their expected reward, without the game's own
+chance, which a participant's single game adds), the gaps, and a standardised gap (Cohen's d),
 all predicted for a fresh draw of simulated people: on the people a table was chosen on, its gap
 is biased upwards by the choice (the JSON has that figure too). `--figure FILE` draws each
 robot's map: where belief's people and the others disagree, the cells an object may stand on,
@@ -181,7 +182,8 @@ def _record(robot: Robot, p: TablePrediction) -> dict[str, Any]:
     d = {}
     for other, gap in p.gaps.items():
         pooled = np.sqrt((p.reward_sd[FAVOURED] ** 2 + p.reward_sd[other] ** 2) / 2)
-        d[other] = float(gap / pooled) if pooled > 0 else None
+        # None where the simulated people hardly differ: no spread to standardise by
+        d[other] = float(gap / pooled) if pooled > 1e-6 else None
     return {
         "objects": [
             {
