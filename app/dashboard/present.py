@@ -23,6 +23,7 @@ from app.db.models import Participant, Study
 from app.results.compute import Heatmap, Overview, Results
 from app.results.curves import IouCurves
 from app.results.plans import PlanSummaries
+from app.results.power import PowerSummary
 from app.results.records import (
     DemographicsRecord,
     EventRecord,
@@ -240,6 +241,8 @@ class OverviewPage(Overview):
     study of the database)."""
     advertised: DurationEstimate | None = None
     """The duration participants are told (app.study.duration; the live study only)."""
+    power: PowerSummary | None = None
+    """The study's latest power analysis (app.results.power; the live study only)."""
 
 
 @dataclass(frozen=True)
@@ -251,6 +254,9 @@ class ResultsPage(Results):
     figures: Mapping[str, str]
     curves: IouCurves
     plans: PlanSummaries
+    power: PowerSummary | None = None
+    """The latest power analysis's predicted effects beside the observed ones (the live study
+    only)."""
 
 
 def results_page(

@@ -7,6 +7,7 @@ looking at a launch slows none of its participants.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING, Annotated, Literal
 
 from fastapi import APIRouter, Depends, Path, Request, Response
@@ -22,6 +23,7 @@ from app.dashboard.present import (
     preparation,
 )
 from app.results.compute import Overview
+from app.results.power import PowerSummary, load_power, power_report_path, with_observed
 from app.results.records import Inclusion
 from app.server.dashboard_deps import (
     NO_STORE,
@@ -107,7 +109,13 @@ def read_overview(
         else (),
         preparation=preparation(runtime.prepared) if study.served else None,
         advertised=estimate(session, runtime.context) if study.served else None,
+        power=_power(runtime) if study.served else None,
     )
+
+
+def _power(runtime: StudyRuntime) -> PowerSummary | None:
+    config = runtime.context.config
+    return load_power(power_report_path(runtime.cache_dir, config.id), config.sha256)
 
 
 @router.get("/decisions")
@@ -121,8 +129,13 @@ def read_results(
     *, runtime: RuntimeDep, study_id: StudyIdDep, study: StudyDep, inclusion: InclusionDep
 ) -> ResultsPage:
     """Every measure by condition, per robot and over all robots, with the paper's tests; the
-    IoU after each demonstration; the adaptive condition's plans."""
-    return reported(runtime, "results page", results_report, study_id, inclusion, study)
+    IoU after each demonstration; the adaptive condition's plans; the latest power analysis's
+    predicted effects beside the observed ones."""
+    page = reported(runtime, "results page", results_report, study_id, inclusion, study)
+    power = _power(runtime) if study.served else None
+    if power is not None and power.error is None:
+        power = with_observed(power, page)
+    return dataclasses.replace(page, power=power)
 
 
 @router.get("/figures/results.{fmt}", **answers(*_MEDIA.values()))

@@ -200,3 +200,20 @@ export function condBadge(cond) {
 export function shortId(id) {
   return id.slice(0, 8);
 }
+
+// -- the study's latest power analysis (app/results/power.py) ----------------------------------
+
+export const HYPOTHESES = { iou: "H1: estimate IoU", reward: "H2: team reward" };
+
+// Where the predictions come from, and what to distrust about them.
+export function powerProvenance(p) {
+  const source = p.variance_source === "pilot" ? "the pilots' spread" : "the simulated human's spread";
+  return [
+    h("p", { class: "small muted", id: "power-provenance" },
+      `From the power analysis of ${when(p.generated_at)}: ${p.replicates ?? "?"} simulated studies of N = ${p.planned_n} (${p.n_source}), with ${source}. `,
+      h("span", { class: "mono" }, p.file)),
+    p.study_changed ? h("div", { class: "notice warn", id: "power-stale" }, "The study file changed after this power analysis: run it again (python -m analysis.power --study FILE) before relying on it.") : null,
+    p.near_deterministic.length ? h("div", { class: "notice warn", id: "power-deterministic" },
+      `The simulated people hardly differ in ${p.near_deterministic.join(", ")}: power from a nearly deterministic model is not a prediction of people. Run it with a pilot's spread (--pilot-db).`) : null,
+  ];
+}

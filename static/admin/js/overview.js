@@ -1,5 +1,5 @@
 // The study at a glance, refreshed every few seconds without a reload.
-import { loadData, h, fill, renderNav, withQuery, query, stateBadge, poolBadges, condBadge, ruleFlags, duration, pct, ago, shortId, STATE_LABELS, RULE_LABELS, DECISION_LABELS } from "./common.js";
+import { loadData, h, fill, renderNav, withQuery, query, stateBadge, poolBadges, condBadge, ruleFlags, duration, pct, ago, shortId, powerProvenance, HYPOTHESES, STATE_LABELS, RULE_LABELS, DECISION_LABELS } from "./common.js";
 
 const REFRESH_MS = 5000;
 let timer = null;
@@ -134,6 +134,29 @@ function preparation(o) {
         h("td", {}, bar(r)))))));
 }
 
+// Before launch: can the study detect what it tests, and with how many participants?
+function power(o) {
+  const p = o.power;
+  if (o.power === undefined) return null;
+  const card = (...body) => h("section", { class: "card", id: "power" }, h("h2", {}, "Predicted power"), ...body);
+  if (!p) return card(h("p", { class: "muted", id: "power-none" }, "No power analysis of this study yet: python -m analysis.power --study FILE predicts the power of each hypothesis and the N it needs."));
+  if (p.error) return card(h("div", { class: "notice bad", id: "power-error" }, p.error));
+  const robots = [...new Map(o.cells.map((c) => [c.robot_id, c.robot_name])).entries()];
+  const scopes = [["all", "All robots"], ...robots];
+  const effect = (scope, m, other) => p.effects.find((e) => e.scope === scope && e.measure === m && e.other === other);
+  const others = [...new Set(p.effects.map((e) => e.other))];
+  const rows = Object.keys(HYPOTHESES).flatMap((m) => others.map((other) => [m, other]));
+  const cell = (e) => (e ? h("td", { class: "num" }, h("strong", { class: e.power >= 0.8 ? "ok-text" : "error-text" }, `${Math.round(100 * e.power)} %`),
+    h("div", { class: "small muted" }, e.needed_n ? `80 % at N = ${e.needed_n}` : "80 % not reached")) : h("td", { class: "num muted" }, "–"));
+  return card(...powerProvenance(p),
+    h("table", { id: "power-table" },
+      h("thead", {}, h("tr", {}, h("th", {}, "hypothesis"), h("th", {}, "belief vs"), ...scopes.map(([, name]) => h("th", { class: "num" }, name)))),
+      h("tbody", {}, ...rows.map(([m, other]) => h("tr", { "data-measure": m, "data-other": other },
+        h("th", {}, HYPOTHESES[m]), h("td", {}, condBadge(other)),
+        ...scopes.map(([scope]) => cell(effect(scope, m, other))))))),
+    h("p", { class: "small muted" }, `Power at the planned N = ${p.planned_n}: the share of simulated studies whose test (the Results page's) finds belief higher; below it, the smallest N searched that reaches 80 %.`));
+}
+
 function render(o) {
   const notices = [];
   if (!o.recruitment_open) notices.push(h("div", { class: "notice bad" }, "Recruitment is closed: new participants are turned away. ", h("a", { href: "/admin/control" + query() }, "Study control")));
@@ -145,6 +168,7 @@ function render(o) {
     ...notices,
     statCards(o),
     preparation(o),
+    power(o),
     h("div", { class: "grid cols-2" },
       h("section", { class: "card" }, h("h2", {}, "Robot × condition cells"), cellTable(o),
         h("p", { class: "muted small" }, "Completed participants who count (not excluded), and those in progress who will likely fill the cell.")),

@@ -1,7 +1,7 @@
 // The paper's results: bar charts (mean ± SE, n on every bar); per robot Kruskal-Wallis across
 // conditions and post-hoc Mann-Whitney U (Holm); over all robots a linear mixed model with a
 // random intercept per participant; Pearson r between IoU and reward.
-import { loadData, h, fill, renderNav, query, condBadge, num, pval } from "./common.js";
+import { loadData, h, fill, renderNav, query, condBadge, num, pval, powerProvenance, HYPOTHESES } from "./common.js";
 
 function summary(s) {
   if (!s || s.n === 0) return h("td", { class: "num muted" }, "– (n=0)");
@@ -92,6 +92,26 @@ function plansSection(r) {
         h("td", { class: "num" }, num(x.deadline_seconds, 1)))))));
 }
 
+// The power analysis's predicted effects beside what the participants so far show.
+function predictedSection(r) {
+  const p = r.power;
+  if (!p) return null;
+  const card = (...body) => h("section", { class: "card", id: "predicted-effects" }, h("h2", {}, "Predicted and observed effects"), ...body);
+  if (p.error) return card(h("div", { class: "notice bad", id: "power-error" }, p.error));
+  const label = Object.fromEntries(r.scopes.map((s) => [s.scope, s.label]));
+  const interval = (e) => (e.difference === null ? "–" : `${num(e.difference)} [${num(e.low)}, ${num(e.high)}]`);
+  return card(...powerProvenance(p),
+    h("table", { class: "results-table", id: "predicted-table" },
+      h("thead", {}, h("tr", {}, h("th", {}, "scope"), h("th", {}, "hypothesis"), h("th", {}, "belief minus"),
+        h("th", { class: "num" }, "predicted [95 %]"), h("th", { class: "num" }, "observed"), h("th", { class: "num" }, `power at N = ${p.planned_n}`))),
+      h("tbody", {}, ...p.effects.map((e) => h("tr", { "data-scope": e.scope, "data-measure": e.measure, "data-other": e.other },
+        h("td", {}, label[e.scope] || e.scope), h("td", {}, HYPOTHESES[e.measure] || e.measure), h("td", {}, condBadge(e.other)),
+        h("td", { class: "num" }, interval(e)),
+        h("td", { class: "num observed" }, e.observed === null ? h("span", { class: "muted" }, "–") : num(e.observed)),
+        h("td", { class: "num" }, `${Math.round(100 * e.power)} %`))))),
+    h("p", { class: "small muted" }, "Predicted: the belief condition's mean minus the other's, over the power analysis's simulated studies of the planned N. Observed: the same difference of the means above, for the participants counted."));
+}
+
 async function load() {
   const r = await loadData(`/api/admin/results${query()}`);
   if (!r) return;
@@ -104,6 +124,7 @@ async function load() {
     r.n_participants === 0 ? h("div", { class: "notice warn", id: "no-data" }, "No participant counts yet. Pilots and bots are left out by default: tick “pilots & bots” above to see theirs.") : null,
     h("section", { class: "card" }, h("img", { class: "figure", id: "results-figure", src: r.figures.results, alt: "bar charts of every measure by condition" })),
     ...r.scopes.map((s) => scopeSection(r, s)),
+    predictedSection(r),
     curveSection(r),
     plansSection(r),
     h("section", { class: "card" }, h("h2", {}, "Estimate IoU against team reward"),
