@@ -71,6 +71,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import numpy.typing as npt
 from joblib import Parallel, delayed, parallel_config  # type: ignore[import-untyped]
+from tqdm import tqdm
 
 from analysis._cli import run_cli
 from analysis.power_data import Outcome, assign_arrivals, study_data
@@ -209,6 +210,7 @@ def pilot_spread(url: str, config: StudyConfig) -> PilotSpread:
     try:
         with Session(engine) as s, s.begin():
             row = find_study(s, config.id)
+            key = row.key
             data = load_study(s, row.id, hand_paths=False)
     finally:
         engine.dispose()
@@ -244,7 +246,7 @@ def pilot_spread(url: str, config: StudyConfig) -> PilotSpread:
         residuals=residuals,
         n_participants=len(pilots),
         n_bots=sum(p.is_bot for p in pilots),
-        source=f"{url} (study {row.key})",
+        source=f"{url} (study {key})",
     )
 
 
@@ -334,6 +336,9 @@ def run_replicate(plan: Plan, replicate: int, n: int) -> dict[str, Any]:
     return analyse(simulated_study(plan, replicate, n), plan.pool.conditions)
 
 
+CONNECT_SECONDS = 20
+
+
 @contextmanager
 def _backend(scheduler: str | None) -> Iterator[None]:
     """Local processes, or the Dask cluster at `scheduler` (joblib's dask backend)."""
@@ -343,7 +348,7 @@ def _backend(scheduler: str | None) -> Iterator[None]:
     from distributed import Client
 
     try:
-        client = Client(scheduler, timeout=30)  # type: ignore[no-untyped-call]
+        client = Client(scheduler, timeout=CONNECT_SECONDS)  # type: ignore[no-untyped-call]
     except (OSError, TimeoutError) as exc:
         raise ConfigError(
             f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})"
@@ -356,16 +361,19 @@ def _backend(scheduler: str | None) -> Iterator[None]:
 
 
 def run_replicates(
-    plan: Plan, replicates: int, jobs: int, scheduler: str | None
+    plan: Plan, replicates: int, jobs: int, scheduler: str | None, quiet: bool = False
 ) -> list[dict[int, dict[str, Any]]]:
-    """Every replicate at every N of the grid, on local processes or the Dask cluster: one
-    task per replicate and N, the largest N first, so the workers finish together."""
+    """Every replicate at every N of the grid, on local processes or (inside `_backend`) the
+    Dask cluster: one task per replicate and N, the largest N first, so the workers finish
+    together."""
     tasks = [(r, n) for n in sorted(plan.grid, reverse=True) for r in range(replicates)]
-    with _backend(scheduler):
-        n_jobs = -1 if scheduler is not None else jobs
-        done: list[dict[str, Any]] = Parallel(n_jobs=n_jobs)(
-            delayed(run_replicate)(plan, r, n) for r, n in tasks
-        )
+    n_jobs = -1 if scheduler is not None else jobs
+    results = Parallel(n_jobs=n_jobs, return_as="generator")(
+        delayed(run_replicate)(plan, r, n) for r, n in tasks
+    )
+    done: list[dict[str, Any]] = list(
+        tqdm(results, total=len(tasks), desc="replicates x N", unit="study", disable=quiet)
+    )
     runs: list[dict[int, dict[str, Any]]] = [{} for _ in range(replicates)]
     for (r, n), stats in zip(tasks, done, strict=True):
         runs[r][n] = stats
@@ -665,27 +673,31 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     n, n_source = (settings.n, "--n") if settings.n is not None else planned_n(config)
     grid = tuple(sorted({*(settings.n_grid or default_grid(n)), n}))
     pilot = pilot_spread(settings.pilot_db, config) if settings.pilot_db else None
-    pool = build_pool(
-        config,
-        people=settings.pool,
-        games=settings.games,
-        seed=settings.seed,
-        cache_dir=settings.cache_dir,
-        burn_in=settings.burn_in,
-        jobs=settings.jobs,
-    )
-    pooled = time.perf_counter()
-    snapshot = config.model_dump(mode="json")
-    plan = Plan(
-        config=config,
-        design=design_from_snapshot(snapshot, str(settings.study)),
-        snapshot=snapshot,
-        pool=pool,
-        grid=grid,
-        seed=settings.seed,
-        pilot=pilot.residuals if pilot else None,
-    )
-    runs = run_replicates(plan, settings.replicates, settings.jobs, settings.scheduler)
+    # The cluster first, so that a wrong address fails before minutes of planning; the pool
+    # is planned on local processes all the same (the planner's cache is a local folder).
+    with _backend(settings.scheduler):
+        with parallel_config(backend="loky"):
+            pool = build_pool(
+                config,
+                people=settings.pool,
+                games=settings.games,
+                seed=settings.seed,
+                cache_dir=settings.cache_dir,
+                burn_in=settings.burn_in,
+                jobs=settings.jobs,
+            )
+        pooled = time.perf_counter()
+        snapshot = config.model_dump(mode="json")
+        plan = Plan(
+            config=config,
+            design=design_from_snapshot(snapshot, str(settings.study)),
+            snapshot=snapshot,
+            pool=pool,
+            grid=grid,
+            seed=settings.seed,
+            pilot=pilot.residuals if pilot else None,
+        )
+        runs = run_replicates(plan, settings.replicates, settings.jobs, settings.scheduler)
     from app.results.design import robot_names
 
     names = {**robot_names(plan.design), ALL: "All robots"}
@@ -742,10 +754,6 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     (out / "preregistration.md").write_text(preregistration(report, config, names))
     report["names"] = names
     return report
-
-
-def _positive_list(text: str) -> int:
-    return int(text)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
