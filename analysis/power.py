@@ -393,11 +393,12 @@ def _interval(x: Sequence[float]) -> dict[str, float | None]:
 
 def needed_n(grid: Sequence[int], power: Sequence[float]) -> dict[str, float | int | None]:
     """The smallest N of the grid with power >= 80 %, and N interpolated linearly between the
-    grid points either side of 80 % (None: no N of the grid reaches it)."""
+    grid points either side of 80 % (both None: no N of the grid reaches it; interpolated
+    None: the grid's smallest N already does, so the N needed is at most that)."""
     for i, (n, p) in enumerate(zip(grid, power, strict=True)):
         if p >= TARGET_POWER:
             if i == 0:
-                return {"grid": n, "interpolated": float(n)}
+                return {"grid": n, "interpolated": None}
             n0, p0 = grid[i - 1], power[i - 1]
             return {"grid": n, "interpolated": n0 + (TARGET_POWER - p0) * (n - n0) / (p - p0)}
     return {"grid": None, "interpolated": None}
@@ -481,8 +482,11 @@ def plot(
         ax.set_title(title)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel(f"power (share of replicates, alpha {ALPHA})")
-    axes[0][-1].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    # below the panels: inside one it hides the lines at power 0 or 1
+    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=7)
+    rows = -(-len(labels) // 4)
+    fig.tight_layout(rect=(0, 0.05 + 0.045 * rows, 1, 1))
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
@@ -504,11 +508,12 @@ def power_table(report: Mapping[str, Any], names: Mapping[str, str]) -> list[str
             for other, e in by[key].items():
                 d, r = e["difference"], e["ratio"]
                 need = e["needed_n"]
-                needed = (
-                    f"> {max(report['n']['grid'])}"
-                    if need["grid"] is None
-                    else f"{need['grid']} (≈ {need['interpolated']:.0f})"
-                )
+                if need["grid"] is None:
+                    needed = f"> {max(report['n']['grid'])}"
+                elif need["interpolated"] is None:
+                    needed = f"≤ {need['grid']}"
+                else:
+                    needed = f"{need['grid']} (≈ {need['interpolated']:.0f})"
                 lines.append(
                     f"| {title} | {names.get(scope, scope)} | {other} | "
                     f"{_fmt(e['population']['difference'])} | {_fmt(d['mean'])} "
