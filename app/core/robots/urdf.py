@@ -1,6 +1,6 @@
-"""Loading URDF files with yourdfpy, resolving `package://example-robot-data/...` locally.
+"""Loading URDF files with yourdfpy, resolving `package://NAME/...` in installed packages.
 
-The PR2 description ships inside the PyPI package `example-robot-data`, installed under
+The PR2 and UR descriptions ship inside the PyPI package `example-robot-data`, installed under
 `site-packages/cmeel.prefix/share/`. Nothing is downloaded at run time.
 """
 
@@ -36,15 +36,39 @@ def example_robot_data_share() -> Path:
     return share
 
 
+def package_share(name: str) -> Path:
+    """The folder a `package://NAME/...` URI points into, from the installed Python packages.
+
+    ROS packages shipped on PyPI through cmeel (example-robot-data, ...) install their files
+    under `site-packages/cmeel.prefix/share/NAME`; a plain Python package `NAME` (dashes read
+    as underscores) is its own folder.
+    """
+    if name == "example-robot-data":
+        return example_robot_data_share() / name
+    for dist_name in dict.fromkeys([name, name.replace("_", "-"), name.replace("-", "_")]):
+        try:
+            dist = importlib.metadata.distribution(dist_name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+        share = Path(str(dist.locate_file(f"cmeel.prefix/share/{name}")))
+        if share.is_dir():
+            return share
+        plain = Path(str(dist.locate_file(name.replace("-", "_"))))
+        if plain.is_dir():
+            return plain
+    raise ConfigError(
+        f"cannot resolve 'package://{name}/': no installed Python package '{name}' holds a "
+        f"folder '{name}' (looked in its cmeel.prefix/share/ and its own folder)"
+    )
+
+
 def resolve_uri(uri: str, relative_to: Path) -> Path:
-    """A file path for a `package://` URI or a path relative to `relative_to`."""
+    """A file path for a `package://NAME/...` URI or a path relative to `relative_to`."""
     if uri.startswith(PACKAGE_PREFIX):
-        rest = uri[len(PACKAGE_PREFIX) :]
-        if not rest.startswith("example-robot-data/"):
-            raise ConfigError(
-                f"cannot resolve '{uri}': only package://example-robot-data/ is known"
-            )
-        return example_robot_data_share() / rest
+        name, _, rest = uri[len(PACKAGE_PREFIX) :].partition("/")
+        if not name or not rest:
+            raise ConfigError(f"cannot resolve '{uri}': write package://NAME/path/inside")
+        return package_share(name) / rest
     path = Path(uri)
     return path if path.is_absolute() else (relative_to / path)
 
