@@ -73,7 +73,11 @@ class Settings(BaseSettings):
 
     environment: Literal["development", "production"] = "development"
     database_url: str = Field(default="sqlite:///calibrate.db")
-    config_dir: Path = Field(default=DEFAULT_CONFIG_DIR, description="The study_config/ folder.")
+    config_dir: Path = Field(
+        default=DEFAULT_CONFIG_DIR,
+        description="The folder of robots/ and params/; default the study file's folder when "
+        "that has a robots/ folder, else the repository's study_config/.",
+    )
     study_config: Path | None = Field(
         default=None,
         description="The study file (TOML); default `<config_dir>/study.toml`.",
@@ -223,6 +227,17 @@ class Settings(BaseSettings):
                 f"public_url {value!r} must be http(s)://host[:port], with no path, query or user"
             )
         return f"{parts.scheme.lower()}://{parts.netloc.lower()}"
+
+    @model_validator(mode="after")
+    def _config_dir_beside_study(self) -> Settings:
+        # A study file elsewhere brings its own robots and parameters (docs/own-robot.md).
+        if (
+            "config_dir" not in self.model_fields_set
+            and self.study_config is not None
+            and (self.study_config.parent / "robots").is_dir()
+        ):
+            self.config_dir = self.study_config.parent
+        return self
 
     @model_validator(mode="after")
     def _real_secrets_in_production(self) -> Settings:

@@ -167,6 +167,11 @@ def robot_config_path(robot_id: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> P
     """The file that defines `robot_id`, or `UnknownRobotError` listing the known ids."""
     path = config_dir / "robots" / f"{robot_id}.toml"
     if not path.is_file():
-        known = sorted(p.stem for p in (config_dir / "robots").glob("*.toml"))
-        raise UnknownRobotError(f"unknown robot '{robot_id}'; known robots: {', '.join(known)}")
+        folder = config_dir / "robots"
+        known = sorted(p.stem for p in folder.glob("*.toml"))
+        raise UnknownRobotError(
+            f"unknown robot '{robot_id}': no file {robot_id}.toml in {folder.resolve()}; known "
+            f"robots there: {', '.join(known) or 'none'} (robots are read from the study "
+            "file's folder when it has a robots/ folder, else from CALIBRATE_CONFIG_DIR)"
+        )
     return path
