@@ -93,6 +93,22 @@ def draw_workspace(ax: Axes, robot: Robot, *, show_points: bool = True) -> None:
     ax.set_ylabel("y on the study plane (m)")
 
 
+def write_picture(robot: Robot, out: Path) -> None:
+    """The workspace picture of `robot` as a PNG file `out`."""
+    rows, cols = robot.grid.shape
+    fig, ax = plt.subplots(figsize=(7, float(np.clip(7 * rows / cols, 3.5, 11))))
+    draw_workspace(ax, robot)
+    truth = reachability(robot)
+    ax.set_title(
+        f"{robot.config.name}: {truth.n_reachable} of {robot.grid.n_cells} cells "
+        f"reachable ({robot.grid.cell_size * 100:g} cm cells)"
+    )
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, fontsize=8)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", required=True, help="robot id, e.g. robot_a, robot_b, pr2")
@@ -106,18 +122,7 @@ def main() -> int:
     if args.json:
         print(json.dumps(workspace_summary(robot)))
     if args.out is not None:
-        rows, cols = robot.grid.shape
-        fig, ax = plt.subplots(figsize=(7, float(np.clip(7 * rows / cols, 3.5, 11))))
-        draw_workspace(ax, robot)
-        truth = reachability(robot)
-        ax.set_title(
-            f"{robot.config.name}: {truth.n_reachable} of {robot.grid.n_cells} cells "
-            f"reachable ({robot.grid.cell_size * 100:g} cm cells)"
-        )
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, fontsize=8)
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(args.out, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        write_picture(robot, args.out)
         if not args.json:
             print(f"wrote {args.out}")
     return 0
