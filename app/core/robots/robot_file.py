@@ -171,7 +171,7 @@ def robot_config_path(robot_id: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> P
         known = sorted(p.stem for p in folder.glob("*.toml"))
         raise UnknownRobotError(
             f"unknown robot '{robot_id}': no file {robot_id}.toml in {folder.resolve()}; known "
-            f"robots there: {', '.join(known) or 'none'} (robots are read from the study "
+            f"robots: {', '.join(known) or 'none'} (robots are read from the study "
             "file's folder when it has a robots/ folder, else from CALIBRATE_CONFIG_DIR)"
         )
     return path

@@ -1,0 +1,99 @@
+"""`python -m analysis.new_robot` as a user runs it, then a study on the folder it wrote."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from analysis.bots import run_bots
+from app.core.robots.scaffold import dump_toml
+from app.main import create_app
+from app.server.runtime import build_runtime
+from app.settings import Settings
+from tests.analysis.cli import run_module
+from tests.live_server import serving
+
+UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+
+
+def _scaffold(out: Path, *extra: str) -> tuple[int, str, str]:
+    proc = run_module(
+        "analysis.new_robot",
+        *("--urdf", UR5, "--hand", "ee_link", "--id", "ur5", "--out", str(out)),
+        *extra,
+    )
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def _shrink(folder: Path) -> Path:
+    """The written study with T = 2, a pool of 2 and short plays, as the test study is."""
+    data = tomllib.loads((folder / "study.toml").read_text())
+    data["design"].update(demonstrations=2, random_pool_size=2)
+    data["calibration"] = {"min_watch_fraction": 0.03, "clock_slack_seconds": 0.0}
+    data["exclusion"]["min_completion_minutes"] = 0
+    path = folder / "small.toml"
+    path.write_text(dump_toml(data))
+    remp = folder / "params" / "remp.toml"
+    remp.write_text(remp.read_text().replace("duration = 5.0", "duration = 2.0"))
+    return path
+
+
+def test_a_scaffolded_ur5_runs_a_study(tmp_path: Path) -> None:
+    out = tmp_path / "ur5_study"
+    code, stdout, stderr = _scaffold(out, "--table-height", "0.0", "--cell-size", "0.1")
+    assert code == 0, stderr
+    assert "copied from 'pr2'" in stdout and "neutral:" in stdout and "check:" in stdout
+    img = np.asarray(Image.open(out / "ur5_workspace.png").convert("RGB"))
+    green = (np.abs(img.astype(int) - [0x9F, 0xD4, 0xA3]).sum(axis=2) < 12).mean()
+    assert green > 0.05
+
+    settings = Settings(
+        database_url=f"sqlite:///{tmp_path / 'study.db'}",
+        study_config=_shrink(out),
+        cache_dir=tmp_path / "cache",
+        show_progress=False,
+        prepare_workers=1,
+        entry_limit_per_address=0,
+    )
+    assert settings.config_dir == out
+    runtime = build_runtime(settings)
+    try:
+        with serving(create_app(runtime=runtime)) as url:
+            results = run_bots(url, 2, concurrency=2, watch_fraction=0.03)
+    finally:
+        runtime.engine.dispose()
+    assert [r.error for r in results] == [None, None]
+    assert all(r.completed for r in results)
+    assert all("robot1.collaboration" in r.pages for r in results)
+
+
+def test_the_server_names_the_folder_of_an_unknown_robot(tmp_path: Path) -> None:
+    folder = tmp_path / "elsewhere"
+    (folder / "robots").mkdir(parents=True)
+    study = tomllib.loads((Path("study_config") / "study.toml").read_text())
+    study["robots"] = [{**study["robots"][0], "id": "ur5"}]
+    study["attention_checks"] = [{**study["attention_checks"][0], "robot_position": 1}]
+    (folder / "study.toml").write_text(dump_toml(study))
+    proc = run_module(
+        "app",
+        "--study-config",
+        str(folder / "study.toml"),
+        env={"CALIBRATE_DATABASE_URL": f"sqlite:///{tmp_path / 'x.db'}"},
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert "unknown robot 'ur5'" in proc.stderr
+    assert str(folder / "robots") in proc.stderr
+
+
+def test_bad_input_is_one_line_naming_the_option(tmp_path: Path) -> None:
+    code, _, stderr = _scaffold(tmp_path / "x", "--table-height", "0.0", "--hand", "gripper")
+    assert code == 2
+    assert stderr.startswith("error: --hand: the URDF has no link 'gripper'")
+    assert "Traceback" not in stderr
+    code, _, stderr = _scaffold(tmp_path / "x")
+    assert code == 2 and stderr.startswith("error: --table-height: not given")
+    assert not (tmp_path / "x").exists()
