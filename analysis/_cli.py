@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from app.core.errors import CalibrateError
+from app.core.robots.robot_file import config_dir_for
 from app.results.records import Inclusion
 
 
@@ -25,6 +26,26 @@ def run_cli(main: Callable[[], int]) -> None:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
     sys.exit(code)
+
+
+def add_config_dir_argument(parser: argparse.ArgumentParser) -> None:
+    """`--config-dir`: the folder of robots/ and params/ (`config_dir`)."""
+    parser.add_argument(
+        "--config-dir",
+        type=Path,
+        help="the folder of robots/ and params/ (default: CALIBRATE_CONFIG_DIR, else the "
+        "folder of CALIBRATE_STUDY_CONFIG when it has a robots/ folder, else study_config/)",
+    )
+
+
+def chosen_config_dir(args: argparse.Namespace) -> Path:
+    """The config folder `--config-dir` (`add_config_dir_argument`) and the environment name,
+    by the server's rule (`app.core.robots.robot_file.config_dir_for`)."""
+    if args.config_dir is not None:
+        return Path(args.config_dir)
+    env = os.environ.get("CALIBRATE_CONFIG_DIR")
+    study = os.environ.get("CALIBRATE_STUDY_CONFIG")
+    return config_dir_for(Path(study) if study else None, Path(env) if env else None)
 
 
 def add_inclusion_arguments(parser: argparse.ArgumentParser, verb: str) -> None:

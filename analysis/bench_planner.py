@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis._cli import run_cli, write_json
+from analysis._cli import add_config_dir_argument, chosen_config_dir, run_cli, write_json
 from app.core.planning.demonstration import CONDITIONS, Condition, Demonstration
 from app.core.planning.params import PlannerParams
 from app.core.planning.provenance import resolve_planner_params
@@ -83,8 +83,10 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="fewer candidates and random seeds")
     parser.add_argument("--robots", nargs="+", default=None, help="robot ids (default: all)")
     parser.add_argument("--json", type=Path, help="write the rows as a JSON list here")
+    add_config_dir_argument(parser)
     args = parser.parse_args()
-    robots = [load_robot(rid) for rid in args.robots or robot_ids()]
+    folder = chosen_config_dir(args)
+    robots = [load_robot(rid, folder) for rid in args.robots or robot_ids(folder)]
     planner = resolve_planner_params(robots)
     rows = []
     header = (

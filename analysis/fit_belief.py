@@ -57,10 +57,15 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from analysis._cli import add_inclusion_arguments, inclusion_from, run_cli
+from analysis._cli import (
+    add_config_dir_argument,
+    add_inclusion_arguments,
+    chosen_config_dir,
+    inclusion_from,
+    run_cli,
+)
 from app.core.planning.params import load_planner_params
 from app.core.robots.model import load_robot
-from app.core.robots.robot_file import DEFAULT_CONFIG_DIR
 from app.core.robots.truth import reachability
 from app.fitting.figure import draw_fit_figure
 from app.fitting.output import write_human_params, write_planner_params
@@ -99,6 +104,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--holdout", type=float, default=0.2, help="held-out participant fraction")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap and the split")
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
+    add_config_dir_argument(p)
     args = p.parse_args(argv)
     if args.replicates < 10:
         p.error("--replicates must be at least 10")
@@ -155,8 +161,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the fit; return the exit status."""
     args = parse_args(argv)
     inclusion = inclusion_from(args)
+    folder = chosen_config_dir(args)
     sets, loaded = load_drawing_sets(
-        args.db, study=args.study, robots=args.robot, inclusion=inclusion
+        args.db, study=args.study, robots=args.robot, inclusion=inclusion, config_dir=folder
     )
     options = FitOptions(
         model=args.model,
@@ -181,7 +188,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     mrf_params = {r: f.mrf.params for r, f in fits.items() if f.mrf is not None}
     gammas = {}
     for r, f in fits.items():
-        planner_rule = load_planner_params(r).belief_rule if f.bayes else None
+        planner_rule = None
+        if f.bayes:
+            robot_file = load_robot(r, folder).config
+            planner_file = robot_file.resolve(robot_file.planner_params)
+            planner_rule = load_planner_params(r, planner_file).belief_rule
         for b in f.bayes:
             if b.rule == planner_rule:
                 gammas[r] = b.gamma
@@ -198,7 +209,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             draw_fit_figure(
                 fig,
                 sets[r],
-                reachability(load_robot(r, DEFAULT_CONFIG_DIR)).reachable,
+                reachability(load_robot(r, folder)).reachable,
                 mrf=f.mrf.params if f.mrf else None,
                 bayes=f.bayes,
                 rng=np.random.default_rng(args.seed),

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
 
-from analysis._cli import run_cli
+from analysis._cli import add_config_dir_argument, chosen_config_dir, run_cli
 from app.core.belief import estimate
 from app.core.planning.cache import SequenceCache
 from app.core.planning.demonstration import CONDITIONS
@@ -36,10 +36,11 @@ def main() -> int:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--T", type=int, default=4, help="number of trajectories (default 4)")
     parser.add_argument("--seed", type=int, default=0)
+    add_config_dir_argument(parser)
     args = parser.parse_args()
     if args.T < 1:
         parser.error("--T must be at least 1")
-    robot = load_robot(args.robot)
+    robot = load_robot(args.robot, chosen_config_dir(args))
     params = resolve_planner_params([robot]).params(robot.id)
     seq = SequenceCache(Settings().cache_dir).get(robot, args.condition, args.T, args.seed, params)
     truth = reachability(robot).reachable

@@ -37,7 +37,13 @@ from pathlib import Path
 
 from sqlalchemy.orm import Session
 
-from analysis._cli import add_inclusion_arguments, inclusion_from, run_cli
+from analysis._cli import (
+    add_config_dir_argument,
+    add_inclusion_arguments,
+    chosen_config_dir,
+    inclusion_from,
+    run_cli,
+)
 from app.core.robots.robot_file import DEFAULT_CONFIG_DIR
 from app.results.access import open_results_database
 from app.results.compute import compute_heatmaps, compute_results
@@ -138,7 +144,7 @@ def main() -> int:
     parser.add_argument("--study", help="study row id or config id (default: the newest)")
     parser.add_argument("--out", required=True, type=Path, help="folder to write to")
     add_inclusion_arguments(parser, "count")
-    parser.add_argument("--config-dir", type=Path, default=DEFAULT_CONFIG_DIR)
+    add_config_dir_argument(parser)
     parser.add_argument(
         "--prediction",
         type=Path,
@@ -151,7 +157,7 @@ def main() -> int:
         args.out,
         study=args.study,
         inclusion=inclusion,
-        config_dir=args.config_dir,
+        config_dir=chosen_config_dir(args),
         prediction=args.prediction,
     )
     for path in written:

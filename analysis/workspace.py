@@ -19,9 +19,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
 
-from analysis._cli import run_cli
+from analysis._cli import add_config_dir_argument, chosen_config_dir, run_cli
 from app.core.robots.model import Robot, load_robot
-from app.core.robots.robot_file import DEFAULT_CONFIG_DIR
 from app.core.robots.truth import query_points, reachability
 
 
@@ -114,11 +113,11 @@ def main() -> int:
     parser.add_argument("--robot", required=True, help="robot id, e.g. robot_a, robot_b, pr2")
     parser.add_argument("--out", type=Path, help="PNG file to write")
     parser.add_argument("--json", action="store_true", help="print the map as one JSON object")
-    parser.add_argument("--config-dir", type=Path, default=DEFAULT_CONFIG_DIR)
+    add_config_dir_argument(parser)
     args = parser.parse_args()
     if not args.json and args.out is None:
         parser.error("give --out FILE.png or --json")
-    robot = load_robot(args.robot, args.config_dir)
+    robot = load_robot(args.robot, chosen_config_dir(args))
     if args.json:
         print(json.dumps(workspace_summary(robot)))
     if args.out is not None:

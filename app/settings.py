@@ -10,7 +10,7 @@ from urllib.parse import urlsplit
 from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from app.core.robots.robot_file import DEFAULT_CONFIG_DIR
+from app.core.robots.robot_file import DEFAULT_CONFIG_DIR, config_dir_for
 
 _PLACEHOLDERS = {
     "",
@@ -231,12 +231,8 @@ class Settings(BaseSettings):
     @model_validator(mode="after")
     def _config_dir_beside_study(self) -> Settings:
         # A study file elsewhere brings its own robots and parameters (docs/own-robot.md).
-        if (
-            "config_dir" not in self.model_fields_set
-            and self.study_config is not None
-            and (self.study_config.parent / "robots").is_dir()
-        ):
-            self.config_dir = self.study_config.parent
+        if "config_dir" not in self.model_fields_set:
+            self.config_dir = config_dir_for(self.study_config)
         return self
 
     @model_validator(mode="after")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import tomllib
 from pathlib import Path
 
@@ -49,6 +50,14 @@ def test_a_scaffolded_ur5_runs_a_study(tmp_path: Path) -> None:
     img = np.asarray(Image.open(out / "ur5_workspace.png").convert("RGB"))
     green = (np.abs(img.astype(int) - [0x9F, 0xD4, 0xA3]).sum(axis=2) < 12).mean()
     assert green > 0.05
+    # the analyses find the robot through the study file's folder, or --config-dir
+    for args, env in [
+        (("--config-dir", str(out)), {}),
+        ((), {"CALIBRATE_STUDY_CONFIG": str(out / "study.toml")}),
+    ]:
+        proc = run_module("analysis.workspace", "--robot", "ur5", "--json", *args, env=env)
+        assert proc.returncode == 0, proc.stderr
+        assert json.loads(proc.stdout)["shape"] == [24, 24]
 
     settings = Settings(
         database_url=f"sqlite:///{tmp_path / 'study.db'}",

@@ -151,6 +151,16 @@ class RobotConfig(_Strict):
         return self
 
 
+def config_dir_for(study_file: Path | None, config_dir: Path | None = None) -> Path:
+    """The folder a study's robots and parameter tables are read from: `config_dir` when
+    given, else the study file's folder when it has a robots/ folder, else the repository's."""
+    if config_dir is not None:
+        return config_dir
+    if study_file is not None and (study_file.parent / "robots").is_dir():
+        return study_file.parent
+    return DEFAULT_CONFIG_DIR
+
+
 def load_robot_config(path: Path) -> RobotConfig:
     """Read and validate one robot file."""
     data = read_toml(path)
@@ -171,7 +181,8 @@ def robot_config_path(robot_id: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> P
         known = sorted(p.stem for p in folder.glob("*.toml"))
         raise UnknownRobotError(
             f"unknown robot '{robot_id}': no file {robot_id}.toml in {folder.resolve()}; known "
-            f"robots: {', '.join(known) or 'none'} (robots are read from the study "
-            "file's folder when it has a robots/ folder, else from CALIBRATE_CONFIG_DIR)"
+            f"robots: {', '.join(known) or 'none'} (the folder is --config-dir or "
+            "CALIBRATE_CONFIG_DIR when set, else the study file's folder when it has a robots/ "
+            "folder, else study_config/: docs/own-robot.md)"
         )
     return path
