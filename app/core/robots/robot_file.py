@@ -7,7 +7,7 @@ study plane the person sees, the grid of cells on it, and the query points of th
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -30,8 +30,13 @@ class _Strict(BaseModel):
 class BasePose(_Strict):
     """Where the URDF's root frame stands in the viewer's world frame."""
 
-    xyz: Vec3 = (0.0, 0.0, 0.0)
-    rpy: Vec3 = (0.0, 0.0, 0.0)
+    xyz: Vec3 = Field(
+        default=(0.0, 0.0, 0.0), description="Position of the URDF root in the viewer's world (m)."
+    )
+    rpy: Vec3 = Field(
+        default=(0.0, 0.0, 0.0),
+        description="Roll, pitch, yaw of the URDF root in the viewer's world (rad).",
+    )
 
 
 class PlaneConfig(_Strict):
@@ -43,9 +48,16 @@ class PlaneConfig(_Strict):
     is what a participant sees.
     """
 
-    origin: Vec3
-    u_axis: Vec3
-    v_axis: Vec3
+    origin: Vec3 = Field(
+        description="A point of the plane, in the URDF root frame (m): plane coordinates (0, 0)."
+    )
+    u_axis: Vec3 = Field(
+        description="Unit vector of the plane's x axis, in the URDF root frame (the grid's "
+        "columns run along it)."
+    )
+    v_axis: Vec3 = Field(
+        description="Unit vector of the plane's y axis, orthogonal to u_axis (the grid's rows)."
+    )
     constrain_to_plane: bool = Field(
         default=False,
         description="Hold the end effector on the plane during motion (true for the PR2's "
@@ -85,15 +97,18 @@ class GridConfig(_Strict):
 class QueryPointsConfig(_Strict):
     """Query points of the main study: the product of the listed x and y coordinates (m)."""
 
-    x: list[float] = Field(min_length=1)
-    y: list[float] = Field(min_length=1)
+    x: list[float] = Field(min_length=1, description="Their x coordinates on the plane (m).")
+    y: list[float] = Field(
+        min_length=1,
+        description="Their y coordinates (m): every x with every y, so len(x) * len(y) points.",
+    )
 
 
 class TruthConfig(_Strict):
     """How the ground-truth reachability map is computed (numeric IK per cell centre)."""
 
     seeds: PositiveInt = Field(default=8, description="IK starts per cell.")
-    iterations: PositiveInt = Field(default=200)
+    iterations: PositiveInt = Field(default=200, description="IK steps per start.")
     tolerance: float = Field(default=1e-4, gt=0.0, description="Accepted IK position error (m).")
     seed: int = Field(default=0, description="Random seed of the IK starts.")
 
@@ -101,22 +116,49 @@ class TruthConfig(_Strict):
 class RobotConfig(_Strict):
     """One robot of the study."""
 
-    id: str = Field(pattern=r"^[a-z][a-z0-9_]*$")
-    name: str
-    urdf: str = Field(
-        description="Path relative to the robot file, or a package://example-robot-data/... URI."
+    id: str = Field(
+        pattern=r"^[a-z][a-z0-9_]*$",
+        description="Lower case letters, digits and _; the file is robots/<id>.toml and the "
+        "study's [[robots]].id names it, as do the [<id>] tables of the parameter files.",
     )
-    ee_link: str
-    moving_joints: list[str] = Field(min_length=1)
-    neutral: list[float]
+    name: str = Field(description="Shown to participants and on the dashboard.")
+    urdf: str = Field(
+        description="The URDF: a path relative to the robot file (or absolute), or "
+        "package://NAME/... inside an installed Python package (example-robot-data's robots: "
+        "package://example-robot-data/robots/...)."
+    )
+    ee_link: str = Field(description="The URDF link whose origin is the hand.")
+    moving_joints: list[str] = Field(
+        min_length=1,
+        description="The joints the planner moves, root to tip, all on the URDF chain from the "
+        "root to ee_link.",
+    )
+    neutral: list[float] = Field(
+        description="The rest pose: a value per moving joint (rad or m), within the limits. "
+        "Every demonstration starts and ends here, so the hand must be on the plane (within "
+        "plane.plane_tolerance when constrain_to_plane); analysis.new_robot solves for one.",
+    )
     fixed_joints: dict[str, float] = Field(
         default_factory=dict, description="Values of the joints that do not move (rest pose)."
     )
-    base_pose: BasePose = BasePose()
-    plane: PlaneConfig
-    grid: GridConfig
-    query_points: QueryPointsConfig
-    truth: TruthConfig = TruthConfig()
+    base_pose: BasePose = Field(
+        default=BasePose(), description="Where the URDF root stands in the viewer's world."
+    )
+    plane: PlaneConfig = Field(
+        description="The study plane the person sees, in the URDF root frame."
+    )
+    grid: GridConfig = Field(
+        description="The cells of the plane a participant estimates; frame the reachable "
+        "area with a margin of unreachable cells."
+    )
+    query_points: QueryPointsConfig = Field(
+        description="The points a participant answers in estimation = 'query_points'; spread "
+        "them over reachable and unreachable cells."
+    )
+    truth: TruthConfig = Field(
+        default=TruthConfig(),
+        description="How the true reachable cells are computed (`python -m analysis.workspace`).",
+    )
     planner_params: str = Field(
         default="../params/remp.toml",
         description="The planner's parameter file (relative to the robot file); point it at a "
@@ -186,3 +228,42 @@ def robot_config_path(robot_id: str, config_dir: Path = DEFAULT_CONFIG_DIR) -> P
             "folder, else study_config/: docs/own-robot.md)"
         )
     return path
+
+
+def _default(info: Any) -> str:
+    if info.is_required():
+        return "required"
+    value = info.get_default(call_default_factory=True)
+    if isinstance(value, BaseModel):
+        return "see below"
+    if isinstance(value, bool):
+        return f"`{str(value).lower()}`"
+    if isinstance(value, str):
+        return f'`"{value}"`'
+    if isinstance(value, tuple):
+        value = list(value)
+    return f"`{value}`"
+
+
+def docs_section() -> str:
+    """The robot file's fields as the Markdown table of docs/own-robot.md, from the models'
+    descriptions. `python -m app.core.robots.robot_file` prints it; a test keeps the copy."""
+    lines = ["| field | default | meaning |", "| --- | --- | --- |"]
+
+    def walk(model: type[BaseModel], prefix: str) -> None:
+        nested = []
+        for name, info in model.model_fields.items():
+            if info.exclude:
+                continue
+            lines.append(f"| `{prefix}{name}` | {_default(info)} | {info.description} |")
+            if isinstance(info.annotation, type) and issubclass(info.annotation, BaseModel):
+                nested.append((info.annotation, f"{prefix}{name}."))
+        for sub, sub_prefix in nested:
+            walk(sub, sub_prefix)
+
+    walk(RobotConfig, "")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(docs_section(), end="")  # noqa: T201

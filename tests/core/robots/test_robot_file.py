@@ -10,7 +10,7 @@ import pytest
 
 from app.core.errors import ConfigError, UnknownRobotError
 from app.core.robots.model import build_robot, load_robot
-from app.core.robots.robot_file import DEFAULT_CONFIG_DIR, load_robot_config
+from app.core.robots.robot_file import DEFAULT_CONFIG_DIR, docs_section, load_robot_config
 
 
 def _copy_robot(tmp_path: Path, robot_id: str, edit: tuple[str, str] | None = None) -> Path:
@@ -76,3 +76,11 @@ def test_missing_urdf_is_refused(tmp_path: Path) -> None:
     path = _copy_robot(tmp_path, "robot_a", ('urdf = "robot_a.urdf"', 'urdf = "nowhere.urdf"'))
     with pytest.raises(ConfigError, match="URDF file not found"):
         build_robot(load_robot_config(path))
+
+
+def test_the_guide_documents_every_field() -> None:
+    guide = (Path(__file__).resolve().parents[3] / "docs" / "own-robot.md").read_text()
+    assert docs_section() in guide, "paste `python -m app.core.robots.robot_file` into the guide"
+    rows = re.findall(r"^\| `([\w.]+)` \| [^|]+ \| (.*) \|$", docs_section(), flags=re.M)
+    assert len(rows) > 25
+    assert all(meaning and meaning != "None" for _, meaning in rows), rows
