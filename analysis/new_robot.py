@@ -37,6 +37,14 @@ def main(argv: list[str] | None = None) -> int:
         help="height of the table top in the URDF root frame (m, z up); required",
     )
     parser.add_argument(
+        "--plane",
+        type=float,
+        nargs=9,
+        metavar=("OX", "OY", "OZ", "UX", "UY", "UZ", "VX", "VY", "VZ"),
+        help="instead of --table-height: the study plane's origin, x axis and y axis in the "
+        "URDF root frame (a planar arm's own plane)",
+    )
+    parser.add_argument(
         "--hover-height", type=float, default=0.10, help="hand above the table (m, default 0.10)"
     )
     parser.add_argument("--name", help="the name participants see (default: the id)")
@@ -58,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
             out_dir=args.out,
             table_height=args.table_height,
             hover_height=args.hover_height,
+            plane=tuple(args.plane) if args.plane else None,
             name=args.name,
             cell_size=args.cell_size,
             source_dir=args.source_config_dir,

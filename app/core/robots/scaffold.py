@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import ValidationError
 
 from app.core.errors import ConfigError
 from app.core.robots.ik import solve_ik
@@ -33,6 +34,7 @@ from app.core.robots.robot_file import (
 )
 from app.core.robots.truth import reach_points
 from app.core.robots.urdf import PACKAGE_PREFIX, load_urdf, resolve_uri
+from app.core.toml_files import format_validation_error
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -56,7 +58,9 @@ class ScaffoldRequest:
         hand: the link whose origin is the hand.
         robot_id: the new robot's id (file name of its robot file).
         out_dir: the config folder written (robots/, params/, study.toml).
-        table_height: height (m) of the table top in the URDF root frame (z up).
+        table_height: height (m) of the table top in the URDF root frame (z up); or
+        plane: instead, the study plane's origin, u axis and v axis (9 numbers, root frame),
+            e.g. a planar arm's own plane.
         hover_height: the hand moves this far above the table (m).
         name: the robot's name shown to participants (default: the id).
         cell_size: side of a grid cell (m); default chosen from the reachable area.
@@ -70,6 +74,7 @@ class ScaffoldRequest:
     out_dir: Path
     table_height: float | None
     hover_height: float = 0.10
+    plane: tuple[float, ...] | None = None
     name: str | None = None
     cell_size: float | None = None
     source_dir: Path = DEFAULT_CONFIG_DIR
@@ -100,12 +105,15 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
     """
     if not re.fullmatch(r"[a-z][a-z0-9_]*", req.robot_id):
         raise _refuse("--id", f"'{req.robot_id}' must be lower case letters, digits and _")
-    if req.table_height is None:
+    if req.table_height is None and req.plane is None:
         raise _refuse(
             "--table-height",
             "not given: the height of the table top in the URDF's root frame (m) cannot be "
-            "read from a URDF",
+            "read from a URDF (or give the study plane as --plane)",
         )
+    if req.table_height is not None and req.plane is not None:
+        raise _refuse("--plane", "give --table-height or --plane, not both")
+    where = "--plane" if req.plane is not None else "--table-height"
     if req.hover_height < 0:
         raise _refuse("--hover-height", f"{req.hover_height} is below the table")
     robots_dir = req.out_dir / "robots"
@@ -140,14 +148,12 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
             return 0.0
         return float(np.clip(0.0, j.limit.lower, j.limit.upper))
 
-    h = req.table_height + req.hover_height
-    plane = PlaneConfig(
-        origin=(0.0, 0.0, h),
-        u_axis=(1.0, 0.0, 0.0),
-        v_axis=(0.0, 1.0, 0.0),
-        constrain_to_plane=True,
-        hover_height=req.hover_height,
-        plane_tolerance=_PLANE_TOLERANCE,
+    plane = _plane(req)
+    plane_text = (
+        f"the hover plane z = {plane.origin[2]:g} m (table {req.table_height:g} m + hover "
+        f"{req.hover_height:g} m)"
+        if req.table_height is not None
+        else f"the plane through {plane.origin} spanned by {plane.u_axis} and {plane.v_axis}"
     )
     truth = TruthConfig(seeds=12, iterations=300, tolerance=0.001)
 
@@ -185,6 +191,20 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
         + (f"; held at rest because they never move the hand: {held}" if held else "")
     )
     probe = robot_with(moving, [zero_in_limits(j) for j in moving], unit)
+    # A planar arm cannot leave its plane: holding it there would only slow the planner.
+    lo, hi = probe.chain.lower, probe.chain.upper
+    heights = probe.hand_plane(rng.uniform(lo, hi, size=(64, probe.n_joints)))[:, 2]
+    if float(np.abs(heights).max()) < 1e-9:
+        plane = plane.model_copy(update={"constrain_to_plane": False, "plane_tolerance": 1e-3})
+        probe = robot_with(moving, [zero_in_limits(j) for j in moving], unit)
+    result.choices.append(
+        "plane.constrain_to_plane: "
+        + (
+            "true (the hand can leave the plane: the planner holds it there)"
+            if plane.constrain_to_plane
+            else "false (the hand never leaves the plane)"
+        )
+    )
 
     # Reach bound: the hand is at most the sum of the link offsets from the first moving joint.
     joints, ee = probe.chain.joint_frames(probe.neutral[None])
@@ -196,9 +216,9 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
             reach += max(abs(j.limit.lower), abs(j.limit.upper))
     if abs(first[2]) > reach:
         raise _refuse(
-            "--table-height",
-            f"the hover plane at z = {h:g} m is {abs(first[2]):.2f} m from the first moving "
-            f"joint, beyond the arm's {reach:.2f} m reach",
+            where,
+            f"{plane_text} is {abs(first[2]):.2f} m from the first moving joint, beyond the "
+            f"arm's {reach:.2f} m reach",
         )
     coarse_step = reach / 15
     n = 31
@@ -207,11 +227,7 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
     cxy = np.stack(np.meshgrid(coarse_xs, coarse_ys), axis=-1).reshape(-1, 2)
     ok, witness, _ = reach_points(probe, cxy)
     if not ok.any():
-        raise _refuse(
-            "--table-height",
-            f"the hand reaches no point of the hover plane z = {h:g} m (table {req.table_height:g}"
-            f" m + hover {req.hover_height:g} m)",
-        )
+        raise _refuse(where, f"the hand reaches no point of {plane_text}")
     reach_xy = cxy[ok]
 
     # Rest pose: half the largest reach in front (+x) of the first joint, solved tightly.
@@ -221,7 +237,7 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
     rest_xy = reach_xy[k]
     neutral = _solve_rest(probe, rest_xy, [probe.neutral, witness[ok][k]])
     result.choices.append(
-        f"neutral: {neutral} (hand on the hover plane at ({rest_xy[0]:.3f}, {rest_xy[1]:.3f}) "
+        f"neutral: {neutral} (hand on the plane at ({rest_xy[0]:.3f}, {rest_xy[1]:.3f}) "
         "m, half the reach in front of the first joint, by the project's IK)"
     )
 
@@ -266,11 +282,11 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
         "2 not (deep outside it)"
     )
 
-    template = _template(req.source_dir, float(size.max()))
+    template = _template(req.source_dir, float(size.max()), plane.constrain_to_plane)
     result.template = template
     result.choices.append(
         f"parameter tables: copied from '{template}' of {req.source_dir / 'params'} (the "
-        "existing robot that also holds its hand on a plane, with the workspace nearest in "
+        "existing robot that holds its hand on the plane alike, with the workspace nearest in "
         "size: its planner distances, simulated-human distances and camera are in metres of "
         "that scale)"
     )
@@ -284,8 +300,10 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
     text_checks = _write_study(study_src, study_out, req.robot_id, objects)
     result.checks += text_checks
     result.checks += [
-        f"the picture: the green area is where the hand reaches on the plane {h:g} m up; the "
-        "grid should frame it and the arm's rest pose should look natural",
+        f"the picture: the green area is where the hand reaches on {plane_text}; the grid "
+        "should frame it and the arm's rest pose should look natural",
+        "no collisions are modelled: a hand reaching through the robot's own base or the "
+        "table counts as reachable",
         f"params/viewer.toml [{req.robot_id}]: the camera and the table ('surface') were the "
         f"{template}'s; look at a first recording",
         f"{study_out}: consent, texts, completion codes and the game's objects",
@@ -294,6 +312,32 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
     if load_robot_config(robot_path).grid != grid:
         raise ConfigError(f"{robot_path}: written grid does not read back")
     return result
+
+
+def _plane(req: ScaffoldRequest) -> PlaneConfig:
+    if req.table_height is not None:
+        return PlaneConfig(
+            origin=(0.0, 0.0, req.table_height + req.hover_height),
+            u_axis=(1.0, 0.0, 0.0),
+            v_axis=(0.0, 1.0, 0.0),
+            constrain_to_plane=True,
+            hover_height=req.hover_height,
+            plane_tolerance=_PLANE_TOLERANCE,
+        )
+    assert req.plane is not None
+    if len(req.plane) != 9:
+        raise _refuse("--plane", "give 9 numbers: origin x y z, u axis x y z, v axis x y z")
+    values = [float(v) for v in req.plane]
+    try:
+        return PlaneConfig(
+            origin=(values[0], values[1], values[2]),
+            u_axis=(values[3], values[4], values[5]),
+            v_axis=(values[6], values[7], values[8]),
+            constrain_to_plane=True,
+            plane_tolerance=_PLANE_TOLERANCE,
+        )
+    except ValidationError as exc:
+        raise _refuse("--plane", format_validation_error("plane", exc)) from exc
 
 
 def _urdf_reference(urdf: str, robots_dir: Path) -> str:
@@ -368,12 +412,13 @@ def _game_objects(reachable: BoolArray, centres: FloatArray) -> list[dict[str, f
     return objects
 
 
-def _template(source_dir: Path, size: float) -> str:
-    """The existing robot whose tables suit a hand held on a plane over a `size` m area."""
+def _template(source_dir: Path, size: float, constrained: bool) -> str:
+    """The existing robot whose tables suit a hand (`constrained`: held) on a plane over a
+    `size` m area."""
     best: tuple[float, str] | None = None
     for path in sorted((source_dir / "robots").glob("*.toml")):
         cfg = load_robot_config(path)
-        if not cfg.plane.constrain_to_plane:
+        if cfg.plane.constrain_to_plane != constrained:
             continue
         rows, cols = cfg.grid.shape
         ratio = abs(math.log(max(rows, cols) * cfg.grid.cell_size / size))
@@ -382,8 +427,8 @@ def _template(source_dir: Path, size: float) -> str:
     if best is None:
         raise _refuse(
             "--source-config-dir",
-            f"{source_dir / 'robots'} has no robot that holds its hand on a plane to copy "
-            "parameter tables from",
+            f"{source_dir / 'robots'} has no robot with constrain_to_plane = "
+            f"{str(constrained).lower()} to copy parameter tables from",
         )
     return best[1]
 
@@ -462,11 +507,14 @@ def _robot_file_text(
     truth: TruthConfig,
     root: str,
 ) -> str:
-    lines = [
-        f"# {req.robot_id}: written by analysis.new_robot from {req.urdf}.",
-        f"# The hand '{req.hand}' moves on a plane {req.hover_height:g} m above a table top at "
-        f"z = {req.table_height:g} m in the URDF root frame '{root}'.",
-    ]
+    lines = [f"# {req.robot_id}: written by analysis.new_robot from {req.urdf}."]
+    if req.table_height is not None:
+        lines.append(
+            f"# The hand '{req.hand}' moves on a plane {req.hover_height:g} m above a table top "
+            f"at z = {req.table_height:g} m in the URDF root frame '{root}'."
+        )
+    else:
+        lines.append(f"# The hand '{req.hand}' moves on the given plane (URDF root '{root}').")
     body: dict[str, Any] = {
         "id": req.robot_id,
         "name": req.name or req.robot_id,

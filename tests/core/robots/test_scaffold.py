@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -133,11 +134,16 @@ def test_a_second_scaffold_into_the_folder_is_refused(ur5: tuple[Path, ScaffoldR
     ("changes", "message"),
     [
         ({"hand": "gripper"}, r"^--hand: the URDF has no link 'gripper'; its links: .*ee_link"),
-        ({"table_height": 3.0}, r"^--table-height: the hover plane at z = 3.1 m .* reach"),
+        ({"table_height": 3.0}, r"^--table-height: the hover plane z = 3.1 m .* reach"),
         ({"table_height": None}, r"^--table-height: not given"),
         ({"robot_id": "UR5"}, r"^--id: 'UR5' must be lower case"),
         ({"urdf": "/no/such/robot.urdf"}, r"^--urdf: no file /no/such/robot.urdf"),
         ({"urdf": "package://no-such-package/x.urdf"}, r"no installed Python package"),
+        ({"plane": (0, 0, 0.1) + (1, 0, 0) * 2}, r"^--plane and --table-height|^--plane: give"),
+        (
+            {"table_height": None, "plane": (0, 0, 0, 1, 0, 0, 1, 1, 0)},
+            r"^--plane: plane: field '\(top level\)': .*unit vectors",
+        ),
     ],
 )
 def test_bad_input_is_refused_naming_the_option(
@@ -153,3 +159,15 @@ def test_package_uris_resolve_in_installed_packages() -> None:
     assert path.is_file() and "cmeel.prefix" in str(path)
     with pytest.raises(ConfigError, match="write package://NAME/path"):
         resolve_uri("package://example-robot-data", Path("."))
+
+
+def test_a_planar_arm_keeps_its_own_plane(tmp_path: Path) -> None:
+    urdf = str(DEFAULT_CONFIG_DIR / "robots" / "robot_a.urdf")
+    plane = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    request = _request(tmp_path, urdf=urdf, hand="hand", robot_id="arm", table_height=None)
+    result = scaffold_robot(replace(request, plane=plane, cell_size=None))
+    robot = load_robot("arm", tmp_path)
+    assert robot.config.moving_joints == ["shoulder", "elbow"]
+    assert not robot.config.plane.constrain_to_plane  # it cannot leave the plane anyway
+    assert robot.grid.cell_size == 0.01 and result.template == "robot_a"
+    assert abs(robot.hand_plane(robot.neutral[None])[0, 2]) < 1e-9
