@@ -44,7 +44,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--port", type=int, help="port (default 8000)")
     parser.add_argument("--database-url", help="SQLAlchemy URL (default sqlite:///calibrate.db)")
     parser.add_argument(
-        "--study-config", type=Path, help="study file (default study_config/study.toml)"
+        "--study-config",
+        type=Path,
+        help="study file (default study_config/study.toml); its robots and params/ are read "
+        "from its folder when that has a robots/ folder, unless CALIBRATE_CONFIG_DIR is set",
     )
     parser.add_argument("--cache-dir", type=Path, help="planner and recording cache")
     parser.add_argument("--workers", type=int, help="server processes (default 1)")

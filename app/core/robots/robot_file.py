@@ -199,7 +199,8 @@ def config_dir_for(study_file: Path | None, config_dir: Path | None = None) -> P
     if config_dir is not None:
         return config_dir
     if study_file is not None and (study_file.parent / "robots").is_dir():
-        return study_file.parent
+        # resolved: the repository's own folder, however named, is DEFAULT_CONFIG_DIR
+        return study_file.parent.resolve()
     return DEFAULT_CONFIG_DIR
 
 
