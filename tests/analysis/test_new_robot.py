@@ -7,6 +7,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from analysis.bots import run_bots
@@ -42,15 +43,25 @@ def _shrink(folder: Path) -> Path:
     return path
 
 
-def test_a_scaffolded_ur5_runs_a_study(tmp_path: Path) -> None:
-    out = tmp_path / "ur5_study"
+@pytest.fixture(scope="module")
+def ur5(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """The folder the command wrote for the UR5 (10 cm cells: a quick truth), and its output."""
+    out = tmp_path_factory.mktemp("new_robot") / "ur5_study"
     code, stdout, stderr = _scaffold(out, "--table-height", "0.0", "--cell-size", "0.1")
     assert code == 0, stderr
+    return out, stdout
+
+
+def test_it_prints_its_choices_and_draws_the_workspace(ur5: tuple[Path, str]) -> None:
+    out, stdout = ur5
     assert "copied from 'pr2'" in stdout and "neutral:" in stdout and "check:" in stdout
     img = np.asarray(Image.open(out / "ur5_workspace.png").convert("RGB"))
     green = (np.abs(img.astype(int) - [0x9F, 0xD4, 0xA3]).sum(axis=2) < 12).mean()
     assert green > 0.05
-    # the analyses find the robot through the study file's folder, or --config-dir
+
+
+def test_the_analyses_find_the_robot_in_its_folder(ur5: tuple[Path, str]) -> None:
+    out, _ = ur5
     for args, env in [
         (("--config-dir", str(out)), {}),
         ((), {"CALIBRATE_STUDY_CONFIG": str(out / "study.toml")}),
@@ -59,6 +70,9 @@ def test_a_scaffolded_ur5_runs_a_study(tmp_path: Path) -> None:
         assert proc.returncode == 0, proc.stderr
         assert json.loads(proc.stdout)["shape"] == [24, 24]
 
+
+def test_bots_complete_the_study_it_wrote(ur5: tuple[Path, str], tmp_path: Path) -> None:
+    out, _ = ur5
     settings = Settings(
         database_url=f"sqlite:///{tmp_path / 'study.db'}",
         study_config=_shrink(out),
