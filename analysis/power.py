@@ -41,7 +41,9 @@ are the same whoever runs them.
 
 Outputs in --out: `power.json` (settings, sources, pools' spread, effects, power per N, needed
 N), `power.png` (power against N for H1 and H2, each robot and all robots) and
-`preregistration.md` (a draft answering AsPredicted's questions).
+`preregistration.md` (a draft answering AsPredicted's questions). `power.json` is also kept as
+the study's latest run in the cache folder (`<cache-dir>/power/<study id>.json`), from which
+the dashboard's overview and Results show it.
 """
 
 from __future__ import annotations
@@ -86,6 +88,7 @@ from app.core.errors import ConfigError
 from app.core.simulated_human.estimate import DEFAULT_BURN_IN
 from app.results.compute import ALL, Results, compute_results
 from app.results.design import StudyDesign, design_from_snapshot
+from app.results.power import power_report_path
 from app.results.records import DEFAULT_INCLUSION, Inclusion, StudyData
 from app.settings import Settings as AppSettings
 from app.study.study_file import StudyConfig, load_study_config
@@ -754,7 +757,14 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         "seconds": {"total": time.perf_counter() - started, "pool": pooled - started},
     }
     out.mkdir(parents=True, exist_ok=True)
-    (out / "power.json").write_text(json.dumps(report, indent=1))
+    text = json.dumps(report, indent=1)
+    (out / "power.json").write_text(text)
+    # The dashboard's overview and Results show the study's latest run from here.
+    latest = power_report_path(settings.cache_dir, config.id)
+    latest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = latest.with_name(latest.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(latest)
     plot(report["effects"], grid, n, names, out / "power.png")
     (out / "preregistration.md").write_text(preregistration(report, config, names))
     report["names"] = names

@@ -230,6 +230,17 @@ def planner_cache() -> Path:
     return TEST_CACHE
 
 
+def private_cache(planner_cache: Path, folder: Path) -> Path:
+    """A cache folder of a test's own whose planned demonstrations and recordings are the
+    shared cache's (linked, not copied), for what a test writes into the cache (e.g. a power
+    analysis's latest report) to stay in the test."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for part in planner_cache.iterdir():
+        if part.name != "power":
+            (folder / part.name).symlink_to(part, target_is_directory=part.is_dir())
+    return folder
+
+
 SHORT_MOTION_S = 1.0
 """The browser tests' motions (s). Chromium plays each in real time: with the viewer's holds
 before and after it, a play takes 3.8 s instead of 6.8 s."""

@@ -21,10 +21,11 @@ from app.core.errors import CalibrateError, ConfigError
 from app.core.robots.model import load_robot
 from app.core.robots.truth import query_points, reachability
 from app.main import create_app
+from app.results.power import load_power
 from app.results.records import Inclusion, find_study, load_study
 from app.server.runtime import build_runtime
 from tests.analysis.cli import run_module
-from tests.conftest import dump_toml, small_study_data
+from tests.conftest import dump_toml, private_cache, small_study_data
 from tests.dashboard.conftest import client_for, login, settings_for
 from tests.live_server import start_server
 
@@ -45,10 +46,22 @@ def quick_run(
 ) -> dict[str, Any]:
     """One `--quick` run on two local processes: its folder and power.json."""
     out = tmp_path_factory.mktemp("power_quick")
-    args = ["--study", str(study), *QUICK, "--jobs", "2", "--cache-dir", str(planner_cache)]
+    cache = private_cache(planner_cache, tmp_path_factory.mktemp("power_cache") / "cache")
+    args = ["--study", str(study), *QUICK, "--jobs", "2", "--cache-dir", str(cache)]
     done = run_module("analysis.power", *args, "--out", str(out))
     assert done.returncode == 0, done.stderr
-    return {"out": out, "json": json.loads((out / "power.json").read_text()), "stdout": done.stdout}
+    report = json.loads((out / "power.json").read_text())
+    return {"out": out, "json": report, "stdout": done.stdout, "cache": cache}
+
+
+def test_the_run_is_kept_as_the_studys_latest_for_the_dashboard(
+    quick_run: dict[str, Any],
+) -> None:
+    latest = quick_run["cache"] / "power" / "test-study.json"
+    assert json.loads(latest.read_text()) == quick_run["json"]
+    summary = load_power(latest, quick_run["json"]["study"]["sha256"])
+    assert summary is not None and summary.error is None and not summary.study_changed
+    assert {e.scope for e in summary.effects} == {"robot_a", "robot_b", "all"}
 
 
 def test_a_quick_run_writes_the_report_the_figure_and_the_draft(quick_run: dict[str, Any]) -> None:

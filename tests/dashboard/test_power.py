@@ -16,8 +16,12 @@ from playwright.sync_api import Browser, expect
 from app.main import create_app
 from app.results.power import power_report_path
 from app.server.runtime import StudyRuntime, build_runtime
+from tests.conftest import private_cache
 from tests.dashboard.conftest import client_for, log_in_page, login, settings_for
 from tests.dashboard.test_accessibility import ALL, _check
+
+# axe_installed: the autouse fixture that fails without axe-core.
+from tests.e2e.test_accessibility import axe_installed  # noqa: F401
 from tests.live_server import start_server
 
 
@@ -27,11 +31,7 @@ def power_runtime(bots_folder: Path, tmp_path: Path, planner_cache: Path) -> Ite
     planned demonstrations are the shared test cache's (so a power file stays in the test)."""
     for f in bots_folder.iterdir():
         shutil.copy(f, tmp_path / f.name)
-    cache = tmp_path / "cache"
-    cache.mkdir()
-    for part in planner_cache.iterdir():
-        (cache / part.name).symlink_to(part, target_is_directory=part.is_dir())
-    rt = build_runtime(settings_for(tmp_path, cache))
+    rt = build_runtime(settings_for(tmp_path, private_cache(planner_cache, tmp_path / "cache")))
     yield rt
     rt.engine.dispose()
 
