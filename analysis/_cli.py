@@ -48,6 +48,16 @@ def chosen_config_dir(args: argparse.Namespace) -> Path:
     return config_dir_for(Path(study) if study else None, Path(env) if env else None)
 
 
+def config_dir_of_study(args: argparse.Namespace, study: Path | None) -> Path:
+    """The config folder of a command that reads a study file: `--config-dir`, else
+    CALIBRATE_CONFIG_DIR, else the study file's folder when it has a robots/ folder (the
+    server's rule for the same file), else the repository's."""
+    if getattr(args, "config_dir", None) is not None:
+        return Path(args.config_dir)
+    env = os.environ.get("CALIBRATE_CONFIG_DIR")
+    return config_dir_for(study, Path(env) if env else None)
+
+
 def add_inclusion_arguments(parser: argparse.ArgumentParser, verb: str) -> None:
     """The results' inclusion switches (`Inclusion`), e.g. `verb` "count" or "fit"."""
     parser.add_argument(

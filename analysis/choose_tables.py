@@ -39,7 +39,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from tqdm import tqdm
 
-from analysis._cli import run_cli
+from analysis._cli import add_config_dir_argument, config_dir_of_study, run_cli
 from analysis.simulate import (
     STUDY_SEED,
     Settings,
@@ -57,7 +57,6 @@ from app.core.game.tables import TableChoiceError, TablePrediction, choose_table
 from app.core.planning.provenance import resolve_planner_params, resolve_study_path
 from app.core.recordings.visibility import TableView
 from app.core.robots.model import Robot, load_robot
-from app.core.robots.robot_file import DEFAULT_CONFIG_DIR
 from app.core.robots.truth import reachability
 from app.core.simulated_human.estimate import DEFAULT_BURN_IN, SimulatedHuman
 from app.settings import Settings as AppSettings
@@ -100,6 +99,7 @@ def simulated_estimates(
         cache_dir=args.cache_dir or AppSettings().cache_dir,
         planner_params=planner_file,
         conditions=conditions,
+        config_dir=config_dir_of_study(args, config.source_path),
     )
     setting = f"{config.source_path}: field 'design.planner_params'"
     params = run_params(resolve_planner_params(robots, planner_file, setting=setting), None)
@@ -269,6 +269,7 @@ def main() -> int:
     parser.add_argument("--json", type=Path, help="also write the report as JSON here")
     parser.add_argument("--figure", type=Path, help="draw the robots' tables into this PNG")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_config_dir_argument(parser)
     args = parser.parse_args()
     if args.users < 2:
         raise ConfigError("--users must be at least 2")
@@ -277,7 +278,8 @@ def main() -> int:
     if args.out.resolve() == args.study.resolve():
         raise ConfigError("--out must not be the --study file itself: write a new file")
     config = load_study_config(args.study)
-    robots = [load_robot(r.id, DEFAULT_CONFIG_DIR) for r in config.robots]
+    config_dir = config_dir_of_study(args, args.study)
+    robots = [load_robot(r.id, config_dir) for r in config.robots]
     with_table = [k for k, r in enumerate(config.robots) if r.collaboration is not None]
     if not with_table:
         raise ConfigError(f"{args.study}: no robot has a collaboration table to choose")

@@ -75,7 +75,7 @@ import numpy.typing as npt
 from joblib import Parallel, delayed, parallel_config  # type: ignore[import-untyped]
 from tqdm import tqdm
 
-from analysis._cli import run_cli
+from analysis._cli import add_config_dir_argument, config_dir_of_study, run_cli
 from analysis.power_data import Outcome, assign_arrivals, study_data
 from analysis.power_pool import (
     NEAR_DETERMINISTIC_SD,
@@ -85,6 +85,7 @@ from analysis.power_pool import (
     study_conditions,
 )
 from app.core.errors import ConfigError
+from app.core.robots.robot_file import config_dir_for
 from app.core.simulated_human.estimate import DEFAULT_BURN_IN
 from app.results.compute import ALL, Results, compute_results
 from app.results.design import StudyDesign, design_from_snapshot
@@ -121,6 +122,8 @@ class Settings:
     jobs: int = -1
     scheduler: str | None = None
     cache_dir: Path = field(default_factory=lambda: AppSettings().cache_dir)
+    config_dir: Path | None = None
+    """The folder of the study's robots (None: the study file's rule, `config_dir_for`)."""
     pilot_db: str | None = None
     burn_in: int = DEFAULT_BURN_IN
     quick: bool = False
@@ -678,6 +681,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     started = time.perf_counter()
     config = load_study_config(settings.study)
     study_conditions(config, str(settings.study))
+    config_dir = settings.config_dir or config_dir_for(settings.study)
     n, n_source = (settings.n, "--n") if settings.n is not None else planned_n(config)
     grid = tuple(sorted({*(settings.n_grid or default_grid(n)), n}))
     pilot = pilot_spread(settings.pilot_db, config) if settings.pilot_db else None
@@ -693,6 +697,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
                 cache_dir=settings.cache_dir,
                 burn_in=settings.burn_in,
                 jobs=settings.jobs,
+                config_dir=config_dir,
             )
         pooled = time.perf_counter()
         snapshot = config.model_dump(mode="json")
@@ -708,7 +713,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         runs = run_replicates(plan, settings.replicates, settings.jobs, settings.scheduler)
     from app.results.design import robot_names
 
-    names = {**robot_names(plan.design), ALL: "All robots"}
+    names = {**robot_names(plan.design, config_dir), ALL: "All robots"}
     spreads = [
         {"robot": r, "condition": c, **pool.cells[(r, c)].spread()}
         for r in pool.robots
@@ -787,6 +792,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--burn-in", type=int, default=DEFAULT_BURN_IN)
     parser.add_argument("--quick", action="store_true", help="a smoke run in under a minute")
     parser.add_argument("--out", type=Path, default=Path("power_out"))
+    add_config_dir_argument(parser)
     args = parser.parse_args(argv)
     if not args.study.is_file():
         parser.error(f"--study {args.study}: no such file")
@@ -808,6 +814,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             jobs=args.jobs,
             scheduler=args.scheduler,
             cache_dir=args.cache_dir or AppSettings().cache_dir,
+            config_dir=config_dir_of_study(args, args.study),
             pilot_db=args.pilot_db,
             burn_in=args.burn_in,
             quick=q,

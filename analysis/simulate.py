@@ -98,7 +98,7 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
-from analysis._cli import run_cli
+from analysis._cli import add_config_dir_argument, config_dir_of_study, run_cli
 from app.core.belief import iou
 from app.core.errors import ConfigError, PlanningError
 from app.core.game.batch import play_many
@@ -193,6 +193,8 @@ class Settings:
     conditions: tuple[Condition, ...] = CONDITIONS
     static_pairs: StaticPairs = DEFAULT_BASELINES.static_pairs
     random: RandomWaypoints = DEFAULT_BASELINES.random
+    config_dir: Path = DEFAULT_CONFIG_DIR
+    """The folder of the robots and their parameter files (`--config-dir`)."""
 
     def __post_init__(self) -> None:
         for name in ("max_t", "users", "games", "jobs"):
@@ -252,6 +254,8 @@ class PlanTask:
     """The robot's planner parameters in this run (`run_params`)."""
     baselines: Baselines = DEFAULT_BASELINES
     """How static and random are planned in this run."""
+    config_dir: Path = DEFAULT_CONFIG_DIR
+    """Where the robot's file is."""
 
 
 @dataclass(frozen=True)
@@ -279,7 +283,7 @@ def run_params(planner: ResolvedPlannerParams, candidates: int | None) -> dict[s
 def plan_task(task: PlanTask) -> PlanResult:
     """Plan one sequence; a random one whose waypoints cannot be planned is redrawn."""
     t0 = time.perf_counter()
-    robot = load_robot(task.robot_id)
+    robot = load_robot(task.robot_id, task.config_dir)
     params = task.params
     seed = task.seed
     for attempt in range(MAX_RETRIES + 1):
@@ -341,6 +345,7 @@ class AdaptiveTask:
     human: HumanParams
     burn_in: int
     params: PlannerParams
+    config_dir: Path = DEFAULT_CONFIG_DIR
 
 
 @dataclass(frozen=True)
@@ -372,7 +377,7 @@ def adapt_task(task: AdaptiveTask) -> AdaptiveResult:
     it (one Gibbs chain, as every estimate of the simulation), and demonstration i + 1 is the
     adaptive planner's step from that mask, as in the study."""
     t0 = time.perf_counter()
-    robot = load_robot(task.robot_id)
+    robot = load_robot(task.robot_id, task.config_dir)
     params = task.params
     human = SimulatedHuman(robot.grid, task.human)
     truth = reachability(robot).reachable
@@ -419,7 +424,7 @@ def adapt_tasks(
         belief = next(
             r for r in results if r.task.robot_id == robot_id and r.task.condition == "belief"
         )
-        human = human_params(load_robot(robot_id), settings)
+        human = human_params(load_robot(robot_id, settings.config_dir), settings)
         tasks += [
             AdaptiveTask(
                 robot_id,
@@ -432,6 +437,7 @@ def adapt_tasks(
                 human,
                 settings.burn_in,
                 params[robot_id],
+                settings.config_dir,
             )
             for u in range(settings.users)
         ]
@@ -461,6 +467,7 @@ def plan_tasks(settings: Settings, params: Mapping[str, PlannerParams]) -> list[
                 settings.cache_dir,
                 params[robot_id],
                 baselines,
+                settings.config_dir,
             )
             for c, seed in conditions
         ]
@@ -948,7 +955,7 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
     """Run the study and write every output; returns the summary."""
     out.mkdir(parents=True, exist_ok=True)
     game = GameParams()
-    robots = [load_robot(r, DEFAULT_CONFIG_DIR) for r in settings.robots]
+    robots = [load_robot(r, settings.config_dir) for r in settings.robots]
     planner = resolve_planner_params(robots, settings.planner_params, setting="--planner-params")
     params = run_params(planner, settings.candidates)
     conditions = [c for c in SIMULATED if c in settings.conditions]
@@ -1142,6 +1149,7 @@ def main() -> int:
         help="candidate (start, target) pairs of the belief planner (default: its config; "
         f"--quick: {QUICK_CANDIDATES} or max-T if larger)",
     )
+    add_config_dir_argument(parser)
     args = parser.parse_args()
     q = args.quick
 
@@ -1166,6 +1174,7 @@ def main() -> int:
         conditions=tuple(dict.fromkeys(args.conditions)),
         static_pairs=args.static_pairs,
         random=args.random,
+        config_dir=config_dir_of_study(args, args.layouts_from),
     )
     if q and settings.candidates is None:
         settings = replace(settings, candidates=max(QUICK_CANDIDATES, settings.max_t))

@@ -120,3 +120,29 @@ def test_bad_input_is_one_line_naming_the_option(tmp_path: Path) -> None:
     code, _, stderr = _scaffold(tmp_path / "x")
     assert code == 2 and stderr.startswith("error: --table-height: not given")
     assert not (tmp_path / "x").exists()
+
+
+def test_the_simulation_and_the_power_analysis_run_on_its_folder(
+    ur5: tuple[Path, str], tmp_path: Path
+) -> None:
+    out, _ = ur5
+    study, cache = _shrink(out), str(tmp_path / "cache")
+    sim = run_module(
+        "analysis.simulate",
+        *("--robots", "ur5", "--max-T", "2", "--users", "3", "--games", "60"),
+        *("--candidates", "2", "--layouts-from", str(study), "--cache-dir", cache),
+        *("--out", str(tmp_path / "sim")),
+    )
+    assert sim.returncode == 0, sim.stderr
+    summary = json.loads((tmp_path / "sim" / "summary.json").read_text())
+    assert {(s["robot"], s["condition"]) for s in summary} == {
+        ("ur5", c) for c in ("belief", "static", "random")
+    }
+    power = run_module(
+        "analysis.power",
+        *("--study", str(study), "--quick", "--jobs", "1", "--cache-dir", cache),
+        *("--out", str(tmp_path / "power")),
+    )
+    assert power.returncode == 0, power.stderr
+    report = json.loads((tmp_path / "power" / "power.json").read_text())
+    assert set(report["effects"]) == {"ur5", "all"}
