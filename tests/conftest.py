@@ -97,7 +97,9 @@ def small_study_data() -> StudyData:
 # the end and the workers finish together instead of one running a long file on its own.
 LONGEST_FIRST = (
     "tests/preparation/test_adaptive_jobs.py",
+    "tests/server/test_reverse_proxy.py",
     "tests/test_processes.py",
+    "tests/analysis/test_power.py",
     "tests/server/test_fuzz_dashboard.py",
     "tests/e2e/test_adaptive.py",
     "tests/analysis/test_report.py",
@@ -109,6 +111,9 @@ LONGEST_FIRST = (
     "tests/e2e/test_participant.py",
     "tests/server/test_concurrency.py",
     "tests/analysis/test_simulate.py",
+    "tests/analysis/test_new_robot.py",
+    "tests/e2e/test_drafts.py",
+    "tests/analysis/test_bench_server.py",
     "tests/dashboard/test_adaptive_results.py",
     "tests/core/recordings/test_browser.py",
     "tests/fitting/test_pipeline.py",
