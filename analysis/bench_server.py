@@ -68,7 +68,7 @@ import tempfile
 import time
 import tomllib
 from collections import Counter, defaultdict
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlencode, urljoin, urlsplit
@@ -559,16 +559,7 @@ async def drive(
     async with contextlib.AsyncExitStack() as stack:
         for c in clients:
             stack.push_async_callback(c.aclose)
-        observer = await stack.enter_async_context(httpx.AsyncClient(base_url=url, timeout=timeout))
-        stop = asyncio.Event()
-        watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
-        reader = None
-        if dashboard_every_s:
-            experimenter = await stack.enter_async_context(
-                httpx.AsyncClient(base_url=url, timeout=timeout)
-            )
-            reader = asyncio.create_task(read_dashboard(experimenter, rec, stop, dashboard_every_s))
-        lag = asyncio.create_task(watch_lag(rec, stop))
+        await stack.enter_async_context(_observed(url, rec, timeout, dashboard_every_s))
         t0 = time.monotonic()
         deadline = t0 + timeout_min * 60
         people = [
@@ -598,14 +589,37 @@ async def drive(
         elapsed = time.monotonic() - t0
         for f in faults:
             await f
-        stop.set()
-        await watcher
-        await lag
-        if reader is not None:  # its reads after the last participant measure nothing
-            reader.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await reader
     return list(ledgers), rec, elapsed
+
+
+@contextlib.asynccontextmanager
+async def _observed(
+    url: str, rec: Recorder, timeout: httpx.Timeout, dashboard_every_s: float | None
+) -> AsyncIterator[None]:
+    """While the block runs: `/healthz` and the overview polled, the dashboard read every
+    `dashboard_every_s` if given, the driver's lag watched; all stopped at the block's end
+    (the dashboard's reads after the last participant measure nothing, so they are cut)."""
+    stop = asyncio.Event()
+    async with contextlib.AsyncExitStack() as stack:
+        observer = await stack.enter_async_context(httpx.AsyncClient(base_url=url, timeout=timeout))
+        watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
+        reader = None
+        if dashboard_every_s:
+            experimenter = await stack.enter_async_context(
+                httpx.AsyncClient(base_url=url, timeout=timeout)
+            )
+            reader = asyncio.create_task(read_dashboard(experimenter, rec, stop, dashboard_every_s))
+        lag = asyncio.create_task(watch_lag(rec, stop))
+        try:
+            yield
+        finally:
+            stop.set()
+            await watcher
+            await lag
+            if reader is not None:
+                reader.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await reader
 
 
 async def replay(
@@ -623,16 +637,7 @@ async def replay(
     rec = Recorder()
     timeout = httpx.Timeout(request_timeout)
     async with contextlib.AsyncExitStack() as stack:
-        observer = await stack.enter_async_context(httpx.AsyncClient(base_url=url, timeout=timeout))
-        stop = asyncio.Event()
-        watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
-        reader = None
-        if dashboard_every_s:
-            experimenter = await stack.enter_async_context(
-                httpx.AsyncClient(base_url=url, timeout=timeout)
-            )
-            reader = asyncio.create_task(read_dashboard(experimenter, rec, stop, dashboard_every_s))
-        lag = asyncio.create_task(watch_lag(rec, stop))
+        await stack.enter_async_context(_observed(url, rec, timeout, dashboard_every_s))
         t0 = time.monotonic()
 
         async def resend(sent: list[Call]) -> None:
@@ -653,13 +658,6 @@ async def replay(
 
         await asyncio.gather(*(resend(sent) for sent in calls.values() if sent))
         elapsed = time.monotonic() - t0
-        stop.set()
-        await watcher
-        await lag
-        if reader is not None:
-            reader.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await reader
     return rec, elapsed
 
 
