@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from sqlalchemy import bindparam, func, insert, select, update
+from sqlalchemy import bindparam, false, func, insert, select, update
 from sqlalchemy.orm import Session, defer
 
 from app.core.planning.designed import designed_order
@@ -23,6 +23,7 @@ from app.db.models import (
     DemonstrationPlay,
     DemonstrationShown,
     Participant,
+    UTCDateTime,
     table_of,
     utcnow,
 )
@@ -42,11 +43,6 @@ _SHOWN = (
     .order_by(DemonstrationShown.index)
     # the hand's path is for the analyses; decoding it cost every play a few ms
     .options(defer(DemonstrationShown.hand_path))
-)
-_N_PLAYS = (
-    select(func.count())
-    .select_from(DemonstrationPlay)
-    .where(DemonstrationPlay.demonstration_id == bindparam("did"))
 )
 _PLAYS_OF = (
     select(DemonstrationPlay.demonstration_id, func.count())
@@ -70,7 +66,24 @@ _INSERT_SHOWN = insert(_shown)
 _PLAY = select(_plays.c.id, _plays.c.started_at, _plays.c.ended_at).where(
     _plays.c.demonstration_id == bindparam("did"), _plays.c.number == bindparam("n")
 )
-_INSERT_PLAY = insert(_plays)
+_NEXT_NUMBER = (
+    select(func.count() + 1).where(_plays.c.demonstration_id == bindparam("did")).scalar_subquery()
+)
+_INSERT_PLAY = (
+    insert(_plays)
+    .from_select(
+        ["demonstration_id", "number", "started_at", "watched_to_end"],
+        select(
+            bindparam("did", type_=_plays.c.demonstration_id.type),
+            _NEXT_NUMBER,
+            bindparam("now", type_=UTCDateTime()),
+            false(),
+        ),
+    )
+    .returning(_plays.c.number)
+)
+"""A play numbered one more than the demonstration's plays so far, in one statement (the
+transaction's lock keeps two plays from drawing one number)."""
 _END_PLAY = update(_plays).where(_plays.c.id == bindparam("play_id"))
 _WATCHED = (
     update(_shown)
@@ -242,9 +255,8 @@ def start_play(
         trial = current_page(p).trial is not None
         if not trial and index > 0 and shown[index - 1].watched_at is None:
             raise NotReadyError(f"please watch motion {index} to the end first")
-        conn = session.connection()
-        number = 1 + int(conn.execute(_N_PLAYS, {"did": demo.id}).scalar_one())
-        conn.execute(_INSERT_PLAY, {"demonstration_id": demo.id, "number": number})
+        row = {"did": demo.id, "now": utcnow()}
+        number = int(session.connection().execute(_INSERT_PLAY, row).scalar_one())
         _log_play(session, ctx, p, "play_started", index=index, number=number)
         return PlayOut(
             index=index,
