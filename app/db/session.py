@@ -22,6 +22,7 @@ from __future__ import annotations
 import datetime as dt
 import fcntl
 import os
+import sqlite3
 import threading
 import time
 from collections import Counter
@@ -32,7 +33,7 @@ from typing import Any
 
 from sqlalchemy import Connection, Engine, create_engine, event
 from sqlalchemy.engine import make_url
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import DBAPIError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 READ = "calibrate_read"
@@ -239,10 +240,18 @@ def make_engine(
         cursor.execute("PRAGMA synchronous=NORMAL")
         cursor.close()
 
+    def _begin(connection: Connection, statement: str) -> None:
+        # On the driver's connection: through SQLAlchemy's execution (its events, a cursor
+        # result) it cost every transaction a statement's overhead for two words.
+        try:
+            connection.connection.driver_connection.execute(statement)  # type: ignore[union-attr]
+        except sqlite3.Error as exc:
+            raise DBAPIError.instance(statement, (), exc, sqlite3.Error) from exc
+
     @event.listens_for(engine, "begin")
     def _on_begin(connection: Connection) -> None:
         if connection.get_execution_options().get(READ):
-            connection.exec_driver_sql("BEGIN")
+            _begin(connection, "BEGIN")
             return
         if not _take_locks():
             raise OperationalError(
@@ -250,7 +259,7 @@ def make_engine(
             )
         connection.info["calibrate_write_lock"] = True
         try:
-            connection.exec_driver_sql("BEGIN IMMEDIATE")
+            _begin(connection, "BEGIN IMMEDIATE")
         except BaseException:
             # SQLAlchemy may already have rolled back (and so released) for the failed BEGIN.
             if connection.info.pop("calibrate_write_lock", False):
