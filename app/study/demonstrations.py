@@ -62,6 +62,15 @@ _SHOWN_STATE = (
     .where(_shown.c.assignment_id == bindparam("aid"))
     .order_by(_shown.c.index)
 )
+_assignments = table_of(Assignment)
+_SHOWN_AT = (
+    select(*_SHOWN_STATE.selected_columns)
+    .join_from(_shown, _assignments, _assignments.c.id == _shown.c.assignment_id)
+    .where(_assignments.c.participant_id == bindparam("pid"))
+    .where(_assignments.c.position == bindparam("pos"))
+    .order_by(_shown.c.index)
+)
+"""`_SHOWN_STATE` by participant and robot position: a play needs no assignment objects."""
 _INSERT_SHOWN = insert(_shown)
 _PLAY = select(_plays.c.id, _plays.c.started_at, _plays.c.ended_at).where(
     _plays.c.demonstration_id == bindparam("did"), _plays.c.number == bindparam("n")
@@ -219,7 +228,14 @@ def _demos(
             "demonstrations play only on the calibration page; you are on " + page.key,
             current_page=page.key,
         )
-    shown = shown_states(session, ctx, assignment_for(p, page))
+    shown: list[ShownState] = []
+    if "assignments" not in p.__dict__ and page.robot_position is not None:
+        # one statement instead of loading the assignments first (a page's view recorded the
+        # demonstrations; none found: the way below, which records them or refuses)
+        found = session.execute(_SHOWN_AT, {"pid": p.id, "pos": page.robot_position})
+        shown = [ShownState(*r) for r in found]
+    if not shown:
+        shown = shown_states(session, ctx, assignment_for(p, page))
     if page.trial is not None:
         # a trial page plays its own demonstration only
         if index != page.trial - 1:
