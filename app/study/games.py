@@ -29,6 +29,14 @@ _games, _moves = table_of(Game), table_of(Move)
 _GAME_STATE = select(_games.c.id, _games.c.seed, _games.c.n_steps, _games.c.finished_at).where(
     _games.c.assignment_id == bindparam("aid")
 )
+_assignments = table_of(Assignment)
+_GAME_AT = (
+    select(_assignments.c.robot_id, *_GAME_STATE.selected_columns)
+    .join_from(_games, _assignments, _assignments.c.id == _games.c.assignment_id)
+    .where(_assignments.c.participant_id == bindparam("pid"))
+    .where(_assignments.c.position == bindparam("pos"))
+)
+"""The game by participant and robot position: a move needs no assignment objects."""
 _MOVES = (
     select(_moves.c.step, _moves.c.actor, _moves.c.object_id, _moves.c.step_reward)
     .where(_moves.c.game_id == bindparam("gid"))
@@ -128,9 +136,19 @@ def make_move(
                 "objects are taken on the collaboration page; you are on " + page.key,
                 current_page=page.key,
             )
-        asg = assignment_for(p, page)
-        pr = ctx.prepared.robots[asg.robot_id]
-        game = ensure_game(session, ctx, asg)
+        found = None
+        if "assignments" not in p.__dict__ and page.robot_position is not None:
+            # one statement instead of loading the assignments first (the page's view set the
+            # game up; none found: the way below, which sets it up or refuses)
+            at = {"pid": p.id, "pos": page.robot_position}
+            found = session.execute(_GAME_AT, at).first()
+        if found is not None:
+            robot_id, game = found[0], GameState(*found[1:])
+        else:
+            asg = assignment_for(p, page)
+            robot_id = asg.robot_id
+            game = ensure_game(session, ctx, asg)
+        pr = ctx.prepared.robots[robot_id]
         moves = game_moves(session, game)
         taken = {m.object_id for m in moves if m.object_id}
         by_id = {o.id: o for o in pr.objects}
