@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from sqlalchemy import bindparam, func, insert, select, update
+from sqlalchemy import bindparam, false, func, insert, select, update
 from sqlalchemy.orm import Session, defer
 
 from app.core.planning.designed import designed_order
@@ -23,6 +23,7 @@ from app.db.models import (
     DemonstrationPlay,
     DemonstrationShown,
     Participant,
+    UTCDateTime,
     table_of,
     utcnow,
 )
@@ -43,11 +44,6 @@ _SHOWN = (
     # the hand's path is for the analyses; decoding it cost every play a few ms
     .options(defer(DemonstrationShown.hand_path))
 )
-_N_PLAYS = (
-    select(func.count())
-    .select_from(DemonstrationPlay)
-    .where(DemonstrationPlay.demonstration_id == bindparam("did"))
-)
 _PLAYS_OF = (
     select(DemonstrationPlay.demonstration_id, func.count())
     .where(DemonstrationPlay.demonstration_id.in_(bindparam("dids", expanding=True)))
@@ -66,11 +62,37 @@ _SHOWN_STATE = (
     .where(_shown.c.assignment_id == bindparam("aid"))
     .order_by(_shown.c.index)
 )
+_assignments = table_of(Assignment)
+_SHOWN_AT = (
+    select(*_SHOWN_STATE.selected_columns)
+    .join_from(_shown, _assignments, _assignments.c.id == _shown.c.assignment_id)
+    .where(_assignments.c.participant_id == bindparam("pid"))
+    .where(_assignments.c.position == bindparam("pos"))
+    .order_by(_shown.c.index)
+)
+"""`_SHOWN_STATE` by participant and robot position: a play needs no assignment objects."""
 _INSERT_SHOWN = insert(_shown)
 _PLAY = select(_plays.c.id, _plays.c.started_at, _plays.c.ended_at).where(
     _plays.c.demonstration_id == bindparam("did"), _plays.c.number == bindparam("n")
 )
-_INSERT_PLAY = insert(_plays)
+_NEXT_NUMBER = (
+    select(func.count() + 1).where(_plays.c.demonstration_id == bindparam("did")).scalar_subquery()
+)
+_INSERT_PLAY = (
+    insert(_plays)
+    .from_select(
+        ["demonstration_id", "number", "started_at", "watched_to_end"],
+        select(
+            bindparam("did", type_=_plays.c.demonstration_id.type),
+            _NEXT_NUMBER,
+            bindparam("now", type_=UTCDateTime()),
+            false(),
+        ),
+    )
+    .returning(_plays.c.number)
+)
+"""A play numbered one more than the demonstration's plays so far, in one statement (the
+transaction's lock keeps two plays from drawing one number)."""
 _END_PLAY = update(_plays).where(_plays.c.id == bindparam("play_id"))
 _WATCHED = (
     update(_shown)
@@ -206,7 +228,14 @@ def _demos(
             "demonstrations play only on the calibration page; you are on " + page.key,
             current_page=page.key,
         )
-    shown = shown_states(session, ctx, assignment_for(p, page))
+    shown: list[ShownState] = []
+    if "assignments" not in p.__dict__ and page.robot_position is not None:
+        # one statement instead of loading the assignments first (a page's view recorded the
+        # demonstrations; none found: the way below, which records them or refuses)
+        found = session.execute(_SHOWN_AT, {"pid": p.id, "pos": page.robot_position})
+        shown = [ShownState(*r) for r in found]
+    if not shown:
+        shown = shown_states(session, ctx, assignment_for(p, page))
     if page.trial is not None:
         # a trial page plays its own demonstration only
         if index != page.trial - 1:
@@ -242,9 +271,8 @@ def start_play(
         trial = current_page(p).trial is not None
         if not trial and index > 0 and shown[index - 1].watched_at is None:
             raise NotReadyError(f"please watch motion {index} to the end first")
-        conn = session.connection()
-        number = 1 + int(conn.execute(_N_PLAYS, {"did": demo.id}).scalar_one())
-        conn.execute(_INSERT_PLAY, {"demonstration_id": demo.id, "number": number})
+        row = {"did": demo.id, "now": utcnow()}
+        number = int(session.connection().execute(_INSERT_PLAY, row).scalar_one())
         _log_play(session, ctx, p, "play_started", index=index, number=number)
         return PlayOut(
             index=index,
