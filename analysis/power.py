@@ -485,6 +485,7 @@ def plot(
         ax.axvline(n, color="grey", lw=0.8)
         ax.set_ylim(-0.03, 1.03)
         ax.set_xlabel("participants N")
+        ax.set_xticks(list(grid))
         ax.set_title(title)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel(f"power (share of replicates, alpha {ALPHA})")
