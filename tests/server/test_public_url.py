@@ -5,6 +5,7 @@ dashboard's Origin check; and `/healthz` shows the server's folders to an experi
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -50,7 +51,9 @@ def test_health_shows_the_server_folders_to_an_experimenter_only(
         full = c.get("/healthz").json()
         assert full["planner"]["cache_dir"] == cache
         assert all(Path(p["file"]).is_absolute() for p in full["planner"]["parameters"].values())
-        assert {**full, "planner": None} == {**body, "planner": None}
+        # ... and which server process answered (host:pid), for the experimenter only.
+        assert body["instance"] is None and full["instance"].endswith(f":{os.getpid()}")
+        assert {**full, "planner": None, "instance": None} == {**body, "planner": None}
 
 
 def test_the_control_page_links_to_the_servers_own_address(
