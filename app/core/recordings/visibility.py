@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 import trimesh
 
+from app.core.recordings.camera import CameraPose
 from app.core.recordings.render import base_transform, camera_pose, load_model_urdf
 from app.core.recordings.scene import surface_height, surface_rect
 from app.core.recordings.style import RobotViewerConfig, viewer_style
@@ -37,7 +38,8 @@ class TableView:
     """The robot's visual meshes at its neutral pose, world frame."""
     camera_position: FloatArray
     """(3,), world frame."""
-    _camera: object
+    camera: CameraPose
+    """The demonstrations' camera."""
 
     @classmethod
     def of(cls, robot: Robot, style: RobotViewerConfig | None = None) -> TableView:
@@ -69,9 +71,7 @@ class TableView:
 
     def in_view(self, xy: npt.ArrayLike) -> BoolArray:
         """Which plane points (M, 2) the camera's picture holds (in front, inside its edges)."""
-        screen, depth = self._camera.project(  # type: ignore[attr-defined]
-            self.world_points(xy), self.style.camera.aspect
-        )
+        screen, depth = self.camera.project(self.world_points(xy), self.style.camera.aspect)
         return np.asarray((depth > 0) & (np.abs(screen) <= 1.0).all(axis=1), dtype=bool)
 
     def hidden(self, xy: npt.ArrayLike, *, radius: float = 0.0) -> BoolArray:
