@@ -14,12 +14,12 @@ import httpx
 import pytest
 
 from analysis.bots import BotResult, run_bots
+from analysis.proxy import Caddy, caddy_in_front
 from app.server.runtime import StudyRuntime
 from tests.conftest import StudyData
 from tests.live_server import _free_port
 from tests.participant import Participant
 from tests.processes import busy_participants, each_completed_once, server_processes
-from tests.proxy import Caddy, caddy_in_front
 from tests.study.test_ends import PROLIFIC_CODES
 
 pytestmark = pytest.mark.postgresql_only

@@ -1,8 +1,9 @@
 """Caddy, the TLS reverse proxy of the production guide, run from its own file
-(`docs/deploy/Caddyfile`) in front of study servers on the loopback, for tests.
+(`docs/deploy/Caddyfile`) in front of study servers on the loopback, for the tests of the proxy
+and what else drives servers through it.
 
 Caddy issues its certificate from its internal authority (`tls internal`) into a folder of the
-test's own; clients trust that authority's root and nothing else. Debian's `caddy` package is
+caller's own; clients trust that authority's root and nothing else. Debian's `caddy` package is
 installed by scripts/test.sh.
 """
 
@@ -16,10 +17,11 @@ import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import IO
 
 import httpx
 
-from tests.live_server import _free_port
+from analysis._cli import free_port
 
 REPO = Path(__file__).resolve().parents[1]
 CADDYFILE = REPO / "docs" / "deploy" / "Caddyfile"
@@ -32,26 +34,32 @@ class Caddy:
         self.folder = folder
         self.port = port
         self.url = f"https://127.0.0.1:{port}"
-        self.http_port = _free_port()
+        self.http_port = free_port()
         self.http_url = f"http://127.0.0.1:{self.http_port}"
         self.proc: subprocess.Popen[bytes] | None = None
+        self.log: IO[bytes] | None = None
 
     @property
     def root_certificate(self) -> Path:
         """The internal authority's root, which signed the site's certificate."""
         return self.folder / "data" / "caddy" / "pki" / "authorities" / "local" / "root.crt"
 
+    def ssl_context(self) -> ssl.SSLContext:
+        """A client's TLS context that trusts Caddy's root only (and checks the address)."""
+        return ssl.create_default_context(cafile=str(self.root_certificate))
+
     def client(self, source: str = "127.0.0.1", **kwargs: object) -> httpx.Client:
         """A client that trusts only Caddy's root and connects from `source` (any 127.x.y.z
         is this machine: a different source is a different client to the proxy)."""
-        context = ssl.create_default_context(cafile=str(self.root_certificate))
-        transport = httpx.HTTPTransport(verify=context, local_address=source)
+        transport = httpx.HTTPTransport(verify=self.ssl_context(), local_address=source)
         return httpx.Client(base_url=self.url, transport=transport, timeout=60, **kwargs)  # type: ignore[arg-type]
 
     def start(self, upstreams: Sequence[str], timeout: float = 60.0) -> Caddy:
+        """Start Caddy in front of `upstreams` (host:port each); wait until it serves."""
         caddy = shutil.which("caddy")
         if caddy is None:
             raise RuntimeError("no `caddy` on PATH: scripts/test.sh installs Debian's caddy")
+        self.folder.mkdir(parents=True, exist_ok=True)
         env = {
             **os.environ,
             "XDG_DATA_HOME": str(self.folder / "data"),
@@ -61,9 +69,9 @@ class Caddy:
             "CALIBRATE_UPSTREAMS": " ".join(upstreams),
             "CALIBRATE_CADDY_BIND": "127.0.0.1",
             "CALIBRATE_CADDY_HTTP_PORT": str(self.http_port),
-            "CALIBRATE_CADDY_ADMIN": f"127.0.0.1:{_free_port()}",
+            "CALIBRATE_CADDY_ADMIN": f"127.0.0.1:{free_port()}",
         }
-        self.log = (self.folder / "caddy.log").open("wb")
+        self.log = (self.folder / "caddy.log").open("ab")
         self.proc = subprocess.Popen(
             [caddy, "run", "--adapter", "caddyfile", "--config", str(CADDYFILE)],
             env=env,
@@ -95,7 +103,9 @@ class Caddy:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-        self.log.close()
+        if self.log is not None:
+            self.log.close()
+            self.log = None
 
 
 @contextmanager
@@ -103,8 +113,7 @@ def caddy_in_front(
     folder: Path, upstreams: Sequence[str], port: int | None = None
 ) -> Iterator[Caddy]:
     """Caddy on 127.0.0.1:`port` (a free one if None) in front of `upstreams` for the block."""
-    folder.mkdir(parents=True, exist_ok=True)
-    proxy = Caddy(folder, port or _free_port())
+    proxy = Caddy(folder, port or free_port())
     try:
         yield proxy.start(upstreams)
     finally:
