@@ -3,7 +3,7 @@
     python -m analysis.bench_server --participants N [--database-url URL] [--workers W]
         [--url URL] [--json FILE] [--think-seconds S] [--ramp-seconds S] [--no-assets]
         [--dashboard-every S] [--kill-after S] [--demonstrations N] [--real-watch-time]
-        [--busy N] [--floor]
+        [--busy N] [--floor] [--instances N]
 
 Starts the server on 127.0.0.1 (or uses `--url`, which must be a loopback address), then lets
 N scripted participants arrive within `--ramp-seconds` (as a Prolific launch does) and take
@@ -44,6 +44,14 @@ servers' CPU per request (user + system, every server process, over the run, div
 requests it served) and their ratio, which depends far less on how busy the machine is than
 the milliseconds do.
 
+`--instances N` runs N independent servers instead (separate processes and ports, each with
+`--workers` processes; N >= 2 on one PostgreSQL database) behind Caddy as the production guide
+runs it (`analysis.proxy`: docs/deploy/Caddyfile, HTTPS from Caddy's own authority, which the
+driver trusts and nothing else), and sends everything through Caddy. The report adds how the
+requests split between the servers (each one's access log, and the instance a logged-in
+`/healthz` names), each one's CPU, and Caddy's CPU per request (not in the servers' figure);
+with `--floor`, N floor apps behind a Caddy of their own, so that the ratio stays comparable.
+
 The run stops by itself: each participant has a deadline (`--timeout-minutes`), requests
 time out after `--request-timeout` s, and the server is stopped at the end.
 """
@@ -61,7 +69,9 @@ import os
 import random
 import re
 import secrets
+import shutil
 import signal
+import ssl
 import subprocess
 import sys
 import tempfile
@@ -77,6 +87,7 @@ import httpx
 import numpy as np
 from sqlalchemy import create_engine, func, select
 from sqlalchemy.engine import make_url
+from sqlalchemy.exc import ArgumentError
 from sqlalchemy.orm import Session
 
 from analysis._cli import free_port, server_command, server_env, write_json
@@ -101,6 +112,7 @@ from analysis.driver import (
     study_link,
     submission_id,
 )
+from analysis.proxy import Caddy
 from app.study.pages.bot_steps import band_drawing
 
 REPO = Path(__file__).resolve().parents[1]
@@ -148,6 +160,9 @@ class Recorder:
         self.t0 = time.monotonic()
         self.lags: list[tuple[float, float]] = []  # (when, ms): see `watch_lag`
         self.calls: dict[int, list[Call]] = defaultdict(list)
+        # The `instance` (host:pid) of each `/healthz` poll's answer: behind a balancer, which
+        # server processes answered.
+        self.instances: Counter[str] = Counter()
 
     def add(self, endpoint: str, status: int | None, ms: float, *, timed_out: bool = False) -> None:
         at = time.monotonic() - self.t0
@@ -468,23 +483,30 @@ class Person:
 
 async def _timed_get(
     http: httpx.AsyncClient, rec: Recorder, path: str, params: dict[str, str] | None = None
-) -> None:
-    """GET `path`, its status (None: a transport error) and latency recorded under its path."""
+) -> httpx.Response | None:
+    """GET `path`, its status (None: a transport error) and latency recorded under its path;
+    the response (None: none came)."""
     t0 = time.perf_counter()
     try:
         r = await http.get(path, params=params)
-        rec.add(f"GET {path}", r.status_code, (time.perf_counter() - t0) * 1000)
     except httpx.TransportError:
         rec.add(f"GET {path}", None, (time.perf_counter() - t0) * 1000)
+        return None
+    rec.add(f"GET {path}", r.status_code, (time.perf_counter() - t0) * 1000)
+    return r
 
 
 async def poll(http: httpx.AsyncClient, rec: Recorder, stop: asyncio.Event, *, admin: bool) -> None:
-    """Poll `/healthz` every second and, logged in, the dashboard's overview every 5 s (as
-    its page refreshes)."""
+    """Poll `/healthz` every second (logged in, its answer names the server process that
+    answered: counted in `rec.instances`) and, logged in, the dashboard's overview every 5 s
+    (as its page refreshes)."""
     admin = admin and await log_in(http, ADMIN_PASSWORD)
     tick = 0
     while not stop.is_set():
-        await _timed_get(http, rec, "/healthz")
+        r = await _timed_get(http, rec, "/healthz")
+        with contextlib.suppress(ValueError, AttributeError):
+            if r is not None and (instance := r.json().get("instance")):
+                rec.instances[str(instance)] += 1
         if admin and tick % 5 == 0:
             await _timed_get(http, rec, "/api/admin/overview")
         tick += 1
@@ -546,20 +568,22 @@ async def drive(
     fault: tuple[float, Callable[[], None]] | None = None,
     assets: bool = True,
     dashboard_every_s: float | None = None,
+    tls: ssl.SSLContext | None = None,
 ) -> tuple[list[Ledger], Recorder, float]:
     """Run `n` participants against `url`; returns their ledgers, the samples and the time.
 
     `fault`: (after how many seconds, what to do then, e.g. kill and restart the server).
     `dashboard_every_s`: also read the dashboard's pages (`read_dashboard`) so often.
+    `tls`: the TLS context of an https `url` (the balancer's, `Servers.tls`).
     """
     rec = Recorder()
     timeout = httpx.Timeout(request_timeout)
     # One connection per participant, as each has their own browser.
-    clients = [Browser(url, request_timeout) for _ in range(n)]
+    clients = [Browser(url, request_timeout, tls) for _ in range(n)]
     async with contextlib.AsyncExitStack() as stack:
         for c in clients:
             stack.push_async_callback(c.aclose)
-        await stack.enter_async_context(_observed(url, rec, timeout, dashboard_every_s))
+        await stack.enter_async_context(_observed(url, rec, timeout, dashboard_every_s, tls))
         t0 = time.monotonic()
         deadline = t0 + timeout_min * 60
         people = [
@@ -594,19 +618,26 @@ async def drive(
 
 @contextlib.asynccontextmanager
 async def _observed(
-    url: str, rec: Recorder, timeout: httpx.Timeout, dashboard_every_s: float | None
+    url: str,
+    rec: Recorder,
+    timeout: httpx.Timeout,
+    dashboard_every_s: float | None,
+    tls: ssl.SSLContext | None = None,
 ) -> AsyncIterator[None]:
     """While the block runs: `/healthz` and the overview polled, the dashboard read every
     `dashboard_every_s` if given, the driver's lag watched; all stopped at the block's end
     (the dashboard's reads after the last participant measure nothing, so they are cut)."""
     stop = asyncio.Event()
     async with contextlib.AsyncExitStack() as stack:
-        observer = await stack.enter_async_context(httpx.AsyncClient(base_url=url, timeout=timeout))
+        verify: ssl.SSLContext | bool = tls or True
+        observer = await stack.enter_async_context(
+            httpx.AsyncClient(base_url=url, timeout=timeout, verify=verify)
+        )
         watcher = asyncio.create_task(poll(observer, rec, stop, admin=True))
         reader = None
         if dashboard_every_s:
             experimenter = await stack.enter_async_context(
-                httpx.AsyncClient(base_url=url, timeout=timeout)
+                httpx.AsyncClient(base_url=url, timeout=timeout, verify=verify)
             )
             reader = asyncio.create_task(read_dashboard(experimenter, rec, stop, dashboard_every_s))
         lag = asyncio.create_task(watch_lag(rec, stop))
@@ -628,20 +659,21 @@ async def replay(
     *,
     request_timeout: float,
     dashboard_every_s: float | None = None,
+    tls: ssl.SSLContext | None = None,
 ) -> tuple[Recorder, float]:
     """Send each participant's `calls` again to `url` (the floor app), through the same client:
     each participant arriving when they did, each request once (a retried one as often as it
     was sent), after the same pause since their previous request ended as in the run recorded
-    (their thinking, watching, backing off). The health and dashboard polls run as in `drive`.
-    Returns the samples and the time taken."""
+    (their thinking, watching, backing off). The health and dashboard polls run as in `drive`
+    (`tls`: as there). Returns the samples and the time taken."""
     rec = Recorder()
     timeout = httpx.Timeout(request_timeout)
     async with contextlib.AsyncExitStack() as stack:
-        await stack.enter_async_context(_observed(url, rec, timeout, dashboard_every_s))
+        await stack.enter_async_context(_observed(url, rec, timeout, dashboard_every_s, tls))
         t0 = time.monotonic()
 
         async def resend(sent: list[Call]) -> None:
-            http = Browser(url, request_timeout)
+            http = Browser(url, request_timeout, tls)
             stack.push_async_callback(http.aclose)
             await asyncio.sleep(sent[0].start_s)
             for before, c in zip([None, *sent], sent, strict=False):
@@ -847,11 +879,13 @@ def start_server(
     log: Path,
     extra: list[str],
     port: int | None = None,
+    settings: dict[str, str] | None = None,
 ) -> tuple[subprocess.Popen[bytes], str]:
     """`python -m app` on a free loopback port (or `port`), in a process group of its own
-    (its workers too); waits until `/healthz` says ok."""
+    (its workers too), with `settings` (`CALIBRATE_*`) added; waits until `/healthz` says ok."""
     port = port or free_port()
-    env = server_env(ADMIN_PASSWORD, CALIBRATE_ENTRY_LIMIT_PER_ADDRESS="0")  # all from 127.0.0.1
+    # Every participant comes from 127.0.0.1: no entry limit per address.
+    env = server_env(ADMIN_PASSWORD, CALIBRATE_ENTRY_LIMIT_PER_ADDRESS="0", **(settings or {}))
     more = ["--study-config", str(study), "--workers", str(workers), *extra]
     cmd = server_command(port, database_url, cache_dir, *more)
     with log.open("ab") as out:
@@ -989,6 +1023,101 @@ class Server:
         stop_server(self.proc)
 
 
+Started = tuple[subprocess.Popen[bytes], str]
+"""A server started (`start_server`, `start_floor`): its process and its address."""
+_ACCESS_LINE = re.compile(r'^INFO: +\S+ - "[A-Z]+ (\S+) HTTP/[0-9.]+" \d{3}', re.MULTILINE)
+
+
+class Servers:
+    """`n` servers started one after another by `start(log, settings)` (each its own process
+    and port, writing to `log`), and, when `balanced`, Caddy in front of them
+    (`analysis.proxy`: the production Caddyfile, TLS from Caddy's own authority), its requests
+    taking turns between them: two hosts' worth on one. `url` is Caddy's (or the one server's),
+    `tls` the context that trusts Caddy's authority only. Behind Caddy each server is given the
+    settings of one behind a proxy (Caddy's address trusted, Caddy's address as its public one).
+    """
+
+    def __init__(
+        self,
+        n: int,
+        folder: Path,
+        start: Callable[[Path, dict[str, str]], Started],
+        *,
+        balanced: bool,
+        name: str = "server",
+    ) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        self.proxy = Caddy(folder / "caddy", free_port()) if balanced else None
+        settings: dict[str, str] = {}
+        if self.proxy is not None:
+            settings["CALIBRATE_TRUSTED_PROXIES"] = "127.0.0.1"
+            settings["CALIBRATE_PUBLIC_URL"] = self.proxy.url
+        self.logs = [folder / f"{name}-{i + 1}.log" for i in range(n)]
+        self.started: list[Started] = []
+        try:
+            # One after another: the first migrates the new database and plans the study into
+            # the shared cache, which two starting at once would both set out to do.
+            for log in self.logs:
+                self.started.append(start(log, settings))
+            if self.proxy is not None:
+                self.proxy.start([urlsplit(url).netloc for _, url in self.started])
+        except BaseException:
+            self.stop()
+            raise
+        self.url = self.proxy.url if self.proxy is not None else self.started[0][1]
+        self.tls = self.proxy.ssl_context() if self.proxy is not None else None
+        self._mark: list[float] = []
+        self.cpu_s: list[float] = []  # each server's since `mark`, then Caddy's (if any)
+        self.outage_s: float | None = None  # nothing is killed here
+
+    def _cpu(self) -> list[float]:
+        pids = [proc.pid for proc, _ in self.started]
+        if self.proxy is not None and self.proxy.proc is not None:
+            pids.append(self.proxy.proc.pid)
+        return [tree_cpu_seconds(pid) for pid in pids]
+
+    def mark(self) -> None:
+        """Count the servers' CPU (and Caddy's) from now on."""
+        self._mark = self._cpu()
+
+    def cpu_since_mark(self) -> float:
+        """The servers' CPU seconds since `mark` (not Caddy's: `split`)."""
+        self.cpu_s = [b - a for a, b in zip(self._mark, self._cpu(), strict=True)]
+        return sum(self.cpu_s[: len(self.started)])
+
+    def stop(self) -> None:
+        for proc, _ in self.started:
+            stop_server(proc)
+        if self.proxy is not None:
+            self.proxy.stop()
+
+    def split(self, requests: int) -> dict[str, Any]:
+        """After `stop`: per server, its address, the requests it answered (its access log's
+        lines, `/healthz` left out: Caddy's health checks go there too) and its share, its CPU
+        seconds since `mark`; Caddy's CPU seconds, in all and per one of the `requests` the
+        driver sent (as `add_cpu` counts the servers')."""
+        served = [
+            sum(not path.startswith("/healthz") for path in _ACCESS_LINE.findall(log.read_text()))
+            for log in self.logs
+        ]
+        out: dict[str, Any] = {
+            "instances": [
+                {
+                    "address": urlsplit(url).netloc,
+                    "requests": n,
+                    "share": round(n / max(1, sum(served)), 3),
+                    "cpu_s": round(cpu, 1),
+                }
+                for (_, url), n, cpu in zip(self.started, served, self.cpu_s, strict=False)
+            ]
+        }
+        if self.proxy is not None and len(self.cpu_s) > len(self.started):
+            caddy = self.cpu_s[-1]
+            out["caddy_cpu_s"] = round(caddy, 1)
+            out["caddy_cpu_ms_per_request"] = round(1000 * caddy / max(1, requests), 2)
+        return out
+
+
 # ----------------------------------------------------------------------------- report
 
 
@@ -1067,9 +1196,12 @@ def add_cpu(
 
 
 def passed(out: dict[str, Any]) -> bool:
-    """Every participant completed, nothing lost or doubled, no 5xx; and the floor (if run)
-    answered every request it was sent (else its CPU per request means little)."""
+    """Every participant completed, nothing lost or doubled, no 5xx; behind the balancer, every
+    server answered some; and the floor (if run) answered every request it was sent (else its
+    CPU per request means little)."""
     bad = sum(int(k) >= 500 for k in out["status_counts"])
+    for run in (out, out.get("floor", {})):
+        bad += sum(i["requests"] == 0 for i in run.get("balancer", {}).get("instances", []))
     if "floor" in out:
         f = out["floor"]
         bad += f["transport_errors"] + sum(n for k, n in f["status_counts"].items() if k != "200")
@@ -1149,6 +1281,9 @@ def print_report(out: dict[str, Any], elapsed: float) -> None:
         f"CPU per request: {server}this driver {out['driver_cpu_ms_per_request']} ms; "
         f"load average {out['load_average']}"
     )
+    if "balancer" in out:
+        print(f"through Caddy: {_split_line(out['balancer'])}")
+        print(f"/healthz polls answered by: {out['balancer']['health_polls']}")
     if "floor" in out:
         f, a = out["floor"], out["floor"]["api"]
         print(
@@ -1162,10 +1297,22 @@ def print_report(out: dict[str, Any], elapsed: float) -> None:
             f"server CPU per request: app {out['server_cpu_ms_per_request']} ms, floor "
             f"{f['server_cpu_ms_per_request']} ms, ratio {out['cpu_ratio']} (target <= 2.0)"
         )
+        if "balancer" in f:
+            print(f"floor through Caddy: {_split_line(f['balancer'])}")
     for p in out["problems"]:
         print(f"  problem: {p}")
     for e in out["errors"][:10]:
         print(f"  participant error: {e}")
+
+
+def _split_line(b: dict[str, Any]) -> str:
+    """How the requests split between the servers behind Caddy, and Caddy's CPU."""
+    each = ", ".join(
+        f"{i['address']} {i['requests']} requests ({100 * i['share']:.0f}%, CPU {i['cpu_s']} s)"
+        for i in b["instances"]
+    )
+    caddy = b.get("caddy_cpu_ms_per_request")
+    return f"{each}; Caddy's CPU {caddy} ms per request" if caddy is not None else each
 
 
 def add_run_arguments(parser: argparse.ArgumentParser, *, ramp_s: float) -> None:
@@ -1240,6 +1387,14 @@ def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
         help="then send the same requests, paced the same, to a minimal app on the same stack "
         "(analysis.floor_app) and report the ratio of the servers' CPU per request",
     )
+    parser.add_argument(
+        "--instances",
+        type=int,
+        metavar="N",
+        help="run N independent servers (each with --workers processes, its own port) on the "
+        "one database behind Caddy (docs/deploy/Caddyfile, HTTPS), and send everything "
+        "through Caddy (the floor too); N >= 2 needs a PostgreSQL --database-url",
+    )
     args = parser.parse_args(argv)
     if args.participants < 1 or args.workers < 1:
         parser.error("--participants and --workers must be at least 1")
@@ -1259,6 +1414,19 @@ def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--busy must be 0 or more processes")
     if args.floor and (args.url or args.kill_after is not None):
         parser.error("--floor compares a clean run started here: not with --url or --kill-after")
+    if args.instances is not None:
+        if not 1 <= args.instances <= 8:
+            parser.error("--instances must be from 1 to 8")
+        if args.url or args.kill_after is not None:
+            parser.error("--instances starts its servers here: not with --url or --kill-after")
+        try:
+            backend = make_url(args.database_url).get_backend_name() if args.database_url else None
+        except ArgumentError:
+            parser.error(f"--database-url {args.database_url!r} is not a database URL")
+        if args.instances > 1 and backend != "postgresql":
+            parser.error("--instances 2 or more share one database: a PostgreSQL --database-url")
+        if shutil.which("caddy") is None:
+            parser.error("--instances needs Caddy on PATH (Debian: apt-get install caddy)")
     return args
 
 
@@ -1275,18 +1443,28 @@ def main(argv: list[str] | None = None) -> int:
             demonstrations=args.demonstrations,
             watch_fraction=1.0 if args.real_watch_time else 0.1,
         )
-        server: Server | None = None
+        server: Server | Servers | None = None
+        tls = None
         with contextlib.ExitStack() as stack:
             if args.url:
                 url, db_url = args.url.rstrip("/"), args.database_url
                 key = _served_study_key(url)
+            elif args.instances:
+                db_url = stack.enter_context(fresh_database(args.database_url, tmp))
+
+                def start(log: Path, settings: dict[str, str]) -> Started:
+                    cache, workers = args.cache_dir, args.workers
+                    return start_server(db_url, study_path, cache, workers, log, [], None, settings)
+
+                server = Servers(args.instances, tmp, start, balanced=True)
+                url, tls = server.url, server.tls
             else:
                 db_url = stack.enter_context(fresh_database(args.database_url, tmp))
                 log = tmp / "server.log"
                 server = Server(db_url, study_path, args.cache_dir, args.workers, log)
                 url = server.url
             fault = None
-            if server is not None and args.kill_after:
+            if isinstance(server, Server) and args.kill_after:
                 fault = (args.kill_after, server.kill_and_restart)
             stack.enter_context(busy_processes(args.busy))
             try:
@@ -1304,6 +1482,7 @@ def main(argv: list[str] | None = None) -> int:
                         fault=fault,
                         assets=not args.no_assets,
                         dashboard_every_s=args.dashboard_every,
+                        tls=tls,
                     )
                 )
                 driver_cpu = time.process_time() - cpu0
@@ -1312,10 +1491,13 @@ def main(argv: list[str] | None = None) -> int:
             finally:
                 if server is not None:
                     server.stop()
+            balancer = None
+            if isinstance(server, Servers):  # read its logs before the folder goes
+                balancer = {**server.split(len(rec.samples)), "health_polls": dict(rec.instances)}
             floor = None
             if args.floor:
                 floor_db = stack.enter_context(fresh_database(args.database_url, tmp, floor=True))
-                floor = run_floor(floor_db, args.workers, tmp / "floor.log", rec, args)
+                floor = run_floor(floor_db, args.workers, tmp / "floor", rec, args)
             check = integrity(db_url, key, ledgers)
             database = make_url(db_url).get_backend_name()
     out = summarise(args.participants, ledgers, rec, check, database)
@@ -1327,6 +1509,8 @@ def main(argv: list[str] | None = None) -> int:
     out["elapsed_s"] = round(elapsed, 1)
     if server and server.outage_s is not None:
         out["restart"] = {"killed_after_s": args.kill_after, "outage_s": round(server.outage_s, 1)}
+    if balancer is not None:
+        out["balancer"] = balancer
     if floor is not None:
         out["floor"] = floor
         out["cpu_ratio"] = round(
@@ -1339,29 +1523,40 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run_floor(
-    database_url: str, workers: int, log: Path, recorded: Recorder, args: argparse.Namespace
+    database_url: str, workers: int, folder: Path, recorded: Recorder, args: argparse.Namespace
 ) -> dict[str, Any]:
     """Replay the participants' requests `recorded` against the floor app (`analysis.floor_app`,
-    with `workers` processes on `database_url`); its figures, with its server's CPU."""
-    proc, url = start_floor(database_url, workers, log)
+    with `workers` processes on `database_url`; `--instances` of it behind Caddy as the study
+    server was); its figures, with its server's CPU (and how the requests split, Caddy's CPU)."""
+    balanced = bool(args.instances)
+    floor = Servers(
+        args.instances or 1,
+        folder,
+        lambda log, _settings: start_floor(database_url, workers, log),
+        balanced=balanced,
+        name="floor",
+    )
     try:
-        before = tree_cpu_seconds(proc.pid)
+        floor.mark()
         cpu0 = time.process_time()
         rec, elapsed = asyncio.run(
             replay(
-                url,
+                floor.url,
                 recorded.calls,
                 request_timeout=args.request_timeout,
                 dashboard_every_s=args.dashboard_every,
+                tls=floor.tls,
             )
         )
         driver_cpu = time.process_time() - cpu0
-        server_cpu = tree_cpu_seconds(proc.pid) - before
+        server_cpu = floor.cpu_since_mark()
     finally:
-        stop_server(proc)
+        floor.stop()
     out = summarise_traffic(rec)
     out["elapsed_s"] = round(elapsed, 1)
     add_cpu(out, len(rec.samples), driver_cpu, server_cpu)
+    if balanced:
+        out["balancer"] = floor.split(len(rec.samples))
     return out
 
 

@@ -23,6 +23,7 @@ import dataclasses
 import json
 import random
 import secrets
+import ssl
 import sys
 import uuid
 from collections.abc import Mapping
@@ -161,16 +162,21 @@ class Response:
 
 
 class Browser:
-    """One participant's keep-alive HTTP/1.1 connection (opened again when the server closed
-    it), speaking just what the study's JSON API needs.
+    """One participant's keep-alive HTTP/1.1 connection (TLS for an https address; opened
+    again when the server closed it), speaking just what the study's JSON API needs.
 
     httpx spends several ms of CPU per request, more than the server takes to answer; with
     hundreds of participants on the server's own cores the driver would measure itself.
     """
 
-    def __init__(self, url: str, timeout: float) -> None:
+    def __init__(self, url: str, timeout: float, tls: ssl.SSLContext | None = None) -> None:
+        """`tls`: the context of an https `url` (e.g. one trusting only a test's own authority;
+        default: the system's)."""
         parts = urlsplit(url)
-        self.host, self.port = parts.hostname or "127.0.0.1", parts.port or 80
+        https = parts.scheme == "https"
+        self.host = parts.hostname or "127.0.0.1"
+        self.port = parts.port or (443 if https else 80)
+        self.tls = (tls or ssl.create_default_context()) if https else None
         self.timeout = timeout
         self._io: tuple[asyncio.StreamReader, asyncio.StreamWriter] | None = None
 
@@ -220,7 +226,7 @@ class Browser:
 
     async def _send(self, data: bytes) -> Response:
         if self._io is None:
-            self._io = await asyncio.open_connection(self.host, self.port)
+            self._io = await asyncio.open_connection(self.host, self.port, ssl=self.tls)
         reader, writer = self._io
         writer.write(data)
         await writer.drain()

@@ -1,6 +1,6 @@
 """Caddy, the TLS reverse proxy of the production guide, run from its own file
-(`docs/deploy/Caddyfile`) in front of study servers on the loopback, for the tests of the proxy
-and what else drives servers through it.
+(`docs/deploy/Caddyfile`) in front of study servers on the loopback: for the load benchmark
+through a balancer (`analysis.bench_server --instances N`) and the tests of the proxy.
 
 Caddy issues its certificate from its internal authority (`tls internal`) into a folder of the
 caller's own; clients trust that authority's root and nothing else. Debian's `caddy` package is

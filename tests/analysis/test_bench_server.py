@@ -1,6 +1,7 @@
 """The load benchmark: its figures (the keys the issue asks for, when in the run the slow
-requests came), its options, the floor app, and one short run with the floor. (A real run takes
-minutes: it is run by hand, `python -m analysis.bench_server`.)"""
+requests came), its options, the floor app, one short run with the floor, one through Caddy in
+front of two instances. (A real run takes minutes: it is run by hand,
+`python -m analysis.bench_server`.)"""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from analysis.bench_server import (
 from analysis.floor_app import create_floor_app, rows
 from app.db.session import make_engine
 from tests.analysis.cli import run_module
-from tests.conftest import dump_toml, small_study_data
+from tests.conftest import POSTGRES_URL, dump_toml, small_study_data
 from tests.live_server import serving
 
 
@@ -78,6 +79,11 @@ def test_the_harder_loads_options_are_taken_and_the_defaults_stay_as_they_were()
         (["--busy", "x"], "--busy"),
         (["--floor", "--url", "http://127.0.0.1:9", "--database-url", "sqlite://"], "--floor"),
         (["--floor", "--kill-after", "5"], "--floor"),
+        (["--instances", "2"], "--instances"),  # SQLite: one file, one host
+        (["--instances", "2", "--database-url", "sqlite:///x.db"], "--instances"),
+        (["--instances", "2", "--database-url", "no url"], "--database-url"),
+        (["--instances", "0"], "--instances"),
+        (["--instances", "1", "--kill-after", "5"], "--instances"),
     ],
 )
 def test_a_bad_option_is_refused_with_a_line_naming_it(
@@ -129,26 +135,55 @@ def test_the_floor_app_does_one_indexed_read_per_get_and_one_insert_per_write(
         engine.dispose()
 
 
-def test_a_short_run_with_the_floor_reports_both_servers_cpu_and_their_ratio(
-    tmp_path: Path, planner_cache: Path
-) -> None:
+def _short_run_with_the_floor(
+    tmp_path: Path, planner_cache: Path, participants: int, *more: str
+) -> tuple[dict[str, Any], str]:
+    """A run of `participants` on the small study with `--floor` and `more` options, which
+    passed: its figures and its printed report."""
     study = tmp_path / "study.toml"
     study.write_text(dump_toml(small_study_data()))
     figures = tmp_path / "run.json"
     run = run_module(
         "analysis.bench_server",
-        *("--participants", "2", "--think-seconds", "0", "--ramp-seconds", "0", "--no-assets"),
-        *("--study-config", str(study), "--cache-dir", str(planner_cache), "--floor"),
-        *("--json", str(figures)),
+        *("--participants", str(participants), "--think-seconds", "0", "--ramp-seconds", "0"),
+        *("--study-config", str(study), "--cache-dir", str(planner_cache), "--no-assets"),
+        *("--floor", "--json", str(figures), *more),
         timeout=600,
     )
     assert run.returncode == 0, run.stdout + run.stderr
-    out = json.loads(figures.read_text())
+    out: dict[str, Any] = json.loads(figures.read_text())
+    assert out["completed"] == participants
+    # The floor was sent the same participant requests (and answered each with 200), and the
+    # ratio of the two servers' CPU per request is reported.
     floor = out["floor"]
-    assert out["completed"] == 2
-    # The floor was sent the same participant requests (and answered each with 200).
     assert (floor["requests"], floor["methods"]) == (out["requests"], out["methods"])
     assert out["server_cpu_ms_per_request"] > 0 and floor["server_cpu_ms_per_request"] > 0
     ratio = out["server_cpu_ms_per_request"] / floor["server_cpu_ms_per_request"]
     assert out["cpu_ratio"] == round(ratio, 2)
     assert f"ratio {out['cpu_ratio']}" in run.stdout
+    return out, run.stdout
+
+
+def test_a_short_run_with_the_floor_reports_both_servers_cpu_and_their_ratio(
+    tmp_path: Path, planner_cache: Path
+) -> None:
+    out, _ = _short_run_with_the_floor(tmp_path, planner_cache, 2)
+    assert "balancer" not in out and "balancer" not in out["floor"]
+
+
+@pytest.mark.postgresql_only
+def test_a_short_run_through_caddy_before_two_instances_splits_them_and_keeps_the_floor(
+    database_backend: str, tmp_path: Path, planner_cache: Path
+) -> None:
+    assert POSTGRES_URL is not None and database_backend == "postgresql"
+    more = ("--instances", "2", "--database-url", POSTGRES_URL)
+    out, stdout = _short_run_with_the_floor(tmp_path, planner_cache, 4, *more)
+    assert out["database"] == "postgresql"
+    # Both instances answered participants (their access logs say so), the app's and the
+    # floor's, and two server processes named themselves on the /healthz polled through Caddy.
+    for balancer in (out["balancer"], out["floor"]["balancer"]):
+        served = [i["requests"] for i in balancer["instances"]]
+        assert len(served) == 2 and min(served) > 0, balancer
+        assert balancer["caddy_cpu_ms_per_request"] > 0
+    assert len(out["balancer"]["health_polls"]) == 2
+    assert "through Caddy: " in stdout and "floor through Caddy: " in stdout
