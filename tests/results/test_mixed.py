@@ -1,4 +1,4 @@
-"""The "all robots" mixed model: it equals statsmodels' formula fit of the same model, finds a
+"""The "all robots" mixed model: it equals statsmodels' fits of the same model, finds a
 condition effect under large between-person differences, keeps its false-positive rate where
 pooling observations would not, and says why when it cannot be fitted."""
 
@@ -11,7 +11,7 @@ import pytest
 import statsmodels.formula.api as smf
 from scipy import stats
 
-from app.results.mixed import Observed, mixed_tests
+from app.results.mixed import Observed, _fit, mixed_tests
 
 CONDITIONS = ("belief", "static", "random")
 ROBOTS = ("robot_a", "robot_b", "pr2")
@@ -55,6 +55,63 @@ def test_the_likelihood_ratio_equals_statsmodels_formula_fits() -> None:
     assert pairs[1].statistic is not None and pairs[1].statistic < -2
     assert pairs[0].p_holm is not None and pairs[0].p_holm < 0.05
     assert pairs[2].p_holm is not None and pairs[2].p_holm > 0.05
+
+
+def _missing(obs: list[Observed], rng: np.random.Generator, share: float) -> list[Observed]:
+    return [o for o in obs if rng.random() > share]
+
+
+@pytest.mark.parametrize(
+    ("case", "person_sd", "missing"),
+    [
+        ("people differ", 1.0, 0.0),
+        ("people alike (the boundary: no between-person variance)", 0.0, 0.0),
+        ("nearly alike", 0.05, 0.0),
+        ("people differ a lot, a fifth of the values missing", 3.0, 0.2),
+    ],
+)
+def test_the_fit_equals_statsmodels_mixedlm(case: str, person_sd: float, missing: float) -> None:
+    """The closed-form fit reaches statsmodels' maximum (or a higher one) with its estimates and
+    their covariance, so the Wald z of every pair is statsmodels' too."""
+    from statsmodels.regression.mixed_linear_model import MixedLM
+
+    rng = np.random.default_rng(7)
+    obs = _missing(_study(rng, 40, 0.4, person_sd), rng, missing)
+    y = np.array([o.value for o in obs])
+    x = np.column_stack(
+        [np.ones(len(obs))]
+        + [[float(o.condition == c) for o in obs] for c in CONDITIONS[1:]]
+        + [[float(o.robot == r) for o in obs] for r in ROBOTS[1:]]
+    )
+    groups = [o.participant for o in obs]
+    ours = _fit(y, x, groups)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        theirs = MixedLM(y, x, groups=np.array(groups)).fit(reml=False, method=["bfgs", "lbfgs"])
+    assert ours.llf >= theirs.llf - 1e-7, case
+    assert ours.llf == pytest.approx(theirs.llf, abs=1e-5), case
+    assert ours.fe_params == pytest.approx(np.asarray(theirs.fe_params), abs=1e-4), case
+    assert ours.scale == pytest.approx(theirs.scale, rel=1e-3), case
+    cov = np.asarray(theirs.cov_params())[: x.shape[1], : x.shape[1]]
+    # Unbalanced data couple the fixed effects to gamma a little in statsmodels' information
+    # matrix; the covariance agrees to a thousandth of its largest entry.
+    assert ours.cov_fe == pytest.approx(cov, abs=1e-3 * float(np.abs(cov).max())), case
+    between = float(np.asarray(theirs.cov_re)[0, 0])
+    assert ours.gamma * ours.scale == pytest.approx(between, abs=1e-4 * ours.scale), case
+
+
+def test_collinear_conditions_and_robots_say_why() -> None:
+    """Each robot always under the same condition: the condition is not identified apart
+    from the robot."""
+    rng = np.random.default_rng(2)
+    obs = [
+        Observed(f"p{i}", r, CONDITIONS[k], float(rng.normal()))
+        for i in range(12)
+        for k, r in enumerate(ROBOTS)
+    ]
+    test, pairs = mixed_tests(obs, CONDITIONS)
+    assert test.p is None and "could not be fitted" in test.note
+    assert all(p.p is None for p in pairs)
 
 
 def test_no_effect_gives_few_false_positives_under_large_person_differences() -> None:
