@@ -26,6 +26,12 @@ LIFT = 0.001
 """Lines drawn on the surface float this far above it (m), so they never z-fight with it."""
 
 _LEG_SIDE = 0.04
+TABLE_HEIGHT = 0.75
+"""A standard table's height (m): how far below its top a table stands on the floor when the
+root frame's z = 0 cannot be the floor."""
+LEG_ROOM = 0.3
+"""The least height (m) of a table's top above the root frame's z = 0 for that plane to be the
+floor it stands on."""
 _FLOOR_SIZE = 6.0
 _FLOOR_COLOR = (205, 205, 210)
 _UNCOLOURED = (176, 178, 184)
@@ -73,9 +79,25 @@ def _box(
     return box
 
 
+def floor_height(robot: Robot, surface: SurfaceConfig) -> float:
+    """Height (root frame z, m) of the floor's top under a table.
+
+    The root frame's z = 0 when the table's top lies at least `LEG_ROOM` above it everywhere:
+    the floor a mobile robot like the PR2 stands on. Otherwise (an arm mounted on the table,
+    its root on the table top, like the UR5's at z = 0) the floor lies `TABLE_HEIGHT` below the
+    top's lowest corner, so floor and table never coincide whatever the robot's mounting.
+    """
+    x0, x1, y0, y1 = surface_rect(robot, surface)
+    corners = robot.from_plane(
+        np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]), surface_height(robot, surface)
+    )
+    low = float(corners[:, 2].min())
+    return 0.0 if low >= LEG_ROOM else low - TABLE_HEIGHT
+
+
 def surface_meshes(robot: Robot, surface: SurfaceConfig) -> dict[str, trimesh.Trimesh]:
-    """The board or table top; a table also gets legs down to the root frame's floor (z = 0)
-    and the floor, which is what makes the PR2's scene read as a room rather than a void."""
+    """The board or table top; a table also gets the floor (`floor_height`) and legs down to
+    it, which is what makes the PR2's scene read as a room rather than a void."""
     top = surface_height(robot, surface)
     x0, x1, y0, y1 = surface_rect(robot, surface)
     R = plane_rotation(robot)
@@ -85,6 +107,7 @@ def surface_meshes(robot: Robot, surface: SurfaceConfig) -> dict[str, trimesh.Tr
     out = {"surface_top": _box((x1 - x0, y1 - y0, surface.thickness), R, centre, surface.color)}
     if surface.kind != "table":
         return out
+    floor = floor_height(robot, surface)
     inset = _LEG_SIDE
     legs_xy = np.array(
         [
@@ -96,17 +119,20 @@ def surface_meshes(robot: Robot, surface: SurfaceConfig) -> dict[str, trimesh.Tr
     )
     under = robot.from_plane(legs_xy, top - surface.thickness)
     for k, foot in enumerate(under):
-        length = float(foot[2])
-        if length <= 0.0:  # a surface at or below the floor needs no legs
+        length = float(foot[2]) - floor
+        if length <= 0.0:  # a thick top tilted down to the floor needs no leg there
             continue
         out[f"surface_leg{k}"] = _box(
             (_LEG_SIDE, _LEG_SIDE, length),
             np.eye(3),
-            np.array([foot[0], foot[1], length / 2]),
+            np.array([foot[0], foot[1], floor + length / 2]),
             surface.color,
         )
     out["floor"] = _box(
-        (_FLOOR_SIZE, _FLOOR_SIZE, 0.01), np.eye(3), np.array([0.0, 0.0, -0.005]), _FLOOR_COLOR
+        (_FLOOR_SIZE, _FLOOR_SIZE, 0.01),
+        np.eye(3),
+        np.array([0.0, 0.0, floor - 0.005]),
+        _FLOOR_COLOR,
     )
     return out
 

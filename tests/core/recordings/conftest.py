@@ -9,6 +9,7 @@ import pytest
 
 from app.core.planning.demonstration import Demonstration
 from app.core.robots.model import Robot, load_robot
+from app.core.robots.scaffold import ScaffoldRequest, scaffold_robot
 from app.core.robots.truth import reachability
 
 ROBOT_IDS = ("robot_a", "robot_b", "pr2")
@@ -47,3 +48,20 @@ def straight_demo(robot: Robot, duration: float = 3.0, waypoints: int = 40) -> D
 def robot(request: pytest.FixtureRequest) -> Robot:
     """Each study robot in turn."""
     return load_robot(str(request.param))
+
+
+UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+
+
+@pytest.fixture(scope="session")
+def ur5(tmp_path_factory: pytest.TempPathFactory) -> Robot:
+    """The UR5 of example-robot-data as `analysis.new_robot` writes it (table top at the root's
+    z = 0, the arm mounted on it; 10 cm cells: a quick truth), in a folder outside the
+    repository."""
+    out = tmp_path_factory.mktemp("ur5_study")
+    scaffold_robot(
+        ScaffoldRequest(
+            urdf=UR5, hand="ee_link", robot_id="ur5", out_dir=out, table_height=0.0, cell_size=0.1
+        )
+    )
+    return load_robot("ur5", out)
