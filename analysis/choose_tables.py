@@ -59,6 +59,7 @@ from app.core.recordings.visibility import TableView
 from app.core.robots.model import Robot, load_robot
 from app.core.robots.truth import reachability
 from app.core.simulated_human.estimate import DEFAULT_BURN_IN, SimulatedHuman
+from app.preparation.prepare import checked_view
 from app.settings import Settings as AppSettings
 from app.study.study_file import StudyConfig, load_study_config
 
@@ -280,6 +281,8 @@ def main() -> int:
     config = load_study_config(args.study)
     config_dir = config_dir_of_study(args, args.study)
     robots = [load_robot(r.id, config_dir) for r in config.robots]
+    # refused as the server refuses it; each view (its meshes) loaded once
+    views = {r.id: checked_view(r) for r in robots}
     with_table = [k for k, r in enumerate(config.robots) if r.collaboration is not None]
     if not with_table:
         raise ConfigError(f"{args.study}: no robot has a collaboration table to choose")
@@ -294,7 +297,7 @@ def main() -> int:
         n = len(config.robots[k].collaboration.objects)  # type: ignore[union-attr]
         game = GameParams(n_objects=n)
         truth = reachability(robot).reachable
-        eligible = eligible_cells(robot, TableView.of(robot))
+        eligible = eligible_cells(robot, views[robot.id])
         try:
             best = choose_table(
                 truth,

@@ -39,7 +39,7 @@ from app.core.robots.truth import query_points, reachability
 from app.core.simulated_human.estimate import SimulatedHuman
 from app.core.simulated_human.evidence import path_distances, unary_energy
 from app.core.simulated_human.params import human_params_for
-from app.preparation.prepare import collaboration_objects
+from app.preparation.prepare import checked_view, collaboration_objects
 from app.study.study_file import StudyConfig
 
 FloatArray = npt.NDArray[np.float64]
@@ -237,6 +237,8 @@ def build_pool(
     conditions = study_conditions(config, source)
     T = config.design.demonstrations
     robots = [load_robot(r.id, config_dir) for r in config.robots]
+    for robot in robots:  # refused as the server refuses it, before any planning
+        checked_view(robot)
     planner = study_planner(config, robots)
     seeds = range(config.design.random_pool_size)
     tasks = [

@@ -141,7 +141,7 @@ from app.core.simulated_human.params import (
     human_params_for,
     human_params_from,
 )
-from app.preparation.prepare import collaboration_objects
+from app.preparation.prepare import checked_view, collaboration_objects
 from app.settings import Settings as AppSettings
 from app.study.study_file import load_study_config
 
@@ -956,6 +956,9 @@ def simulate(settings: Settings, out: Path) -> list[dict[str, Any]]:
     out.mkdir(parents=True, exist_ok=True)
     game = GameParams()
     robots = [load_robot(r, settings.config_dir) for r in settings.robots]
+    if settings.layouts_from is not None:  # the study's robots, refused as the server would
+        for robot in robots:
+            checked_view(robot)
     planner = resolve_planner_params(robots, settings.planner_params, setting="--planner-params")
     params = run_params(planner, settings.candidates)
     conditions = [c for c in SIMULATED if c in settings.conditions]

@@ -32,6 +32,7 @@ from typing import cast
 
 import numpy as np
 import numpy.typing as npt
+import yourdfpy
 from tqdm import tqdm
 
 from app.core.errors import ConfigError
@@ -53,6 +54,8 @@ from app.core.recordings import (
     screen_up,
     viewer_style,
 )
+from app.core.recordings.render import FullConfiguration, load_model_urdf
+from app.core.recordings.visibility import TableView, check_view
 from app.core.robots.model import Robot, load_robot
 from app.core.robots.outline import arm_outline
 from app.core.robots.truth import query_points, reachability
@@ -131,6 +134,22 @@ def collaboration_objects(
             f"but {n_reach} of {len(out)} are ({which})"
         )
     return tuple(out)
+
+
+def checked_view(
+    robot: Robot, loaded: tuple[yourdfpy.URDF, FullConfiguration] | None = None
+) -> TableView:
+    """`robot`'s table as the participant sees it, refused when its camera or table hides the
+    hand, the table or a query point (`app.core.recordings.visibility.check_view` says what is
+    held and how it is refused); `loaded`: the robot's URDF with its meshes, when already
+    loaded (`load_model_urdf`).
+
+    Raises:
+        ConfigError: naming the viewer file, the robot and what is hidden.
+    """
+    view = TableView.of(robot, loaded=loaded)
+    check_view(view)
+    return view
 
 
 def _digest(*parts: object) -> str:
@@ -446,6 +465,29 @@ def _background(
         sys.stderr.write(f"random pool ready ({len(jobs)} sequences in {state.seconds:.0f} s)\n")
 
 
+def _check_views(
+    robots: list[Robot], cache_dir: Path, renderer_version: str
+) -> dict[str, tuple[yourdfpy.URDF, FullConfiguration]]:
+    """Refuse (`checked_view`) a robot whose camera or table hides what the participant must
+    see, before any worker starts; the meshes loaded for it, kept for its recorder.
+
+    A robot whose check passed once is not checked again: its model's name covers everything
+    the check reads (robot, URDF, viewer file, this code), so a restart with unchanged robots
+    loads no mesh.
+    """
+    out = {}
+    for robot in robots:
+        model = model_name(robot, renderer_version)
+        seen = cache_dir / "views" / f"{Path(model).stem}.seen"
+        if seen.is_file():
+            continue
+        out[robot.id] = load_model_urdf(robot)
+        checked_view(robot, out[robot.id])
+        seen.parent.mkdir(parents=True, exist_ok=True)
+        _write(seen, b"")
+    return out
+
+
 def prepare_study(
     config: StudyConfig,
     *,
@@ -471,8 +513,9 @@ def prepare_study(
         background: prepare the rest of the random pool after returning.
 
     Raises:
-        ConfigError: a robot the study names does not exist, its layout does not fit, or a
-            sequence before opening cannot be planned.
+        ConfigError: a robot the study names does not exist, its camera or table hides what
+            the participant must see (`checked_view`), its layout does not fit, or a sequence
+            before opening cannot be planned.
     """
     recordings_dir = cache_dir / "recordings"
     recordings_dir.mkdir(parents=True, exist_ok=True)
@@ -503,6 +546,7 @@ def prepare_study(
         adaptive="adaptive" in config.design.conditions,
         baselines=config.planning,
     )
+    meshes = _check_views(loaded, cache_dir, renderer_version)
     first, rest = _jobs(config, loaded)
     if not background:
         first, rest = first + rest, []
@@ -524,7 +568,7 @@ def prepare_study(
             model = model_name(robot, renderer_version)
             still = still_name(model)
             if not all((recordings_dir / f).is_file() for f in (model, f"{still}.gz")):
-                recorder = Recorder(robot)
+                recorder = Recorder(robot, loaded=meshes.pop(robot.id, None))
                 _write(recordings_dir / model, recorder.model())
                 _write(recordings_dir / f"{still}.gz", recorder.still(model=model))
             robots[robot.id] = PreparedRobot(

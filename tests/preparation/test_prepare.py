@@ -1,6 +1,8 @@
 """Preparing a study: the first sequences before `prepare_study` returns, the random pool in
 worker processes behind it, only ready seeds offered, every recording on disk and readable, a
-restart served from the cache without starting a worker, and `/healthz` saying how far it got.
+restart served from the cache without starting a worker (or loading a mesh), a robot whose
+camera hides what the participant must see refused before any worker starts, and `/healthz`
+saying how far it got.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import httpx
 import pytest
 
 import app.preparation.prepare as prepare_module
+from app.core.errors import ConfigError
 from app.core.planning.baselines import Baselines
 from app.core.planning.cache import SequenceCache
 from app.core.planning.provenance import ResolvedPlannerParams
@@ -98,7 +101,11 @@ def test_a_restart_reads_the_cache_without_starting_a_worker(
     def no_pool(workers: int) -> None:
         raise AssertionError("a worker was started for a cached study")
 
+    def no_meshes(robot: object) -> None:
+        raise AssertionError("meshes were loaded for a robot already checked and recorded")
+
     monkeypatch.setattr(prepare_module, "_pool", no_pool)
+    monkeypatch.setattr(prepare_module, "load_model_urdf", no_meshes)
     again = _prepare(study, cache)
     assert again.background is None and again.status().done
     assert _recordings(again) == _recordings(first)
@@ -201,3 +208,37 @@ def test_the_study_file_says_how_static_is_planned(tmp_path: Path, planner_cache
                 assert [tuple(map(float, d.target)) for d in belief.demos] == targets[pairs, rid]
     # robot_b's second-best pair under the prior is not the one belief shows second
     assert targets["own", "robot_b"] != targets["shared", "robot_b"]
+
+
+def test_a_camera_hiding_a_query_point_is_refused_before_any_worker_starts(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    config = tmp_path / "config"
+    for folder in ("robots", "params"):
+        shutil.copytree(CONFIG_DIR / folder, config / folder)
+    viewer = config / "params" / "viewer.toml"
+    named = "hidden_query_points = [[0.035, 0.090], [-0.035, 0.145]]\n"
+    assert named in viewer.read_text()
+    viewer.write_text(viewer.read_text().replace(named, ""))
+    path = config / "study.toml"
+    path.write_text(dump_toml(small_study_data()))
+
+    def no_pool(workers: int) -> None:
+        raise AssertionError("a worker was started for a refused study")
+
+    monkeypatch.setattr(prepare_module, "_pool", no_pool)
+    with pytest.raises(ConfigError) as err:
+        prepare_study(
+            load_study_config(path),
+            config_dir=config,
+            cache_dir=tmp_path / "cache",
+            renderer_version=renderer_version(config),
+            show_progress=False,
+        )
+    assert str(err.value).splitlines() == [
+        f"{viewer}: field 'robot_a': robot robot_a: query point (0.035, 0.090) is hidden by the "
+        "robot at rest from the camera",
+        f"{viewer}: field 'robot_a': robot robot_a: query point (-0.035, 0.145) is hidden by the "
+        "robot at rest from the camera; move the camera ([robot_a.camera]) or the table "
+        "([robot_a.surface]), or the query points in the robot file",
+    ]

@@ -89,7 +89,7 @@ def sample_trajectory(q: FloatArray, duration: float, times: FloatArray) -> Floa
     return np.column_stack([np.interp(times, knots, q[:, j]) for j in range(q.shape[1])])
 
 
-class _FullConfiguration:
+class FullConfiguration:
     """Maps the moving joints' values to a configuration of every actuated URDF joint, the
     others held at the robot file's `fixed_joints` (0 when not listed)."""
 
@@ -245,10 +245,10 @@ def rig(
     return joints, np.asarray(rows).reshape(len(joints), len(moving)), np.asarray(offsets)
 
 
-def load_model_urdf(robot: Robot) -> tuple[yourdfpy.URDF, _FullConfiguration]:
+def load_model_urdf(robot: Robot) -> tuple[yourdfpy.URDF, FullConfiguration]:
     """The robot's URDF with its meshes, and the map to its full configuration."""
     urdf = load_urdf(robot.urdf_path, load_meshes=True)
-    return urdf, _FullConfiguration(robot, urdf)
+    return urdf, FullConfiguration(robot, urdf)
 
 
 def render_model(robot: Robot, style: RobotViewerConfig | None = None) -> bytes:
@@ -259,18 +259,24 @@ def render_model(robot: Robot, style: RobotViewerConfig | None = None) -> bytes:
     return robot_model(robot, urdf, full(robot.neutral), style)
 
 
-def _neutral_bounds(robot: Robot, urdf: yourdfpy.URDF, full: _FullConfiguration) -> FloatArray:
+def _neutral_bounds(robot: Robot, urdf: yourdfpy.URDF, full: FullConfiguration) -> FloatArray:
     urdf.update_cfg(full(robot.neutral))
     return np.asarray(urdf.scene.bounds, dtype=np.float64)
 
 
 class Recorder:
-    """Renders `robot`'s demonstrations; loads the robot's URDF and meshes once."""
+    """Renders `robot`'s demonstrations; loads the robot's URDF and meshes once (or takes
+    `loaded`, `load_model_urdf`'s, shared with a `TableView`)."""
 
-    def __init__(self, robot: Robot, style: RobotViewerConfig | None = None) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        style: RobotViewerConfig | None = None,
+        loaded: tuple[yourdfpy.URDF, FullConfiguration] | None = None,
+    ) -> None:
         self.robot = robot
         self.style = viewer_style(robot) if style is None else style
-        self._urdf, self._full = load_model_urdf(robot)
+        self._urdf, self._full = load_model_urdf(robot) if loaded is None else loaded
         self.camera = camera_pose(robot, self.style, _neutral_bounds(robot, self._urdf, self._full))
         self._rig, self._mult, self._offset = rig(self._urdf, robot.chain.joint_names)
 

@@ -126,6 +126,12 @@ class RobotViewerConfig(_Strict):
     surface: SurfaceConfig
     target: TargetConfig
     trail: TrailConfig = TrailConfig()
+    hidden_query_points: list[Vec2] = Field(
+        default=[],
+        description="Query points (x, y) the robot at rest may hide from the camera, each named "
+        "on purpose (a planar arm's links lie on its board: no camera sees under them); the "
+        "start-up check refuses any other hidden one, and a named point that is not hidden.",
+    )
 
     @model_validator(mode="after")
     def _drop_line_needs_trail(self) -> RobotViewerConfig:

@@ -439,6 +439,8 @@ def _copy_tables(source_dir: Path, out_dir: Path, template: str, robot_id: str) 
         src = source_dir / "params" / name
         with src.open("rb") as fh:
             table = tomllib.load(fh)[template]
+        # they name the template's own query points, which the new robot does not have
+        table.pop("hidden_query_points", None)
         dst = out_dir / "params" / name
         if dst.exists():
             with dst.open("rb") as fh:
