@@ -35,6 +35,7 @@ from app.main import create_app
 from app.server.runtime import build_runtime
 from app.settings import Settings
 from tests.conftest import SHORT_MOTION_S
+from tests.e2e.conftest import SHOTS
 from tests.e2e.test_participant import (
     api_page,
     do_browser_check,
@@ -46,7 +47,6 @@ from tests.e2e.test_participant import (
 from tests.live_server import serving
 
 UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
-SHOTS = Path("/tmp/visible")
 BACKGROUND = (0xF3, 0xF4, 0xF6)
 """The player's clear colour (static/viewer/player.js)."""
 FLOOR = (205, 205, 210)
@@ -94,7 +94,6 @@ def ur5_server(tmp_path: Path, planner_cache: Path) -> Iterator[tuple[str, Robot
 def _frame(page: Page, name: str) -> Rgb:
     """The player's canvas as (H, W, 3) colours, also saved as SHOTS/name.png."""
     data = base64.b64decode(page.evaluate(FRAME).split(",", 1)[1])
-    SHOTS.mkdir(parents=True, exist_ok=True)
     (SHOTS / f"{name}.png").write_bytes(data)
     return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"), dtype=np.float64)
 
@@ -201,11 +200,20 @@ def test_the_ur5_scaffold_shows_the_arm_the_table_and_the_target(
     page.wait_for_selector("#viewer[data-state=playing]", timeout=60_000)
     page.wait_for_selector(".motion:nth-child(1).watched", timeout=60_000)
     page.wait_for_selector("#viewer[data-state=ended]", timeout=60_000)
-    page.screenshot(path=str(SHOTS / "ur5_calibration_page.png"), full_page=True)
-    _check_frame(_frame(page, "ur5_last_frame"), rec, -1, robot)
+    page.screenshot(path=str(SHOTS / "30_ur5_calibration_page.png"), full_page=True)
+    last = _frame(page, "31_ur5_last_frame")
+    # The projection here is the player's: the hand lands where the player says it is drawn.
+    on_screen = page.evaluate(
+        "() => document.querySelector('#viewer').calibratePlayer.handOnScreen()"
+    )
+    h, w = last.shape[:2]
+    (hand,) = _pixels(rec, np.asarray(rec["hand"][-1])[None], last.shape)
+    expected = [(on_screen[0] + 1) / 2 * w, (1 - on_screen[1]) / 2 * h]
+    assert np.abs(hand - expected).max() < 1.0, (hand, expected)
+    _check_frame(last, rec, -1, robot)
     # The first frame again (the robot at rest, as the participant saw it before the motion).
     page.evaluate(
         "() => { const p = document.querySelector('#viewer').calibratePlayer;"
         " p.poseAt(0); p.draw(); }"
     )
-    _check_frame(_frame(page, "ur5_first_frame"), rec, 0, robot)
+    _check_frame(_frame(page, "32_ur5_first_frame"), rec, 0, robot)
