@@ -4,6 +4,10 @@ python -m analysis.new_robot \\
     --urdf package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf \\
     --hand ee_link --table-height 0.0 --id ur5 --out my_study/
 
+Then it runs the science check (`app.preparation.science`, under a minute for the UR5): with
+the copied planner and simulated-human parameters, do the simulated people differ, and does
+belief beat static and random at the study's T? `--no-science-check` skips it.
+
 Then look at my_study/ur5_workspace.png and start the study:
 python -m app --study-config my_study/study.toml (docs/own-robot.md).
 """
@@ -19,6 +23,10 @@ from analysis.workspace import write_picture
 from app.core.robots.model import load_robot
 from app.core.robots.robot_file import DEFAULT_CONFIG_DIR
 from app.core.robots.scaffold import ScaffoldRequest, scaffold_robot
+from app.core.simulated_human.science import ScienceVerdict
+from app.preparation.science import check_robot
+from app.settings import Settings
+from app.study.study_file import load_study_config
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,6 +64,20 @@ def main(argv: list[str] | None = None) -> int:
         help="the config folder whose study and parameter tables are copied",
     )
     parser.add_argument("--study", type=Path, help="the study file to copy (default: its study)")
+    parser.add_argument(
+        "--no-science-check",
+        action="store_true",
+        help="skip simulating belief, static and random with the copied parameters",
+    )
+    parser.add_argument(
+        "--cache-dir",
+        type=Path,
+        help="planner cache of the science check (default: the server's, so its start reuses "
+        "the sequences)",
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=2, help="processes planning the check's sequences (2)"
+    )
     args = parser.parse_args(argv)
     started = time.perf_counter()
     result = scaffold_robot(
@@ -88,10 +110,41 @@ def main(argv: list[str] | None = None) -> int:
     print("check:")
     for line in result.checks:
         print(f"  {line}")
+    if not args.no_science_check:
+        config = load_study_config(result.study_file)
+        verdict, kept = check_robot(
+            config,
+            args.id,
+            config_dir=args.out.resolve(),
+            cache_dir=args.cache_dir or Settings().cache_dir,
+            jobs=args.jobs,
+        )
+        for line in science_lines(verdict, kept):
+            print(line)
     print("next:")
     print(f"  python -m app --study-config {result.study_file}")
     print("  python -m analysis.bots --url http://127.0.0.1:8000 --n 5")
     return 0
+
+
+def science_lines(verdict: ScienceVerdict, kept: bool) -> list[str]:
+    """The science check's verdict, figures and what to do, as printed."""
+    how = "kept from an earlier run" if kept else f"{verdict.seconds:.1f} s"
+    lines = [
+        f"science check ({how}): {verdict.robot_id}'s simulated people at T = {verdict.T}, "
+        "with the copied planner and simulated-human parameters:"
+    ]
+    lines += [f"  {line}" for line in verdict.table()]
+    if verdict.ok:
+        lines.append(
+            "  passed: the simulated people differ, and belief beats static and random on IoU "
+            "and reward by more than the simulation's noise"
+        )
+        return lines
+    lines.append("  WARNING:")
+    lines += [f"  - {w}" for w in verdict.warnings()]
+    lines.append("  what to do: docs/own-robot.md, 'Does the science carry over to your robot'")
+    return lines
 
 
 if __name__ == "__main__":

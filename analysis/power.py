@@ -12,7 +12,7 @@ It simulates the study as the server runs it, R times (`--replicates`):
   estimate of a simulated person (method §6) in the robot's estimation mode, scored as the
   server scores it; they play the study's own table with the simulated human's policy
   (method §7). Outcomes are drawn with replacement from a pool of `--pool` simulated people
-  per robot x condition (`analysis.power_pool`), planned and sampled once;
+  per robot x condition (`app.preparation.population`), planned and sampled once;
 - each simulated dataset is analysed by the dashboard's own code: the records
   (`analysis.power_data`) go to `app.results.compute.compute_results`.
 
@@ -77,16 +77,11 @@ from tqdm import tqdm
 
 from analysis._cli import add_config_dir_argument, config_dir_of_study, run_cli
 from analysis.power_data import Outcome, assign_arrivals, study_data
-from analysis.power_pool import (
-    NEAR_DETERMINISTIC_SD,
-    NEAR_DETERMINISTIC_SHARE,
-    Pool,
-    build_pool,
-    study_conditions,
-)
 from app.core.errors import ConfigError
 from app.core.robots.robot_file import config_dir_for
 from app.core.simulated_human.estimate import DEFAULT_BURN_IN
+from app.core.simulated_human.science import NEAR_DETERMINISTIC_SD, NEAR_DETERMINISTIC_SHARE
+from app.preparation.population import Pool, build_pool, study_conditions
 from app.results.compute import ALL, Results, compute_results
 from app.results.design import StudyDesign, design_from_snapshot
 from app.results.power import power_report_path

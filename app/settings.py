@@ -181,6 +181,12 @@ class Settings(BaseSettings):
         description="Processes that plan and record demonstrations (only when something is not "
         "cached yet); 0: one per CPU core. The random pool is prepared behind the running server.",
     )
+    science_check: bool = Field(
+        default=True,
+        description="Check each robot's science at start-up, in the background: with its "
+        "planner and simulated-human parameters, do the simulated people differ and does belief "
+        "beat static and random (kept in the cache folder; the log and the dashboard warn).",
+    )
     adaptive_workers: int = Field(
         default=0,
         ge=0,

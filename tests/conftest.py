@@ -38,6 +38,9 @@ from tests.live_server import serving
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_STUDY = DEFAULT_CONFIG_DIR / "study.toml"
+# Every server a test starts would also simulate its robots' science check in a process of its
+# own: off unless a test asks for it (tests/preparation/test_science.py, tests/dashboard).
+os.environ.setdefault("CALIBRATE_SCIENCE_CHECK", "false")
 TEST_CACHE = Path(os.environ.get("CALIBRATE_TEST_CACHE", REPO / ".calibrate_cache" / "tests"))
 POSTGRES_URL = os.environ.get("CALIBRATE_TEST_POSTGRES_URL")
 BACKENDS = ("sqlite", "postgresql")
@@ -238,10 +241,10 @@ def planner_cache() -> Path:
 def private_cache(planner_cache: Path, folder: Path) -> Path:
     """A cache folder of a test's own whose planned demonstrations and recordings are the
     shared cache's (linked, not copied), for what a test writes into the cache (e.g. a power
-    analysis's latest report) to stay in the test."""
+    analysis's latest report, a science check's verdict) to stay in the test."""
     folder.mkdir(parents=True, exist_ok=True)
     for part in planner_cache.iterdir():
-        if part.name != "power":
+        if part.name not in ("power", "science"):
             (folder / part.name).symlink_to(part, target_is_directory=part.is_dir())
     return folder
 

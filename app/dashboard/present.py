@@ -19,7 +19,9 @@ from urllib.parse import quote, urlencode
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from app.core.simulated_human.science import ConditionFigures
 from app.db.models import Participant, Study
+from app.preparation.science import RobotScience
 from app.results.compute import Heatmap, Overview, Results
 from app.results.curves import IouCurves
 from app.results.plans import PlanSummaries
@@ -228,6 +230,50 @@ def preparation(prepared: PreparedStudy) -> Preparation:
 
 
 @dataclass(frozen=True)
+class ScienceInfo:
+    """One robot's science check (`app.preparation.science`) as the overview shows it.
+
+    Attributes:
+        robot_id, robot_name: the robot.
+        state: checking (in the background), done or error.
+        ok: the check passed (None until done).
+        warnings: what is wrong, one sentence each.
+        T: the study's demonstrations per person.
+        conditions: belief's, static's and random's simulated figures.
+        error: why the check failed.
+    """
+
+    robot_id: str
+    robot_name: str
+    state: str
+    ok: bool | None = None
+    warnings: tuple[str, ...] = ()
+    T: int | None = None
+    conditions: tuple[ConditionFigures, ...] = ()
+    error: str | None = None
+
+
+def science(checks: Sequence[RobotScience], names: Mapping[str, str]) -> tuple[ScienceInfo, ...]:
+    """The overview's science card, from `ScienceCheck.status`."""
+    out = []
+    for c in checks:
+        v = c.verdict
+        out.append(
+            ScienceInfo(
+                robot_id=c.robot_id,
+                robot_name=names.get(c.robot_id, c.robot_id),
+                state=c.state,
+                ok=None if v is None else v.ok,
+                warnings=() if v is None else v.warnings(),
+                T=None if v is None else v.T,
+                conditions=() if v is None else v.conditions,
+                error=c.error,
+            )
+        )
+    return tuple(out)
+
+
+@dataclass(frozen=True)
 class OverviewPage(Overview):
     """The study at a glance, with its switches and (for the live study) the planner files
     its demonstrations were planned with (empty for another study of the database)."""
@@ -243,6 +289,9 @@ class OverviewPage(Overview):
     """The duration participants are told (app.study.duration; the live study only)."""
     power: PowerSummary | None = None
     """The study's latest power analysis (app.results.power; the live study only)."""
+    science: tuple[ScienceInfo, ...] | None = None
+    """Each robot's science check (the live study only; None when the server does not run
+    it)."""
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from app.db.session import make_engine, make_sessionmaker, transaction
 from app.db.studies import study_by_key
 from app.preparation.adaptive_jobs import Dispatcher
 from app.preparation.prepare import prepare_study
+from app.preparation.science import ScienceCheck, checkable
 from app.settings import Settings
 from app.study.flow import StudyContext, log
 from app.study.pages.registry import PAGES
@@ -43,6 +44,8 @@ class StudyRuntime:
         sessions: session factory (each request runs in one transaction).
         context: the study as requests see it.
         cache_dir: where sequences and recordings are cached.
+        science: the robots' science check (None when the settings turn it off, or for a
+            pre-study).
     """
 
     settings: Settings
@@ -50,6 +53,7 @@ class StudyRuntime:
     sessions: sessionmaker[Session]
     context: StudyContext
     cache_dir: Path
+    science: ScienceCheck | None = None
 
     @property
     def prepared(self) -> PreparedStudy:
@@ -140,6 +144,20 @@ def build_runtime(settings: Settings) -> StudyRuntime:
     sessions = make_sessionmaker(engine)
     study_id = _study_row(sessions, config)
     context = StudyContext(config=config, prepared=prepared, study_id=study_id, registry=PAGES)
+    science = None
+    if settings.science_check and checkable(config):
+        science = ScienceCheck.for_study(
+            config,
+            {rid: r.robot for rid, r in prepared.robots.items()},
+            config_dir=settings.config_dir,
+            cache_dir=cache_dir,
+        )
+        science.start()
     return StudyRuntime(
-        settings=settings, engine=engine, sessions=sessions, context=context, cache_dir=cache_dir
+        settings=settings,
+        engine=engine,
+        sessions=sessions,
+        context=context,
+        cache_dir=cache_dir,
+        science=science,
     )

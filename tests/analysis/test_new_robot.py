@@ -45,9 +45,13 @@ def _shrink(folder: Path) -> Path:
 
 @pytest.fixture(scope="module")
 def ur5(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
-    """The folder the command wrote for the UR5 (10 cm cells: a quick truth), and its output."""
+    """The folder the command wrote for the UR5 (10 cm cells: a quick truth), and its output
+    (with the science check, on a cache of its own)."""
     out = tmp_path_factory.mktemp("new_robot") / "ur5_study"
-    code, stdout, stderr = _scaffold(out, "--table-height", "0.0", "--cell-size", "0.1")
+    cache = str(out.parent / "cache")
+    code, stdout, stderr = _scaffold(
+        out, "--table-height", "0.0", "--cell-size", "0.1", "--cache-dir", cache
+    )
     assert code == 0, stderr
     return out, stdout
 
@@ -58,6 +62,29 @@ def test_it_prints_its_choices_and_draws_the_workspace(ur5: tuple[Path, str]) ->
     img = np.asarray(Image.open(out / "ur5_workspace.png").convert("RGB"))
     green = (np.abs(img.astype(int) - [0x9F, 0xD4, 0xA3]).sum(axis=2) < 12).mean()
     assert green > 0.05
+
+
+def test_it_says_whether_the_copied_parameters_carry_the_science(
+    ur5: tuple[Path, str],
+) -> None:
+    """The PR2's parameters on the UR5: every simulated person draws the same map."""
+    _, stdout = ur5
+    check = stdout.split("science check (", 1)[1].split("next:", 1)[0]
+    assert "ur5's simulated people at T = 4" in check
+    rows = {line.split()[0] for line in check.splitlines()[2:5]}
+    assert rows == {"belief", "static", "random"}
+    assert "WARNING:" in check
+    assert "- robot ur5: the simulated human is (nearly) deterministic" in check
+    assert "python -m analysis.fit_belief" in check
+    assert "Does the science carry over to your robot" in check
+
+
+def test_the_science_check_can_be_skipped(tmp_path: Path) -> None:
+    code, stdout, stderr = _scaffold(
+        tmp_path / "x", "--table-height", "0.0", "--cell-size", "0.1", "--no-science-check"
+    )
+    assert code == 0, stderr
+    assert "science check" not in stdout and "next:" in stdout
 
 
 def test_the_analyses_find_the_robot_in_its_folder(ur5: tuple[Path, str]) -> None:

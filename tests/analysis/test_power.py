@@ -16,11 +16,11 @@ from sqlalchemy.orm import Session
 
 from analysis import power
 from analysis.bots import run_bots
-from analysis.power_pool import point_cells, score
 from app.core.errors import CalibrateError, ConfigError
 from app.core.robots.model import load_robot
 from app.core.robots.truth import query_points, reachability
 from app.main import create_app
+from app.preparation.population import point_cells, score
 from app.results.power import load_power
 from app.results.records import Inclusion, find_study, load_study
 from app.server.runtime import build_runtime

@@ -21,6 +21,7 @@ from app.dashboard.present import (
     ResultsPage,
     extend,
     preparation,
+    science,
 )
 from app.results.compute import Overview
 from app.results.power import PowerSummary, load_power, power_report_path, with_observed
@@ -110,6 +111,11 @@ def read_overview(
         preparation=preparation(runtime.prepared) if study.served else None,
         advertised=estimate(session, runtime.context) if study.served else None,
         power=_power(runtime) if study.served else None,
+        science=science(
+            runtime.science.status(), {rid: r.name for rid, r in runtime.prepared.robots.items()}
+        )
+        if study.served and runtime.science is not None
+        else None,
     )
 
 

@@ -157,6 +157,30 @@ function power(o) {
     h("p", { class: "small muted" }, `Power at the planned N = ${p.planned_n}: the share of simulated studies whose test (the Results page's) finds belief higher; below it, the smallest N searched that reaches 80 %.`));
 }
 
+// With each robot's own planner and simulated-human parameters: do the simulated people differ,
+// and does belief beat the baselines? (app/preparation/science.py, computed in the background.)
+function science(o) {
+  const checks = o.science;
+  if (!checks || !checks.length) return null;
+  const fmt = (x) => x.toFixed(3);
+  const robot = (c) => {
+    const head = h("h3", {}, c.robot_name);
+    if (c.state === "checking") return h("div", { "data-robot": c.robot_id }, head, h("p", { class: "muted", "data-science": "checking" }, "Checking in the background (under a minute per robot)…"));
+    if (c.state === "error") return h("div", { "data-robot": c.robot_id }, head, h("div", { class: "notice bad", "data-science": "error" }, `The check failed: ${c.error}`));
+    return h("div", { "data-robot": c.robot_id }, head,
+      c.ok ? h("p", { "data-science": "ok" }, `Passed at T = ${c.T}: the simulated people differ, and belief beats static and random on IoU and reward.`)
+        : h("div", { class: "notice warn", "data-science": "warn" }, ...c.warnings.map((w) => h("p", {}, w))),
+      h("table", {},
+        h("thead", {}, h("tr", {}, h("th", {}, "condition"), h("th", { class: "num" }, "people"), h("th", { class: "num" }, "IoU"), h("th", { class: "num" }, "IoU SD"), h("th", { class: "num" }, "same IoU"), h("th", { class: "num" }, "reward"))),
+        h("tbody", {}, ...c.conditions.map((f) => h("tr", {},
+          h("th", {}, condBadge(f.condition)), h("td", { class: "num" }, String(f.people)),
+          h("td", { class: "num" }, `${fmt(f.iou_mean)} ± ${fmt(f.iou_se)}`), h("td", { class: "num" }, fmt(f.iou_sd)),
+          h("td", { class: "num" }, pct(f.most_common_iou_share)), h("td", { class: "num" }, `${fmt(f.reward_mean)} ± ${fmt(f.reward_se)}`))))));
+  };
+  return h("section", { class: "card", id: "science" }, h("h2", {}, "Does the science carry over"), ...checks.map(robot),
+    h("p", { class: "small muted" }, "Simulated people of each condition with the robot's planner and simulated-human parameters, at the study's T. A fix: run a pre-study and python -m analysis.fit_belief, or change the planner's candidate settings in params/remp.toml (docs/own-robot.md)."));
+}
+
 function render(o) {
   const notices = [];
   if (!o.recruitment_open) notices.push(h("div", { class: "notice bad" }, "Recruitment is closed: new participants are turned away. ", h("a", { href: "/admin/control" + query() }, "Study control")));
@@ -169,6 +193,7 @@ function render(o) {
     statCards(o),
     preparation(o),
     power(o),
+    science(o),
     h("div", { class: "grid cols-2" },
       h("section", { class: "card" }, h("h2", {}, "Robot × condition cells"), cellTable(o),
         h("p", { class: "muted small" }, "Completed participants who count (not excluded), and those in progress who will likely fill the cell.")),

@@ -1,4 +1,5 @@
-"""The simulated population a power analysis draws its participants from (issue #30).
+"""The simulated population a power analysis draws its participants from (issue #30), and the
+science check samples per robot (issue #31, `app.preparation.science`).
 
 Per robot and condition of a study, a pool of simulated people (method §6) who watched the
 study's own demonstrations: belief's and static's sequence (seed 0) for everyone, and for random
@@ -39,6 +40,11 @@ from app.core.robots.truth import query_points, reachability
 from app.core.simulated_human.estimate import SimulatedHuman
 from app.core.simulated_human.evidence import path_distances, unary_energy
 from app.core.simulated_human.params import human_params_for
+from app.core.simulated_human.science import (
+    ConditionSample,
+    iou_spread,
+    near_deterministic,
+)
 from app.preparation.prepare import collaboration_objects
 from app.study.study_file import StudyConfig
 
@@ -77,16 +83,18 @@ class CellPool:
         """The people who watched sequence `seed`."""
         return np.flatnonzero(self.seeds == seed)
 
+    def sample(self) -> ConditionSample:
+        """The people's IoU and rewards, as the science check judges them."""
+        return ConditionSample(condition=self.condition, iou=self.iou, rewards=self.rewards)
+
     def spread(self) -> dict[str, float | int | bool]:
         """How much the people differ: the check that a pool is not (nearly) one person."""
-        values, counts = np.unique(self.iou, return_counts=True)
-        most = float(counts.max() / counts.sum())
-        sd = float(np.std(self.iou, ddof=1)) if len(self.iou) > 1 else 0.0
+        sd, most = iou_spread(self.iou)
         return {
             "people": len(self.iou),
             "iou_mean": float(self.iou.mean()),
             "iou_sd": sd,
-            "distinct_iou_values": len(values),
+            "distinct_iou_values": len(np.unique(self.iou)),
             "distinct_answers": self.distinct_answers,
             "most_common_iou_share": most,
             "reward_mean": float(self.rewards.mean()),
@@ -94,17 +102,8 @@ class CellPool:
             "reward_sd_of_person_means": float(np.std(self.rewards.mean(axis=1), ddof=1))
             if len(self.rewards) > 1
             else 0.0,
-            "near_deterministic": bool(
-                sd < NEAR_DETERMINISTIC_SD or most >= NEAR_DETERMINISTIC_SHARE
-            ),
+            "near_deterministic": near_deterministic(self.iou),
         }
-
-
-NEAR_DETERMINISTIC_SD = 0.02
-"""A pool whose IoU varies less than this across people, or ..."""
-NEAR_DETERMINISTIC_SHARE = 0.8
-"""... in which this share of the people give the same IoU, is (nearly) deterministic: the
-power computed from it reflects the model's missing person-to-person variation, not a study."""
 
 
 @dataclass(frozen=True)
@@ -229,16 +228,26 @@ def build_pool(
     burn_in: int,
     jobs: int,
     config_dir: Path = DEFAULT_CONFIG_DIR,
+    conditions: Sequence[Condition] | None = None,
+    robot_ids: Sequence[str] | None = None,
+    random_seeds: int | None = None,
 ) -> Pool:
     """Plan the study's sequences (through the cache, on `jobs` local processes) and sample
     `people` simulated people per robot x condition (random: at least one per seed of its
-    pool, the same number for each), each playing `games` games on the study's table."""
+    pool, the same number for each), each playing `games` games on the study's table.
+
+    `conditions` (default: the study's, checked by `study_conditions`), `robot_ids` (default:
+    the study's robots) and `random_seeds` (default: the whole random pool; else its first
+    seeds, those the server prepares first) narrow it, as the science check does."""
     source = str(config.source_path or "study")
-    conditions = study_conditions(config, source)
+    conditions = tuple(conditions) if conditions else study_conditions(config, source)
     T = config.design.demonstrations
-    robots = [load_robot(r.id, config_dir) for r in config.robots]
+    places = [i for i, r in enumerate(config.robots) if robot_ids is None or r.id in robot_ids]
+    chosen = [config.robots[i] for i in places]
+    robots = [load_robot(r.id, config_dir) for r in chosen]
     planner = study_planner(config, robots)
-    seeds = range(config.design.random_pool_size)
+    pool_size = config.design.random_pool_size
+    seeds = range(min(pool_size, random_seeds) if random_seeds else pool_size)
     tasks = [
         (r.id, c, s) for r in robots for c in conditions for s in (seeds if c == "random" else [0])
     ]
@@ -260,7 +269,7 @@ def build_pool(
     cells: dict[tuple[str, str], CellPool] = {}
     ready: dict[str, tuple[int, ...]] = {}
     failed: dict[str, tuple[int, ...]] = {}
-    for ri, (robot, rcfg) in enumerate(zip(robots, config.robots, strict=True)):
+    for ri, robot, rcfg in zip(places, robots, chosen, strict=True):
         truth = reachability(robot).reachable
         field = f"{source}: robots.{ri}.collaboration"
         objects = collaboration_objects(robot, truth, rcfg, field)
