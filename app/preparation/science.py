@@ -9,8 +9,9 @@ folder per robot and a fingerprint of everything it depends on, so it is compute
 
 The server runs it in the background (`ScienceCheck.start`): cached verdicts are logged at
 start-up, missing ones are computed in one spawned process (the participant pages never wait
-for it, nor share its interpreter lock) and logged when done; the dashboard's overview shows
-`ScienceCheck.status`. `python -m analysis.new_robot` runs it after the scaffold.
+for it, nor share its interpreter lock; it ends with the server) and logged when done; the
+dashboard's overview shows `ScienceCheck.status`. `python -m analysis.new_robot` runs it
+after the scaffold.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ import os
 import tempfile
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Literal
 
@@ -35,6 +36,7 @@ from app.core.simulated_human.estimate import DEFAULT_BURN_IN
 from app.core.simulated_human.params import human_params_for
 from app.core.simulated_human.science import ScienceVerdict, judge
 from app.preparation.population import SIMULATED_CONDITIONS, build_pool, study_planner
+from app.preparation.processes import leave_with_parent
 from app.study.study_file import StudyConfig
 
 logger = logging.getLogger(__name__)
@@ -167,15 +169,28 @@ def check_robot(
     return verdict, False
 
 
-def _check_in_worker(
-    config: StudyConfig, robot_id: str, config_dir: Path, cache_dir: Path, settings: CheckSettings
-) -> ScienceVerdict:
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    verdict, _ = check_robot(
-        config, robot_id, config_dir=config_dir, cache_dir=cache_dir, settings=settings
-    )
-    return verdict
+def _check_process(
+    out: Connection,
+    config: StudyConfig,
+    robot_ids: list[str],
+    config_dir: Path,
+    cache_dir: Path,
+    settings: CheckSettings,
+    parent: int,
+) -> None:
+    """The background check: each robot's verdict (kept in the cache), or why it failed, sent
+    to the server process as it is done."""
+    leave_with_parent(parent)
+    for rid in robot_ids:
+        try:
+            verdict, _ = check_robot(
+                config, rid, config_dir=config_dir, cache_dir=cache_dir, settings=settings
+            )
+        except Exception as exc:  # reported for this robot; the others are still checked
+            out.send((rid, None, f"{type(exc).__name__}: {exc}"))
+        else:
+            out.send((rid, verdict.to_json(), None))
+    out.close()
 
 
 State = Literal["checking", "done", "error"]
@@ -240,35 +255,42 @@ class ScienceCheck:
         self.thread.start()
 
     def _run(self, robot_ids: list[str]) -> None:
-        # Spawned, not forked: the server process already runs threads.
+        claims = {rid: c for rid in robot_ids if (c := self._claim(rid)) is not None}
+        # Robots another server process on this cache claimed are read once it keeps them.
+        if not claims:
+            self.done = True
+            return
+        # Spawned (the server process already runs threads) and daemonic: a stopping server
+        # ends it instead of waiting for it. One BLAS thread, as the planner's processes.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
         context = multiprocessing.get_context("spawn")
+        receive, send = context.Pipe(duplex=False)
+        args = (send, self.config, list(claims), self.config_dir, self.cache_dir, self.settings)
+        process = context.Process(
+            target=_check_process, args=(*args, os.getpid()), name="science-check", daemon=True
+        )
         try:
-            with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
-                for rid in robot_ids:
-                    claim = self._claim(rid)
-                    if claim is None:  # another server process on this cache checks it
-                        continue
-                    try:
-                        verdict = pool.submit(
-                            _check_in_worker,
-                            self.config,
-                            rid,
-                            self.config_dir,
-                            self.cache_dir,
-                            self.settings,
-                        ).result()
-                    except Exception as exc:  # shown on the dashboard; the study serves on
-                        self.errors[rid] = f"{type(exc).__name__}: {exc}"
-                        logger.warning("robot %s: the science check failed: %s", rid, exc)
-                        continue
-                    finally:
-                        claim.unlink(missing_ok=True)
-                    log_verdict(verdict)
-        except Exception as exc:
-            for rid in robot_ids:
-                self.errors.setdefault(rid, f"{type(exc).__name__}: {exc}")
+            process.start()
+            send.close()
+            while True:
+                try:
+                    rid, verdict, error = receive.recv()
+                except EOFError:
+                    break
+                claims.pop(rid).unlink(missing_ok=True)
+                if error is not None:
+                    self.errors[rid] = error
+                    logger.warning("robot %s: the science check failed: %s", rid, error)
+                else:
+                    log_verdict(ScienceVerdict.from_json(verdict))
+            process.join()
+        except Exception as exc:  # shown on the dashboard; the study serves on
             logger.warning("the science check stopped: %s", exc)
         finally:
+            for rid, claim in claims.items():  # the process ended before it sent them
+                self.errors.setdefault(rid, f"the check's process ended ({process.exitcode})")
+                claim.unlink(missing_ok=True)
             self.done = True
 
     def _claim(self, robot_id: str) -> Path | None:
