@@ -90,6 +90,7 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError
 from sqlalchemy.orm import Session
 
+from analysis import cpu_profile
 from analysis._cli import free_port, server_command, server_env, write_json
 from analysis.driver import (
     ANSWER,
@@ -1299,6 +1300,11 @@ def print_report(out: dict[str, Any], elapsed: float) -> None:
         )
         if "balancer" in f:
             print(f"floor through Caddy: {_split_line(f['balancer'])}")
+    if "profile" in out:
+        prof = out["profile"]
+        shares = ", ".join(f"{g} {share:.0%}" for g, _, share in prof["by_group"][:8])
+        print(f"where the server's CPU went ({prof['samples']} py-spy samples): {shares}")
+        print(f"  python -m analysis.cpu_profile {prof['file']}  prints the whole table")
     for p in out["problems"]:
         print(f"  problem: {p}")
     for e in out["errors"][:10]:
@@ -1395,7 +1401,21 @@ def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
         "one database behind Caddy (docs/deploy/Caddyfile, HTTPS), and send everything "
         "through Caddy (the floor too); N >= 2 needs a PostgreSQL --database-url",
     )
+    parser.add_argument(
+        "--profile",
+        type=Path,
+        metavar="FILE",
+        help="sample the study server's processes with py-spy while the participants run "
+        "(start-up excluded) into FILE, and report where its CPU went (analysis.cpu_profile)",
+    )
     args = parser.parse_args(argv)
+    if args.profile is not None:
+        if args.url or args.instances:
+            parser.error(
+                "--profile samples a single server started here: not with --url or --instances"
+            )
+        if cpu_profile.py_spy() is None:
+            parser.error("--profile needs py-spy (pip install -e '.[test]')")
     if args.participants < 1 or args.workers < 1:
         parser.error("--participants and --workers must be at least 1")
     if args.think_seconds < 0 or args.ramp_seconds < 0 or args.request_timeout <= 0:
@@ -1471,20 +1491,24 @@ def main(argv: list[str] | None = None) -> int:
                 if server:
                     server.mark()
                 cpu0 = time.process_time()
-                ledgers, rec, elapsed = asyncio.run(
-                    drive(
-                        url,
-                        args.participants,
-                        think_s=args.think_seconds,
-                        ramp_s=args.ramp_seconds,
-                        timeout_min=args.timeout_minutes,
-                        request_timeout=args.request_timeout,
-                        fault=fault,
-                        assets=not args.no_assets,
-                        dashboard_every_s=args.dashboard_every,
-                        tls=tls,
+                sampling: contextlib.AbstractContextManager[None] = contextlib.nullcontext()
+                if args.profile is not None and isinstance(server, Server):
+                    sampling = cpu_profile.record(server.proc.pid, args.profile)
+                with sampling:
+                    ledgers, rec, elapsed = asyncio.run(
+                        drive(
+                            url,
+                            args.participants,
+                            think_s=args.think_seconds,
+                            ramp_s=args.ramp_seconds,
+                            timeout_min=args.timeout_minutes,
+                            request_timeout=args.request_timeout,
+                            fault=fault,
+                            assets=not args.no_assets,
+                            dashboard_every_s=args.dashboard_every,
+                            tls=tls,
+                        )
                     )
-                )
                 driver_cpu = time.process_time() - cpu0
                 server_cpu = server.cpu_since_mark() if server else None
                 load = os.getloadavg()  # at the run's end, not after the floor's
@@ -1511,6 +1535,14 @@ def main(argv: list[str] | None = None) -> int:
         out["restart"] = {"killed_after_s": args.kill_after, "outage_s": round(server.outage_s, 1)}
     if balancer is not None:
         out["balancer"] = balancer
+    if args.profile is not None:
+        profile = cpu_profile.read(args.profile)
+        out["profile"] = {
+            "file": str(args.profile),
+            "samples": profile.samples,
+            "by_group": [[g, n, round(profile.share(n), 4)] for g, n in profile.by_group],
+            "top_functions": [[f, n] for f, n in profile.by_function[:25]],
+        }
     if floor is not None:
         out["floor"] = floor
         out["cpu_ratio"] = round(

@@ -84,6 +84,8 @@ def test_the_harder_loads_options_are_taken_and_the_defaults_stay_as_they_were()
         (["--instances", "2", "--database-url", "no url"], "--database-url"),
         (["--instances", "0"], "--instances"),
         (["--instances", "1", "--kill-after", "5"], "--instances"),
+        (["--profile", "p.txt", "--url", "http://127.0.0.1:9"], "--profile"),
+        (["--profile", "p.txt", "--instances", "1"], "--profile"),
     ],
 )
 def test_a_bad_option_is_refused_with_a_line_naming_it(
@@ -167,8 +169,16 @@ def _short_run_with_the_floor(
 def test_a_short_run_with_the_floor_reports_both_servers_cpu_and_their_ratio(
     tmp_path: Path, planner_cache: Path
 ) -> None:
-    out, _ = _short_run_with_the_floor(tmp_path, planner_cache, 2)
+    samples = tmp_path / "profile.txt"
+    out, stdout = _short_run_with_the_floor(tmp_path, planner_cache, 2, "--profile", str(samples))
     assert "balancer" not in out and "balancer" not in out["floor"]
+    # py-spy sampled the study server while the participants ran: where its CPU went.
+    profile = out["profile"]
+    assert samples.is_file() and profile["samples"] > 0
+    groups = {g for g, _, _ in profile["by_group"]}
+    assert sum(n for _, n, _ in profile["by_group"]) == profile["samples"]
+    assert groups & {"SQLAlchemy", "Starlette and FastAPI", "uvicorn (HTTP, access log)"}
+    assert "where the server's CPU went" in stdout
 
 
 @pytest.mark.postgresql_only
