@@ -111,6 +111,16 @@ def _fit(y: FloatArray, exog: FloatArray, groups: Sequence[str]) -> Fit:
             return math.inf
         return 0.5 * n_obs * math.log(rss / n_obs) + 0.5 * float(np.log1p(size * gamma).sum())
 
+    if size.max() <= 1:
+        # One value per person (a one-robot study): the between-person and the residual
+        # variance are one variance, the likelihood is flat in gamma, and a search would
+        # wander to gamma -> infinity and read as "no residual variance". The model is OLS.
+        a, beta, rss = solve(0.0)
+        scale = max(rss, 0.0) / n_obs
+        llf = (
+            -0.5 * n_obs * (math.log(2 * math.pi) + 1 + math.log(scale)) if scale > 0 else math.inf
+        )
+        return Fit(beta, scale * np.linalg.inv(a), scale, 0.0, llf)
     values = [deviance(v) for v in _LOG_GAMMA]
     k = int(np.argmin(values))
     lo, hi = _LOG_GAMMA[max(k - 1, 0)], _LOG_GAMMA[min(k + 1, len(_LOG_GAMMA) - 1)]

@@ -100,6 +100,23 @@ def test_the_fit_equals_statsmodels_mixedlm(case: str, person_sd: float, missing
     assert ours.gamma * ours.scale == pytest.approx(between, abs=1e-4 * ours.scale), case
 
 
+def test_one_value_per_person_is_the_ordinary_least_squares_test() -> None:
+    """A one-robot study: each person one value, so the person's intercept and the residual
+    are one variance; the test is the linear model's likelihood-ratio test, not "degenerate"."""
+    rng = np.random.default_rng(4)
+    obs = [
+        Observed(f"p{i}", "ur5", CONDITIONS[i % 3], float(rng.normal() + (i % 3 == 0)))
+        for i in range(30)
+    ]
+    test, pairs = mixed_tests(obs, CONDITIONS)
+    y = np.array([o.value for o in obs])
+    x = np.column_stack([np.ones(30)] + [[o.condition == c for o in obs] for c in CONDITIONS[1:]])
+    rss_full = float(np.sum((y - x @ np.linalg.lstsq(x, y, rcond=None)[0]) ** 2))
+    rss_reduced = float(np.sum((y - y.mean()) ** 2))
+    assert test.statistic == pytest.approx(30 * np.log(rss_reduced / rss_full), rel=1e-9)
+    assert test.note == "" and all(p.p is not None for p in pairs)
+
+
 def test_collinear_conditions_and_robots_say_why() -> None:
     """Each robot always under the same condition: the condition is not identified apart
     from the robot."""
