@@ -305,7 +305,8 @@ def scaffold_robot(req: ScaffoldRequest) -> ScaffoldResult:
         "no collisions are modelled: a hand reaching through the robot's own base or the "
         "table counts as reachable",
         f"params/viewer.toml [{req.robot_id}]: the camera and the table ('surface') were the "
-        f"{template}'s; look at a first recording",
+        f"{template}'s; watch a demonstration as a participant does (start the server and "
+        "open the study's link) to see that the camera shows the arm, the table and the target",
         f"{study_out}: consent, texts, completion codes and the game's objects",
     ]
     # The truth just computed is the one the study will compute from the written file.
