@@ -107,10 +107,13 @@ def server_command(port: int, database_url: str, cache_dir: Path, *more: str) ->
 
 def server_env(admin_password: str, **more: str) -> dict[str, str]:
     """The environment of a server a benchmark starts: its dashboard password, no progress bars,
-    and `more` of its `CALIBRATE_*` settings."""
+    no science check, and `more` of its `CALIBRATE_*` settings. (The science check simulates
+    the study's people in a child process at start-up: a benchmark of serving or preparing
+    would count its CPU as the server's.)"""
     return {
         **os.environ,
         "CALIBRATE_ADMIN_PASSWORD": admin_password,
         "CALIBRATE_SHOW_PROGRESS": "false",
+        "CALIBRATE_SCIENCE_CHECK": "false",
         **more,
     }
