@@ -33,6 +33,7 @@ from app.core.robots.robot_file import DEFAULT_CONFIG_DIR
 from app.main import create_app
 from app.server.runtime import StudyRuntime, build_runtime
 from app.settings import Settings
+from tests.analysis.cli import run_module
 from tests.browser import launch_chromium
 from tests.live_server import serving
 
@@ -292,6 +293,37 @@ def quick_short_motions(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return planner_file(
         tmp_path_factory, "quick_short_motions", duration=SHORT_MOTION_S, **QUICK_PLANNER
     )
+
+
+UR5_URDF = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+UR5_POOL = 7
+UR5_UNPLANNABLE = 6
+"""The seed of `ur5_study`'s random pool the planner cannot plan."""
+
+
+@pytest.fixture(scope="session")
+def ur5_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Issue 31's robot: the study file of the UR5 folder `analysis.new_robot` writes (its
+    default 5 cm cells, as a user runs it), shrunk to T = 2, a random pool of `UR5_POOL` and
+    short plays. Random seed `UR5_UNPLANNABLE` cannot be planned: its second waypoint is an
+    InfeasibleProblemError (the hand leaves the plane), as seed 16 is at T = 4: a real planner
+    failure on a short pool. Its sequences go to the shared test cache like any other (the
+    cache is keyed by the robot's content, not its folder); a seed left out is planned again
+    by each preparation, as the planner caches no failure."""
+    out = tmp_path_factory.mktemp("ur5") / "ur5_study"
+    proc = run_module(
+        "analysis.new_robot",
+        *("--urdf", UR5_URDF, "--hand", "ee_link", "--id", "ur5", "--name", "Robot U"),
+        *("--table-height", "0.0", "--no-science-check", "--out", str(out)),
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = tomllib.loads((out / "study.toml").read_text())
+    data["id"] = "ur5-study"
+    data["design"].update(demonstrations=2, random_pool_size=UR5_POOL)
+    data["calibration"] = {"min_watch_fraction": 0.03, "clock_slack_seconds": 0.0}
+    data["exclusion"]["min_completion_minutes"] = 0
+    (out / "study.toml").write_text(dump_toml(data))
+    return out / "study.toml"
 
 
 @pytest.fixture

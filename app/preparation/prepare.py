@@ -8,9 +8,12 @@ file on disk. The belief and static sequences (belief's also for the adaptive co
 first demonstration and fallbacks are belief's), a pre-study's designed trajectories and the
 first random sequence of each robot are prepared before `prepare_study` returns; the rest of
 the random pool is planned in the background by worker processes, and a participant is only
-ever assigned a sequence that is ready (`PreparedStudy.ready_seeds`). Planning goes through
-the planner's on-disk caches and recordings are named by a hash of their content, so a restart
-with an unchanged study only reads files. Nothing here runs inside a request.
+ever assigned a sequence that is ready (`PreparedStudy.ready_seeds`). A random seed the planner
+cannot plan (a `PlanningError`) is left out of the pool and reported (`PreparedStudy.status`),
+as the power analysis's pool leaves it out; any other sequence that cannot be planned stops
+the preparation. Planning goes through the planner's on-disk caches and recordings are named
+by a hash of their content, so a restart with an unchanged study only reads files. Nothing here
+runs inside a request.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ import numpy.typing as npt
 import yourdfpy
 from tqdm import tqdm
 
-from app.core.errors import ConfigError
+from app.core.errors import ConfigError, PlanningError
 from app.core.game.state import Layout
 from app.core.planning.adaptive import candidate_of
 from app.core.planning.cache import SequenceCache
@@ -69,6 +72,7 @@ from app.study.prepared import (
     PreparedRobot,
     PreparedStudy,
     SequenceStore,
+    Skipped,
 )
 from app.study.study_file import StudyConfig, StudyRobotConfig
 
@@ -365,6 +369,30 @@ def _store(robots: Mapping[str, PreparedRobot], job: Job, result: Result) -> Non
         store.add(key, seq)
 
 
+def _outcome(fut: Future[Result], job: Job, skipped: list[Skipped]) -> Result:
+    """The job's sequences; none for a random seed the planner cannot plan, which is left out
+    of the pool (appended to `skipped`, logged): a participant is assigned another seed.
+
+    Raises:
+        PlanningError: a belief, static or designed job cannot be planned (the study cannot
+            run without it).
+    """
+    try:
+        return fut.result()
+    except PlanningError as exc:
+        if job.kind != "random":
+            raise
+        reason = f"{type(exc).__name__}: {exc}"
+        logger.warning(
+            "random seed %d of %s cannot be planned and is left out of the pool: %s",
+            job.seed,
+            job.robot_id,
+            reason,
+        )
+        skipped.append(Skipped(robot_id=job.robot_id, seed=job.seed, reason=reason))
+        return {}
+
+
 def _claim(inputs: Inputs, job: Job) -> Path | None:
     """Take the job for this process (a file holding our pid), unless another live process
     (a second server process on the same cache) has it; the claim file, or None."""
@@ -420,7 +448,9 @@ def _background(
 ) -> None:
     """Feed the pool a few jobs at a time (so stopping the server waits for at most those).
     A job another server process has claimed is not planned twice: it is read from the cache
-    once that process has stored it."""
+    once that process has stored it (a seed it could not plan is taken over once its claim is
+    gone, and left out here too). A seed that cannot be planned is left out
+    (`state.skipped`); the pool goes on."""
     start = time.perf_counter()
     pending: dict[Future[Result], tuple[Job, Path]] = {}
     waiting: list[Job] = []
@@ -440,7 +470,7 @@ def _background(
                 finished, _ = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
                 for fut in finished:
                     job, claim = pending.pop(fut)
-                    _store(robots, job, fut.result())
+                    _store(robots, job, _outcome(fut, job, state.skipped))
                     claim.unlink(missing_ok=True)
             elif waiting:
                 time.sleep(1.0)
@@ -462,7 +492,42 @@ def _background(
         state.seconds = time.perf_counter() - start
         state.done = True
     if show_progress and state.error is None:
-        sys.stderr.write(f"random pool ready ({len(jobs)} sequences in {state.seconds:.0f} s)\n")
+        n = len(state.skipped)
+        left = f", {n} seed{'' if n == 1 else 's'} left out" if n else ""
+        sys.stderr.write(
+            f"random pool ready ({len(jobs)} sequences in {state.seconds:.0f} s{left})\n"
+        )
+
+
+def _first_random(
+    pool: Executor,
+    inputs: Inputs,
+    robots: Mapping[str, PreparedRobot],
+    later: list[Job],
+    skipped: list[Skipped],
+    pool_size: int,
+) -> None:
+    """A robot whose first random seed was left out takes its next seeds off `later` and
+    plans them now, one by one, until one is ready: the server opens with a random sequence
+    of every robot to assign.
+
+    Raises:
+        ConfigError: none of the robot's seeds can be planned.
+    """
+    for rid, robot in robots.items():
+        if robot.ready_seeds() or not any(k.robot_id == rid for k in skipped):
+            continue
+        for job in [j for j in later if j.robot_id == rid and j.kind == "random"]:
+            later.remove(job)
+            _store(robots, job, _outcome(pool.submit(run_job, inputs, job), job, skipped))
+            if robot.ready_seeds():
+                break
+        else:
+            first = next(k for k in skipped if k.robot_id == rid)
+            raise ConfigError(
+                f"{inputs.fields[rid]}': none of the {pool_size} seeds of {rid}'s random pool "
+                f"(design.random_pool_size) can be planned; seed {first.seed}: {first.reason}"
+            )
 
 
 def _check_views(
@@ -512,10 +577,15 @@ def prepare_study(
             only when something is not cached yet.
         background: prepare the rest of the random pool after returning.
 
+    A random seed that cannot be planned is left out of the pool (`PreparedStudy.skipped`
+    before returning, `Background.skipped` behind it); a robot whose first seed is left out
+    has its next one planned before returning.
+
     Raises:
         ConfigError: a robot the study names does not exist, its camera or table hides what
-            the participant must see (`checked_view`), its layout does not fit, or a sequence
-            before opening cannot be planned.
+            the participant must see (`checked_view`), its layout does not fit, or none of a
+            robot's random seeds can be planned.
+        PlanningError: a belief, static or designed sequence cannot be planned.
     """
     recordings_dir = cache_dir / "recordings"
     recordings_dir.mkdir(parents=True, exist_ok=True)
@@ -558,6 +628,7 @@ def prepare_study(
     pool = _pool(n) if todo or later else None
     futures = {pool.submit(run_job, inputs, job): job for job in todo} if pool else {}
     state: Background | None = None
+    skipped: list[Skipped] = []
     try:
         robots: dict[str, PreparedRobot] = {}
         for robot, rcfg in zip(loaded, config.robots, strict=True):
@@ -592,8 +663,10 @@ def prepare_study(
             total=len(todo), desc="planning and recording", unit="seq", disable=not show_progress
         ) as bar:
             for fut, job in futures.items():
-                _store(robots, job, fut.result())
+                _store(robots, job, _outcome(fut, job, skipped))
                 bar.update(1)
+        if pool is not None:
+            _first_random(pool, inputs, robots, later, skipped, config.design.random_pool_size)
     except BaseException:
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
@@ -615,4 +688,5 @@ def prepare_study(
         recordings_dir=recordings_dir,
         background=state,
         inputs=inputs,
+        skipped=tuple(skipped),
     )

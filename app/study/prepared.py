@@ -30,12 +30,36 @@ Key = tuple[str, int]
 
 
 @dataclass(frozen=True)
+class Skipped:
+    """A random-pool seed that could not be planned, left out of the pool (a participant is
+    assigned another seed).
+
+    Attributes:
+        robot_id: its robot.
+        seed: the seed.
+        reason: the planner's error, its type first (e.g. "InfeasibleProblemError: ...").
+    """
+
+    robot_id: str
+    seed: int
+    reason: str
+
+
+@dataclass(frozen=True)
 class RobotStatus:
-    """How many of a robot's sequences are ready."""
+    """How many of a robot's sequences are ready, of how many it will have.
+
+    Attributes:
+        sequences: ready to be assigned.
+        expected: it will have once prepared: the study's, less its skipped seeds.
+        random_ready: of them, random-pool sequences.
+        skipped: random-pool seeds that could not be planned and are left out.
+    """
 
     sequences: int
     expected: int
     random_ready: int
+    skipped: int = 0
 
 
 @dataclass(frozen=True)
@@ -47,12 +71,14 @@ class PrepareStatus:
         error: why the background preparation stopped, if it did.
         seconds: how long the background preparation took, once done.
         robots: per robot, its ready and expected sequences.
+        skipped: the random-pool seeds left out so far, by robot and seed.
     """
 
     done: bool
     error: str | None
     seconds: float | None
     robots: Mapping[str, RobotStatus]
+    skipped: tuple[Skipped, ...] = ()
 
 
 class SequenceStore(Mapping[Key, "tuple[PreparedDemonstration, ...]"]):
@@ -84,6 +110,8 @@ class Background:
     done: bool = False
     error: str | None = None
     seconds: float | None = None
+    skipped: list[Skipped] = field(default_factory=list)
+    """The pool's seeds left out so far (appended to by the preparing thread)."""
     thread: threading.Thread | None = field(default=None, repr=False)
 
     def wait(self, timeout: float | None = None) -> bool:
@@ -204,14 +232,25 @@ class PreparedStudy:
     background: Background | None = None
     inputs: Inputs | None = None
     """What the planner's worker processes need (the adaptive condition's pool uses it too)."""
+    skipped: tuple[Skipped, ...] = ()
+    """The random-pool seeds left out before the server opened (the background's own are
+    `Background.skipped`)."""
 
     def ready_seeds(self, robot_id: str) -> list[int]:
         """The random-pool seeds of `robot_id` a participant can be assigned now."""
         return self.robots[robot_id].ready_seeds()
 
     def status(self) -> PrepareStatus:
-        """What is ready and what is still being prepared."""
+        """What is ready and what is still being prepared; a skipped seed is no longer
+        expected, so a robot is complete once every seed that can be planned is ready."""
         b = self.background
+        skipped = tuple(
+            sorted(
+                [*self.skipped, *(() if b is None else list(b.skipped))],
+                key=lambda k: (k.robot_id, k.seed),
+            )
+        )
+        per_robot = {rid: sum(k.robot_id == rid for k in skipped) for rid in self.robots}
         return PrepareStatus(
             done=b is None or b.done,
             error=None if b is None else b.error,
@@ -219,11 +258,13 @@ class PreparedStudy:
             robots={
                 rid: RobotStatus(
                     sequences=len(r.sequences),
-                    expected=_expected(self.config, r.config),
+                    expected=_expected(self.config, r.config) - per_robot[rid],
                     random_ready=len(r.ready_seeds()),
+                    skipped=per_robot[rid],
                 )
                 for rid, r in self.robots.items()
             },
+            skipped=skipped,
         )
 
     @property

@@ -7,18 +7,20 @@ saying how far it got.
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import os
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import httpx
 import pytest
 
 import app.preparation.prepare as prepare_module
-from app.core.errors import ConfigError
+from app.core.errors import ConfigError, PlanningError
 from app.core.planning.baselines import Baselines
 from app.core.planning.cache import SequenceCache
 from app.core.planning.provenance import ResolvedPlannerParams
@@ -26,9 +28,16 @@ from app.core.recordings import read_motion
 from app.core.robots.model import load_robot
 from app.preparation.prepare import Job, _claim, prepare_study
 from app.server.runtime import StudyRuntime, renderer_version
-from app.study.prepared import Inputs, PreparedStudy
+from app.study.prepared import Inputs, PreparedStudy, RobotStatus, SequenceStore, Skipped
 from app.study.study_file import StudyConfig, load_study_config
-from tests.conftest import DEFAULT_STUDY, dump_toml, small_study_data
+from tests.conftest import (
+    DEFAULT_STUDY,
+    UR5_POOL,
+    UR5_UNPLANNABLE,
+    dump_toml,
+    planner_file,
+    small_study_data,
+)
 
 CONFIG_DIR = DEFAULT_STUDY.parent
 POOL = 3
@@ -111,6 +120,87 @@ def test_a_restart_reads_the_cache_without_starting_a_worker(
     assert _recordings(again) == _recordings(first)
     for rid in again.robots:
         assert again.ready_seeds(rid) == list(range(POOL))
+
+
+def test_a_random_seed_that_cannot_be_planned_is_left_out(
+    ur5_study: Path, planner_cache: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Issue 31: the UR5's seed 6 is an InfeasibleProblemError. Planned behind the open server
+    (the background) and before it opens (the foreground: `background=False`), it is left out
+    and reported; the pool goes on, and the robot is complete without it."""
+    config, folder = load_study_config(ur5_study), ur5_study.parent
+    kw: dict[str, object] = {
+        "config_dir": folder,
+        "cache_dir": planner_cache,
+        "renderer_version": renderer_version(folder),
+        "show_progress": False,
+        "workers": 2,
+    }
+    behind = prepare_study(config, **kw)  # type: ignore[arg-type]
+    assert behind.background is not None and behind.background.wait(timeout=600)
+    before = prepare_study(config, background=False, **kw)  # type: ignore[arg-type]
+    assert before.background is None
+    plannable = [s for s in range(UR5_POOL) if s != UR5_UNPLANNABLE]
+    for prepared, skipped in ((behind, behind.background.skipped), (before, before.skipped)):
+        assert [(k.robot_id, k.seed) for k in skipped] == [("ur5", UR5_UNPLANNABLE)]
+        assert skipped[0].reason.startswith(
+            "InfeasibleProblemError: ur5: could not meet the constraints"
+        )
+        status = prepared.status()
+        assert status.done and status.error is None
+        assert status.skipped == tuple(skipped)
+        assert prepared.ready_seeds("ur5") == plannable
+        n = 2 + len(plannable)  # belief and static
+        assert status.robots["ur5"] == RobotStatus(
+            sequences=n, expected=n, random_ready=len(plannable), skipped=1
+        )
+    assert f"random seed {UR5_UNPLANNABLE} of ur5 cannot be planned" in caplog.text
+
+    # Had the first seed been the one left out, the server would open with the next plannable
+    # seed ready (planned before opening), and refuse to open with none.
+    assert before.inputs is not None
+    robot = before.robots["ur5"]
+    store = SequenceStore()
+    for key in (("belief", 0), ("static", 0)):
+        store.add(key, robot.sequences[key])
+    robots = {"ur5": dataclasses.replace(robot, sequences=store)}
+    first = [Skipped("ur5", 0, "InfeasibleProblemError: as if")]
+    later = [
+        Job("ur5", "random", UR5_UNPLANNABLE),
+        Job("ur5", "random", 1),
+        Job("ur5", "random", 2),
+    ]
+    with ThreadPoolExecutor(1) as threads:  # the worker processes' code, in this process
+        prepare_module._first_random(threads, before.inputs, robots, later, first, UR5_POOL)
+        assert robots["ur5"].ready_seeds() == [1]
+        assert later == [Job("ur5", "random", 2)]  # left to the background
+        assert [k.seed for k in first] == [0, UR5_UNPLANNABLE]
+        store = SequenceStore()
+        robots = {"ur5": dataclasses.replace(robot, sequences=store)}
+        with pytest.raises(ConfigError, match=r"none of the 7 seeds of ur5's random pool"):
+            prepare_module._first_random(
+                threads,
+                before.inputs,
+                robots,
+                [Job("ur5", "random", UR5_UNPLANNABLE)],
+                [Skipped("ur5", 0, "InfeasibleProblemError: as if")],
+                UR5_POOL,
+            )
+
+
+def test_a_belief_sequence_that_cannot_be_planned_still_stops_the_study(
+    tmp_path_factory: pytest.TempPathFactory, tmp_path: Path
+) -> None:
+    """Only a random seed is left out: without belief's sequence the study cannot run. One
+    candidate pair cannot make T = 2 demonstrations (random plans without candidates)."""
+    data = small_study_data()
+    data["design"]["planner_params"] = str(
+        planner_file(tmp_path_factory, "one_candidate", n_candidates=1)
+    )
+    path = tmp_path / "study.toml"
+    path.write_text(dump_toml(data))
+    with pytest.raises(PlanningError, match="at least as many candidate pairs"):
+        _prepare(load_study_config(path), tmp_path / "cache")
 
 
 def test_recordings_are_small(study: StudyConfig, cache: Path) -> None:

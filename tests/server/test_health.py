@@ -1,4 +1,5 @@
-"""`/healthz` when the database is gone: an answer that says so, not an error."""
+"""`/healthz` when the database is gone: an answer that says so, not an error; with a random
+seed that cannot be planned: ready without it, naming it."""
 
 from __future__ import annotations
 
@@ -7,7 +8,11 @@ from pathlib import Path
 import httpx
 from sqlalchemy.engine import make_url
 
-from app.server.runtime import StudyRuntime
+from app.main import create_app
+from app.server.runtime import StudyRuntime, build_runtime
+from app.settings import Settings
+from tests.conftest import UR5_POOL, UR5_UNPLANNABLE
+from tests.live_server import serving
 
 
 def test_health_says_degraded_when_the_database_cannot_be_opened(
@@ -34,3 +39,39 @@ def test_health_says_degraded_when_the_database_cannot_be_opened(
         "write_error": None,
     }
     assert h["database"]["head"] is not None
+
+
+def test_health_names_a_random_seed_left_out_and_the_pool_is_ready_without_it(
+    ur5_study: Path, planner_cache: Path, tmp_path: Path
+) -> None:
+    """Issue 31: the UR5's unplannable seed is left out; once the rest of the pool is ready,
+    `pool_ready` is true, the server is ok, and `skipped` says which seed and why."""
+    runtime = build_runtime(
+        Settings(
+            database_url=f"sqlite:///{tmp_path / 'study.db'}",
+            study_config=ur5_study,
+            cache_dir=planner_cache,
+            show_progress=False,
+            prepare_workers=2,
+        )
+    )
+    try:
+        background = runtime.prepared.background
+        assert background is not None and background.wait(timeout=600)
+        with serving(create_app(runtime=runtime)) as url:
+            health = httpx.get(f"{url}/healthz", timeout=30).json()
+    finally:
+        runtime.engine.dispose()
+    planner = health["planner"]
+    assert health["status"] == "ok" and planner["ok"] and planner["error"] is None
+    assert planner["pool_ready"] is True
+    n = 2 + UR5_POOL - 1  # belief, static and the plannable seeds
+    assert planner["preparation"]["ur5"] == {
+        "ready": n,
+        "expected": n,
+        "random_ready": UR5_POOL - 1,
+        "skipped": 1,
+    }
+    [skipped] = planner["skipped"]
+    assert (skipped["robot"], skipped["seed"]) == ("ur5", UR5_UNPLANNABLE)
+    assert skipped["reason"].startswith("InfeasibleProblemError: ur5: could not meet")

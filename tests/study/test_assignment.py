@@ -7,7 +7,7 @@ import datetime as dt
 import random
 import secrets
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 
 import pytest
 from sqlalchemy import select
@@ -48,6 +48,7 @@ def _arrive(
     pool: str = "live",
     status: str = "started",
     when: dt.datetime | None = None,
+    ready_seeds: Callable[[str], Sequence[int]] | None = None,
 ) -> list[tuple[str, str, int]]:
     with transaction(sessions) as s:
         now = when or utcnow()
@@ -64,7 +65,7 @@ def _arrive(
         )
         s.add(p)
         s.flush()
-        made = assign(s, cfg, p, rng=rng, now=now)
+        made = assign(s, cfg, p, rng=rng, now=now, ready_seeds=ready_seeds)
         p.status = status
         return [(a.robot_id, a.condition, a.sequence_seed) for a in made]
 
@@ -145,6 +146,19 @@ def test_the_random_pool_is_used_evenly(db: sessionmaker[Session]) -> None:
             if robot == "robot_a":
                 seeds[seed] += 1
     assert seeds == Counter({0: 3, 1: 3, 2: 3})
+
+
+def test_a_seed_left_out_of_the_pool_is_never_assigned(db: sessionmaker[Session]) -> None:
+    """A random seed that could not be planned (`prepare._outcome`) leaves a gap in the ready
+    seeds: the others are used evenly around it."""
+    cfg = _config(conditions=["random"], random_pool_size=4)
+    rng = random.Random(2)
+    seeds: Counter[int] = Counter()
+    for _ in range(9):
+        for robot, _, seed in _arrive(db, cfg, rng, ready_seeds=lambda rid: [0, 1, 3]):
+            if robot == "robot_a":
+                seeds[seed] += 1
+    assert seeds == Counter({0: 3, 1: 3, 3: 3})
 
 
 def test_balanced_order_uses_each_order_equally(db: sessionmaker[Session]) -> None:

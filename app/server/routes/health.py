@@ -37,7 +37,19 @@ class RobotPreparation(BaseModel):
 
     ready: int
     expected: int
+    """What it will have: the study's, less the random seeds that could not be planned."""
     random_ready: int
+    skipped: int = 0
+    """Random-pool seeds that could not be planned and are left out."""
+
+
+class SkippedSeed(BaseModel):
+    """A random-pool seed that could not be planned, left out of the pool."""
+
+    robot: str
+    seed: int
+    reason: str
+    """The planner's error, its type first."""
 
 
 class PlannerParamsFile(BaseModel):
@@ -59,12 +71,15 @@ class PlannerHealth(BaseModel):
     sequences: int
     recordings: int
     pool_ready: bool
-    """Every sequence of the study is ready (the random pool is prepared in the background)."""
+    """Every sequence of the study that can be planned is ready (the random pool is prepared in
+    the background; a seed that cannot be planned is left out, see `skipped`)."""
     preparing_seconds: float | None
     """How long the background preparation took, once done."""
     error: str | None
     """Why the background preparation stopped, if it did."""
     preparation: dict[str, RobotPreparation]
+    skipped: list[SkippedSeed] = []
+    """The random-pool seeds left out so far: a participant is assigned the others."""
     parameters: dict[str, PlannerParamsFile]
     """Per robot, the planner file (the study's `design.planner_params` or the robot's) and
     its SHA-256, as every demonstration shown records it."""
@@ -111,7 +126,9 @@ def read_health(*, request: Request, runtime: RuntimeDep) -> Health:
     ]
     status = prepared.status()
     preparation = {
-        rid: RobotPreparation(ready=r.sequences, expected=r.expected, random_ready=r.random_ready)
+        rid: RobotPreparation(
+            ready=r.sequences, expected=r.expected, random_ready=r.random_ready, skipped=r.skipped
+        )
         for rid, r in status.robots.items()
     }
     planner = PlannerHealth(
@@ -124,6 +141,9 @@ def read_health(*, request: Request, runtime: RuntimeDep) -> Health:
         preparing_seconds=status.seconds,
         error=status.error,
         preparation=preparation,
+        skipped=[
+            SkippedSeed(robot=k.robot_id, seed=k.seed, reason=k.reason) for k in status.skipped
+        ],
         parameters={
             rid: PlannerParamsFile(
                 file=r.planner_params.file if detail else None, sha256=r.planner_params.sha256
