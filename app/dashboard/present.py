@@ -193,6 +193,19 @@ class RobotPreparation:
     expected: int
     random_ready: int
     random_expected: int
+    """The pool's seeds less those left out (`random_skipped`)."""
+    random_skipped: int = 0
+
+
+@dataclass(frozen=True)
+class SkippedSeed:
+    """A random-pool seed that could not be planned and is left out (a notice: participants
+    are assigned the pool's other seeds)."""
+
+    robot_id: str
+    robot_name: str
+    seed: int
+    reason: str
 
 
 @dataclass(frozen=True)
@@ -204,6 +217,7 @@ class Preparation:
     error: str | None
     seconds: float | None
     robots: tuple[RobotPreparation, ...]
+    skipped: tuple[SkippedSeed, ...] = ()
 
 
 def preparation(prepared: PreparedStudy) -> Preparation:
@@ -222,9 +236,19 @@ def preparation(prepared: PreparedStudy) -> Preparation:
                 ready=r.sequences,
                 expected=r.expected,
                 random_ready=r.random_ready,
-                random_expected=pool if prepared.config.kind == "main" else 0,
+                random_expected=pool - r.skipped if prepared.config.kind == "main" else 0,
+                random_skipped=r.skipped,
             )
             for rid, r in status.robots.items()
+        ),
+        skipped=tuple(
+            SkippedSeed(
+                robot_id=k.robot_id,
+                robot_name=prepared.robots[k.robot_id].name,
+                seed=k.seed,
+                reason=k.reason,
+            )
+            for k in status.skipped
         ),
     )
 

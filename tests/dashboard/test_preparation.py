@@ -1,16 +1,24 @@
-"""The overview shows what is ready and what is still being prepared, as /healthz has it."""
+"""The overview shows what is ready and what is still being prepared, as /healthz has it, and
+names a random seed that could not be planned (left out) as a notice."""
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from pathlib import Path
 
 from playwright.sync_api import Browser, expect
 
-from app.server.runtime import StudyRuntime
+from app.server.runtime import StudyRuntime, build_runtime
+from app.settings import Settings
 from app.study.prepared import Background, PreparedStudy, SequenceStore
-from tests.dashboard.conftest import PASSWORD, client_for, login
+from tests.conftest import UR5_POOL, UR5_UNPLANNABLE
+from tests.dashboard.conftest import PASSWORD, client_for, log_in_page, login
+
+# axe_installed: the autouse fixture that fails without axe-core.
+from tests.dashboard.test_accessibility import _check
 from tests.dashboard.test_e2e import SHOTS
+from tests.e2e.test_accessibility import axe_installed  # noqa: F401
 
 
 def still_preparing(runtime: StudyRuntime, keep_random: int) -> StudyRuntime:
@@ -82,3 +90,69 @@ def test_the_overview_reports_preparation_like_healthz(
     finally:
         context.close()
     assert errors == [], errors
+
+
+def test_the_overview_names_a_random_seed_left_out(
+    ur5_study: Path,
+    planner_cache: Path,
+    tmp_path: Path,
+    serve_app: Callable[[StudyRuntime], str],
+    browser: Browser,
+) -> None:
+    """Issue 31: the UR5's unplannable seed is a notice, not "Preparing stopped": everything
+    that can be planned is ready, and the seed left out is named with the planner's reason."""
+    runtime = build_runtime(
+        Settings(
+            database_url=f"sqlite:///{tmp_path / 'study.db'}",
+            study_config=ur5_study,
+            cache_dir=planner_cache,
+            show_progress=False,
+            admin_password=PASSWORD,
+            prepare_workers=2,
+        )
+    )
+    try:
+        background = runtime.prepared.background
+        assert background is not None and background.wait(timeout=600)
+        url = serve_app(runtime)
+        with client_for(url) as api:
+            login(api)
+            prep = api.get("/api/admin/overview").json()["preparation"]
+        assert prep["done"] is True and prep["error"] is None
+        [robot] = prep["robots"]
+        n = 2 + UR5_POOL - 1
+        assert (robot["ready"], robot["expected"]) == (n, n)
+        assert (robot["random_ready"], robot["random_expected"], robot["random_skipped"]) == (
+            UR5_POOL - 1,
+            UR5_POOL - 1,
+            1,
+        )
+        [skipped] = prep["skipped"]
+        assert (skipped["robot_id"], skipped["robot_name"], skipped["seed"]) == (
+            "ur5",
+            "Robot U",
+            UR5_UNPLANNABLE,
+        )
+
+        context = browser.new_context(viewport={"width": 1280, "height": 900})
+        page = context.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        try:
+            log_in_page(page, url)
+            status = page.locator("#preparation-status")
+            expect(status).to_contain_text(f"All {n} sequences are ready (the background part took")
+            expect(status).to_contain_text(
+                "1 random seed of Robot U (ur5) could not be planned and is left out "
+                f"(seed {UR5_UNPLANNABLE}: InfeasibleProblemError: ur5: could not meet"
+            )
+            expect(status).to_have_class("notice warn")
+            expect(page.locator("#preparation tbody tr").first.locator("td").nth(1)).to_have_text(
+                f"{UR5_POOL - 1} / {UR5_POOL - 1} (1 left out)"
+            )
+            assert _check(page, "overview_skipped") == []
+        finally:
+            context.close()
+        assert errors == [], errors
+    finally:
+        runtime.engine.dispose()

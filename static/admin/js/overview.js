@@ -109,6 +109,17 @@ function plannerParams(o) {
     h("p", { class: "muted small" }, "The planner file each robot's demonstrations were planned with (the study's design.planner_params or the robot file's); every demonstration shown records its SHA-256."));
 }
 
+// The random seeds the planner could not plan, per robot, in words ("" when none): they are
+// left out of the pool (a notice, not an error: participants are assigned the other seeds).
+function skippedText(p) {
+  const robots = [...new Map(p.skipped.map((k) => [k.robot_id, k.robot_name])).entries()];
+  return robots.map(([rid, name]) => {
+    const seeds = p.skipped.filter((k) => k.robot_id === rid);
+    const n = seeds.length;
+    return `${n} random seed${n === 1 ? "" : "s"} of ${name === rid ? rid : `${name} (${rid})`} could not be planned and ${n === 1 ? "is" : "are"} left out (${seeds.map((k) => `seed ${k.seed}: ${k.reason}`).join("; ")})`;
+  }).join("; ");
+}
+
 // What the study has ready and what is still being prepared (the random pool is planned and
 // recorded behind the running server; participants are assigned only ready sequences).
 function preparation(o) {
@@ -116,10 +127,15 @@ function preparation(o) {
   if (!p) return null;
   const ready = p.robots.reduce((n, r) => n + r.ready, 0);
   const expected = p.robots.reduce((n, r) => n + r.expected, 0);
+  const skipped = skippedText(p);
   let status;
-  if (p.error) status = h("div", { class: "notice bad", id: "preparation-status" }, `Preparing stopped: ${p.error}. ${ready} of ${expected} sequences are ready and are being served; restart the server to prepare the rest.`);
-  else if (p.done && ready >= expected) status = h("p", { id: "preparation-status" }, `All ${expected} sequences are ready${p.seconds != null ? ` (the background part took ${duration(p.seconds)})` : ""}.`);
-  else status = h("div", { class: "notice warn", id: "preparation-status" }, `Still preparing: ${ready} of ${expected} sequences ready. New participants are assigned only ready sequences.`);
+  if (p.error) status = h("div", { class: "notice bad", id: "preparation-status" }, `Preparing stopped: ${p.error}. ${ready} of ${expected} sequences are ready and are being served; restart the server to prepare the rest.${skipped ? ` Before it stopped, ${skipped}.` : ""}`);
+  else if (p.done && ready >= expected) {
+    const took = p.seconds != null ? ` (the background part took ${duration(p.seconds)})` : "";
+    status = skipped
+      ? h("div", { class: "notice warn", id: "preparation-status" }, `All ${expected} sequences are ready${took}; ${skipped}.`)
+      : h("p", { id: "preparation-status" }, `All ${expected} sequences are ready${took}.`);
+  } else status = h("div", { class: "notice warn", id: "preparation-status" }, `Still preparing: ${ready} of ${expected} sequences ready. New participants are assigned only ready sequences.${skipped ? ` So far ${skipped}.` : ""}`);
   const bar = (r) => {
     const done = r.expected ? Math.min(100, (100 * r.ready) / r.expected) : 100;
     return h("div", { class: "cellbar", title: `${r.ready} of ${r.expected} ready` }, h("div", { class: "done", style: `width:${done}%` }));
@@ -130,7 +146,7 @@ function preparation(o) {
       h("tbody", {}, ...p.robots.map((r) => h("tr", { "data-robot": r.robot_id, "data-ready": `${r.ready}/${r.expected}` },
         h("th", {}, r.robot_name),
         h("td", { class: "num" }, `${r.ready} / ${r.expected}`),
-        h("td", { class: "num" }, r.random_expected ? `${r.random_ready} / ${r.random_expected}` : "—"),
+        h("td", { class: "num" }, r.random_expected ? `${r.random_ready} / ${r.random_expected}${r.random_skipped ? ` (${r.random_skipped} left out)` : ""}` : "—"),
         h("td", {}, bar(r)))))));
 }
 
