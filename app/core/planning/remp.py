@@ -296,6 +296,44 @@ def check_solution(problem: RempProblem, q: FloatArray) -> tuple[float, float, f
     return endpoint, violation, plane, ok
 
 
+def unmet_constraints(problem: RempProblem, report: SolveReport) -> str:
+    """Which constraints `report`'s trajectory fails, and where, for an error message.
+
+    The solvers constrain the N waypoints, `check_solution` the dense path between them: a
+    solver's "constraints met" with a plane error means the hand leaves the plane between two
+    waypoints, which names the joint that moves most there.
+    """
+    robot, params = problem.robot, problem.params
+    plane = robot.config.plane
+    unmet: list[str] = []
+    if report.endpoint_error > params.endpoint_tolerance:
+        unmet.append(
+            f"the end point misses the target by {report.endpoint_error * 1000:.2f} mm "
+            f"(tolerance {params.endpoint_tolerance * 1000:.1f} mm)"
+        )
+    if report.max_limit_violation > 1e-9:
+        unmet.append(f"a joint exceeds its limit by {report.max_limit_violation:.2e}")
+    if plane.constrain_to_plane and report.max_plane_error > plane.plane_tolerance:
+        q = report.q
+        _, dense = dense_path(robot, q, params.path_upsampling)
+        worst = int(np.argmax(np.abs(dense[:, 2])))
+        at_waypoints = float(np.abs(robot.hand_plane(q)[:, 2]).max())
+        off = f"the hand leaves the plane by {report.max_plane_error * 1000:.2f} mm"
+        tolerance = f"(tolerance {plane.plane_tolerance * 1000:.1f} mm)"
+        if at_waypoints <= plane.plane_tolerance:
+            i = min(worst // params.path_upsampling, len(q) - 2)
+            moves = np.abs(q[i + 1] - q[i])
+            j = int(np.argmax(moves))
+            unmet.append(
+                f"{off} {tolerance} between waypoints {i} and {i + 1}, where "
+                f"{robot.chain.joint_names[j]} moves {moves[j]:.2f} rad, although every "
+                f"waypoint is within {at_waypoints * 1000:.2f} mm of it"
+            )
+        else:
+            unmet.append(f"{off} {tolerance} at the waypoints")
+    return "; ".join(unmet) if unmet else "every constraint is met"
+
+
 def solve(problem: RempProblem, x0: FloatArray | None = None) -> SolveReport:
     """Solve with the robot's configured method and check every constraint."""
     if problem.params.solver == "newton":
@@ -457,6 +495,10 @@ class _BlockTridiagonal:
                 damping = max(10.0 * damping, 1e-6)
 
 
+ONTO_PLANE_MAX_STEP = 1.0
+"""Largest change of any joint (rad) in one Gauss-Newton step of `_onto_plane`."""
+
+
 def _onto_plane(
     problem: RempProblem, x: FloatArray, lo: FloatArray, hi: FloatArray, steps: int = 5
 ) -> FloatArray:
@@ -465,13 +507,26 @@ def _onto_plane(
     The straight line in joint space between two hover postures leaves the plane in between;
     starting the Newton solve there, the plane penalty's huge curvature dominates its first
     steps. The end point stays where it was (only the height is corrected).
+
+    A waypoint far off the plane (the UR5 swinging its arm over the top: 0.8 m) near a
+    singular height Jacobian would leap several radians in one step; on joints with +-2 pi
+    limits it lands on another branch of the arm (another elbow side) with the hand on the
+    plane, its neighbours on this one. The solve then meets every waypoint's constraint while
+    the motion between two waypoints swings the hand far off the plane. So each waypoint's
+    step is scaled down to move no joint by more than `ONTO_PLANE_MAX_STEP`, a linearisation's
+    range; a smaller step is taken unscaled (the shipped PR2 never takes a larger one, so its
+    plans are unchanged).
     """
     K, n = problem.params.N - 1, problem.robot.n_joints
     q = x.reshape(K, n).copy()
     for _ in range(steps):
         value, J = problem.robot.task(q)
         h, Jz = value[:, 2], J[:, 2]
-        q = np.clip(q - (h / np.maximum((Jz**2).sum(axis=1), 1e-12))[:, None] * Jz, lo[:n], hi[:n])
+        step = (h / np.maximum((Jz**2).sum(axis=1), 1e-12))[:, None] * Jz
+        largest = np.abs(step).max(axis=1)
+        over = largest > ONTO_PLANE_MAX_STEP
+        step[over] *= (ONTO_PLANE_MAX_STEP / largest[over])[:, None]
+        q = np.clip(q - step, lo[:n], hi[:n])
     return q.ravel()
 
 
@@ -654,24 +709,23 @@ def plan_trajectory(
         alpha=params.alpha if expressive else 0.0,
     )
     report = solve(problem)
-    if not report.ok:
+    if not report.ok and problem.alpha > 0:
         # A second try from the plain motion's optimum, which meets the constraints easily.
+        # (A plain motion's first try was that solve already: the solvers are deterministic.)
         plain = replace(problem, alpha=0.0, _memo={})
         warm = solve(plain)
-        if warm.ok and problem.alpha > 0:
+        if warm.ok:
             retry = solve(problem, warm.q[1:].ravel())
             report = retry if retry.ok else warm
         else:
             report = warm
-        if not report.ok:
-            raise InfeasibleProblemError(
-                f"{robot.id}: could not meet the constraints from {np.round(start, 3).tolist()} "
-                f"to {np.round(target, 4).tolist()}: end-point error "
-                f"{report.endpoint_error * 1000:.2f} mm (tolerance "
-                f"{params.endpoint_tolerance * 1000:.1f}), plane error "
-                f"{report.max_plane_error * 1000:.2f} mm, limit violation "
-                f"{report.max_limit_violation:.2e} ({report.message})"
-            )
+    if not report.ok:
+        raise InfeasibleProblemError(
+            f"{robot.id}: could not meet the constraints from {np.round(start, 3).tolist()} "
+            f"to {np.round(target, 4).tolist()}: {unmet_constraints(problem, report)} "
+            f"(the solver, which constrains the {params.N} waypoints alone: "
+            f"{report.message})"
+        )
     _, dense = dense_path(robot, report.q, params.path_upsampling)
     endpoint_error = float(np.linalg.norm(dense[-1, :2] - target))
     return Demonstration(

@@ -9,8 +9,9 @@ import pytest
 
 from app.core.belief import estimate
 from app.core.errors import InfeasibleProblemError, StartOutsideLimitsError, TargetUnreachableError
+from app.core.planning import remp
 from app.core.planning.fields import SmoothField
-from app.core.planning.params import load_planner_params
+from app.core.planning.params import PlannerParams, load_planner_params
 from app.core.planning.remp import (
     RempProblem,
     _BlockTridiagonal,
@@ -21,7 +22,8 @@ from app.core.planning.remp import (
     solve_slsqp,
 )
 from app.core.planning.sequence import belief_model
-from app.core.robots.model import load_robot
+from app.core.robots.model import Robot, load_robot
+from app.core.robots.scaffold import ScaffoldRequest, scaffold_robot
 from app.core.robots.truth import reachability
 
 ROBOTS = ["robot_a", "robot_b", "pr2"]
@@ -306,3 +308,92 @@ def test_infeasible_problem_is_a_domain_error_not_a_best_effort() -> None:
         plan_trajectory(
             robot, params, start=robot.neutral, target=target, belief=None, condition="static"
         )
+
+
+UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+# Issue #31: random demonstrations of the scaffolded UR5 (seeds 5, 6, 16 and 23 of the pool,
+# T = 4, traversal waypoints), each starting where the one before ended.
+UR5_MOVES = [
+    (
+        [1.4823034869187421, -0.8773765907705212, 2.17785079027252, 2.228505960792352,
+         -0.9697901490244251],
+        [0.2369000000000001, -0.8631],
+    ),
+    (
+        [-3.2699624918181582, -0.40109746161043514, 0.5753801068483001, -0.07166233910846397,
+         -0.9963387733410346],
+        [0.9369000000000001, 0.08689999999999998],
+    ),
+    (
+        [-0.11368901029678435, -0.1850919727259898, 0.6498235970391738, 2.478024418568724,
+         -1.2944708115936325],
+        [-0.8631, 0.13690000000000002],
+    ),
+    (
+        [-3.748605063460351, -0.3526012907958816, 1.0592486620083224, 2.043515693894637,
+         -1.6635397559297518],
+        [0.7369000000000001, -0.06309999999999993],
+    ),
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def ur5(tmp_path_factory: pytest.TempPathFactory) -> Robot:
+    """The UR5 as the issue scaffolds it (`analysis.new_robot --table-height 0.0`, its own
+    5 cm cells: the targets above are their centres)."""
+    out = tmp_path_factory.mktemp("ur5_study")
+    scaffold_robot(
+        ScaffoldRequest(urdf=UR5, hand="ee_link", robot_id="ur5", out_dir=out, table_height=0.0)
+    )
+    return load_robot("ur5", out)
+
+
+def _ur5_params(ur5: Robot) -> PlannerParams:
+    assert ur5.config.source_path is not None
+    return load_planner_params("ur5", ur5.config.source_path.parents[1] / "params" / "remp.toml")
+
+
+@pytest.mark.parametrize("move", range(len(UR5_MOVES)))
+def test_ur5_random_moves_stay_on_the_plane_between_waypoints(ur5: Robot, move: int) -> None:
+    """The moves swing the arm over its back; the Gauss-Newton steps onto the plane used to
+    leap a waypoint onto another branch of the arm, a motion on the plane at every waypoint
+    and 0.8 m off it between two."""
+    params = _ur5_params(ur5)
+    start, target = UR5_MOVES[move]
+    d = plan_trajectory(
+        ur5,
+        params,
+        start=np.array(start),
+        target=np.array(target),
+        belief=None,
+        condition="random",
+        expressive=False,
+    )
+    assert d.constraints_ok
+    assert d.max_plane_error <= ur5.config.plane.plane_tolerance
+    assert np.abs(np.diff(d.q, axis=0)).max() < 0.5
+
+
+def test_a_path_off_the_plane_between_waypoints_is_named_so(
+    ur5: Robot, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Without the step limit the first move's solve meets its (waypoint) constraints and the
+    dense path does not: the error says where the hand leaves the plane and why."""
+    monkeypatch.setattr(remp, "ONTO_PLANE_MAX_STEP", np.inf)
+    params = _ur5_params(ur5)
+    start, target = UR5_MOVES[0]
+    with pytest.raises(InfeasibleProblemError) as error:
+        plan_trajectory(
+            ur5,
+            params,
+            start=np.array(start),
+            target=np.array(target),
+            belief=None,
+            condition="random",
+            expressive=False,
+        )
+    message = str(error.value)
+    assert "the hand leaves the plane by" in message
+    assert "between waypoints" in message and "although every waypoint is within" in message
+    assert "end point misses" not in message
+    assert "constrains the 60 waypoints alone: constraints met" in message
