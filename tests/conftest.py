@@ -14,6 +14,7 @@ each motion in real time, so the browser tests' studies plan 1 s motions (`short
 from __future__ import annotations
 
 import copy
+import math
 import os
 import secrets
 import tomllib
@@ -305,11 +306,13 @@ UR5_UNPLANNABLE = 6
 def ur5_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Issue 31's robot: the study file of the UR5 folder `analysis.new_robot` writes (its
     default 5 cm cells, as a user runs it), shrunk to T = 2, a random pool of `UR5_POOL` and
-    short plays. Random seed `UR5_UNPLANNABLE` cannot be planned: its second waypoint is an
-    InfeasibleProblemError (the hand leaves the plane), as seed 16 is at T = 4: a real planner
-    failure on a short pool. Its sequences go to the shared test cache like any other (the
-    cache is keyed by the robot's content, not its folder); a seed left out is planned again
-    by each preparation, as the planner caches no failure."""
+    short plays, planned with the planner's projection onto the plane unlimited
+    (`onto_plane_max_step = inf`, the planner before 4c9f40c): random seed `UR5_UNPLANNABLE`
+    then cannot be planned, its second move an InfeasibleProblemError (the hand leaves the
+    plane between waypoints): a real planner failure on a short pool. Its sequences go to the
+    shared test cache like any other (the cache is keyed by the robot's content, not its
+    folder); a seed left out is planned again by each preparation, as the planner caches no
+    failure."""
     out = tmp_path_factory.mktemp("ur5") / "ur5_study"
     proc = run_module(
         "analysis.new_robot",
@@ -319,7 +322,12 @@ def ur5_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     assert proc.returncode == 0, proc.stderr
     data = tomllib.loads((out / "study.toml").read_text())
     data["id"] = "ur5-study"
-    data["design"].update(demonstrations=2, random_pool_size=UR5_POOL)
+    remp = tomllib.loads((out / "params" / "remp.toml").read_text())
+    remp["ur5"]["onto_plane_max_step"] = math.inf
+    (out / "unlimited_remp.toml").write_text(dump_toml({"ur5": remp["ur5"]}))
+    data["design"].update(
+        demonstrations=2, random_pool_size=UR5_POOL, planner_params="unlimited_remp.toml"
+    )
     data["calibration"] = {"min_watch_fraction": 0.03, "clock_slack_seconds": 0.0}
     data["exclusion"]["min_completion_minutes"] = 0
     (out / "study.toml").write_text(dump_toml(data))

@@ -111,6 +111,12 @@ class PlannerParams(BaseModel):
     path_upsampling: int = Field(
         default=4, ge=1, description="Samples per waypoint gap of the drawn/believed hand path."
     )
+    onto_plane_max_step: float = Field(
+        default=1.0,
+        gt=0.0,
+        description="Largest joint step (rad) moving the initial guess's waypoints onto the "
+        "plane; a larger one can leap to another branch of the arm (inf: unlimited).",
+    )
 
 
 def load_planner_params(robot_id: str, path: Path = DEFAULT_PARAMS_PATH) -> PlannerParams:

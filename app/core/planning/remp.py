@@ -495,10 +495,6 @@ class _BlockTridiagonal:
                 damping = max(10.0 * damping, 1e-6)
 
 
-ONTO_PLANE_MAX_STEP = 1.0
-"""Largest change of any joint (rad) in one Gauss-Newton step of `_onto_plane`."""
-
-
 def _onto_plane(
     problem: RempProblem, x: FloatArray, lo: FloatArray, hi: FloatArray, steps: int = 5
 ) -> FloatArray:
@@ -513,9 +509,9 @@ def _onto_plane(
     limits it lands on another branch of the arm (another elbow side) with the hand on the
     plane, its neighbours on this one. The solve then meets every waypoint's constraint while
     the motion between two waypoints swings the hand far off the plane. So each waypoint's
-    step is scaled down to move no joint by more than `ONTO_PLANE_MAX_STEP`, a linearisation's
-    range; a smaller step is taken unscaled (the shipped PR2 never takes a larger one, so its
-    plans are unchanged).
+    step is scaled down to move no joint by more than `params.onto_plane_max_step` (1 rad, a
+    linearisation's range); a smaller step is taken unscaled (the shipped PR2 never takes a
+    larger one, so its plans are unchanged).
     """
     K, n = problem.params.N - 1, problem.robot.n_joints
     q = x.reshape(K, n).copy()
@@ -524,8 +520,9 @@ def _onto_plane(
         h, Jz = value[:, 2], J[:, 2]
         step = (h / np.maximum((Jz**2).sum(axis=1), 1e-12))[:, None] * Jz
         largest = np.abs(step).max(axis=1)
-        over = largest > ONTO_PLANE_MAX_STEP
-        step[over] *= (ONTO_PLANE_MAX_STEP / largest[over])[:, None]
+        limit = problem.params.onto_plane_max_step
+        over = largest > limit
+        step[over] *= (limit / largest[over])[:, None]
         q = np.clip(q - step, lo[:n], hi[:n])
     return q.ravel()
 

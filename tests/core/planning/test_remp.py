@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -9,7 +10,6 @@ import pytest
 
 from app.core.belief import estimate
 from app.core.errors import InfeasibleProblemError, StartOutsideLimitsError, TargetUnreachableError
-from app.core.planning import remp
 from app.core.planning.fields import SmoothField
 from app.core.planning.params import PlannerParams, load_planner_params
 from app.core.planning.remp import (
@@ -374,13 +374,10 @@ def test_ur5_random_moves_stay_on_the_plane_between_waypoints(ur5: Robot, move: 
     assert np.abs(np.diff(d.q, axis=0)).max() < 0.5
 
 
-def test_a_path_off_the_plane_between_waypoints_is_named_so(
-    ur5: Robot, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_a_path_off_the_plane_between_waypoints_is_named_so(ur5: Robot) -> None:
     """Without the step limit the first move's solve meets its (waypoint) constraints and the
     dense path does not: the error says where the hand leaves the plane and why."""
-    monkeypatch.setattr(remp, "ONTO_PLANE_MAX_STEP", np.inf)
-    params = _ur5_params(ur5)
+    params = _ur5_params(ur5).model_copy(update={"onto_plane_max_step": math.inf})
     start, target = UR5_MOVES[0]
     with pytest.raises(InfeasibleProblemError) as error:
         plan_trajectory(
