@@ -334,6 +334,30 @@ def ur5_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out / "study.toml"
 
 
+@contextmanager
+def prepared_ur5_runtime(
+    study: Path, planner_cache: Path, folder: Path, **settings: Any
+) -> Iterator[StudyRuntime]:
+    """The server's runtime on the `ur5_study` (SQLite in `folder`), once its random pool's
+    background preparation is done (the unplannable seed left out); disposed after."""
+    runtime = build_runtime(
+        Settings(
+            database_url=f"sqlite:///{folder / 'study.db'}",
+            study_config=study,
+            cache_dir=planner_cache,
+            show_progress=False,
+            prepare_workers=2,
+            **settings,
+        )
+    )
+    try:
+        background = runtime.prepared.background
+        assert background is not None and background.wait(timeout=600)
+        yield runtime
+    finally:
+        runtime.engine.dispose()
+
+
 @pytest.fixture
 def planner_params() -> Path | None:
     """The planner file of every study `make_runtime` builds (`design.planner_params`) unless

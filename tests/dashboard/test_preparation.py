@@ -9,10 +9,9 @@ from pathlib import Path
 
 from playwright.sync_api import Browser, expect
 
-from app.server.runtime import StudyRuntime, build_runtime
-from app.settings import Settings
+from app.server.runtime import StudyRuntime
 from app.study.prepared import Background, PreparedStudy, SequenceStore
-from tests.conftest import UR5_POOL, UR5_UNPLANNABLE
+from tests.conftest import UR5_POOL, UR5_UNPLANNABLE, prepared_ur5_runtime
 from tests.dashboard.conftest import PASSWORD, client_for, log_in_page, login
 
 # axe_installed: the autouse fixture that fails without axe-core.
@@ -101,20 +100,8 @@ def test_the_overview_names_a_random_seed_left_out(
 ) -> None:
     """Issue 31: the UR5's unplannable seed is a notice, not "Preparing stopped": everything
     that can be planned is ready, and the seed left out is named with the planner's reason."""
-    runtime = build_runtime(
-        Settings(
-            database_url=f"sqlite:///{tmp_path / 'study.db'}",
-            study_config=ur5_study,
-            cache_dir=planner_cache,
-            show_progress=False,
-            admin_password=PASSWORD,
-            prepare_workers=2,
-        )
-    )
-    try:
-        background = runtime.prepared.background
-        assert background is not None and background.wait(timeout=600)
-        url = serve_app(runtime)
+    with prepared_ur5_runtime(ur5_study, planner_cache, tmp_path, admin_password=PASSWORD) as rt:
+        url = serve_app(rt)
         with client_for(url) as api:
             login(api)
             prep = api.get("/api/admin/overview").json()["preparation"]
@@ -154,5 +141,3 @@ def test_the_overview_names_a_random_seed_left_out(
         finally:
             context.close()
         assert errors == [], errors
-    finally:
-        runtime.engine.dispose()

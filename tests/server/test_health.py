@@ -9,9 +9,8 @@ import httpx
 from sqlalchemy.engine import make_url
 
 from app.main import create_app
-from app.server.runtime import StudyRuntime, build_runtime
-from app.settings import Settings
-from tests.conftest import UR5_POOL, UR5_UNPLANNABLE
+from app.server.runtime import StudyRuntime
+from tests.conftest import UR5_POOL, UR5_UNPLANNABLE, prepared_ur5_runtime
 from tests.live_server import serving
 
 
@@ -46,22 +45,11 @@ def test_health_names_a_random_seed_left_out_and_the_pool_is_ready_without_it(
 ) -> None:
     """Issue 31: the UR5's unplannable seed is left out; once the rest of the pool is ready,
     `pool_ready` is true, the server is ok, and `skipped` says which seed and why."""
-    runtime = build_runtime(
-        Settings(
-            database_url=f"sqlite:///{tmp_path / 'study.db'}",
-            study_config=ur5_study,
-            cache_dir=planner_cache,
-            show_progress=False,
-            prepare_workers=2,
-        )
-    )
-    try:
-        background = runtime.prepared.background
-        assert background is not None and background.wait(timeout=600)
-        with serving(create_app(runtime=runtime)) as url:
-            health = httpx.get(f"{url}/healthz", timeout=30).json()
-    finally:
-        runtime.engine.dispose()
+    with (
+        prepared_ur5_runtime(ur5_study, planner_cache, tmp_path) as runtime,
+        serving(create_app(runtime=runtime)) as url,
+    ):
+        health = httpx.get(f"{url}/healthz", timeout=30).json()
     planner = health["planner"]
     assert health["status"] == "ok" and planner["ok"] and planner["error"] is None
     assert planner["pool_ready"] is True

@@ -10,6 +10,7 @@ import pytest
 
 from app.core.belief import estimate
 from app.core.errors import InfeasibleProblemError, StartOutsideLimitsError, TargetUnreachableError
+from app.core.planning.demonstration import Demonstration
 from app.core.planning.fields import SmoothField
 from app.core.planning.params import PlannerParams, load_planner_params
 from app.core.planning.remp import (
@@ -353,14 +354,10 @@ def _ur5_params(ur5: Robot) -> PlannerParams:
     return load_planner_params("ur5", ur5.config.source_path.parents[1] / "params" / "remp.toml")
 
 
-@pytest.mark.parametrize("move", range(len(UR5_MOVES)))
-def test_ur5_random_moves_stay_on_the_plane_between_waypoints(ur5: Robot, move: int) -> None:
-    """The moves swing the arm over its back; the Gauss-Newton steps onto the plane used to
-    leap a waypoint onto another branch of the arm, a motion on the plane at every waypoint
-    and 0.8 m off it between two."""
-    params = _ur5_params(ur5)
+def _plan_ur5_move(ur5: Robot, params: PlannerParams, move: int) -> Demonstration:
+    """One of the random baseline's plain moves `UR5_MOVES[move]`."""
     start, target = UR5_MOVES[move]
-    d = plan_trajectory(
+    return plan_trajectory(
         ur5,
         params,
         start=np.array(start),
@@ -369,6 +366,14 @@ def test_ur5_random_moves_stay_on_the_plane_between_waypoints(ur5: Robot, move: 
         condition="random",
         expressive=False,
     )
+
+
+@pytest.mark.parametrize("move", range(len(UR5_MOVES)))
+def test_ur5_random_moves_stay_on_the_plane_between_waypoints(ur5: Robot, move: int) -> None:
+    """The moves swing the arm over its back; the Gauss-Newton steps onto the plane used to
+    leap a waypoint onto another branch of the arm, a motion on the plane at every waypoint
+    and 0.8 m off it between two."""
+    d = _plan_ur5_move(ur5, _ur5_params(ur5), move)
     assert d.constraints_ok
     assert d.max_plane_error <= ur5.config.plane.plane_tolerance
     assert np.abs(np.diff(d.q, axis=0)).max() < 0.5
@@ -378,17 +383,8 @@ def test_a_path_off_the_plane_between_waypoints_is_named_so(ur5: Robot) -> None:
     """Without the step limit the first move's solve meets its (waypoint) constraints and the
     dense path does not: the error says where the hand leaves the plane and why."""
     params = _ur5_params(ur5).model_copy(update={"onto_plane_max_step": math.inf})
-    start, target = UR5_MOVES[0]
     with pytest.raises(InfeasibleProblemError) as error:
-        plan_trajectory(
-            ur5,
-            params,
-            start=np.array(start),
-            target=np.array(target),
-            belief=None,
-            condition="random",
-            expressive=False,
-        )
+        _plan_ur5_move(ur5, params, 0)
     message = str(error.value)
     assert "the hand leaves the plane by" in message
     assert "between waypoints" in message and "although every waypoint is within" in message
