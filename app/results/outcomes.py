@@ -18,23 +18,28 @@ from sqlalchemy.orm import Session
 
 from app.core.errors import ConfigError
 from app.db import models as db
+from app.db.direct import Direct
 from app.results.records import participant_rules, rule_inputs
 from app.results.rules import DEFAULT_RULES, ExclusionRules, RuleOutcome
 
-# Built once: building and keying a statement per call costs more than running it.
+# Built once, run on the driver's cursor (`app.db.direct`): it runs with most answers.
 _studies, _outcomes, _events = (
     db.table_of(db.Study),
     db.table_of(db.RuleOutcome),
     db.table_of(db.Event),
 )
-_STUDY_RULES = select(_studies.c.config["exclusion"]).where(_studies.c.id == bindparam("sid"))
-_OUTCOME = select(_outcomes.c.id, _outcomes.c.rules_sha256, _outcomes.c.fired).where(
-    _outcomes.c.participant_id == bindparam("pid")
+_STUDY_RULES = Direct(
+    select(_studies.c.config["exclusion"]).where(_studies.c.id == bindparam("sid"))
 )
-_INSERT_OUTCOME = insert(_outcomes)
-_UPDATE_OUTCOME = update(_outcomes).where(_outcomes.c.id == bindparam("row_id"))
+_OUTCOME = Direct(
+    select(_outcomes.c.id, _outcomes.c.rules_sha256, _outcomes.c.fired).where(
+        _outcomes.c.participant_id == bindparam("pid")
+    )
+)
+_INSERT_OUTCOME = Direct(insert(_outcomes))
+_UPDATE_OUTCOME = Direct(update(_outcomes).where(_outcomes.c.id == bindparam("row_id")))
 """Sets the columns its parameters name."""
-_INSERT_EVENT = insert(_events)
+_INSERT_EVENT = Direct(insert(_events))
 
 
 def study_rules(session: Session, study_id: int) -> ExclusionRules:
@@ -44,7 +49,7 @@ def study_rules(session: Session, study_id: int) -> ExclusionRules:
     Raises:
         ConfigError: the stored rules cannot be read.
     """
-    stored = session.connection().execute(_STUDY_RULES, {"sid": study_id}).scalar_one()
+    stored = _STUDY_RULES.run(session, {"sid": study_id}).scalar_one()
     if stored is None:
         return DEFAULT_RULES
     try:
@@ -67,8 +72,7 @@ def record_outcome(session: Session, participant: db.Participant) -> RuleOutcome
     checks, ratings = rule_inputs(session, participant.id)
     outcome = participant_rules(rules, participant, checks, ratings)
     fired: list[dict[str, Any]] = [{"rule": r.rule, "reason": r.reason} for r in outcome.fired]
-    conn = session.connection()
-    row = conn.execute(_OUTCOME, {"pid": participant.id}).first()
+    row = _OUTCOME.run(session, {"pid": participant.id}).first()
     if row is not None and row.rules_sha256 == outcome.rules_sha256 and row.fired == fired:
         return outcome
     values = {
@@ -78,11 +82,11 @@ def record_outcome(session: Session, participant: db.Participant) -> RuleOutcome
         "evaluated_at": db.utcnow(),
     }
     if row is None:
-        conn.execute(_INSERT_OUTCOME, {"participant_id": participant.id, **values})
+        _INSERT_OUTCOME.run(session, {"participant_id": participant.id, **values})
     else:
-        conn.execute(_UPDATE_OUTCOME, {"row_id": row.id, **values})
-    conn.execute(
-        _INSERT_EVENT,
+        _UPDATE_OUTCOME.run(session, {"row_id": row.id, **values})
+    _INSERT_EVENT.run(
+        session,
         {
             "study_id": participant.study_id,
             "participant_id": participant.id,

@@ -11,6 +11,7 @@ from sqlalchemy import insert
 from sqlalchemy.orm import Session
 
 from app.core.game.params import GameParams
+from app.db.direct import Direct
 from app.db.models import Event, Participant, table_of
 from app.db.session import is_read
 from app.study.prepared import PreparedStudy
@@ -104,11 +105,11 @@ def log(
         session.add(Event(**row))
     else:
         # to the connection: an event is no reason to flush what the session holds pending
-        session.connection().execute(_INSERT_EVENT, row)
+        _INSERT_EVENT.run(session, row)
 
 
 _events = table_of(Event)
-_INSERT_EVENT = insert(_events)
+_INSERT_EVENT = Direct(insert(_events))
 """Built once: a statement built per call costs more than the insert itself."""
 
 

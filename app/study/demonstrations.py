@@ -18,6 +18,7 @@ from sqlalchemy import bindparam, false, func, insert, select, update
 from sqlalchemy.orm import Session, defer
 
 from app.core.planning.designed import designed_order
+from app.db.direct import Direct
 from app.db.models import (
     Assignment,
     DemonstrationPlay,
@@ -63,7 +64,7 @@ _SHOWN_STATE = (
     .order_by(_shown.c.index)
 )
 _assignments = table_of(Assignment)
-_SHOWN_AT = (
+_SHOWN_AT = Direct(
     select(*_SHOWN_STATE.selected_columns)
     .join_from(_shown, _assignments, _assignments.c.id == _shown.c.assignment_id)
     .where(_assignments.c.participant_id == bindparam("pid"))
@@ -72,13 +73,15 @@ _SHOWN_AT = (
 )
 """`_SHOWN_STATE` by participant and robot position: a play needs no assignment objects."""
 _INSERT_SHOWN = insert(_shown)
-_PLAY = select(_plays.c.id, _plays.c.started_at, _plays.c.ended_at).where(
-    _plays.c.demonstration_id == bindparam("did"), _plays.c.number == bindparam("n")
+_PLAY = Direct(
+    select(_plays.c.id, _plays.c.started_at, _plays.c.ended_at).where(
+        _plays.c.demonstration_id == bindparam("did"), _plays.c.number == bindparam("n")
+    )
 )
 _NEXT_NUMBER = (
     select(func.count() + 1).where(_plays.c.demonstration_id == bindparam("did")).scalar_subquery()
 )
-_INSERT_PLAY = (
+_INSERT_PLAY = Direct(
     insert(_plays)
     .from_select(
         ["demonstration_id", "number", "started_at", "watched_to_end"],
@@ -93,14 +96,14 @@ _INSERT_PLAY = (
 )
 """A play numbered one more than the demonstration's plays so far, in one statement (the
 transaction's lock keeps two plays from drawing one number)."""
-_END_PLAY = update(_plays).where(_plays.c.id == bindparam("play_id"))
-_WATCHED = (
+_END_PLAY = Direct(update(_plays).where(_plays.c.id == bindparam("play_id")))
+_WATCHED = Direct(
     update(_shown)
     .where(_shown.c.id == bindparam("did"), _shown.c.watched_at.is_(None))
     .values(watched_at=bindparam("now"))
 )
-"""Plays are written as Core statements: a play is two small writes, and the ORM's unit of
-work cost more than both."""
+"""Plays are written on the driver's cursor (`app.db.direct`): a play is two small writes,
+and the ORM's unit of work cost more than both."""
 
 
 @dataclass(frozen=True)
@@ -232,7 +235,7 @@ def _demos(
     if "assignments" not in p.__dict__ and page.robot_position is not None:
         # one statement instead of loading the assignments first (a page's view recorded the
         # demonstrations; none found: the way below, which records them or refuses)
-        found = session.execute(_SHOWN_AT, {"pid": p.id, "pos": page.robot_position})
+        found = _SHOWN_AT.run(session, {"pid": p.id, "pos": page.robot_position})
         shown = [ShownState(*r) for r in found]
     if not shown:
         shown = shown_states(session, ctx, assignment_for(p, page))
@@ -272,7 +275,7 @@ def start_play(
         if not trial and index > 0 and shown[index - 1].watched_at is None:
             raise NotReadyError(f"please watch motion {index} to the end first")
         row = {"did": demo.id, "now": utcnow()}
-        number = int(session.connection().execute(_INSERT_PLAY, row).scalar_one())
+        number = int(_INSERT_PLAY.run(session, row).scalar_one())
         _log_play(session, ctx, p, "play_started", index=index, number=number)
         return PlayOut(
             index=index,
@@ -291,8 +294,7 @@ def end_play(
 
     def action() -> PlayOut:
         demo, _ = _demos(session, ctx, p, index)
-        conn = session.connection()
-        play = conn.execute(_PLAY, {"did": demo.id, "n": number}).first()
+        play = _PLAY.run(session, {"did": demo.id, "n": number}).first()
         if play is None:
             raise NotFoundError(f"motion {index + 1} has no play {number}")
         if play.ended_at is not None:
@@ -306,9 +308,9 @@ def end_play(
                 f"motion {index + 1} has not finished playing yet "
                 f"({elapsed:.1f} s of {demo.duration_s:.1f} s)"
             )
-        conn.execute(_END_PLAY, {"play_id": play.id, "ended_at": now, "watched_to_end": True})
+        _END_PLAY.run(session, {"play_id": play.id, "ended_at": now, "watched_to_end": True})
         if demo.watched_at is None:
-            conn.execute(_WATCHED, {"did": demo.id, "now": now})
+            _WATCHED.run(session, {"did": demo.id, "now": now})
         _log_play(session, ctx, p, "play_ended", index=index, number=number, seconds=elapsed)
         return PlayOut(index=index, number=number, duration_s=demo.duration_s, watched=True)
 

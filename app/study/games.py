@@ -13,6 +13,7 @@ from sqlalchemy.orm import Session
 from app.core.game.policies import UniformRobot
 from app.core.game.runner import step as game_step
 from app.core.game.state import TableState
+from app.db.direct import Direct
 from app.db.models import Assignment, Game, Move, Participant, table_of, utcnow
 from app.db.session import is_read
 from app.study.actions import PageAction
@@ -23,28 +24,29 @@ from app.study.responses import MoveOut
 from app.study.state import assignment_for, current_page, once
 
 # Built once (building and keying a statement per call costs more than running it). The game
-# is read and written as Core statements: its layout, a JSON column, is never read back (the
-# prepared robot has the objects), and the ORM's unit of work cost more than the statements.
+# is read and written as Core statements, a move's on the driver's cursor (`app.db.direct`):
+# its layout, a JSON column, is never read back (the prepared robot has the objects), and the
+# ORM's unit of work cost more than the statements.
 _games, _moves = table_of(Game), table_of(Move)
 _GAME_STATE = select(_games.c.id, _games.c.seed, _games.c.n_steps, _games.c.finished_at).where(
     _games.c.assignment_id == bindparam("aid")
 )
 _assignments = table_of(Assignment)
-_GAME_AT = (
+_GAME_AT = Direct(
     select(_assignments.c.robot_id, *_GAME_STATE.selected_columns)
     .join_from(_games, _assignments, _assignments.c.id == _games.c.assignment_id)
     .where(_assignments.c.participant_id == bindparam("pid"))
     .where(_assignments.c.position == bindparam("pos"))
 )
 """The game by participant and robot position: a move needs no assignment objects."""
-_MOVES = (
+_MOVES = Direct(
     select(_moves.c.step, _moves.c.actor, _moves.c.object_id, _moves.c.step_reward)
     .where(_moves.c.game_id == bindparam("gid"))
     .order_by(_moves.c.id)
 )
 _INSERT_GAME = insert(_games)
-_INSERT_MOVE = insert(_moves)
-_UPDATE_GAME = update(_games).where(_games.c.id == bindparam("gid"))
+_INSERT_MOVE = Direct(insert(_moves))
+_UPDATE_GAME = Direct(update(_games).where(_games.c.id == bindparam("gid")))
 """Sets the columns its parameters name."""
 
 
@@ -103,7 +105,7 @@ def as_actor(actor: str) -> Literal["human", "robot"]:
 
 def game_moves(session: Session, game: GameState) -> list[MoveState]:
     """The game's moves in order."""
-    return [MoveState(*r) for r in session.execute(_MOVES, {"gid": game.id})]
+    return [MoveState(*r) for r in _MOVES.run(session, {"gid": game.id})]
 
 
 def move_views(moves: list[MoveState]) -> list[MoveOut]:
@@ -141,7 +143,7 @@ def make_move(
             # one statement instead of loading the assignments first (the page's view set the
             # game up; none found: the way below, which sets it up or refuses)
             at = {"pid": p.id, "pos": page.robot_position}
-            found = session.execute(_GAME_AT, at).first()
+            found = _GAME_AT.run(session, at).first()
         if found is not None:
             robot_id, game = found[0], GameState(*found[1:])
         else:
@@ -168,9 +170,8 @@ def make_move(
         by_cell = {o.cell: o.id for o in pr.objects}
         robot_obj = by_cell[res.robot] if res.robot is not None else None
         now = utcnow()
-        conn = session.connection()
-        conn.execute(
-            _INSERT_MOVE,
+        _INSERT_MOVE.run_many(
+            session,
             [
                 {
                     "game_id": game.id,
@@ -188,7 +189,7 @@ def make_move(
         )
         total = sum((m.step_reward or 0.0) for m in moves) + res.reward
         done = {"finished_at": now, "total_reward": total} if res.done else {}
-        conn.execute(_UPDATE_GAME, {"gid": game.id, "n_steps": step_no, **done})
+        _UPDATE_GAME.run(session, {"gid": game.id, "n_steps": step_no, **done})
         log(
             session,
             "move",

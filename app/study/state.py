@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session, object_session
 from sqlalchemy.orm.attributes import set_committed_value
 
 from app.core.toml_files import format_validation_error
+from app.db.direct import Direct
 from app.db.models import Assignment, PageVisit, Participant, Submission, table_of, utcnow
 from app.db.session import is_read
 from app.study.context import StudyContext, log
@@ -67,34 +68,39 @@ def assignment_for(p: Participant, page: PageRef) -> Assignment:
 
 
 # The request path's statements are built once: building and keying a statement per call
-# costs more than running it. Writes go to the connection as Core statements: the ORM's unit
-# of work costs several times the statement, and nothing reads these rows back as objects.
+# costs more than running it. They run on the driver's cursor (`app.db.direct`): the ORM's unit
+# of work, and even SQLAlchemy's execution of a Core statement, cost several times the
+# statement, and nothing reads these rows back as objects.
 _visits = table_of(PageVisit)
 _participants = table_of(Participant)
 _submissions = table_of(Submission)
-_VISIT = select(_visits.c.id, _visits.c.entered_at).where(
-    _visits.c.participant_id == bindparam("pid"), _visits.c.page_key == bindparam("key")
+_VISIT = Direct(
+    select(_visits.c.id, _visits.c.entered_at).where(
+        _visits.c.participant_id == bindparam("pid"), _visits.c.page_key == bindparam("key")
+    )
 )
-_INSERT_VISIT = insert(_visits)
-_CLOSE_VISIT = update(_visits).where(_visits.c.id == bindparam("vid"))
-_SET_PAGE_INDEX = update(_participants).where(_participants.c.id == bindparam("pid"))
+_INSERT_VISIT = Direct(insert(_visits))
+_CLOSE_VISIT = Direct(update(_visits).where(_visits.c.id == bindparam("vid")))
+_SET_PAGE_INDEX = Direct(update(_participants).where(_participants.c.id == bindparam("pid")))
 """Each sets the columns its parameters name."""
-_SUBMISSION = select(_submissions.c.request_sha256, _submissions.c.response).where(
-    _submissions.c.participant_id == bindparam("pid"), _submissions.c.client_id == bindparam("cid")
+_SUBMISSION = Direct(
+    select(_submissions.c.request_sha256, _submissions.c.response).where(
+        _submissions.c.participant_id == bindparam("pid"),
+        _submissions.c.client_id == bindparam("cid"),
+    )
 )
-_INSERT_SUBMISSION = insert(_submissions)
+_INSERT_SUBMISSION = Direct(insert(_submissions))
 
 
 def advance(session: Session, ctx: StudyContext, p: Participant, visible_ms: int | None) -> None:
     """Close the current page's visit and open the next page's (in a write transaction)."""
     now = utcnow()
     page = current_page(p)
-    conn = session.connection()
     closed = {"submitted_at": now, "client_visible_ms": visible_ms}
-    v = conn.execute(_VISIT, {"pid": p.id, "key": page.key}).first()
+    v = _VISIT.run(session, {"pid": p.id, "key": page.key}).first()
     if v is None:  # never recorded (a participant of an older server): entered now
-        conn.execute(
-            _INSERT_VISIT,
+        _INSERT_VISIT.run(
+            session,
             {
                 "participant_id": p.id,
                 "page_key": page.key,
@@ -107,14 +113,14 @@ def advance(session: Session, ctx: StudyContext, p: Participant, visible_ms: int
         )
     else:
         seconds = (now - v.entered_at).total_seconds()
-        conn.execute(_CLOSE_VISIT, {"vid": v.id, "seconds_on_page": seconds, **closed})
+        _CLOSE_VISIT.run(session, {"vid": v.id, "seconds_on_page": seconds, **closed})
     log(session, "page_submitted", study_id=ctx.study_id, participant=p, page_key=page.key)
     index = p.page_index + 1
     nxt = p.page_plan[index]
-    conn.execute(_SET_PAGE_INDEX, {"pid": p.id, "page_index": index})
+    _SET_PAGE_INDEX.run(session, {"pid": p.id, "page_index": index})
     set_committed_value(p, "page_index", index)  # stored: the row need not be flushed for it
-    conn.execute(
-        _INSERT_VISIT,
+    _INSERT_VISIT.run(
+        session,
         {
             "participant_id": p.id,
             "page_key": nxt,
@@ -155,9 +161,7 @@ def once(
     """
     h = _request_hash(endpoint, payload)
     # Columns, not an ORM object: the lookup runs for every answer and almost always finds none.
-    prior = (
-        session.connection().execute(_SUBMISSION, {"pid": participant.id, "cid": client_id}).first()
-    )
+    prior = _SUBMISSION.run(session, {"pid": participant.id, "cid": client_id}).first()
     if prior is not None:
         if prior.request_sha256 != h:
             raise ConflictError(
@@ -177,5 +181,5 @@ def once(
         session.add(Submission(**row))
     else:
         # to the connection: the session need not flush what the action left pending first
-        session.connection().execute(_INSERT_SUBMISSION, row)
+        _INSERT_SUBMISSION.run(session, row)
     return result
