@@ -153,9 +153,13 @@ class Me:
         self.token_sha256 = hash_token(token)
         self.known = known_participants(request)
 
-    def _participant(self, session: Session, *, lock: bool) -> Participant:
+    def _participant(
+        self, session: Session, *, lock: bool, submission_id: str | None = None
+    ) -> Participant:
         try:
-            p = authenticate(session, self.context, self.token, lock=lock)
+            p = authenticate(
+                session, self.context, self.token, lock=lock, submission_id=submission_id
+            )
         except NotAuthenticatedError:
             self.known.discard(self.token_sha256)
             raise
@@ -191,6 +195,24 @@ class Me:
 
         if self.known.get(self.token_sha256) is None:
             # An unknown token is refused by a read (401), before any write lock is taken.
+            await self.database.read(lambda s: self._participant(s, lock=False))
+        return await self.database.write(work)
+
+    async def answer(
+        self,
+        submission_id: str,
+        fn: Callable[Concatenate[Session, StudyContext, Participant, P], T],
+        *args: P.args,
+        **kwargs: P.kwargs,
+    ) -> T:
+        """`write`, for an answer with `submission_id`: its earlier submission (a retry's) is
+        read with the participant, in the transaction's first statement."""
+
+        def work(s: Session) -> T:
+            me = self._participant(s, lock=True, submission_id=submission_id)
+            return fn(s, self.context, me, *args, **kwargs)
+
+        if self.known.get(self.token_sha256) is None:
             await self.database.read(lambda s: self._participant(s, lock=False))
         return await self.database.write(work)
 

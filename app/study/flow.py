@@ -44,6 +44,7 @@ from app.study.plan import PageRef, page_plan, page_ref
 from app.study.responses import PageOut, RobotInfo, SubmitOut
 from app.study.state import (
     advance,
+    answering,
     assignment_for,
     assignments_of,
     current_page,
@@ -135,11 +136,18 @@ _BY_TOKEN_LOCKED = _BY_TOKEN.with_for_update(key_share=True)
 
 
 def authenticate(
-    session: Session, ctx: StudyContext, token: str | None, *, lock: bool = False
+    session: Session,
+    ctx: StudyContext,
+    token: str | None,
+    *,
+    lock: bool = False,
+    submission_id: str | None = None,
 ) -> Participant:
     """The participant holding `token`, or `NotAuthenticatedError`; seen now (bookkeeping).
 
     Args:
+        submission_id: the answer's submission id, when the request is an answer: its earlier
+            submission is read with the participant (`app.study.state.answering`).
         lock: lock the participant's row for the rest of the transaction (a write). On
             PostgreSQL two requests of one participant then run one after the other, each
             reading what the one before committed; `FOR NO KEY UPDATE` does not conflict with
@@ -148,7 +156,10 @@ def authenticate(
     """
     if not token:
         raise NotAuthenticatedError("no participant session: please open the study link again")
-    p = session.scalar(_BY_TOKEN_LOCKED if lock else _BY_TOKEN, {"t": hash_token(token)})
+    if submission_id is None:
+        p = session.scalar(_BY_TOKEN_LOCKED if lock else _BY_TOKEN, {"t": hash_token(token)})
+    else:
+        p = answering(session, hash_token(token), submission_id, lock=lock)
     if p is None or p.study_id != ctx.study_id:
         raise NotAuthenticatedError("unknown participant session: please open the study link again")
     bookkeeping(session).seen[p.id] = utcnow()

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
-from sqlalchemy import bindparam, insert, select, update
+from sqlalchemy import and_, bindparam, insert, select, update
 from sqlalchemy.orm import Session, object_session
 from sqlalchemy.orm.attributes import set_committed_value
 
@@ -90,6 +90,38 @@ _SUBMISSION = Direct(
     )
 )
 _INSERT_SUBMISSION = Direct(insert(_submissions))
+_WITH_SUBMISSION = (
+    select(Participant, _submissions.c.request_sha256, _submissions.c.response)
+    .outerjoin(
+        _submissions,
+        and_(
+            _submissions.c.participant_id == Participant.id,
+            _submissions.c.client_id == bindparam("cid"),
+        ),
+    )
+    .where(Participant.token_sha256 == bindparam("t"))
+)
+_WITH_SUBMISSION_LOCKED = _WITH_SUBMISSION.with_for_update(of=Participant, key_share=True)
+"""The participant by token hash, and their submission `cid` if there is one: an answer's
+first statement (`answering`), so `once` need not look the submission up in one more. The lock
+is on the participant's row only (`authenticate`'s)."""
+_LOOKED_UP = "calibrate_submission"
+
+
+def answering(
+    session: Session, token_sha256: str, client_id: str, *, lock: bool
+) -> Participant | None:
+    """The participant holding the token (None if nobody does), with their earlier submission
+    `client_id` (a retry's) kept in the session for `once`, read in one statement."""
+    row = session.execute(
+        _WITH_SUBMISSION_LOCKED if lock else _WITH_SUBMISSION, {"t": token_sha256, "cid": client_id}
+    ).first()
+    if row is None:
+        return None
+    p: Participant = row[0]
+    prior = None if row.request_sha256 is None else (row.request_sha256, row.response)
+    session.info[_LOOKED_UP] = (p.id, client_id, prior)
+    return p
 
 
 def advance(session: Session, ctx: StudyContext, p: Participant, visible_ms: int | None) -> None:
@@ -160,14 +192,20 @@ def once(
         ConflictError: the id was already used for a different request.
     """
     h = _request_hash(endpoint, payload)
-    # Columns, not an ORM object: the lookup runs for every answer and almost always finds none.
-    prior = _SUBMISSION.run(session, {"pid": participant.id, "cid": client_id}).first()
+    looked_up = session.info.pop(_LOOKED_UP, None)
+    if looked_up is not None and looked_up[:2] == (participant.id, client_id):
+        prior = looked_up[2]  # read with the participant (`answering`)
+    else:
+        # Columns, not an ORM object: the lookup runs for every answer and almost always
+        # finds none.
+        found = _SUBMISSION.run(session, {"pid": participant.id, "cid": client_id}).first()
+        prior = None if found is None else (found.request_sha256, found.response)
     if prior is not None:
-        if prior.request_sha256 != h:
+        if prior[0] != h:
             raise ConflictError(
                 "this submission id was already used for a different answer; reload the page"
             )
-        return out.model_validate(prior.response)
+        return out.model_validate(prior[1])
     result = action()
     row = {
         "participant_id": participant.id,

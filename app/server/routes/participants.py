@@ -75,7 +75,7 @@ def router_for(pages: PageRegistry) -> APIRouter:
     ) -> SubmitOut:
         """Store the answer of the current page and move on; the answer carries the next page
         (as GET /api/participant/page returns it), so no second request is needed."""
-        out = await me.write(submit_page, key, body)
+        out = await me.answer(body.submission_id, submit_page, key, body)
         if out.advanced and out.page is None:
             # The answer's transaction locked the study (a consent) or could not show the page:
             # it is viewed in a transaction of its own. The answer is stored whatever happens
