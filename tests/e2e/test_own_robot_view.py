@@ -162,7 +162,9 @@ def _check_frame(frame: Rgb, rec: dict[str, Any], k: int, robot: Robot) -> None:
     assert not any(_near(c, FLOOR, 12) for c in colours), colours
 
     # The target: the middle of its top is red; at the end of the motion, when the hand is
-    # over it, red is still seen around it (the camera looks from the side, the hand from above).
+    # over it, red is still seen around it (the camera looks from the side, the hand from above),
+    # unless the arm stands in front of it: which motion the participant is shown (the condition
+    # is drawn at random) decides where the arm ends.
     t = rec["target"]
     centre = np.asarray(t["position"]) + np.asarray(t["axis"]) * t["height"] / 2
     rim = centre + np.array([t["radius"], 0.0, 0.0])
@@ -173,7 +175,9 @@ def _check_frame(frame: Rgb, rec: dict[str, Any], k: int, robot: Robot) -> None:
         r = int(np.ceil(np.linalg.norm(edge - px))) + 2
         c, row = round(float(px[0])), round(float(px[1]))
         patch = frame[row - r : row + r + 1, c - r : c + r + 1].reshape(-1, 3)
-        assert sum(_red(p) for p in patch) >= 4, (r, patch)
+        seen = _colour(frame, px)
+        behind_the_arm = not (_tan(seen) or _red(seen) or _near(seen, BACKGROUND, 10))
+        assert sum(_red(p) for p in patch) >= 4 or behind_the_arm, (r, seen, patch)
 
     # The arm: where its hand is, and at its base on the table, neither the table's wood nor
     # the background is drawn.
