@@ -190,10 +190,13 @@ def test_a_short_run_through_caddy_before_two_instances_splits_them_and_keeps_th
     out, stdout = _short_run_with_the_floor(tmp_path, planner_cache, 4, *more)
     assert out["database"] == "postgresql"
     # Both instances answered participants (their access logs say so), the app's and the
-    # floor's, and two server processes named themselves on the /healthz polled through Caddy.
+    # floor's, and the /healthz polled through Caddy named the server processes that answered
+    # it: one or both (a run this short polls it only a few times, and Caddy may send each
+    # poll to the same instance).
     for balancer in (out["balancer"], out["floor"]["balancer"]):
         served = [i["requests"] for i in balancer["instances"]]
         assert len(served) == 2 and min(served) > 0, balancer
         assert balancer["caddy_cpu_ms_per_request"] > 0
-    assert len(out["balancer"]["health_polls"]) == 2
+    polls = out["balancer"]["health_polls"]
+    assert 1 <= len(polls) <= 2 and sum(polls.values()) >= 1, polls
     assert "through Caddy: " in stdout and "floor through Caddy: " in stdout
