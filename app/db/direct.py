@@ -164,9 +164,6 @@ class Rows:
     def first(self) -> Any | None:
         return self._rows[0] if self._rows else None
 
-    def scalar(self) -> Any:
-        return self._rows[0][0] if self._rows else None
-
     def scalar_one(self) -> Any:
         if len(self._rows) != 1:
             raise NoResultFound(f"expected one row, got {len(self._rows)}")

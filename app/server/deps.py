@@ -189,30 +189,25 @@ class Me:
         **kwargs: P.kwargs,
     ) -> T:
         """`fn(session, context, me, *args)` in one write transaction, the participant locked."""
-
-        def work(s: Session) -> T:
-            return fn(s, self.context, self._participant(s, lock=True), *args, **kwargs)
-
-        if self.known.get(self.token_sha256) is None:
-            # An unknown token is refused by a read (401), before any write lock is taken.
-            await self.database.read(lambda s: self._participant(s, lock=False))
-        return await self.database.write(work)
+        return await self.answer(None, fn, *args, **kwargs)
 
     async def answer(
         self,
-        submission_id: str,
+        submission_id: str | None,
         fn: Callable[Concatenate[Session, StudyContext, Participant, P], T],
         *args: P.args,
         **kwargs: P.kwargs,
     ) -> T:
-        """`write`, for an answer with `submission_id`: its earlier submission (a retry's) is
-        read with the participant, in the transaction's first statement."""
+        """`write`, for an answer with `submission_id` (None: not an answer): its earlier
+        submission (a retry's) is read with the participant, in the transaction's first
+        statement."""
 
         def work(s: Session) -> T:
             me = self._participant(s, lock=True, submission_id=submission_id)
             return fn(s, self.context, me, *args, **kwargs)
 
         if self.known.get(self.token_sha256) is None:
+            # An unknown token is refused by a read (401), before any write lock is taken.
             await self.database.read(lambda s: self._participant(s, lock=False))
         return await self.database.write(work)
 

@@ -23,11 +23,8 @@ def _endpoint(action: PageAction) -> Callable[..., Awaitable[BaseModel]]:
     path parameters with their bounds, the body)."""
 
     async def endpoint(*, request: Request, me: Any, body: BaseModel, **path: int) -> BaseModel:
-        submission_id = getattr(body, "submission_id", None)
-        if submission_id is None:
-            out = await me.write(action.handler, body, **path)
-        else:  # the retry's earlier answer read with the participant
-            out = await me.answer(submission_id, action.handler, body, **path)
+        # an answer's earlier submission (a retry's) is read with the participant
+        out = await me.answer(getattr(body, "submission_id", None), action.handler, body, **path)
         if action.wakes_planner is not None and action.wakes_planner(out):
             dispatcher = getattr(request.app.state, "adaptive", None)
             if dispatcher is not None:
